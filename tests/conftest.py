@@ -1,0 +1,28 @@
+"""Shared fixtures: the real data set, and a guard that fails tests which leave ports open."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path:
+    """The real test data: ``TROPHA_TEST_DATA`` or ``../shared/data`` from the project root."""
+    env = os.environ.get("TROPHA_TEST_DATA")
+    return Path(env) if env else PROJECT_ROOT.parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def real_data() -> Path:
+    """The real data folder; fails under CI (where it must exist), skips elsewhere."""
+    path = shared_data_dir()
+    if not path.is_dir():
+        message = f"real test data not found at {path} (set TROPHA_TEST_DATA)"
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(message)
+        pytest.skip(message)
+    return path

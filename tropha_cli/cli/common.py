@@ -1,0 +1,87 @@
+"""Small helpers shared by the command modules: JSON output, range parsing, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import click
+
+from tropha_cli.errors import InputError
+
+
+def echo_json(obj: Any) -> None:
+    """Print one JSON object on stdout (numpy scalars and arrays included)."""
+    click.echo(json.dumps(obj, indent=2, default=_json_default))
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def parse_range(text: str, option: str) -> list[float]:
+    """Parse ``start:stop:step`` (both ends included, as in MATLAB) or a comma list of numbers.
+
+    ``-20:20:1`` -> 41 values -20 .. 20; ``-30:30:5`` -> 13 values; ``5`` -> [5].
+    Angle options wrap with :func:`parse_angles` so that ``0:360:45`` gives 0 .. 315.
+    """
+    try:
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if step == 0 or (stop - start) / step < 0:
+                raise ValueError
+            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            return [round(start + i * step, 9) for i in range(count)]
+        return [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise InputError(
+            f"{option} {text!r} is not a range",
+            hint=f"write start:stop:step (both ends included), e.g. {option} 0:360:45, or a list like 0,90,180",
+        ) from None
+
+
+def parse_angles(text: str, option: str) -> list[float]:
+    """Parse an angle range in degrees, each in 0..360; 360 is the same view as 0 and is dropped."""
+    values = parse_range(text, option)
+    bad = [v for v in values if not 0.0 <= v <= 360.0]
+    if bad:
+        raise InputError(
+            f"{option} {text!r} has angle {bad[0]:g} outside 0..360 degrees",
+            hint="viewpoint angles are degrees counter-clockwise from the robot's right side, 0..360",
+        )
+    wrapped: list[float] = []
+    for v in values:
+        v = v % 360.0
+        if v not in wrapped:
+            wrapped.append(v)
+    return wrapped
+
+
+@contextmanager
+def atomic_write(path: Path, mode: str = "wb") -> Iterator[Any]:
+    """Open ``path`` for writing through a temporary file that replaces it only on success."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

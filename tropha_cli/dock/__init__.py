@@ -1,0 +1,1 @@
+"""Docking logic: the step function shared by live, replay and simulation."""

@@ -1,0 +1,1 @@
+"""Transports and device drivers: GRBL stage, charger over CAN, Create 2 base, camera."""

@@ -1,0 +1,1 @@
+"""MCAP logs (ROS 2 profile, CDR): reading and writing images, camera info, odometry."""

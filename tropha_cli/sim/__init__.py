@@ -1,0 +1,1 @@
+"""Simulators: scene renderer, simulated base, rig simulator, pty and SLCAN adapters."""

@@ -1,0 +1,1 @@
+"""Pure image computation: features, camera model, calibration, marker detection and pose."""
