@@ -1,0 +1,558 @@
+"""The stage driver: a GRBL 1.1 controller over serial (Grbl v1.1h interface.md / commands.md).
+
+Line responses are ``ok`` / ``error:N``; push messages (``<...>`` status, ``ALARM:N``,
+``[MSG:...]``, the banner) may arrive at any time and are handled apart from the stream. Lines
+are streamed with character counting inside the 128-byte RX buffer. ``ok`` only means "parsed
+and planned": a move is followed by ``G4 P0.001``, whose ``ok`` comes once the planner is empty,
+and then a status report must say ``Idle`` at the target before anything is measured.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from tropha_cli.errors import InputError, StageError
+from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.rig.profile import AxisMap, Pose, StageConfig, check_pose
+
+log = logging.getLogger(__name__)
+
+RX_BUFFER_BYTES = 128  # Grbl's serial RX buffer (interface.md, character-counting protocol)
+RT_STATUS, RT_HOLD, RT_RESUME, RT_RESET = b"?", b"!", b"~", b"\x18"  # commands.md
+SYNC_LINE = (
+    "G4 P0.001"  # a dwell: its "ok" comes once all motion is done (interface.md, Synchronization)
+)
+POSITION_TOLERANCE = 0.002  # controller units; reports carry 3 decimals
+
+# Meanings of error:N and ALARM:N (Grbl 1.1 doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
+ERROR_MEANINGS: dict[int, str] = {
+    1: "expected a command letter",
+    2: "bad number format",
+    3: "'$' command not recognised",
+    4: "negative value where a positive one is expected",
+    5: "homing is not enabled in the settings ($22)",
+    6: "step pulse below 3 us",
+    7: "EEPROM read failed, defaults restored",
+    8: "'$' command needs the machine idle",
+    9: "G-code locked out during alarm or jog",
+    10: "soft limits need homing enabled",
+    11: "line too long",
+    12: "step rate above 30 kHz",
+    13: "safety door open",
+    14: "build info or startup line too long",
+    15: "jog target beyond machine travel",
+    16: "invalid jog command",
+    17: "laser mode needs PWM output",
+    20: "unsupported or invalid G-code",
+    21: "two commands of one modal group in a block",
+    22: "feed rate undefined",
+    23: "command needs an integer value",
+    24: "two commands need the axis words",
+    25: "repeated word in a block",
+    26: "no axis words for a command that needs them",
+    27: "line number out of range",
+    28: "missing P or L value",
+    29: "G59.x work systems not supported",
+    30: "G53 needs G0 or G1",
+    31: "axis words but no command uses them",
+    32: "arc without in-plane axis words",
+    33: "invalid motion target",
+    34: "invalid arc radius",
+    35: "arc without in-plane offset words",
+    36: "unused value words",
+    37: "G43.1 offset on the wrong axis",
+    38: "tool number too large",
+}
+ALARM_MEANINGS: dict[int, str] = {
+    1: "hard limit triggered; position likely lost, re-home",
+    2: "soft limit: target beyond machine travel; position kept",
+    3: "reset while in motion; position likely lost, re-home",
+    4: "probe not in the expected initial state",
+    5: "probe did not contact within travel",
+    6: "homing reset during the cycle",
+    7: "safety door opened while homing",
+    8: "homing pull-off failed to clear the limit switch",
+    9: "homing could not find the limit switch",
+    10: "homing: second dual-axis switch not found",
+}
+_ERROR_HINTS = {
+    9: "the stage is alarm-locked: run 'tropha rig home' (or unlock with $X if it has no switches)",
+    8: "wait until the stage is idle",
+    22: "the rig profile needs a feed rate ([stage] feed_per_min)",
+}
+
+
+class SerialLike(Protocol):
+    """What the driver needs of a pyserial port."""
+
+    timeout: float | None
+
+    def write(self, data: bytes) -> int | None: ...
+    def read(self, size: int = 1) -> bytes: ...
+    @property
+    def in_waiting(self) -> int: ...
+    def reset_input_buffer(self) -> None: ...
+
+
+class Stage(Protocol):
+    """A positioning stage for the coil pair, in dof units (mm, degrees)."""
+
+    def move_to(self, pose: Mapping[str, float]) -> Pose:
+        """Move, wait until arrived, return the reached pose."""
+        ...
+
+    def stop(self) -> str:
+        """Stop any motion now; return the state the stage is left in."""
+        ...
+
+
+@dataclass(frozen=True)
+class StatusReport:
+    """One ``<...>`` status report; positions in controller units (mm, or degrees on a rotary)."""
+
+    state: str  # Idle, Run, Hold, Jog, Alarm, Door, Check, Home, Sleep
+    substate: int | None
+    mpos: tuple[float, ...] | None
+    wpos: tuple[float, ...] | None
+    wco: tuple[float, ...] | None
+    feed: float | None
+    spindle: float | None
+    planner_free: int | None
+    rx_free: int | None
+    pins: str
+    overrides: tuple[int, ...] | None
+    line_number: int | None
+    raw: str
+
+
+def parse_status(line: str) -> StatusReport:
+    """Parse ``<Idle|MPos:0.000,0.000,0.000|FS:0,0|...>``; fields may be missing or reordered."""
+    if not (line.startswith("<") and line.endswith(">")):
+        raise ValueError(f"not a status report: {line!r}")
+    fields = line[1:-1].split("|")
+    state, _, sub = fields[0].partition(":")
+    values: dict[str, Any] = {
+        "mpos": None, "wpos": None, "wco": None, "feed": None, "spindle": None,
+        "planner_free": None, "rx_free": None, "pins": "", "overrides": None, "line_number": None,
+    }  # fmt: skip
+    for item in fields[1:]:
+        name, _, data = item.partition(":")
+        if name in ("MPos", "WPos", "WCO"):
+            values[name.lower()] = _numbers(data)
+        elif name in ("FS", "F"):
+            nums = data.split(",")
+            values["feed"] = _number_or_none(nums[0])
+            values["spindle"] = _number_or_none(nums[1]) if len(nums) > 1 else None
+        elif name == "Bf":
+            nums = data.split(",")
+            values["planner_free"] = int(nums[0])
+            values["rx_free"] = int(nums[1]) if len(nums) > 1 else None
+        elif name == "Pn":
+            values["pins"] = data
+        elif name == "Ov":
+            values["overrides"] = tuple(int(v) for v in data.split(","))
+        elif name == "Ln":
+            values["line_number"] = int(data)
+        # A: (accessories) and unknown fields are ignored, as the documents ask
+    return StatusReport(state=state, substate=int(sub) if sub else None, raw=line, **values)
+
+
+def _numbers(text: str) -> tuple[float, ...]:
+    return tuple(float(v) for v in text.split(","))
+
+
+def _number_or_none(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:  # e.g. "FS:,0" seen from real firmware (grbl/grbl#1825)
+        return None
+
+
+def classify(line: str) -> tuple[str, Any]:
+    """Sort one line from Grbl into (kind, payload): ok, error, alarm, status, banner, msg, push."""
+    if line == "ok":
+        return "ok", None
+    if line.startswith("error:"):
+        return "error", _code(line[6:])
+    if line.startswith("ALARM:"):
+        return "alarm", _code(line[6:])
+    if line.startswith("<") and line.endswith(">"):
+        return "status", parse_status(line)
+    if line.startswith("Grbl ") and "[" in line:
+        return "banner", line
+    if line.startswith("[MSG:"):
+        return "msg", line[5:-1]
+    return "push", line  # [GC:], [VER:], $x=val, >startup:ok, [echo:], [HLP:] ...
+
+
+def _code(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        return -1
+
+
+def describe_error(code: int) -> str:
+    """``error:9 (G-code locked out during alarm or jog)``."""
+    return f"error:{code} ({ERROR_MEANINGS.get(code, 'unknown error code')})"
+
+
+def describe_alarm(code: int) -> str:
+    """``ALARM:1 (hard limit triggered; ...)``."""
+    return f"ALARM:{code} ({ALARM_MEANINGS.get(code, 'unknown alarm code')})"
+
+
+def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
+    """The G-code block for a move to ``pose`` in machine coordinates (G53), slowest axis' feed."""
+    words = []
+    feeds = []
+    for dof, value in pose.items():
+        axis = axes[dof]
+        words.append(f"{axis.axis}{axis.to_machine(value):.3f}")
+        feeds.append(axis.feed_per_min)
+    words.sort()
+    return f"G53 G1 {' '.join(words)} F{min(feeds):.0f}"
+
+
+class GrblStage:
+    """A GRBL 1.1 stage on an open serial port; positions in dof units (mm, degrees)."""
+
+    def __init__(self, port: SerialLike, config: StageConfig, name: str | None = None) -> None:
+        self.port = port
+        self.config = config
+        self.name = name or config.port
+        self.banner: str | None = None
+        self.state = "unknown"
+        self.last_status: StatusReport | None = None
+        self.messages: list[str] = []
+        self.settings: dict[int, str] = {}
+        self._wco: tuple[float, ...] = (0.0, 0.0, 0.0)
+        self._pending: deque[str] = deque()
+        self._buffer = bytearray()
+        self._alarm: int | None = None
+        self._lost = False
+
+    # -- public -------------------------------------------------------------------------------
+
+    def connect(self) -> str:
+        """Wake the controller: soft reset, wait for the banner, read settings and state."""
+        self._guard(self._connect)
+        return self.state
+
+    def status(self) -> StatusReport:
+        """Ask for a status report (``?``) and return it."""
+        return self._guard(self._query_status)
+
+    def pose(self) -> Pose:
+        """The current pose in dof units, from a fresh status report."""
+        report = self.status()
+        return self._pose_of(report)
+
+    def home(self) -> Pose:
+        """Run the homing cycle (``$H``); only for rigs whose profile says they have switches."""
+        if not self.config.homing:
+            raise InputError(
+                f"the rig profile says the stage on {self.name} has no homing switches",
+                hint="set [stage] homing = true if it has them; otherwise position it and use 'tropha rig move'",
+            )
+        self._guard(lambda: self._command("$H", timeout_s=self.config.home_timeout_s))
+        return self.pose()
+
+    def unlock(self) -> str:
+        """Clear an alarm lock (``$X``) without homing; the position may be wrong afterwards."""
+        self._guard(lambda: self._command("$X", timeout_s=2.0))
+        self.status()
+        return self.state
+
+    def move_to(self, pose: Mapping[str, float]) -> Pose:
+        """Move to ``pose`` (dof -> value), wait until Idle at the target, return the pose reached."""
+        moving = {dof: v for dof, v in pose.items() if dof in self.config.axes}
+        check_pose(self.config, pose)  # soft limits, before anything is sent
+        if not moving:
+            return self.pose()
+        if self.state == "Alarm":
+            raise StageError(
+                f"GRBL on {self.name} is in Alarm; it will not move",
+                hint="run 'tropha rig home' (or 'tropha rig move --unlock' on a rig without switches)",
+            )
+        return self._guard(lambda: self._move(moving))
+
+    def stop(self) -> str:
+        """Stop motion: feed hold, wait for the hold to complete, soft reset. Returns the state."""
+        if self._lost:
+            return "unknown"
+        try:
+            self._write(RT_HOLD)
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:
+                report = self._query_status(timeout_s=0.5)
+                if report.state in ("Idle", "Alarm") or (
+                    report.state == "Hold" and report.substate == 0
+                ):
+                    break
+                time.sleep(0.01)
+            self._write(RT_RESET)
+            self._await_banner(timeout_s=2.0)
+            self._query_status()
+        except (StageError, OSError) as err:
+            log.warning("could not stop the stage on %s cleanly: %s", self.name, err)
+            if self._lost or isinstance(err, OSError):
+                self._lost = True
+                self.state = "unknown"
+        except Exception as err:  # pyserial's SerialException on a vanished port
+            log.warning("could not stop the stage on %s: %s", self.name, err)
+            self._lost = True
+            self.state = "unknown"
+        return self.state
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _guard(self, action: Any) -> Any:
+        """Run an action; a port that fails underneath becomes a StageError with state unknown."""
+        try:
+            return action()
+        except (StageError, InputError):
+            raise
+        except Exception as err:
+            if not _is_port_error(err):
+                raise
+            self._lost = True
+            self.state = "unknown"
+            raise StageError(
+                f"serial port {self.name} of the stage failed or vanished ({err}); stage state: unknown",
+                hint="check the cable and power of the controller, then 'tropha rig status'",
+            ) from err
+
+    def _connect(self) -> None:
+        self._write(RT_RESET)  # a known start; an Arduino also resets when the port opens
+        self._await_banner(timeout_s=self.config.connect_timeout_s)
+        self._command("$$", timeout_s=2.0)
+        self._query_status()
+        if self.settings.get(20) == "1":
+            self._check_travel()
+
+    def _await_banner(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        retry_at = time.monotonic() + min(1.0, timeout_s / 2)
+        self.banner = None
+        while time.monotonic() < deadline:
+            line = self._readline(min(0.05, max(deadline - time.monotonic(), 0.0)))
+            if line is None:
+                if self.banner is not None:
+                    return  # the banner and its push messages are through
+                if time.monotonic() > retry_at:
+                    self._write(RT_RESET)  # a board still booting swallows the first reset
+                    retry_at = deadline
+                continue
+            kind, payload = classify(line)
+            if kind == "banner":
+                self.banner = payload
+                self._pending.clear()
+                self._alarm = None
+            elif kind == "alarm":
+                self._alarm = payload
+            elif kind == "msg":
+                self.messages.append(payload)
+        if self.banner is None:
+            raise StageError(
+                f"no GRBL banner from {self.name} within {timeout_s:g} s",
+                hint="is it a GRBL 1.1 controller, at the baud rate in the profile ([stage] baud)?",
+            )
+
+    def _check_travel(self) -> None:
+        for axis in self.config.axes.values():
+            idx = "XYZ".index(axis.axis)
+            travel = float(self.settings.get(130 + idx, "0") or 0)
+            ends = sorted((axis.to_machine(axis.min), axis.to_machine(axis.max)))
+            if travel and (ends[0] < -travel - 1e-6 or ends[1] > 1e-6):
+                log.warning(
+                    "profile limits of %s map to %s..%s on %s, outside GRBL's soft-limit travel -%g..0",
+                    axis.dof, ends[0], ends[1], axis.axis, travel,
+                )  # fmt: skip
+
+    def _pose_of(self, report: StatusReport) -> Pose:
+        machine = self._machine_position(report)
+        pose: Pose = dict(self.config.fixed)
+        for dof, axis in self.config.axes.items():
+            pose[dof] = round(axis.from_machine(machine["XYZ".index(axis.axis)]), 6)
+        return pose
+
+    def _machine_position(self, report: StatusReport) -> tuple[float, ...]:
+        if report.wco is not None:
+            self._wco = report.wco
+        if report.mpos is not None:
+            return report.mpos
+        if report.wpos is not None:  # MPos = WPos + WCO (interface.md)
+            return tuple(w + o for w, o in zip(report.wpos, self._wco, strict=False))
+        raise StageError(f"status report from {self.name} has no position: {report.raw}")
+
+    def _move(self, pose: Mapping[str, float]) -> Pose:
+        line = move_line(self.config.axes, pose)
+        self._stream([line, SYNC_LINE], timeout_s=self.config.move_timeout_s, what=line)
+        report = self._query_status()
+        if report.state != "Idle":
+            raise StageError(f"GRBL on {self.name} is {report.state} after {line!r}, not Idle")
+        reached = self._pose_of(report)
+        for dof, target in pose.items():
+            axis = self.config.axes[dof]
+            if abs(reached[dof] - target) * abs(axis.scale) > POSITION_TOLERANCE:
+                raise StageError(
+                    f"stage on {self.name} stopped at {dof} = {reached[dof]:g}, not {target:g} ({line!r})"
+                )
+        return reached
+
+    def _command(self, line: str, timeout_s: float) -> None:
+        self._stream([line], timeout_s=timeout_s, what=line)
+
+    def _stream(self, lines: list[str], timeout_s: float, what: str) -> None:
+        """Send lines within the RX buffer (character counting), wait for every response."""
+        deadline = time.monotonic() + timeout_s
+        poll_s = 1.0 / self.config.status_poll_hz
+        next_poll = time.monotonic() + poll_s
+        queue = deque(lines)
+        errors: list[tuple[str, int]] = []
+        self._alarm = None
+        while queue or self._pending:
+            while (
+                queue and sum(len(p) for p in self._pending) + len(queue[0]) + 1 <= RX_BUFFER_BYTES
+            ):
+                text = queue.popleft()
+                self._pending.append(text + "\n")
+                self._write((text + "\n").encode("ascii"))
+            now = time.monotonic()
+            if now > deadline:
+                raise StageError(
+                    f"GRBL on {self.name} did not finish {what!r} within {timeout_s:g} s",
+                    hint="raise [stage] move_timeout_s, or check that the stage is not stalled",
+                )
+            if now >= next_poll and not what.startswith("$"):
+                self._write(RT_STATUS)  # keeps watch for Hold/Alarm while the move runs
+                next_poll = now + poll_s
+            line = self._readline(min(poll_s, max(deadline - now, 0.001)))
+            if line is None:
+                continue
+            kind, payload = classify(line)
+            if kind in ("ok", "error"):
+                sent = self._pending.popleft().strip() if self._pending else "?"
+                if kind == "error":
+                    errors.append((sent, payload))
+                    queue.clear()  # stop streaming at the first error (interface.md)
+            else:
+                self._push(kind, payload, what)
+        if errors:
+            sent, code = errors[0]
+            raise StageError(
+                f"GRBL on {self.name} answered {describe_error(code)} to {sent!r}; stage state: {self.state}",
+                hint=_ERROR_HINTS.get(code),
+            )
+
+    def _push(self, kind: str, payload: Any, what: str) -> None:
+        if kind == "status":
+            self._note_status(payload)
+        elif kind == "alarm":
+            self._alarm = payload
+            self.state = "Alarm"
+            self._pending.clear()
+            raise StageError(
+                f"GRBL on {self.name} raised {describe_alarm(payload)} during {what!r}; stage state: Alarm",
+                hint="find the cause, then 'tropha rig home' before measuring again",
+            )
+        elif kind == "banner":
+            self.banner = payload
+            self._pending.clear()
+            raise StageError(
+                f"GRBL on {self.name} reset itself during {what!r}; stage state: unknown"
+            )
+        elif kind == "msg":
+            self.messages.append(payload)
+        elif kind == "push" and payload.startswith("$") and "=" in payload:
+            key, _, value = payload[1:].partition("=")
+            if key.isdigit():
+                self.settings[int(key)] = value
+
+    def _note_status(self, report: StatusReport) -> None:
+        self.last_status = report
+        self.state = (
+            report.state if report.substate is None else f"{report.state}:{report.substate}"
+        )
+        if report.wco is not None:
+            self._wco = report.wco
+
+    def _query_status(self, timeout_s: float = 1.0) -> StatusReport:
+        self._write(RT_STATUS)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            line = self._readline(max(deadline - time.monotonic(), 0.0))
+            if line is None:
+                continue
+            kind, payload = classify(line)
+            if kind == "status":
+                self._note_status(payload)
+                return payload  # type: ignore[no-any-return]
+            if kind == "alarm":
+                self._alarm = payload
+                self.state = "Alarm"
+            elif kind == "msg":
+                self.messages.append(payload)
+            elif kind in ("ok", "error") and self._pending:
+                self._pending.popleft()
+        if self._alarm is not None:
+            # Grbl ignores '?' after a critical alarm until reset (interface.md)
+            self.state = "Alarm"
+            return StatusReport(
+                "Alarm", None, None, None, None, None, None, None, None, "", None, None, ""
+            )
+        raise StageError(
+            f"no status report from GRBL on {self.name} within {timeout_s:g} s; stage state: unknown",
+            hint="check the port and baud rate in the rig profile",
+        )
+
+    def _write(self, data: bytes) -> None:
+        self.port.write(data)
+
+    def _readline(self, timeout_s: float) -> str | None:
+        """One line without its CR LF, or None if none arrived within the timeout."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            end = self._buffer.find(b"\n")
+            if end >= 0:
+                raw = bytes(self._buffer[:end])
+                del self._buffer[: end + 1]
+                text = raw.decode("ascii", "replace").strip()
+                if text:
+                    return text
+                continue  # the blank line Grbl prints before its banner
+            waiting = self.port.in_waiting
+            chunk = self.port.read(max(waiting, 1))
+            if chunk:
+                self._buffer += chunk
+                continue
+            if time.monotonic() >= deadline:
+                return None
+
+
+def _is_port_error(err: BaseException) -> bool:
+    """Whether an exception means the serial port itself failed (pyserial or the OS)."""
+    if isinstance(err, OSError):
+        return True
+    return type(err).__name__ in ("SerialException", "SerialTimeoutException", "PortNotOpenError")
+
+
+@contextmanager
+def open_stage(config: StageConfig, port_url: str | None = None) -> Iterator[GrblStage]:
+    """Open the serial port, connect to GRBL; on the way out stop any motion that is still going."""
+    url = port_url or config.port
+    with open_serial(url, config.baud, what="stage port") as port:
+        stage = GrblStage(port, config, name=url)
+        try:
+            stage.connect()
+            yield stage
+        finally:
+            if stage.state.startswith(("Run", "Jog", "Hold", "Home")):
+                stage.stop()

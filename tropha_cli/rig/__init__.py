@@ -1,0 +1,1 @@
+"""Rig procedures: profile, sweep planning, results files, tolerance analysis, reports."""
