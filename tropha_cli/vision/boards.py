@@ -1,0 +1,299 @@
+"""Calibration boards (chessboard, ChArUco) and their time-bounded, sub-pixel detection.
+
+Pure computation: a grey image array goes in, corner pixels and the matching board points come out.
+``cv2.findChessboardCorners`` can search for seconds or minutes on a frame without a board
+(opencv#23558), so chessboard detection runs in stages, cheapest first, and a frame that fails the
+quick ``checkChessboard`` test is given up at once; the slower stages only run while time is left.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+# cornerSubPix stop rule: 40 iterations or a move below 0.001 px. OpenCV's own calibration test
+# uses (30, 0.1); a tighter eps makes the result independent of where the coarse stage started.
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001)
+# Half window of cornerSubPix: (5, 5) as in OpenCV's calibration sample, smaller for small squares
+# so that the window never reaches the neighbouring corners.
+SUBPIX_HALF_WINDOW_MAX_PX = 5
+SUBPIX_HALF_WINDOW_MIN_PX = 2
+# The quad detector's corners can be 10 px off at full resolution (seen on OpenCV's left03.jpg
+# searched at half resolution); cornerSubPix gives up on a corner that leaves its window, so a
+# first pass uses a wider one, a third of the corner spacing (wider ones drift to other edges).
+COARSE_HALF_WINDOW_MAX_PX = 10
+COARSE_WINDOW_FRACTION = 1.0 / 3.0
+# Images with a short side at least this long are searched at half resolution, then refined at
+# full resolution: 4x fewer pixels for the coarse search, same final accuracy.
+HALF_RES_MIN_SIDE_PX = 400
+# The pre-check image is at most this wide or high (checkChessboard's cost grows with area).
+PRECHECK_MAX_SIDE_PX = 640
+# ChArUco boards give a detection only with at least this many interpolated corners (PnP needs 4).
+MIN_CHARUCO_CORNERS = 4
+
+
+@dataclass(frozen=True)
+class ChessboardSpec:
+    """A chessboard by its INNER corners (a board of 10 x 7 squares has 9 x 6 inner corners)."""
+
+    cols: int
+    rows: int
+    square_m: float
+
+    def __post_init__(self) -> None:
+        if self.cols < 2 or self.rows < 2:
+            raise ValueError(
+                f"a chessboard needs at least 2 x 2 inner corners, got {self.cols} x {self.rows}"
+            )
+        if not self.square_m > 0:
+            raise ValueError(f"square size must be positive, got {self.square_m} m")
+
+    @property
+    def pattern_size(self) -> tuple[int, int]:
+        """(cols, rows) as OpenCV's patternSize."""
+        return (self.cols, self.rows)
+
+    @property
+    def object_points_m(self) -> np.ndarray:
+        """Inner corners on the board plane: (cols*rows, 3) float64, metres, z = 0, row-major."""
+        ys, xs = np.mgrid[0 : self.rows, 0 : self.cols]
+        pts = np.zeros((self.rows * self.cols, 3), dtype=np.float64)
+        pts[:, 0] = xs.reshape(-1) * self.square_m
+        pts[:, 1] = ys.reshape(-1) * self.square_m
+        return pts
+
+    def describe(self) -> str:
+        """Human-readable spec, e.g. ``chessboard 9x6 inner corners, 25 mm``."""
+        return (
+            f"chessboard {self.cols}x{self.rows} inner corners, {self.square_m * 1e3:g} mm squares"
+        )
+
+
+@dataclass(frozen=True)
+class CharucoSpec:
+    """A ChArUco board by its number of SQUARES, square and marker side in metres and dictionary."""
+
+    squares_x: int
+    squares_y: int
+    square_m: float
+    marker_m: float
+    dictionary: str = "DICT_4X4_50"
+    # OpenCV < 4.6 boards with an even number of rows put a marker in the top-left square.
+    legacy_pattern: bool = False
+    _board: cv2.aruco.CharucoBoard = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.squares_x < 2 or self.squares_y < 2:
+            raise ValueError(
+                f"a ChArUco board needs at least 2 x 2 squares, got {self.squares_x} x {self.squares_y}"
+            )
+        if not 0 < self.marker_m < self.square_m:
+            raise ValueError(
+                f"marker side {self.marker_m} m must be positive and smaller than the square {self.square_m} m"
+            )
+        if not self.dictionary.startswith("DICT_") or not hasattr(cv2.aruco, self.dictionary):
+            raise ValueError(f"unknown ArUco dictionary {self.dictionary!r}")
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        needed = (self.squares_x * self.squares_y) // 2
+        if dictionary.bytesList.shape[0] < needed:
+            raise ValueError(
+                f"{self.dictionary} has fewer than the {needed} markers this board needs"
+            )
+        board = cv2.aruco.CharucoBoard(
+            (self.squares_x, self.squares_y), self.square_m, self.marker_m, dictionary
+        )
+        board.setLegacyPattern(self.legacy_pattern)
+        object.__setattr__(self, "_board", board)
+
+    @property
+    def board(self) -> cv2.aruco.CharucoBoard:
+        """The OpenCV board object."""
+        return self._board
+
+    @property
+    def object_points_m(self) -> np.ndarray:
+        """Inner chessboard corners, indexed by ChArUco id: ((sx-1)*(sy-1), 3) float64, metres."""
+        return np.asarray(self._board.getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+
+    def describe(self) -> str:
+        """Human-readable spec."""
+        return (
+            f"ChArUco {self.squares_x}x{self.squares_y} squares, {self.square_m * 1e3:g} mm squares, "
+            f"{self.marker_m * 1e3:g} mm markers, {self.dictionary}"
+        )
+
+
+BoardSpec = ChessboardSpec | CharucoSpec
+
+
+@dataclass(frozen=True)
+class BoardDetection:
+    """Corners found in one image.
+
+    corners_px: (N, 2) float64, sub-pixel image coordinates. ids: (N,) int64 indices into the
+    spec's ``object_points_m``. object_points_m: (N, 3) float64, the matching board points.
+    """
+
+    corners_px: np.ndarray
+    ids: np.ndarray
+    object_points_m: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+
+def detect_board(
+    gray: np.ndarray,
+    spec: BoardSpec,
+    *,
+    timeout_ms: float = 80.0,
+    clock: Callable[[], float] = time.perf_counter,
+) -> BoardDetection | None:
+    """Find the board in a grey image, or None; a frame without a board returns quickly.
+
+    gray: (H, W) uint8. ``timeout_ms`` bounds the optional slower stages: each only starts while
+    the time used is below its share of the budget, so one stage may overrun it a little.
+    ``clock`` (seconds) is the only time source; the budget is the one reason it is read.
+    """
+    gray = _check_gray(gray)
+    if isinstance(spec, ChessboardSpec):
+        return _detect_chessboard(gray, spec, timeout_ms, clock)
+    if isinstance(spec, CharucoSpec):
+        return _detect_charuco(gray, spec)
+    raise TypeError(f"unknown board spec {type(spec).__name__}")
+
+
+def size_mistake_candidates(spec: ChessboardSpec) -> list[ChessboardSpec]:
+    """Board sizes a user commonly means instead: swapped, and squares counted instead of corners."""
+    sizes = [
+        (spec.rows, spec.cols),
+        (spec.cols - 1, spec.rows - 1),
+        (spec.rows - 1, spec.cols - 1),
+        (spec.cols + 1, spec.rows + 1),
+    ]
+    seen: list[ChessboardSpec] = []
+    for cols, rows in sizes:
+        if cols >= 2 and rows >= 2 and (cols, rows) != spec.pattern_size:
+            candidate = ChessboardSpec(cols, rows, spec.square_m)
+            if candidate not in seen:
+                seen.append(candidate)
+    return seen
+
+
+def find_size_mistake(
+    gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = 80.0
+) -> ChessboardSpec | None:
+    """The commonly mistaken board size that is found in this image, if any (for error messages)."""
+    for candidate in size_mistake_candidates(spec):
+        if detect_board(gray, candidate, timeout_ms=timeout_ms) is not None:
+            return candidate
+    return None
+
+
+def _check_gray(gray: np.ndarray) -> np.ndarray:
+    gray = np.asarray(gray)
+    if gray.ndim != 2 or gray.dtype != np.uint8:
+        raise ValueError(f"expected a (H, W) uint8 grey image, got shape {gray.shape} {gray.dtype}")
+    return np.ascontiguousarray(gray)
+
+
+def _detect_chessboard(
+    gray: np.ndarray, spec: ChessboardSpec, timeout_ms: float, clock: Callable[[], float]
+) -> BoardDetection | None:
+    start = clock()
+    size = spec.pattern_size
+    height, width = gray.shape
+    # Stage 1: reject frames without a chessboard-like grid of quads (a few ms, see module doc).
+    pre_scale = min(1.0, PRECHECK_MAX_SIDE_PX / max(height, width))
+    pre = gray if pre_scale == 1.0 else _resize(gray, pre_scale)
+    if not cv2.checkChessboard(pre, size):
+        return None
+
+    # Coarse search at half resolution when the image is large enough.
+    scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
+    work = gray if scale == 1.0 else _resize(gray, scale)
+    # Stage 2: the classic quad detector, fast on clear boards.
+    found, corners = cv2.findChessboardCorners(
+        work, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    )
+    # Stage 3 (and 4 at full resolution): the sector-based detector, robust to distortion but
+    # slower; each starts only while at most half the budget is spent, to finish within the rest.
+    searches = [(work, scale)] + ([(gray, 1.0)] if scale != 1.0 else [])
+    for image, image_scale in searches:
+        if found or (clock() - start) * 1e3 >= timeout_ms / 2:
+            break
+        found, corners = cv2.findChessboardCornersSB(
+            image, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        scale = image_scale
+    if not found or corners is None:
+        return None
+
+    coarse = corners.reshape(-1, 2).astype(np.float64)
+    if scale != 1.0:
+        # Pixel centres: full-resolution pixels 2i and 2i+1 average into half-resolution pixel i.
+        coarse = (coarse + 0.5) / scale - 0.5
+    # Two passes at full resolution: a wide window pulls in corners that are pixels off, then the
+    # standard window gives the final sub-pixel position.
+    refined = refine_corners(gray, refine_corners(gray, coarse, size, coarse=True), size)
+    ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
+    return BoardDetection(refined, ids, spec.object_points_m)
+
+
+def refine_corners(
+    gray: np.ndarray,
+    corners_px: np.ndarray,
+    pattern_size: tuple[int, int],
+    *,
+    coarse: bool = False,
+) -> np.ndarray:
+    """Sub-pixel corner positions with a window that fits between neighbouring corners.
+
+    ``coarse`` widens the window for corners that may be several pixels off.
+
+    corners_px: (cols*rows, 2) float64 in row-major grid order. Returns (N, 2) float64.
+    """
+    cols, rows = pattern_size
+    grid = corners_px.reshape(rows, cols, 2)
+    steps = [
+        np.linalg.norm(np.diff(grid, axis=a), axis=2).ravel()
+        for a, n in ((1, cols), (0, rows))
+        if n > 1
+    ]
+    # The median, not the minimum: one badly placed coarse corner must not shrink every window.
+    spacing = float(np.median(np.concatenate(steps)))
+    if coarse:
+        half_px = np.clip(
+            spacing * COARSE_WINDOW_FRACTION, SUBPIX_HALF_WINDOW_MIN_PX, COARSE_HALF_WINDOW_MAX_PX
+        )
+    else:
+        # A (2h+1)-wide window must stay inside half the distance to the next corner.
+        half_px = np.clip(
+            (spacing - 1.0) / 2.5, SUBPIX_HALF_WINDOW_MIN_PX, SUBPIX_HALF_WINDOW_MAX_PX
+        )
+    half = int(half_px)
+    pts = corners_px.astype(np.float32).reshape(-1, 1, 2).copy()
+    cv2.cornerSubPix(gray, pts, (half, half), (-1, -1), SUBPIX_CRITERIA)
+    return pts.reshape(-1, 2).astype(np.float64)
+
+
+def _detect_charuco(gray: np.ndarray, spec: CharucoSpec) -> BoardDetection | None:
+    # ArUco detection time grows with the number of contours, not combinatorially, so it needs no
+    # staging; the ChArUco detector interpolates and sub-pixel refines the chessboard corners.
+    detector = cv2.aruco.CharucoDetector(spec.board)
+    corners, ids, _marker_corners, _marker_ids = detector.detectBoard(gray)
+    if corners is None or ids is None or len(ids) < MIN_CHARUCO_CORNERS:
+        return None
+    ids_flat = ids.reshape(-1).astype(np.int64)
+    return BoardDetection(
+        corners.reshape(-1, 2).astype(np.float64), ids_flat, spec.object_points_m[ids_flat]
+    )
+
+
+def _resize(gray: np.ndarray, scale: float) -> np.ndarray:
+    size = (max(1, round(gray.shape[1] * scale)), max(1, round(gray.shape[0] * scale)))
+    return cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
