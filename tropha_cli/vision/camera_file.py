@@ -336,7 +336,9 @@ def _to_opencv(model: CameraModel, extras: dict[str, Any]) -> str:
         storage.write("camera_name", model.name)
     storage.write("camera_matrix", model.camera_matrix)
     # A column vector, as OpenCV's calibration sample writes it.
-    storage.write("distortion_coefficients", model.dist_coeffs.reshape(-1, 1))
+    # No coefficients is written as five zeros: OpenCV's reader returns an empty matrix as None.
+    dist = model.dist_coeffs if model.dist_coeffs.size else np.zeros(5)
+    storage.write("distortion_coefficients", dist.reshape(-1, 1))
     if model.rms_px is not None:
         storage.write("rms", float(model.rms_px))
     for key, value in extras.items():
@@ -411,6 +413,8 @@ def _ros_block(key: str, matrix: np.ndarray) -> str:
 def _yaml_field(key: str, value: Any) -> str:
     if isinstance(value, np.ndarray) and value.ndim == 2:
         return _ros_block(key, np.asarray(value, dtype=np.float64))
+    if isinstance(value, list | tuple) and not all(isinstance(v, int | float) for v in value):
+        return f"{key}: {json.dumps(list(value))}"  # a JSON list is a valid YAML flow sequence
     if isinstance(value, np.ndarray | list | tuple):
         flat = np.asarray(value, dtype=np.float64).reshape(-1)
         return f"{key}: [{', '.join(_yaml_number(v) for v in flat)}]"
