@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import click
 
+from tropha_cli.atomic import atomic_write  # noqa: F401  (re-exported for command modules)
 from tropha_cli.errors import InputError
 
 
@@ -68,20 +65,3 @@ def parse_angles(text: str, option: str) -> list[float]:
         if v not in wrapped:
             wrapped.append(v)
     return wrapped
-
-
-@contextmanager
-def atomic_write(path: Path, mode: str = "wb") -> Iterator[Any]:
-    """Open ``path`` for writing through a temporary file that replaces it only on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -1,0 +1,197 @@
+"""Similarity of a query image to every bank state: FLANN matching, ratio test, RANSAC inliers.
+
+Two paths give the same kind of score (homography RANSAC inliers, the paper's section 4):
+
+- :meth:`BankMatcher.score` (default) searches one FLANN index over all bank descriptors, lets
+  each query descriptor vote for the bank images among its nearest neighbours, and verifies only
+  the best ``shortlist`` images geometrically, with the correspondences found by that one search.
+  Its cost grows with log(bank size), not with the bank size.
+- :meth:`BankMatcher.score_exhaustive` is the paper's method: a FLANN match, ratio test and
+  RANSAC against every bank image in turn. It is the baseline the fast path is measured against.
+
+A score is a similarity, not a probability: :func:`likelihood_from_similarity` maps it to one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tropha_cli.bank.features import Features
+from tropha_cli.bank.model import Bank
+
+RANSAC_REPROJ_PX = 5.0  # paper, section 4
+LOWE_RATIO = 0.7  # Lowe's ratio test, as in the paper's FLANN matching
+MIN_MATCHES = 4  # a homography needs four correspondences
+FLANN_INDEX_KDTREE = 1
+FLANN_INDEX_LSH = 6
+
+
+@dataclass(frozen=True)
+class MatchConfig:
+    """Parameters of the matching; the defaults are the measured ones in the README."""
+
+    ratio: float = LOWE_RATIO
+    ransac_px: float = RANSAC_REPROJ_PX
+    shortlist: int = 20  # bank images verified geometrically per query
+    neighbours: int = 10  # nearest bank descriptors retrieved per query descriptor
+    checks: int = 64  # FLANN leaves visited per search: the speed / recall trade-off
+
+
+@dataclass(frozen=True)
+class Scores:
+    """Scores of one query against every bank state.
+
+    inliers: (n_robots, n_views) int, RANSAC inliers (0 for states not verified or missing).
+    verified: (n_robots, n_views) bool, which states were verified geometrically.
+    votes: (n_robots, n_views) float, index votes (the fast path only; zeros otherwise).
+    n_features: features in the query image.
+    """
+
+    inliers: np.ndarray
+    verified: np.ndarray
+    votes: np.ndarray
+    n_features: int
+
+    @property
+    def similarity(self) -> np.ndarray:
+        """(n_robots, n_views) float: inliers, with the votes as a tie-breaker below one inlier."""
+        top = float(self.votes.max()) if self.votes.size else 0.0
+        return self.inliers + 0.5 * self.votes / (top + 1.0)
+
+
+def likelihood_from_similarity(
+    similarity: np.ndarray, *, floor: float = 1.0, power: float = 1.0
+) -> np.ndarray:
+    """Map similarity scores (inlier counts) to a likelihood ``(similarity + floor) ** power``.
+
+    The floor keeps every state alive, so one bad frame cannot zero it forever (DESIGN.md); the
+    power tempers the evidence of one frame (< 1 trusts a single view less).
+    """
+    if floor <= 0:
+        raise ValueError("the likelihood floor must be positive")
+    return (np.asarray(similarity, dtype=np.float64) + floor) ** power
+
+
+def _flann_params(binary: bool) -> dict:
+    if binary:
+        return {
+            "algorithm": FLANN_INDEX_LSH,
+            "table_number": 6,
+            "key_size": 12,
+            "multi_probe_level": 1,
+        }
+    return {"algorithm": FLANN_INDEX_KDTREE, "trees": 4}
+
+
+class BankMatcher:
+    """Scores query features against a bank; builds its FLANN index once, on first use."""
+
+    def __init__(self, bank: Bank, config: MatchConfig | None = None) -> None:
+        self.bank = bank
+        self.config = config or MatchConfig()
+        self._binary = bank.detector.binary
+        self._states = np.array([bank.state_of(e) for e in bank.entries], dtype=np.int64)
+        counts = [len(e.features) for e in bank.entries]
+        self._owner = np.repeat(np.arange(len(bank.entries)), counts)
+        self._points = (
+            np.concatenate([e.features.points_px for e in bank.entries])
+            if bank.entries
+            else np.zeros((0, 2), np.float32)
+        )
+        self._index: cv2.flann_Index | None = None
+        self._pair_matcher: cv2.DescriptorMatcher | None = None
+
+    # -- the fast path ---------------------------------------------------------------------
+    def build_index(self) -> None:
+        """Build the FLANN index over all bank descriptors (done lazily by :meth:`score`)."""
+        if self._index is None:
+            descriptors = np.concatenate([e.features.descriptors for e in self.bank.entries])
+            self._index = cv2.flann_Index(descriptors, _flann_params(self._binary))
+
+    def score(self, query: Features) -> Scores:
+        """Score ``query`` against the bank: one index search, votes, then RANSAC on a shortlist."""
+        cfg = self.config
+        n_entries = len(self.bank.entries)
+        inliers = np.zeros(self.bank.n_robots * self.bank.n_views, dtype=np.int64)
+        verified = np.zeros_like(inliers, dtype=bool)
+        state_votes = np.zeros(inliers.shape, dtype=np.float64)
+        n = len(query)
+        k = min(cfg.neighbours, len(self._owner))
+        if n < MIN_MATCHES or k < 2:
+            return self._scores(inliers, verified, state_votes, n)
+        self.build_index()
+        assert self._index is not None
+        idx, dist = self._index.knnSearch(query.descriptors, k, params={"checks": cfg.checks})
+        idx = idx.astype(np.int64)
+        dist = dist.astype(np.float64) if self._binary else np.sqrt(np.maximum(dist, 0.0))
+        owner = self._owner[idx]  # (n, k) bank entry of each neighbour
+        # Each query descriptor votes once for each bank image among its neighbours, more for nearer ones.
+        first = np.ones_like(owner, dtype=bool)
+        for j in range(1, k):
+            first[:, j] = ~(owner[:, :j] == owner[:, j : j + 1]).any(axis=1)
+        weight = np.broadcast_to(1.0 / (1.0 + np.arange(k)), owner.shape)
+        votes = np.bincount(owner[first], weights=weight[first], minlength=n_entries)
+        state_votes[self._states] = votes
+        shortlist = np.argsort(-votes, kind="stable")[: cfg.shortlist]
+        rows = np.arange(n)
+        for entry in shortlist:
+            if votes[entry] <= 0:
+                continue
+            is_entry = owner == entry
+            has1 = is_entry.any(axis=1)
+            k1 = np.argmax(is_entry, axis=1)
+            is_entry[rows, k1] = False
+            has2 = is_entry.any(axis=1)
+            k2 = np.argmax(is_entry, axis=1)
+            d1 = dist[rows, k1]
+            # The second-nearest descriptor of this image; when it is beyond the k retrieved, the
+            # k-th distance bounds it from below, which only loosens the test a little.
+            d2 = np.where(has2, dist[rows, k2], dist[:, -1])
+            good = has1 & (d1 < cfg.ratio * d2)
+            src = query.points_px[good]
+            dst = self._points[idx[rows, k1][good]]
+            state = self._states[entry]
+            inliers[state] = self._ransac_inliers(src, dst)
+            verified[state] = True
+        return self._scores(inliers, verified, state_votes, n)
+
+    # -- the baseline: the paper's per-image method -------------------------------------------
+    def score_exhaustive(self, query: Features) -> Scores:
+        """Score ``query`` against every bank image with its own FLANN match, ratio test and RANSAC."""
+        inliers = np.zeros(self.bank.n_robots * self.bank.n_views, dtype=np.int64)
+        verified = np.zeros_like(inliers, dtype=bool)
+        if self._pair_matcher is None:
+            self._pair_matcher = cv2.FlannBasedMatcher(_flann_params(self._binary), {"checks": 32})
+        for entry, state in zip(self.bank.entries, self._states):
+            verified[state] = True
+            train = entry.features
+            if len(query) < 2 or len(train) < 2:
+                continue
+            matches = self._pair_matcher.knnMatch(query.descriptors, train.descriptors, k=2)
+            good = [
+                m[0]
+                for m in matches
+                if len(m) == 2 and m[0].distance < self.config.ratio * m[1].distance
+            ]
+            src = query.points_px[[g.queryIdx for g in good]]
+            dst = train.points_px[[g.trainIdx for g in good]]
+            inliers[state] = self._ransac_inliers(src, dst)
+        return self._scores(inliers, verified, np.zeros(inliers.shape), len(query))
+
+    # -- shared ------------------------------------------------------------------------------
+    def _ransac_inliers(self, src: np.ndarray, dst: np.ndarray) -> int:
+        if len(src) < MIN_MATCHES:
+            return 0
+        _, mask = cv2.findHomography(
+            src.reshape(-1, 1, 2), dst.reshape(-1, 1, 2), cv2.RANSAC, self.config.ransac_px
+        )
+        return 0 if mask is None else int(mask.sum())
+
+    def _scores(
+        self, inliers: np.ndarray, verified: np.ndarray, votes: np.ndarray, n: int
+    ) -> Scores:
+        shape = (self.bank.n_robots, self.bank.n_views)
+        return Scores(inliers.reshape(shape), verified.reshape(shape), votes.reshape(shape), n)

@@ -1,0 +1,146 @@
+"""Finding bank and query images on disk: path patterns with {robot} and {angle}, robots.toml."""
+
+from __future__ import annotations
+
+import logging
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from tropha_cli.bank.model import RobotInfo
+from tropha_cli.errors import DataError, InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+log = logging.getLogger(__name__)
+
+DEFAULT_PATTERN = "{robot}/{angle}.png"
+ROBOTS_FILE = "robots.toml"
+_FIELD = re.compile(r"\{(robot|angle)\}")
+
+
+@dataclass(frozen=True)
+class SourceImage:
+    """One image file with the robot name and viewpoint angle read from its path."""
+
+    path: Path
+    robot: str
+    angle_deg: float
+
+
+def pattern_regex(pattern: str) -> re.Pattern[str]:
+    """The regular expression for a path pattern with the fields ``{robot}`` and ``{angle}``."""
+    fields = _FIELD.findall(pattern)
+    if sorted(fields) != ["angle", "robot"]:
+        raise InputError(
+            f"--pattern {pattern!r} must contain {{robot}} and {{angle}} exactly once each",
+            hint="for example --pattern '{robot}/{angle}.png' or --pattern 'obj{robot}__{angle}.png'",
+        )
+    parts = []
+    pos = 0
+    for m in _FIELD.finditer(pattern):
+        parts.append(re.escape(pattern[pos : m.start()]))
+        parts.append(
+            r"(?P<robot>[^/]+?)" if m.group(1) == "robot" else r"(?P<angle>-?\d+(?:\.\d+)?)"
+        )
+        pos = m.end()
+    parts.append(re.escape(pattern[pos:]))
+    return re.compile("".join(parts) + r"\Z")
+
+
+def find_images(
+    src: Path, pattern: str, angles_deg: list[float] | None = None
+) -> list[SourceImage]:
+    """Images under ``src`` whose relative path matches ``pattern``, at the given angles if any.
+
+    Raises DataError when the folder does not exist, nothing matches, or two files give the same
+    robot and angle.
+    """
+    src = Path(src)
+    if not src.is_dir():
+        raise DataError(
+            f"image source {src} is not a folder", hint="give the folder that holds the images"
+        )
+    regex = pattern_regex(pattern)
+    found: dict[tuple[str, float], SourceImage] = {}
+    for path in sorted(p for p in src.rglob("*") if p.is_file()):
+        m = regex.match(path.relative_to(src).as_posix())
+        if not m:
+            continue
+        angle = float(m.group("angle")) % 360.0
+        key = (m.group("robot"), angle)
+        if key in found:
+            raise DataError(
+                f"two images for robot {key[0]!r} at {angle:g} degrees: {found[key].path} and {path}",
+                hint="keep one image per robot and angle, or narrow --pattern",
+            )
+        found[key] = SourceImage(path, key[0], angle)
+    images = list(found.values())
+    if not images:
+        raise DataError(
+            f"no image under {src} matches --pattern {pattern!r}",
+            hint="the pattern is matched against paths relative to the folder, e.g. 'R1/45.png' for '{robot}/{angle}.png'",
+        )
+    if angles_deg is not None:
+        wanted = {round(a, 6) for a in angles_deg}
+        images = [im for im in images if round(im.angle_deg, 6) in wanted]
+        if not images:
+            raise DataError(
+                f"images under {src} match the pattern but none is at the requested angles "
+                f"({', '.join(f'{a:g}' for a in angles_deg)})",
+                hint="check --angles against the angles in the file names",
+            )
+    return sorted(images, key=lambda im: (_natural_key(im.robot), im.angle_deg))
+
+
+def _natural_key(name: str) -> list:
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def load_robots_file(src: Path, robot_names: list[str]) -> list[RobotInfo]:
+    """Robot descriptions from ``src/robots.toml`` (optional) for the given robots, in that order.
+
+    The file has one table per robot: ``[robot.NAME]`` with optional ``label`` and
+    ``coil_view_deg`` (the viewpoint from which the coil side is seen); other keys are kept.
+    """
+    path = Path(src) / ROBOTS_FILE
+    tables: dict = {}
+    if path.is_file():
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+            raise DataError(
+                f"{path} is not valid TOML: {err}", hint="fix the syntax of the robots file"
+            ) from err
+        tables = data.get("robot", {})
+        if not isinstance(tables, dict):
+            raise DataError(f"{path}: 'robot' must be a table of [robot.NAME] tables")
+        unknown = sorted(set(tables) - set(robot_names))
+        if unknown:
+            log.warning("%s describes robots with no image: %s", path, ", ".join(unknown))
+    robots = []
+    for name in robot_names:
+        table = dict(tables.get(name, {}))
+        coil = table.pop("coil_view_deg", None)
+        if coil is not None and not isinstance(coil, (int, float)):
+            raise DataError(
+                f"{path}: robot.{name}.coil_view_deg must be a number of degrees, got {coil!r}"
+            )
+        label = str(table.pop("label", ""))
+        robots.append(RobotInfo(name, label, None if coil is None else float(coil) % 360.0, table))
+    return robots
+
+
+def read_image(path: Path):
+    """The image at ``path`` as a numpy array (any depth), or None when it is unreadable."""
+    import cv2  # imported here: finding files must not need OpenCV
+
+    try:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        return None
+    return image

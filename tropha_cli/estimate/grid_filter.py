@@ -1,0 +1,117 @@
+"""The grid Bayesian filter over (robot type, viewpoint) and its degree of belief.
+
+Paper section 3.2.2, with the equations its text lost (DESIGN.md, after Arulampalam et al. 2002):
+
+- initial:    w_0|0 = normalised likelihood of the first image against each state;
+- prediction: after moving ``s`` viewpoint steps around the receiver, each robot type's ring of
+  viewpoints is rolled by ``s`` and blurred by a circular motion kernel (the robot type never
+  changes); an exact move is the paper's Kronecker delta;
+- update:     w_k|k = w_k|k-1 * L(z_k | x) / sum(w_k|k-1 * L(z_k | x));
+- degree of belief (DoB) = largest posterior / second largest; accept when DoB >= threshold.
+
+filterpy's ``discrete_bayes`` is 1-D, so the prediction runs per robot type along its ring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.discrete_bayes import predict as _predict_ring
+from filterpy.discrete_bayes import update as _update
+
+DOB_THRESHOLD = 1.8  # paper, section 4 (Table 2)
+
+
+def motion_kernel(error_deg: float, spacing_deg: float, radius: int = 2) -> np.ndarray:
+    """A circular Gaussian kernel over viewpoint offsets -radius..radius for a move error (1 sigma).
+
+    error_deg = 0 gives the Kronecker delta (exact motion).
+    """
+    if error_deg < 0:
+        raise ValueError("the motion error must not be negative")
+    if error_deg == 0:
+        return np.array([1.0])
+    offsets = np.arange(-radius, radius + 1, dtype=np.float64)
+    sigma_views = error_deg / spacing_deg
+    kernel = np.exp(-0.5 * (offsets / sigma_views) ** 2)
+    return kernel / kernel.sum()
+
+
+def degree_of_belief(posterior: np.ndarray) -> float:
+    """Largest / second largest weight (inf when only one state has weight)."""
+    flat = np.sort(np.asarray(posterior, dtype=np.float64).ravel())
+    if flat.size < 2:
+        return float("inf")
+    best, second = flat[-1], flat[-2]
+    return float("inf") if second <= 0 else float(best / second)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The filter's best state after a step."""
+
+    robot: int
+    view: int
+    probability: float
+    degree_of_belief: float
+    accepted: bool
+
+
+class GridFilter:
+    """Discrete Bayes filter on an (n_robots, n_views) grid of (robot type, viewpoint) states."""
+
+    def __init__(
+        self,
+        n_robots: int,
+        n_views: int,
+        *,
+        threshold: float = DOB_THRESHOLD,
+        kernel: np.ndarray | None = None,
+    ) -> None:
+        if threshold < 1.0:
+            raise ValueError(f"the degree-of-belief threshold must be >= 1 (got {threshold:g})")
+        self.shape = (n_robots, n_views)
+        self.threshold = threshold
+        self.kernel = np.array([1.0]) if kernel is None else np.asarray(kernel, dtype=np.float64)
+        self.posterior: np.ndarray | None = None
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.posterior = None
+        self.steps = 0
+
+    def predict(self, step_views: int) -> np.ndarray:
+        """Prior after moving ``step_views`` viewpoints around the receiver (counter-clockwise > 0)."""
+        if self.posterior is None:
+            raise RuntimeError("predict() before the first update()")
+        prior = np.empty_like(self.posterior)
+        for r in range(self.shape[0]):
+            prior[r] = _predict_ring(self.posterior[r], step_views, self.kernel, mode="wrap")
+        self.posterior = prior / prior.sum()
+        return self.posterior
+
+    def update(self, likelihood: np.ndarray) -> Estimate:
+        """Fuse one image's likelihood (n_robots, n_views); the first call initialises the filter."""
+        lik = np.asarray(likelihood, dtype=np.float64)
+        if lik.shape != self.shape:
+            raise ValueError(f"likelihood shape {lik.shape} does not match the grid {self.shape}")
+        if np.any(lik < 0) or not np.all(np.isfinite(lik)) or lik.sum() <= 0:
+            raise ValueError("the likelihood must be finite, non-negative and not all zero")
+        if self.posterior is None:
+            self.posterior = lik / lik.sum()  # w_0|0: the normalised similarity of the first image
+        else:
+            self.posterior = np.asarray(_update(lik.ravel(), self.posterior.ravel())).reshape(
+                self.shape
+            )
+        self.steps += 1
+        return self.estimate()
+
+    def estimate(self) -> Estimate:
+        """The most probable state, its probability, the degree of belief and the acceptance."""
+        if self.posterior is None:
+            raise RuntimeError("estimate() before the first update()")
+        flat = int(np.argmax(self.posterior))
+        robot, view = divmod(flat, self.shape[1])
+        dob = degree_of_belief(self.posterior)
+        return Estimate(robot, view, float(self.posterior.flat[flat]), dob, dob >= self.threshold)

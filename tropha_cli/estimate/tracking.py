@@ -1,0 +1,72 @@
+"""Tracking a receiver over several views: the grid filter fed one image per viewpoint step."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter
+
+
+@dataclass(frozen=True)
+class TrackStep:
+    """The filter's estimate after one image (step counts from 1)."""
+
+    step: int
+    robot: int
+    view: int
+    probability: float
+    degree_of_belief: float
+    accepted: bool
+
+
+def step_in_views(step_deg: float, spacing_deg: float) -> int:
+    """The move between images in bank viewpoints; ValueError unless a whole number of them."""
+    steps = step_deg / spacing_deg
+    if abs(steps - round(steps)) > 1e-6:
+        raise ValueError(
+            f"a step of {step_deg:g} degrees is not a whole number of bank viewpoints ({spacing_deg:g} apart)"
+        )
+    return int(round(steps))
+
+
+def track(
+    likelihoods: Iterable[np.ndarray | None],
+    step_views: int,
+    *,
+    threshold: float = DOB_THRESHOLD,
+    kernel: np.ndarray | None = None,
+    stop_when_accepted: bool = True,
+) -> list[TrackStep]:
+    """Fuse the likelihoods of images taken ``step_views`` viewpoints apart; one TrackStep each.
+
+    ``None`` stands for a step without a usable image: the filter predicts the move and carries
+    its belief on, with no update (a lost frame must not end the search).
+
+    With ``stop_when_accepted`` the trace ends at the first step whose degree of belief reaches the
+    threshold, as the robot would stop moving around the receiver there.
+    """
+    trace: list[TrackStep] = []
+    grid: GridFilter | None = None
+    pending_views = 0  # moves made since the last image
+    for step, lik in enumerate(likelihoods, start=1):
+        if lik is None:
+            pending_views += step_views
+            continue
+        lik = np.asarray(lik, dtype=np.float64)
+        if grid is None:
+            grid = GridFilter(*lik.shape, threshold=threshold, kernel=kernel)
+        else:
+            grid.predict(pending_views + step_views)
+        pending_views = 0
+        est = grid.update(lik)
+        trace.append(
+            TrackStep(
+                step, est.robot, est.view, est.probability, est.degree_of_belief, est.accepted
+            )
+        )
+        if est.accepted and stop_when_accepted:
+            break
+    return trace
