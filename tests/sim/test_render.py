@@ -1,0 +1,323 @@
+"""The scene renderer: ground truth against OpenCV's detectors, determinism, conventions."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from tropha_cli.sim.render import (
+    Marker,
+    RobotModel,
+    Scene,
+    camera_pose_for_view,
+    pose_matrix,
+    render,
+    render_view,
+)
+from tropha_cli.vision.camera import CameraModel
+
+# Barrel distortion of a typical small wide-angle webcam (k1, k2, p1, p2, k3).
+DIST = (-0.28, 0.09, 0.0012, -0.0008, -0.01)
+SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+# Marker frame of a board on a face seen from outside: x along the face's u, y along v, z inward.
+COLS, ROWS = 7, 6
+
+
+@pytest.fixture(scope="module")
+def camera() -> CameraModel:
+    return CameraModel.from_fov(640, 480, 520.0, dist_coeffs=DIST)
+
+
+@pytest.fixture(scope="module")
+def pinhole() -> CameraModel:
+    return CameraModel.from_fov(640, 480, 520.0)
+
+
+def with_board(robot: RobotModel, side: str, fill: float = 0.85) -> RobotModel:
+    """The robot with a 7 x 6 chessboard as large as fits the side (10 x 9 squares with margin)."""
+    index, clear_h = robot.sides[side]
+    width_m = float(robot.faces[index].polygon_st_m[:, 0].max())
+    marker = Marker.chessboard(COLS, ROWS, fill * min(width_m / (COLS + 3), clear_h / (ROWS + 3)))
+    return robot.with_marker(marker, robot.board_pose(marker, side))
+
+
+def detect_chessboard(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    found, corners = cv2.findChessboardCorners(gray, pattern)
+    if not found:
+        return None
+    # Half window 3: the boards here have squares >= 10 px; a window reaching the next corner
+    # would bias the result.
+    corners = cv2.cornerSubPix(gray, corners, (3, 3), (-1, -1), SUBPIX)
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def robot_with_board() -> RobotModel:
+    return with_board(RobotModel.procedural("R1", 6), "right")
+
+
+def test_pose_matrix_builds_homogeneous_transform() -> None:
+    rot = cv2.Rodrigues(np.array([0.1, -0.2, 0.3]))[0]
+    m = pose_matrix(rot, np.array([1.0, 2.0, 3.0]))
+    assert m.shape == (4, 4)
+    np.testing.assert_allclose(m[:3, :3], rot)
+    np.testing.assert_allclose(m @ [0, 0, 0, 1], [1, 2, 3, 1])
+    with pytest.raises(ValueError):
+        pose_matrix(np.eye(3), np.zeros(2))
+
+
+def test_distortion_map_inverts_project_points(camera: CameraModel) -> None:
+    """Rendered content sits where projectPoints puts it: the map is its inverse to < 0.05 px."""
+    from tropha_cli.sim.render import _camera_view
+
+    view = _camera_view(camera)
+    assert view.maps_linear is not None
+    map_x, map_y = cv2.convertMaps(*view.maps_linear, cv2.CV_32FC1)
+    rng = np.random.default_rng(7)
+    # Points across the whole field of view, corners included, 0.3..3 m away.
+    ray = np.stack(
+        [rng.uniform(-0.6, 0.6, 500), rng.uniform(-0.45, 0.45, 500), np.ones(500)], axis=1
+    )
+    points = ray * rng.uniform(0.3, 3.0, (500, 1))
+    px, _ = cv2.projectPoints(
+        points, np.zeros(3), np.zeros(3), camera.camera_matrix, camera.dist_coeffs
+    )
+    px = px.reshape(-1, 2)
+    w, h = camera.image_size
+    keep = (px[:, 0] >= 0) & (px[:, 0] <= w - 1) & (px[:, 1] >= 0) & (px[:, 1] <= h - 1)
+    assert keep.sum() > 300
+    px, points = px[keep], points[keep]
+    sampled = np.stack(
+        [
+            cv2.remap(
+                m, px[:, :1].astype(np.float32), px[:, 1:].astype(np.float32), cv2.INTER_LINEAR
+            ).ravel()
+            for m in (map_x, map_y)
+        ],
+        axis=1,
+    )
+    canvas = points @ view.canvas_matrix.T
+    expected = canvas[:, :2] / canvas[:, 2:]
+    # convertMaps' fixed-point maps store 1/32 px: up to 1/64 px rounding, plus interpolation.
+    assert np.abs(sampled - expected).max() < 0.05
+
+
+@pytest.mark.parametrize(
+    "angle_deg, distance_m", [(0.0, 0.6), (25.0, 0.55), (-35.0, 0.6), (10.0, 0.9)]
+)
+def test_chessboard_truth_matches_detection_with_distortion(
+    robot_with_board: RobotModel, camera: CameraModel, angle_deg: float, distance_m: float
+) -> None:
+    image, truth = render_view(robot_with_board, angle_deg, camera, distance_m=distance_m)
+    marker = truth.markers[0]
+    assert marker.visible
+    found = detect_chessboard(image, marker.marker.pattern_size)
+    assert found is not None, "chessboard not detected"
+    err = np.linalg.norm(found - marker.corners_px, axis=1)
+    assert err.max() < 0.3
+    assert err.mean() < 0.12
+
+
+@pytest.mark.parametrize("roll_deg", [90.0, 180.0, 270.0])
+def test_chessboard_first_corner_is_view_independent(
+    robot_with_board: RobotModel, camera: CameraModel, roll_deg: float
+) -> None:
+    """Rolling the camera about its axis does not change which corner OpenCV reports first."""
+    pose = camera_pose_for_view(5.0, 0.55)
+    roll = np.eye(4)
+    roll[:3, :3] = cv2.Rodrigues(np.array([0.0, 0.0, math.radians(roll_deg)]))[0]
+    scene = Scene([(robot_with_board, np.eye(4))])
+    image, truth = render(scene, camera, pose @ roll)
+    found = detect_chessboard(image, truth.markers[0].marker.pattern_size)
+    assert found is not None
+    assert np.linalg.norm(found - truth.markers[0].corners_px, axis=1).max() < 0.3
+
+
+def test_pnp_on_detected_corners_recovers_marker_pose(
+    robot_with_board: RobotModel, camera: CameraModel
+) -> None:
+    image, truth = render_view(robot_with_board, 15.0, camera, distance_m=0.6)
+    marker = truth.markers[0]
+    found = detect_chessboard(image, marker.marker.pattern_size)
+    assert found is not None
+    ok, rvec, tvec = cv2.solvePnP(
+        marker.marker.object_points_m, found, camera.camera_matrix, camera.dist_coeffs
+    )
+    assert ok
+    np.testing.assert_allclose(tvec.ravel(), marker.T_camera_marker[:3, 3], atol=2e-3)
+    rot = cv2.Rodrigues(rvec)[0]
+    angle = np.degrees(
+        np.arccos(np.clip((np.trace(rot.T @ marker.T_camera_marker[:3, :3]) - 1) / 2, -1, 1))
+    )
+    assert angle < 0.5
+
+
+def test_charuco_truth_matches_detection(camera: CameraModel) -> None:
+    robot = RobotModel.procedural("R2", 14)
+    index, clear_h = robot.sides["right"]
+    width_m = float(robot.faces[index].polygon_st_m[:, 0].max())
+    # 5 x 4 squares plus half a square of margin on each side.
+    square = 0.85 * min(width_m / 6, clear_h / 5)
+    marker = Marker.charuco(5, 4, square, 0.7 * square)
+    robot = robot.with_marker(marker, robot.board_pose(marker, "right"))
+    image, truth = render_view(robot, 10.0, camera, distance_m=0.55)
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    detector = cv2.aruco.CharucoDetector(marker.board)  # type: ignore[arg-type]
+    corners, ids, _, _ = detector.detectBoard(gray)
+    assert ids is not None and len(ids) >= 8
+    expected = truth.markers[0].corners_px[ids.ravel()]
+    err = np.linalg.norm(corners.reshape(-1, 2) - expected, axis=1)
+    assert err.max() < 0.3
+    assert marker.object_points_m.shape == (12, 3)
+    np.testing.assert_allclose(marker.object_points_m[0], [square, square, 0.0])
+
+
+def test_render_is_deterministic_for_a_seed(
+    robot_with_board: RobotModel, camera: CameraModel
+) -> None:
+    a, truth_a = render_view(robot_with_board, 30.0, camera, seed=4, blur_px=0.8, noise_sigma=3.0)
+    b, truth_b = render_view(robot_with_board, 30.0, camera, seed=4, blur_px=0.8, noise_sigma=3.0)
+    c, _ = render_view(robot_with_board, 30.0, camera, seed=5, blur_px=0.8, noise_sigma=3.0)
+    assert a.shape == (480, 640, 3) and a.dtype == np.uint8
+    assert np.array_equal(a, b)
+    np.testing.assert_array_equal(truth_a.markers[0].corners_px, truth_b.markers[0].corners_px)
+    assert not np.array_equal(a, c)
+    # The noise has the requested strength: seeds differ by two independent noise draws.
+    diff = a.astype(np.float64) - c.astype(np.float64)
+    assert 3.0 < diff.std() < 5.5
+
+
+def test_procedural_robots_are_seeded(pinhole: CameraModel) -> None:
+    a1, truth_a = render_view(RobotModel.procedural("A", 11), 45.0, pinhole)
+    a2, _ = render_view(RobotModel.procedural("A", 11), 45.0, pinhole)
+    b, truth_b = render_view(RobotModel.procedural("A", 12), 45.0, pinhole)
+    assert np.array_equal(a1, a2)
+    robots = (truth_a.labels == 0) | (truth_b.labels == 0)
+    assert np.abs(a1.astype(int) - b.astype(int))[robots].mean() > 20
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_procedural_robot_dimensions(seed: int) -> None:
+    robot = RobotModel.procedural(f"R{seed}", seed)
+    length, width, height = robot.size_m
+    assert 0.3 <= length <= 0.6
+    assert 0.15 <= width <= 0.5
+    assert 0.1 <= height <= 0.6
+    z = np.concatenate([f.vertices_m[:, 2] for f in robot.faces])
+    assert z.min() >= -1e-9  # nothing below the floor
+    assert z.max() == pytest.approx(height)
+
+
+def test_camera_pose_for_view_follows_the_bank_convention() -> None:
+    for angle in (0.0, 45.0, 90.0, 200.0):
+        pose = camera_pose_for_view(angle, 1.2, height_m=0.3, target_height_m=0.1)
+        a = math.radians(angle)
+        np.testing.assert_allclose(
+            pose[:3, 3], [1.2 * math.sin(a), -1.2 * math.cos(a), 0.3], atol=1e-12
+        )
+        rot = pose[:3, :3]
+        np.testing.assert_allclose(rot.T @ rot, np.eye(3), atol=1e-12)
+        assert np.linalg.det(rot) == pytest.approx(1.0)
+        # The optical axis (z) points at the target; image x is horizontal, image y points down.
+        to_target = np.array([0.0, 0.0, 0.1]) - pose[:3, 3]
+        np.testing.assert_allclose(rot[:, 2], to_target / np.linalg.norm(to_target), atol=1e-12)
+        assert abs(rot[2, 0]) < 1e-12 and rot[2, 1] < 0
+
+
+def test_angle_90_sees_the_front_and_0_the_right_side(pinhole: CameraModel) -> None:
+    robot = with_board(with_board(RobotModel.procedural("R3", 21), "front"), "right")
+    seen = {}
+    for angle in (0.0, 90.0, 180.0, 270.0):
+        _, truth = render_view(robot, angle, pinhole)
+        seen[angle] = [m.visible for m in truth.markers]
+        assert (truth.labels == 0).sum() > 2000  # the robot is in view
+    assert seen[90.0] == [True, False]
+    assert seen[0.0] == [False, True]
+    assert seen[180.0] == [False, False]
+    assert seen[270.0] == [False, False]
+
+
+def test_occluded_marker_is_not_visible(robot_with_board: RobotModel, pinhole: CameraModel) -> None:
+    pose = camera_pose_for_view(0.0, 1.2)
+    alone = Scene([(robot_with_board, np.eye(4))])
+    _, truth = render(alone, pinhole, pose)
+    assert truth.markers[0].visible
+    # A second robot half-way between the camera and the board hides it.
+    blocker = pose_matrix(np.eye(3), np.array([0.0, -0.6, 0.0]))
+    blocked = Scene([(robot_with_board, np.eye(4)), (RobotModel.procedural("B", 2), blocker)])
+    _, truth = render(blocked, pinhole, pose)
+    assert not truth.markers[0].visible
+    assert truth.markers[0].corners_visible.sum() < truth.markers[0].corners_visible.size
+    assert (truth.labels == 1).sum() > (truth.labels == 0).sum()
+
+
+def _robot_pixels_mirrored(
+    robot: RobotModel, camera: CameraModel, angle: float
+) -> tuple[float, float]:
+    """Mean grey difference between view a and mirrored view 180 - a, and the mask agreement."""
+    # A light in the x-z plane is its own mirror image, so shading stays mirror-consistent.
+    light = (0.5, 0.0, 1.0)
+    views = []
+    for a in (angle, 180.0 - angle):
+        scene = Scene([(robot, np.eye(4))], floor=False, light_dir=light)
+        image, truth = render(scene, camera, camera_pose_for_view(a, 1.0))
+        views.append((image, truth.labels == 0))
+    (img_a, mask_a), (img_b, mask_b) = views
+    img_a, mask_a = img_a[:, ::-1], mask_a[:, ::-1]
+    both = mask_a & mask_b
+    agreement = both.sum() / max(1, (mask_a | mask_b).sum())
+    diff = np.abs(img_a.astype(np.float64) - img_b.astype(np.float64))[both].mean()
+    return float(diff), float(agreement)
+
+
+def test_symmetric_robot_views_are_mirror_images(pinhole: CameraModel) -> None:
+    """Mirror symmetry across x-z maps viewpoint a to 180 - a and flips the image left-right."""
+    symmetric = RobotModel.procedural("S", 8, symmetric=True)
+    asymmetric = RobotModel.procedural("A", 8)
+    for angle in (20.0, 60.0):
+        diff, agreement = _robot_pixels_mirrored(symmetric, pinhole, angle)
+        assert agreement > 0.98
+        assert diff < 4.0
+    diff_asym, _ = _robot_pixels_mirrored(asymmetric, pinhole, 20.0)
+    assert diff_asym > 4 * max(diff, 1.0)
+
+
+def test_plain_robots_have_few_features(pinhole: CameraModel) -> None:
+    sift = cv2.SIFT_create()  # type: ignore[attr-defined]
+    counts = {}
+    for plain in (False, True):
+        image, _ = render_view(
+            RobotModel.procedural("P", 4, plain=plain), 30.0, pinhole, distance_m=0.9
+        )
+        counts[plain] = len(sift.detect(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None))
+    assert counts[False] > 150
+    assert counts[True] < counts[False] / 3
+
+
+def test_near_plane_clipping_and_looking_away(pinhole: CameraModel) -> None:
+    robot = RobotModel.procedural("C", 1)
+    # Camera inside the robot's bounding box area, at floor level looking across it.
+    pose = camera_pose_for_view(0.0, 0.05, height_m=0.06, target_height_m=0.06)
+    image, truth = render(Scene([(robot, np.eye(4))]), pinhole, pose)
+    assert image.shape == (480, 640, 3)
+    # Looking straight away from the robot: only floor and backdrop.
+    away = camera_pose_for_view(0.0, 1.2) @ pose_matrix(
+        cv2.Rodrigues(np.array([0.0, math.pi, 0.0]))[0], np.zeros(3)
+    )
+    _, truth = render(Scene([(robot, np.eye(4))]), pinhole, away)
+    assert (truth.labels == 0).sum() == 0
+
+
+def test_marker_validation() -> None:
+    with pytest.raises(ValueError, match="ambiguous"):
+        Marker.chessboard(6, 6, 0.02)
+    with pytest.raises(ValueError):
+        Marker.charuco(5, 4, 0.02, 0.03)
+    board = Marker.chessboard(COLS, ROWS, 0.02)
+    assert board.object_points_m.shape == (COLS * ROWS, 3)
+    np.testing.assert_allclose(board.object_points_m[1], [0.02, 0.0, 0.0])
+    np.testing.assert_allclose(board.object_points_m[COLS], [0.0, 0.02, 0.0])
