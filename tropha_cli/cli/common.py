@@ -65,3 +65,9 @@ def parse_angles(text: str, option: str) -> list[float]:
         if v not in wrapped:
             wrapped.append(v)
     return wrapped
+
+
+def progress_bar(length: int, label: str) -> Any:
+    """A click progress bar on stderr (stdout stays clean for --json); use as a context manager."""
+    make: Any = click.progressbar  # click's overloads confuse mypy about the return type
+    return make(length=length, label=label, file=click.get_text_stream("stderr"))

@@ -1,0 +1,518 @@
+"""``tropha bank``: build an image bank of receiver robots, inspect it, query, track and evaluate."""
+
+from __future__ import annotations
+
+import csv
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import click
+
+from tropha_cli.cli.common import echo_json, parse_angles, progress_bar
+from tropha_cli.errors import DataError, InputError
+
+THRESHOLD_HELP = (
+    "Degree of belief (largest / second-largest posterior) to accept an estimate; paper: 1.8."
+)
+MOTION_HELP = "Standard deviation of a move around the receiver, degrees (0 = exact moves)."
+
+
+def _check_threshold(value: float) -> float:
+    if value < 1.0:
+        raise InputError(
+            f"--threshold {value:g} is below 1",
+            hint="the degree of belief is a ratio largest/second-largest >= 1; the paper uses 1.8",
+        )
+    return value
+
+
+def _load(bank_path: Path):
+    from tropha_cli.bank.store import load_bank
+
+    return load_bank(bank_path)
+
+
+def _read_query(path: Path):
+    from tropha_cli.bank.source import read_image
+
+    image = read_image(path)
+    if image is None:
+        raise DataError(f"{path} is not a readable image", hint="give a PNG, JPEG or TIFF file")
+    return image
+
+
+def _kernel(motion_error_deg: float, spacing_deg: float):
+    from tropha_cli.estimate.grid_filter import motion_kernel
+
+    if motion_error_deg < 0:
+        raise InputError(
+            f"--motion-error-deg {motion_error_deg:g} is negative", hint="give 0 for exact moves"
+        )
+    return motion_kernel(motion_error_deg, spacing_deg)
+
+
+def _step_views(step_deg: float, spacing_deg: float) -> int:
+    from tropha_cli.estimate.tracking import step_in_views
+
+    try:
+        return step_in_views(step_deg, spacing_deg)
+    except ValueError as err:
+        raise InputError(
+            f"--step-deg: {err}", hint=f"use a multiple of {spacing_deg:g} degrees"
+        ) from err
+
+
+@click.group()
+def bank() -> None:
+    """Image bank of receiver robots: which robot is it, seen from which viewpoint?
+
+    \b
+    A bank holds features of each robot type seen from evenly spaced viewpoints (angle 0 = the
+    robot's right side, counter-clockwise seen from above, 90 = its front).
+    """
+
+
+@bank.command()
+@click.argument("src", type=click.Path(path_type=Path))
+@click.option(
+    "-o", "--output", type=click.Path(path_type=Path), required=True, help="Bank file to write."
+)
+@click.option(
+    "--pattern",
+    default="{robot}/{angle}.png",
+    show_default=True,
+    help="Image paths relative to SRC, with the fields {robot} and {angle} (degrees).",
+)
+@click.option(
+    "--angles",
+    default=None,
+    help="Viewpoints to keep, start:stop:step degrees [default: all found].",
+)
+@click.option(
+    "--detector",
+    type=click.Choice(["sift", "orb"]),
+    default="sift",
+    show_default=True,
+    help="Feature detector: SIFT (accurate) or ORB (fast, binary).",
+)
+@click.option(
+    "--max-features",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Features per image, strongest first (0 = no limit; ORB uses 500).",
+)
+@click.option(
+    "--min-features",
+    type=click.IntRange(min=4),
+    default=5,
+    show_default=True,
+    help="Fewer features in a bank image is an error.",
+)
+def build(
+    src: Path,
+    output: Path,
+    pattern: str,
+    angles: str | None,
+    detector: str,
+    max_features: int,
+    min_features: int,
+) -> None:
+    """Build a bank from the images under SRC.
+
+    \b
+    Robot descriptions come from SRC/robots.toml when it exists:
+      [robot.R1]
+      label = "vacuum robot"
+      coil_view_deg = 90      # viewpoint from which the coil side is seen
+    Examples:
+      tropha bank build demo/ -o demo.bank
+      tropha bank build coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:45 -o coil.bank
+    """
+    from tropha_cli.bank.build import ViewImage, build_bank
+    from tropha_cli.bank.features import DetectorConfig
+    from tropha_cli.bank.model import check_even_spacing
+    from tropha_cli.bank.source import find_images, load_robots_file, read_image
+    from tropha_cli.bank.store import save_bank
+
+    wanted = parse_angles(angles, "--angles") if angles else None
+    images = find_images(src, pattern, wanted)
+    view_angles = sorted(wanted if wanted else {im.angle_deg for im in images})
+    try:
+        check_even_spacing(view_angles)
+    except ValueError as err:
+        raise InputError(
+            f"{err} in {src}", hint="choose evenly spaced viewpoints with --angles, e.g. 0:360:45"
+        ) from err
+    names = list(dict.fromkeys(im.robot for im in images))
+    robots = load_robots_file(src, names)
+    config = DetectorConfig(name=detector, max_features=max_features)
+    views = (ViewImage(im.robot, im.angle_deg, read_image(im.path), str(im.path)) for im in images)
+    created = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    with progress_bar(len(images), "Extracting features") as bar:
+        result = build_bank(
+            views,
+            robots,
+            view_angles,
+            config,
+            min_features=min_features,
+            created=created,
+            progress=lambda _v: bar.update(1),
+        )
+    save_bank(result, output)
+    click.echo(
+        f"Wrote {output}: {result.n_robots} robots x {result.n_views} viewpoints, "
+        f"{len(result.entries)} images, {sum(len(e.features) for e in result.entries)} features ({detector})."
+    )
+
+
+@bank.command()
+@click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
+def info(bank_file: Path, as_json: bool) -> None:
+    """Show the robots x viewpoints of a bank with their feature counts."""
+    from tropha_cli.bank.store import VERSION
+
+    b = _load(bank_file)
+    counts = b.feature_counts()
+    if as_json:
+        echo_json(
+            {
+                "version": VERSION,
+                "created": b.created,
+                "detector": b.detector.to_dict(),
+                "image_size": list(b.image_size),
+                "angles_deg": b.angles_deg,
+                "robots": [
+                    {
+                        "name": r.name,
+                        "label": r.label,
+                        "coil_view_deg": r.coil_view_deg,
+                        "features": [int(c) if c >= 0 else None for c in counts[i]],
+                    }
+                    for i, r in enumerate(b.robots)
+                ],
+            }
+        )
+        return
+    click.echo(
+        f"{bank_file}: bank format {VERSION}, {b.detector.name} features, created {b.created or '?'}"
+    )
+    click.echo(
+        f"{b.n_robots} robots x {b.n_views} viewpoints ({b.view_spacing_deg:g} deg apart); "
+        "features per image (- = missing):"
+    )
+    width = max(5, *(len(r.name) for r in b.robots))
+    click.echo(" " * width + "".join(f"{a:>7g}" for a in b.angles_deg) + "   coil view")
+    for i, r in enumerate(b.robots):
+        cells = "".join(f"{c:>7d}" if c >= 0 else f"{'-':>7}" for c in counts[i])
+        coil = f"{r.coil_view_deg:g}" if r.coil_view_deg is not None else "?"
+        click.echo(f"{r.name:<{width}}{cells}   {coil}")
+
+
+def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
+    rows = []
+    for r, robot in enumerate(b.robots):
+        for v, angle in enumerate(b.angles_deg):
+            rows.append(
+                {
+                    "robot": robot.name,
+                    "view_deg": angle,
+                    "inliers": int(scores.inliers[r, v]),
+                    "verified": bool(scores.verified[r, v]),
+                    "likelihood": float(likelihood[r, v]),
+                    "probability": float(posterior[r, v]),
+                }
+            )
+    return rows
+
+
+@bank.command()
+@click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
+@click.argument("image", type=click.Path(path_type=Path))
+@click.option(
+    "--top", type=click.IntRange(min=1), default=5, show_default=True, help="States to show."
+)
+@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
+@click.option(
+    "--exhaustive", is_flag=True, help="Verify every bank image (the paper's method; slower)."
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON with every state.")
+def query(
+    bank_file: Path, image: Path, top: int, threshold: float, exhaustive: bool, as_json: bool
+) -> None:
+    """Score one camera IMAGE against every bank state.
+
+    The score is the number of RANSAC homography inliers (5 px) among FLANN matches that pass
+    the ratio test; the likelihood is inliers + 1, the probability its normalisation, and the
+    degree of belief the ratio of the two most probable states.
+    """
+    from tropha_cli.bank.features import FeatureExtractor
+    from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
+    from tropha_cli.estimate.grid_filter import GridFilter
+
+    _check_threshold(threshold)
+    b = _load(bank_file)
+    pixels = _read_query(image)
+    feats = FeatureExtractor(b.detector).extract(pixels)
+    matcher = BankMatcher(b)
+    scores = matcher.score_exhaustive(feats) if exhaustive else matcher.score(feats)
+    lik = likelihood_from_similarity(scores.similarity)
+    grid = GridFilter(b.n_robots, b.n_views, threshold=threshold)
+    est = grid.update(lik)
+    assert grid.posterior is not None
+    rows = sorted(_state_rows(b, scores, lik, grid.posterior), key=lambda row: -row["probability"])
+    if as_json:
+        echo_json(
+            {
+                "image": str(image),
+                "features": scores.n_features,
+                "top": rows[:top],
+                "degree_of_belief": est.degree_of_belief,
+                "threshold": threshold,
+                "accepted": est.accepted,
+                "states": rows,
+            }
+        )
+        return
+    click.echo(f"{image}: {scores.n_features} features")
+    click.echo(f"{'rank':>4}  {'robot':<12}{'view':>6}{'inliers':>9}{'prob':>8}")
+    for i, row in enumerate(rows[:top], start=1):
+        click.echo(
+            f"{i:>4}  {row['robot']:<12}{row['view_deg']:>6g}{row['inliers']:>9d}{row['probability']:>8.3f}"
+        )
+    verdict = "accepted" if est.accepted else "not accepted: move to the next viewpoint"
+    click.echo(f"degree of belief {est.degree_of_belief:.3f} (threshold {threshold:g}): {verdict}")
+
+
+@bank.command()
+@click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
+@click.argument("images", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--step-deg",
+    type=float,
+    default=45.0,
+    show_default=True,
+    help="Move around the receiver between images, degrees counter-clockwise (negative = clockwise).",
+)
+@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
+@click.option("--motion-error-deg", type=float, default=10.0, show_default=True, help=MOTION_HELP)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
+def track(
+    bank_file: Path,
+    images: tuple[Path, ...],
+    step_deg: float,
+    threshold: float,
+    motion_error_deg: float,
+    as_json: bool,
+) -> None:
+    """Fuse IMAGES taken one viewpoint step apart with the grid Bayesian filter.
+
+    Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
+    whether it is accepted. All images are used; the first accepted step is reported.
+    """
+    from tropha_cli.bank.features import FeatureExtractor
+    from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
+    from tropha_cli.estimate.tracking import track as run_track
+
+    _check_threshold(threshold)
+    b = _load(bank_file)
+    steps = _step_views(step_deg, b.view_spacing_deg)
+    kernel = _kernel(motion_error_deg, b.view_spacing_deg)
+    extractor = FeatureExtractor(b.detector)
+    matcher = BankMatcher(b)
+    liks = [
+        likelihood_from_similarity(matcher.score(extractor.extract(_read_query(p))).similarity)
+        for p in images
+    ]
+    trace = run_track(liks, steps, threshold=threshold, kernel=kernel, stop_when_accepted=False)
+    accepted_at = next((s.step for s in trace if s.accepted), None)
+    rows = [
+        {
+            "step": s.step,
+            "image": str(images[s.step - 1]),
+            "robot": b.robots[s.robot].name,
+            "view_deg": b.angles_deg[s.view],
+            "probability": s.probability,
+            "degree_of_belief": s.degree_of_belief,
+            "accepted": s.accepted,
+        }
+        for s in trace
+    ]
+    if as_json:
+        echo_json(
+            {
+                "steps": rows,
+                "accepted_at_step": accepted_at,
+                "threshold": threshold,
+                "final": rows[-1],
+            }
+        )
+        return
+    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  image")
+    for row in rows:
+        estimate = f"{row['robot']} / {row['view_deg']:g} deg"
+        click.echo(
+            f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}  "
+            f"{'yes' if row['accepted'] else 'no':<8}  {row['image']}"
+        )
+    if accepted_at is None:
+        click.echo(f"No estimate reached a degree of belief of {threshold:g}: take more views.")
+    else:
+        final = rows[accepted_at - 1]
+        click.echo(
+            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg."
+        )
+
+
+@bank.command(name="eval")
+@click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
+@click.argument("query_src", type=click.Path(path_type=Path))
+@click.option(
+    "--pattern",
+    default="{robot}/{angle}.png",
+    show_default=True,
+    help="Query image paths, as for build.",
+)
+@click.option(
+    "--angles", default=None, help="Query angles, start:stop:step degrees [default: all]."
+)
+@click.option(
+    "--max-steps",
+    type=click.IntRange(min=1),
+    default=3,
+    show_default=True,
+    help="Images fused at most per tracked query.",
+)
+@click.option(
+    "--step-deg",
+    type=float,
+    default=45.0,
+    show_default=True,
+    help="Move between tracked images, degrees.",
+)
+@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
+@click.option("--motion-error-deg", type=float, default=10.0, show_default=True, help=MOTION_HELP)
+@click.option(
+    "--exhaustive", is_flag=True, help="Verify every bank image (the paper's method; slower)."
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Write one row per query.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
+def eval_(
+    bank_file: Path,
+    query_src: Path,
+    pattern: str,
+    angles: str | None,
+    max_steps: int,
+    step_deg: float,
+    threshold: float,
+    motion_error_deg: float,
+    exhaustive: bool,
+    csv_path: Path | None,
+    as_json: bool,
+) -> None:
+    """Evaluate a bank on labelled images: single view, tracking, and query time.
+
+    \b
+    Every image under QUERY_SRC whose robot is in the bank is a query. Single view: the best
+    state against the truth (the bank viewpoint nearest the image's angle). Tracking: from each
+    image, fuse the images at angle + k * step-deg until the degree of belief reaches the
+    threshold or max-steps images were used.
+      tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:15
+    """
+    from tropha_cli.atomic import atomic_write
+    from tropha_cli.bank.evaluate import (
+        EvalConfig,
+        LabelledImage,
+        evaluate,
+        outcome_rows,
+        summarise,
+    )
+    from tropha_cli.bank.source import find_images, read_image
+
+    _check_threshold(threshold)
+    b = _load(bank_file)
+    _step_views(step_deg, b.view_spacing_deg)
+    images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
+    queries = []
+    for im in images:
+        robot = b.robot_index(im.robot)
+        if robot is None:
+            continue
+        pixels = read_image(im.path)
+        if pixels is None:
+            click.echo(f"Warning: skipping {im.path}: not a readable image", err=True)
+            continue
+        queries.append(LabelledImage(robot, im.angle_deg, pixels, str(im.path)))
+    if not queries:
+        raise DataError(
+            f"no image under {query_src} shows a robot of the bank {bank_file}",
+            hint="robot names in the query paths must match the bank's (see 'tropha bank info')",
+        )
+    config = EvalConfig(
+        step_deg=step_deg,
+        max_steps=max_steps,
+        threshold=threshold,
+        kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
+        exhaustive=exhaustive,
+    )
+    with progress_bar(len(queries), "Scoring queries") as bar:
+        done = [0]
+
+        def advance(n: int) -> None:
+            bar.update(n - done[0])
+            done[0] = n
+
+        outcomes = evaluate(b, queries, config, progress=advance)
+    summary = summarise(outcomes, len(b.entries))
+    if csv_path:
+        rows = outcome_rows(outcomes)
+        with atomic_write(csv_path, "w") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    if as_json:
+        echo_json(summary)
+        return
+    _print_summary(summary, outcomes, max_steps)
+
+
+def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
+    from collections import Counter
+
+    sv, tr, tm = summary["single_view"], summary["tracking"], summary["timing"]
+    click.echo(f"{summary['queries']} queries against {summary['bank_images']} bank images")
+    click.echo(
+        f"single view : type {sv['type_accuracy']:.3f}   type+view {sv['view_accuracy']:.3f}"
+    )
+    click.echo(
+        f"tracking    : {tr['accuracy']:.3f} (on bank viewpoints {tr['on_grid_accuracy']:.3f}), "
+        f"mean {tr['mean_steps']:.2f} of at most {max_steps} images"
+    )
+    click.echo(
+        f"query time  : median {tm['query_ms_median']:.1f} ms, p95 {tm['query_ms_p95']:.1f} ms"
+    )
+    wrong_type = Counter((o.robot_true, o.single_robot) for o in outcomes if not o.type_correct)
+    wrong_view = Counter(
+        (o.robot_true, ((o.single_view_deg - o.view_true_deg + 180) % 360) - 180)
+        for o in outcomes
+        if o.type_correct and not o.view_correct
+    )
+    if wrong_type:
+        click.echo(
+            "most confused types (true -> estimated): "
+            + ", ".join(f"{t}->{e} x{n}" for (t, e), n in wrong_type.most_common(5))
+        )
+    if wrong_view:
+        offsets = Counter(off for (_r, off), n in wrong_view.items() for _ in range(n))
+        click.echo(
+            "viewpoint errors of right types (offset deg x count): "
+            + ", ".join(f"{off:+g} x{n}" for off, n in sorted(offsets.items()))
+        )
