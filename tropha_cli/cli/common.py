@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -69,5 +70,4 @@ def parse_angles(text: str, option: str) -> list[float]:
 
 def progress_bar(length: int, label: str) -> Any:
     """A click progress bar on stderr (stdout stays clean for --json); use as a context manager."""
-    make: Any = click.progressbar  # click's overloads confuse mypy about the return type
-    return make(length=length, label=label, file=click.get_text_stream("stderr"))
+    return click.progressbar(length=length, label=label, file=sys.stderr)
