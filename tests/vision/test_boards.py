@@ -186,12 +186,15 @@ def test_charuco_spec_rejects_bad_values():
 
 
 @pytest.mark.realdata
-def test_opencv_sample_detected_like_opencv(real_data):
-    path = real_data / "calib" / "opencv_samples" / "left01.jpg"
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    detection = detect_board(gray, ChessboardSpec(9, 6, 0.025))
-    assert detection is not None
-    # OpenCV's own procedure (its calibration test): classic detector + cornerSubPix (5, 5).
-    _, ref = cv2.findChessboardCorners(gray, (9, 6))
-    ref = cv2.cornerSubPix(gray, ref, (5, 5), (-1, -1), (3, 30, 0.001)).reshape(-1, 2)
-    assert same_up_to_order(detection.corners_px, ref) < 0.1
+def test_opencv_samples_detected_like_opencv(real_data):
+    paths = sorted((real_data / "calib" / "opencv_samples").glob("*[0-9][0-9].jpg"))
+    assert len(paths) == 26  # left and right 01..14 without 10
+    for path in paths:
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        detection = detect_board(gray, ChessboardSpec(9, 6, 0.025), timeout_ms=2000)
+        assert detection is not None, path.name
+        # OpenCV's own procedure (its calibration test): classic detector at full resolution +
+        # cornerSubPix (5, 5), here run to convergence.
+        _, ref = cv2.findChessboardCorners(gray, (9, 6))
+        ref = cv2.cornerSubPix(gray, ref, (5, 5), (-1, -1), (3, 50, 0.001)).reshape(-1, 2)
+        assert same_up_to_order(detection.corners_px, ref) < 0.05, path.name

@@ -22,11 +22,6 @@ SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001)
 # so that the window never reaches the neighbouring corners.
 SUBPIX_HALF_WINDOW_MAX_PX = 5
 SUBPIX_HALF_WINDOW_MIN_PX = 2
-# The quad detector's corners can be 10 px off at full resolution (seen on OpenCV's left03.jpg
-# searched at half resolution); cornerSubPix gives up on a corner that leaves its window, so a
-# first pass uses a wider one, a third of the corner spacing (wider ones drift to other edges).
-COARSE_HALF_WINDOW_MAX_PX = 10
-COARSE_WINDOW_FRACTION = 1.0 / 3.0
 # Images with a short side at least this long are searched at half resolution, then refined at
 # full resolution: 4x fewer pixels for the coarse search, same final accuracy.
 HALF_RES_MIN_SIDE_PX = 400
@@ -216,12 +211,17 @@ def _detect_chessboard(
     # Coarse search at half resolution when the image is large enough.
     scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
     work = gray if scale == 1.0 else _resize(gray, scale)
-    # Stage 2: the classic quad detector, fast on clear boards.
+    # Stage 2: the classic quad detector, fast on clear boards. Its corners can be 5 px off
+    # (OpenCV's left03.jpg at half resolution): refine them on the search image first, where
+    # the standard window still reaches them.
     found, corners = cv2.findChessboardCorners(
         work, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     )
-    # Stage 3 (and 4 at full resolution): the sector-based detector, robust to distortion but
-    # slower; each starts only while at most half the budget is spent, to finish within the rest.
+    if found:
+        corners = refine_corners(work, corners.reshape(-1, 2).astype(np.float64), size)
+    # Stage 3 (and 4 at full resolution): the sector-based detector, robust to distortion, with
+    # accurate corners but slower; each starts only while at most half the budget is spent, to
+    # finish within the rest.
     searches = [(work, scale)] + ([(gray, 1.0)] if scale != 1.0 else [])
     for image, image_scale in searches:
         if found or (clock() - start) * 1e3 >= timeout_ms / 2:
@@ -237,23 +237,15 @@ def _detect_chessboard(
     if scale != 1.0:
         # Pixel centres: full-resolution pixels 2i and 2i+1 average into half-resolution pixel i.
         coarse = (coarse + 0.5) / scale - 0.5
-    # Two passes at full resolution: a wide window pulls in corners that are pixels off, then the
-    # standard window gives the final sub-pixel position.
-    refined = refine_corners(gray, refine_corners(gray, coarse, size, coarse=True), size)
+    refined = refine_corners(gray, coarse, size)
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
     return BoardDetection(refined, ids, spec.object_points_m)
 
 
 def refine_corners(
-    gray: np.ndarray,
-    corners_px: np.ndarray,
-    pattern_size: tuple[int, int],
-    *,
-    coarse: bool = False,
+    gray: np.ndarray, corners_px: np.ndarray, pattern_size: tuple[int, int]
 ) -> np.ndarray:
     """Sub-pixel corner positions with a window that fits between neighbouring corners.
-
-    ``coarse`` widens the window for corners that may be several pixels off.
 
     corners_px: (cols*rows, 2) float64 in row-major grid order. Returns (N, 2) float64.
     """
@@ -266,16 +258,9 @@ def refine_corners(
     ]
     # The median, not the minimum: one badly placed coarse corner must not shrink every window.
     spacing = float(np.median(np.concatenate(steps)))
-    if coarse:
-        half_px = np.clip(
-            spacing * COARSE_WINDOW_FRACTION, SUBPIX_HALF_WINDOW_MIN_PX, COARSE_HALF_WINDOW_MAX_PX
-        )
-    else:
-        # A (2h+1)-wide window must stay inside half the distance to the next corner.
-        half_px = np.clip(
-            (spacing - 1.0) / 2.5, SUBPIX_HALF_WINDOW_MIN_PX, SUBPIX_HALF_WINDOW_MAX_PX
-        )
-    half = int(half_px)
+    # A (2h+1)-wide window must stay inside half the distance to the next corner; wider ones
+    # pulled corners of OpenCV's left12.jpg onto other edges.
+    half = int(np.clip((spacing - 1.0) / 2.5, SUBPIX_HALF_WINDOW_MIN_PX, SUBPIX_HALF_WINDOW_MAX_PX))
     pts = corners_px.astype(np.float32).reshape(-1, 1, 2).copy()
     cv2.cornerSubPix(gray, pts, (half, half), (-1, -1), SUBPIX_CRITERIA)
     return pts.reshape(-1, 2).astype(np.float64)
