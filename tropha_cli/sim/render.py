@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -42,7 +43,6 @@ __all__ = [
 
 # Near clipping plane: nothing closer than 1 cm to the optical centre is drawn.
 NEAR_M = 0.01
-MIP_BIAS = 0.5
 # The floor is a square of this half side around the world origin (the horizon beyond it).
 FLOOR_HALF_M = 15.0
 # undistortPoints runs a fixed 5 iterations by default (see its docs); iterate to convergence
@@ -57,6 +57,9 @@ VIEW_TARGET_HEIGHT_M = 0.15
 VIEW_DISTANCE_M = 1.2
 # Camera views kept with their distortion maps (one per distinct camera model).
 _VIEW_CACHE_SIZE = 8
+# Noise pool: this many frames' worth of normals, drawn once from this seed (see _noise).
+NOISE_POOL_FACTOR = 4
+NOISE_POOL_SEED = 0x5EED
 
 
 @dataclass(frozen=True)
@@ -82,14 +85,30 @@ class MarkerTruth:
 class RenderTruth:
     """The ground truth of one rendered image.
 
-    T_camera_robot: one (4, 4) per robot of the scene. labels: (h, w) int16, the index of the
-    robot seen at each pixel, -1 for floor and backdrop.
+    T_camera_robot: one (4, 4) per robot of the scene. ``labels`` (computed on first use):
+    (h, w) int16, the index of the robot seen at each pixel, -1 for floor and backdrop.
     """
 
     T_world_camera: np.ndarray
     T_camera_robot: list[np.ndarray]
     markers: list[MarkerTruth]
-    labels: np.ndarray
+    _face_ids: np.ndarray = field(repr=False)
+    _id_robot: np.ndarray = field(repr=False)
+    _maps_nearest: tuple[np.ndarray, np.ndarray] | None = field(repr=False)
+
+    @cached_property
+    def labels(self) -> np.ndarray:
+        """(h, w) int16 robot index per pixel, -1 where no robot is seen."""
+        ids = self._face_ids
+        if self._maps_nearest is not None:
+            ids = cv2.remap(
+                ids,
+                *self._maps_nearest,
+                cv2.INTER_NEAREST,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=-1,
+            )
+        return self._id_robot[ids.astype(np.intp) + 1]
 
 
 @dataclass(frozen=True)
@@ -105,6 +124,7 @@ class _CameraView:
 _view_cache: OrderedDict[tuple, _CameraView] = OrderedDict()
 _backdrop_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
 _floor_cache: dict[int, Texture] = {}
+_noise_pool: np.ndarray | None = None
 
 
 def camera_pose_for_view(
@@ -173,183 +193,278 @@ def render(
     camera_T_world = np.linalg.inv(world_T_camera)
     cw, ch = view.canvas_size
     canvas = _backdrop(scene.background_seed, cw, ch).copy()
-    ids = np.full((ch, cw), -1, np.int32)
+    # Face id per canvas pixel: -1 backdrop, 0 floor, then robot 0's faces, robot 1's, ...
+    ids = np.full((ch, cw), -1, np.int16)
     light = np.asarray(scene.light_dir, np.float64)
     light = light / np.linalg.norm(light)
-    k_canvas = view.canvas_matrix
+    k = view.canvas_matrix
 
-    # Face ids: 0 = floor, then the faces of robot 0, robot 1, ...; id_robot maps id -> robot.
-    id_robot = [-1]
     if scene.floor:
-        r, t = camera_T_world[:3, :3], camera_T_world[:3, 3]
-        floor = _floor_face(scene.background_seed)
-        shade = scene.ambient + (1 - scene.ambient) * max(0.0, float(light[2]))
-        if float(np.dot(r @ floor.normal, r @ floor.origin_m + t)) < 0:
-            verts = floor.vertices_m @ r.T + t
-            _draw_face(
-                canvas,
-                ids,
-                0,
-                k_canvas,
-                r,
-                t,
-                floor,
-                verts,
-                np.linalg.inv(floor.st_to_tex),
-                0.0,
-                shade,
-            )
+        _draw_floor(canvas, ids, k, camera_T_world, scene, light)
 
     camera_T_robots: list[np.ndarray] = []
-    draw_list: list[tuple[float, int, int]] = []  # (depth, robot, face)
-    decals: dict[tuple[int, int], list[int]] = {}
     base_ids: list[int] = []
+    id_robot = [-1, -1]  # indexed by face id + 1: backdrop, floor, then one entry per face
     for ri, (model, world_T_robot) in enumerate(scene.robots):
-        camera_T_robot = camera_T_world @ world_T_robot
-        camera_T_robots.append(camera_T_robot)
-        base = len(id_robot)
-        base_ids.append(base)
+        camera_T_robots.append(camera_T_world @ world_T_robot)
+        base_ids.append(len(id_robot) - 1)
         id_robot.extend([ri] * len(model.faces))
+    if len(id_robot) > np.iinfo(np.int16).max:
+        raise ValueError(
+            f"too many faces in the scene ({len(id_robot) - 2}); the id buffer is int16"
+        )
+
+    frames = [
+        _RobotFrame.build(model, camera_T_robots[ri], world_T_robot, k, light, scene.ambient)
+        for ri, (model, world_T_robot) in enumerate(scene.robots)
+    ]
+    # Painter's algorithm: far to near by face centroid; decals right after their parent face.
+    order: list[tuple[float, int, int]] = []
+    decals: dict[tuple[int, int], list[int]] = {}
+    for ri, (model, _) in enumerate(scene.robots):
+        frame = frames[ri]
+        for fi in np.flatnonzero(frame.facing).tolist():
+            parent = model.faces[fi].parent
+            if parent is None:
+                order.append((-float(frame.depth[fi]), ri, fi))
+            else:
+                decals.setdefault((ri, parent), []).append(fi)
+    order.sort()
+    for _, ri, fi in order:
+        model = scene.robots[ri][0]
+        frames[ri].draw(canvas, ids, model, fi, base_ids[ri] + fi)
+        for di in decals.get((ri, fi), ()):
+            frames[ri].draw(canvas, ids, model, di, base_ids[ri] + di)
+
+    if view.maps_linear is not None:
+        image = cv2.remap(
+            canvas, *view.maps_linear, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+    else:
+        image = canvas
+    if blur_px > 0:
+        image = cv2.GaussianBlur(image, (0, 0), sigmaX=blur_px, sigmaY=blur_px)
+    if noise_sigma > 0:
+        noise = _noise(image.shape, seed)
+        image = cv2.add(image, cv2.multiply(noise, noise_sigma), dtype=cv2.CV_8U)
+
+    markers = _marker_truth(scene, camera, camera_T_robots, base_ids, ids, k)
+    truth = RenderTruth(
+        world_T_camera,
+        camera_T_robots,
+        markers,
+        _face_ids=ids,
+        _id_robot=np.asarray(id_robot, np.int16),
+        _maps_nearest=view.maps_nearest,
+    )
+    return np.ascontiguousarray(image), truth
+
+
+@dataclass(frozen=True)
+class _RobotFrame:
+    """One robot's faces transformed into the camera and projected, for one frame."""
+
+    facing: np.ndarray  # (F,) bool, the face turns its outside to the camera
+    depth: np.ndarray  # (F,) distance of the face centroid, m
+    verts_cam: np.ndarray  # (V,) vertices in the camera frame
+    pts: np.ndarray  # (V, 2) their canvas pixels (meaningless where z < NEAR_M)
+    lo: np.ndarray  # (F, 2) per-face minimum pixel
+    hi: np.ndarray  # (F, 2) per-face maximum pixel
+    needs_clip: np.ndarray  # (F,) bool, some vertex is closer than the near plane
+    homographies: np.ndarray  # (F, 3, 3) texture pixels -> canvas pixels
+    area_px: np.ndarray  # (F,) projected area
+    shade: np.ndarray  # (F,) Lambert factor
+    starts: np.ndarray  # (F + 1,)
+    k: np.ndarray
+
+    @classmethod
+    def build(
+        cls,
+        model: RobotModel,
+        camera_T_robot: np.ndarray,
+        world_T_robot: np.ndarray,
+        k: np.ndarray,
+        light: np.ndarray,
+        ambient: float,
+    ) -> _RobotFrame:
+        """Transform, cull, project and shade all faces of a robot at once."""
         g = model.geometry
         r, t = camera_T_robot[:3, :3], camera_T_robot[:3, 3]
         origins = g.origins @ r.T + t
         facing = np.einsum("ij,ij->i", g.normals @ r.T, origins) < 0
         depth = np.linalg.norm(g.centroids @ r.T + t, axis=1)
-        for index in np.flatnonzero(facing).tolist():
-            parent = model.faces[index].parent
-            if parent is None:
-                draw_list.append((float(depth[index]), ri, index))
-            else:
-                decals.setdefault((ri, parent), []).append(index)
-
-    # Far to near; decals right after the face they are printed on.
-    draw_list.sort(key=lambda item: -item[0])
-    for _, ri, fi in draw_list:
-        _draw_robot_face(
-            canvas, ids, scene, ri, fi, base_ids[ri], camera_T_robots[ri], k_canvas, light
+        verts = g.vertices @ r.T + t
+        z = verts[:, 2]
+        proj = verts @ k.T
+        pts = proj[:, :2] / np.where(z > NEAR_M, z, 1.0)[:, None]
+        starts = g.vertex_start[:-1]
+        lo = np.minimum.reduceat(pts, starts, axis=0)
+        hi = np.maximum.reduceat(pts, starts, axis=0)
+        needs_clip = np.minimum.reduceat(z, starts) < NEAR_M
+        # Plane homographies (s, t, 1) -> canvas, K [R u, R v, R o + t], then texture -> canvas.
+        planes = np.stack([g.u @ r.T, g.v @ r.T, origins], axis=2)
+        homographies = k @ planes @ g.tex_from_st_inv
+        nxt = pts[g.next_vertex]
+        cross = pts[:, 0] * nxt[:, 1] - nxt[:, 0] * pts[:, 1]
+        area_px = 0.5 * np.abs(np.add.reduceat(cross, starts))
+        normals_world = g.normals @ world_T_robot[:3, :3].T
+        shade = ambient + (1 - ambient) * np.clip(normals_world @ light, 0.0, None)
+        return cls(
+            facing,
+            depth,
+            verts,
+            pts,
+            lo,
+            hi,
+            needs_clip,
+            homographies,
+            area_px,
+            shade,
+            g.vertex_start,
+            k,
         )
-        for di in decals.get((ri, fi), ()):
-            _draw_robot_face(
-                canvas, ids, scene, ri, di, base_ids[ri], camera_T_robots[ri], k_canvas, light
-            )
-    lut = np.asarray([-1, *id_robot], np.int16)  # index with id + 1 (background is -1)
-    labels_canvas = lut[ids + 1]
-    if view.maps_linear is not None and view.maps_nearest is not None:
-        image = cv2.remap(
-            canvas, *view.maps_linear, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+
+    def draw(
+        self, canvas: np.ndarray, ids: np.ndarray, model: RobotModel, fi: int, face_id: int
+    ) -> None:
+        """Draw face fi into canvas and id buffer."""
+        face = model.faces[fi]
+        g = model.geometry
+        a, b = self.starts[fi], self.starts[fi + 1]
+        if self.needs_clip[fi]:
+            clipped = _clip_near(self.verts_cam[a:b], NEAR_M)
+            if len(clipped) < 3:
+                return
+            proj = clipped @ self.k.T
+            pts = proj[:, :2] / proj[:, 2:3]
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            level = 0
+        else:
+            pts, lo, hi = self.pts[a:b], self.lo[fi], self.hi[fi]
+            level = _mip_level(g.texel_area[fi], float(self.area_px[fi]))
+        _fill(
+            canvas,
+            ids,
+            face_id,
+            pts,
+            lo,
+            hi,
+            self.homographies[fi],
+            face.texture,
+            level,
+            float(self.shade[fi]),
         )
-        labels = cv2.remap(
-            labels_canvas,
-            *view.maps_nearest,
-            cv2.INTER_NEAREST,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=-1,
-        )
-    else:
-        image, labels = canvas, labels_canvas
-
-    if blur_px > 0:
-        image = cv2.GaussianBlur(image, (0, 0), sigmaX=blur_px, sigmaY=blur_px)
-    if noise_sigma > 0:
-        rng = np.random.default_rng(seed)
-        noisy = image.astype(np.float32)
-        noisy += rng.standard_normal(image.shape, dtype=np.float32) * np.float32(noise_sigma)
-        image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
-
-    markers = _marker_truth(scene, camera, camera_T_robots, base_ids, ids, k_canvas)
-    truth = RenderTruth(world_T_camera, camera_T_robots, markers, labels)
-    return np.ascontiguousarray(image), truth
 
 
-def _draw_robot_face(
-    canvas: np.ndarray,
-    ids: np.ndarray,
-    scene: Scene,
-    ri: int,
-    fi: int,
-    base_id: int,
-    camera_T_robot: np.ndarray,
-    k_canvas: np.ndarray,
-    light: np.ndarray,
-) -> None:
-    """Draw face fi of robot ri, shaded by the scene's light."""
-    model, world_T_robot = scene.robots[ri]
-    g = model.geometry
-    face = model.faces[fi]
-    r, t = camera_T_robot[:3, :3], camera_T_robot[:3, 3]
-    normal_world = world_T_robot[:3, :3] @ g.normals[fi]
-    shade = scene.ambient + (1 - scene.ambient) * max(0.0, float(normal_world @ light))
-    verts = g.vertices[g.vertex_start[fi] : g.vertex_start[fi + 1]] @ r.T + t
-    _draw_face(
-        canvas,
-        ids,
-        base_id + fi,
-        k_canvas,
-        r,
-        t,
-        face,
-        verts,
-        g.tex_from_st_inv[fi],
-        g.texel_area_ratio[fi],
-        shade,
-    )
+def _mip_level(texel_area: float, area_px: float) -> int:
+    """The pyramid level whose texels are closest to one pixel (log scale)."""
+    if area_px <= 1e-9 or texel_area <= area_px:
+        return 0
+    # 0.5 * log2(area ratio) = log2(texels per pixel); rounding keeps 0.71..1.41 texels per pixel.
+    return max(0, int(math.floor(0.5 * math.log2(texel_area / area_px) + 0.5)))
 
 
-def _draw_face(
+def _fill(
     canvas: np.ndarray,
     ids: np.ndarray,
     face_id: int,
-    k_canvas: np.ndarray,
-    r: np.ndarray,
-    t: np.ndarray,
-    face: Face,
-    verts_cam: np.ndarray,
-    tex_to_st: np.ndarray,
-    texels_per_m2: float,
+    pts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    tex_to_canvas: np.ndarray,
+    texture: Texture,
+    level: int,
     shade: float,
+    *,
+    subsample: int = 1,
 ) -> None:
-    """Fill one face into the canvas and the id buffer (painter's algorithm: overwrite)."""
-    clipped = verts_cam
-    if verts_cam[:, 2].min() < NEAR_M:
-        clipped = _clip_near(verts_cam, NEAR_M)
-        if len(clipped) < 3:
-            return
-    proj = clipped @ k_canvas.T
-    pts = proj[:, :2] / proj[:, 2:3]
+    """Warp a texture into the polygon ``pts`` (canvas pixels) and mark its pixels with face_id.
+
+    subsample: warp at 1/subsample resolution and enlarge (for smooth textures: the floor).
+    """
     ch, cw = ids.shape
-    x0 = max(int(math.floor(pts[:, 0].min())) - 1, 0)
-    y0 = max(int(math.floor(pts[:, 1].min())) - 1, 0)
-    x1 = min(int(math.ceil(pts[:, 0].max())) + 2, cw)
-    y1 = min(int(math.ceil(pts[:, 1].max())) + 2, ch)
+    x0, y0 = max(int(math.floor(lo[0])) - 1, 0), max(int(math.floor(lo[1])) - 1, 0)
+    x1, y1 = min(int(math.ceil(hi[0])) + 2, cw), min(int(math.ceil(hi[1])) + 2, ch)
     if x1 <= x0 or y1 <= y0:
         return
-    # Homography of the face plane: (s, t, 1) -> canvas pixels, then texture -> canvas.
-    plane = np.column_stack([r @ face.u, r @ face.v, r @ face.origin_m + t])
-    h_tex = k_canvas @ plane @ tex_to_st
-    level = 0
-    if texels_per_m2 > 0 and len(clipped) == len(verts_cam):
-        # Mip level: texels per pixel from the areas (the face is planar, so one ratio is fair).
-        area_px = _polygon_area(pts)
-        area_tex = _polygon_area(face.polygon_st_m) * texels_per_m2
-        if area_px > 1e-9:
-            level = max(
-                0, int(math.floor(0.5 * math.log2(max(area_tex / area_px, 1.0)) + MIP_BIAS))
-            )
-    image, level = face.texture.level(level)
-    scale = float(2**level)
-    to_roi = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
-    m = to_roi @ h_tex @ np.diag([scale, scale, 1.0])
-    border = cv2.BORDER_WRAP if face.texture.wrap else cv2.BORDER_REPLICATE
-    warped = cv2.warpPerspective(
-        image, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR, borderMode=border
-    )
+    image, level = texture.level(level)
+    # Level-k texel c is level-0 texel c * 2**k (pyrDown centres output i on input 2i).
+    m = tex_to_canvas.copy()
+    m[:, :2] *= float(2**level)
+    m[0] -= x0 * m[2]
+    m[1] -= y0 * m[2]
+    border = cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REPLICATE
+    w, h = x1 - x0, y1 - y0
+    if subsample > 1:
+        # Small pixel j stands for big pixel (j + 0.5) * n - 0.5, as cv2.resize assumes.
+        n = subsample
+        small = np.array([[1 / n, 0, 0.5 / n - 0.5], [0, 1 / n, 0.5 / n - 0.5], [0, 0, 1]]) @ m
+        sw, sh = -(-w // n), -(-h // n)
+        warped = cv2.warpPerspective(
+            image, small, (sw, sh), flags=cv2.INTER_LINEAR, borderMode=border
+        )
+        warped = cv2.resize(warped, (sw * n, sh * n), interpolation=cv2.INTER_LINEAR)[:h, :w]
+    else:
+        warped = cv2.warpPerspective(image, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=border)
     if shade != 1.0:
         warped = cv2.convertScaleAbs(warped, alpha=shade)
     id_roi = ids[y0:y1, x0:x1]
     poly = np.rint((pts - (x0, y0)) * 16).astype(np.int32)
     cv2.fillConvexPoly(id_roi, poly, face_id, lineType=cv2.LINE_8, shift=4)
-    mask = id_roi == face_id
-    np.copyto(canvas[y0:y1, x0:x1], warped, where=mask[..., None])
+    mask = (id_roi == face_id).view(np.uint8)
+    cv2.copyTo(warped, mask, canvas[y0:y1, x0:x1])
+
+
+def _draw_floor(
+    canvas: np.ndarray,
+    ids: np.ndarray,
+    k: np.ndarray,
+    camera_T_world: np.ndarray,
+    scene: Scene,
+    light: np.ndarray,
+) -> None:
+    """The floor square, if the camera is above it."""
+    r, t = camera_T_world[:3, :3], camera_T_world[:3, 3]
+    floor = _floor_face(scene.background_seed)
+    if float(np.dot(r @ floor.normal, r @ floor.origin_m + t)) >= 0:
+        return
+    clipped = _clip_near(floor.vertices_m @ r.T + t, NEAR_M)
+    if len(clipped) < 3:
+        return
+    proj = clipped @ k.T
+    pts = proj[:, :2] / proj[:, 2:3]
+    plane = np.column_stack([r @ floor.u, r @ floor.v, r @ floor.origin_m + t])
+    h = k @ plane @ np.linalg.inv(floor.st_to_tex)
+    shade = scene.ambient + (1 - scene.ambient) * max(0.0, float(light[2]))
+    # The floor tile is smooth (low frequencies only): half resolution looks the same, 4x cheaper.
+    _fill(
+        canvas,
+        ids,
+        0,
+        pts,
+        pts.min(axis=0),
+        pts.max(axis=0),
+        h,
+        floor.texture,
+        0,
+        shade,
+        subsample=2,
+    )
+
+
+def _noise(shape: tuple[int, ...], seed: int) -> np.ndarray:
+    """Standard normal noise of ``shape`` (float32), deterministic for a seed.
+
+    Drawing ~1 M normals costs ~10 ms, a third of the frame budget: frames take a window of a
+    pool drawn once, at a seeded random offset; pixels within a frame stay independent.
+    """
+    size = int(np.prod(shape))
+    global _noise_pool
+    if _noise_pool is None or _noise_pool.size < NOISE_POOL_FACTOR * size:
+        rng = np.random.default_rng(NOISE_POOL_SEED)
+        _noise_pool = rng.standard_normal(NOISE_POOL_FACTOR * size, dtype=np.float32)
+    offset = int(np.random.default_rng(seed).integers(0, _noise_pool.size - size + 1))
+    return _noise_pool[offset : offset + size].reshape(shape)
 
 
 def _clip_near(verts: np.ndarray, near: float) -> np.ndarray:
@@ -364,12 +479,6 @@ def _clip_near(verts: np.ndarray, near: float) -> np.ndarray:
         if a_in != b_in:
             out.append(a + (near - a[2]) / (b[2] - a[2]) * (b - a))
     return np.array(out) if out else np.zeros((0, 3))
-
-
-def _polygon_area(pts: np.ndarray) -> float:
-    """Area of a simple polygon (K, 2) (shoelace formula)."""
-    x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def _marker_truth(

@@ -37,8 +37,9 @@ class Geometry:
     centroids: np.ndarray  # (F, 3)
     vertices: np.ndarray  # (V, 3), the faces' corners one after another
     vertex_start: np.ndarray  # (F + 1,), face f owns vertices[start[f]:start[f + 1]]
+    next_vertex: np.ndarray  # (V,), index of the next corner of the same face
     tex_from_st_inv: np.ndarray  # (F, 3, 3), inverse of each face's st_to_tex
-    texel_area_ratio: np.ndarray  # (F,), texture pixels per square metre of face
+    texel_area: np.ndarray  # (F,), the face's area in level-0 texture pixels
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,8 +123,16 @@ class RobotModel:
         """The faces as stacked arrays, built once per model."""
         verts = [f.vertices_m for f in self.faces]
         start = np.cumsum([0] + [len(v) for v in verts])
+        nxt = np.concatenate(
+            [np.roll(np.arange(a, b), -1) for a, b in zip(start[:-1], start[1:], strict=True)]
+        )
         inv = np.stack([np.linalg.inv(f.st_to_tex) for f in self.faces])
-        ratio = np.array([abs(np.linalg.det(f.st_to_tex[:2, :2])) for f in self.faces])
+        texel_area = np.array(
+            [
+                _polygon_area(f.polygon_st_m) * abs(np.linalg.det(f.st_to_tex[:2, :2]))
+                for f in self.faces
+            ]
+        )
         return Geometry(
             origins=np.stack([f.origin_m for f in self.faces]),
             u=np.stack([f.u for f in self.faces]),
@@ -132,8 +141,9 @@ class RobotModel:
             centroids=np.stack([v.mean(axis=0) for v in verts]),
             vertices=np.concatenate(verts),
             vertex_start=start,
+            next_vertex=nxt,
             tex_from_st_inv=inv,
-            texel_area_ratio=ratio,
+            texel_area=texel_area,
         )
 
 
@@ -150,6 +160,12 @@ def _find_parent(faces: tuple[Face, ...], board: Face) -> int | None:
         if _inside_convex(face.polygon_st_m, st):
             return i
     return None
+
+
+def _polygon_area(pts: np.ndarray) -> float:
+    """Area of a simple polygon (K, 2) (shoelace formula)."""
+    x, y = pts[:, 0], pts[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def _inside_convex(polygon: np.ndarray, point: np.ndarray) -> bool:
