@@ -99,6 +99,7 @@ class ChargerConfig:
     current_limit_a: float | None
     period_ms: float | None  # expected period of the current message (None: the DBC's cycle time)
     stale_periods: float  # no frame within this many periods = stale
+    options: dict[str, Any]  # passed to can.Bus as they are (interface-specific arguments)
 
 
 @dataclass(frozen=True)
@@ -371,9 +372,20 @@ def _parse_charger(t: _Table, source: Path) -> ChargerConfig:
         current_limit_a=t.positive("current_limit_a", None),
         period_ms=t.positive("period_ms", None),
         stale_periods=t.positive("stale_periods", 5.0),
+        options=_options(t.table("options", default={})),
     )
     t.done()
     return cfg
+
+
+def _options(t: _Table) -> dict[str, Any]:
+    for key, value in t.data.items():
+        if not isinstance(value, (str, int, float, bool)):
+            raise DataError(
+                f"{t.source}: field '{t.where}.{key}' must be a string, number or boolean"
+            )
+    t.used.update(t.data)
+    return dict(t.data)
 
 
 def _coil(t: _Table, default: CoilConfig) -> CoilConfig:

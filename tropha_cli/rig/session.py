@@ -1,0 +1,61 @@
+"""Open a whole rig from its profile: simulator parts if asked for, then stage and charger."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from tropha_cli.rig.profile import SIM_URL, RigProfile
+
+
+@dataclass
+class Rig:
+    """An open rig. ``stage`` / ``charger`` are None when the command did not ask for them."""
+
+    profile: RigProfile
+    stage: Any
+    charger: Any
+    sim: Any  # tropha_cli.sim.rig.SimulatedRig or None
+
+    @property
+    def stage_port(self) -> str:
+        """The serial port actually used (a pty path when simulated)."""
+        return self.stage.name if self.stage is not None else self.profile.stage.port
+
+    @property
+    def charger_where(self) -> str:
+        """``interface:channel`` actually used."""
+        return self.charger.where if self.charger is not None else ""
+
+
+@contextmanager
+def open_rig(profile: RigProfile, stage: bool = True, charger: bool = True) -> Iterator[Rig]:
+    """Start what is simulated, connect to the stage and the charger; close all in reverse.
+
+    On the way out the charger is disabled first, then any motion still going is stopped, then
+    the simulator is shut down.
+    """
+    with ExitStack() as stack:
+        sim = None
+        sim_stage = stage and profile.stage.port == SIM_URL
+        sim_charger = charger and profile.charger.channel == SIM_URL
+        if sim_stage or sim_charger:
+            from tropha_cli.sim.rig import SimulatedRig
+
+            sim = stack.enter_context(SimulatedRig(profile, stage=sim_stage, charger=sim_charger))
+        the_stage = None
+        if stage:
+            from tropha_cli.hw.grbl import open_stage
+
+            port = sim.stage_port if sim is not None and sim_stage else None
+            the_stage = stack.enter_context(open_stage(profile.stage, port))
+        the_charger = None
+        if charger:
+            from tropha_cli.hw.charger import open_charger
+
+            channel = sim.can_channel if sim is not None and sim_charger else None
+            options = sim.can_options if sim is not None and sim_charger else None
+            the_charger = stack.enter_context(open_charger(profile.charger, channel, options))
+        yield Rig(profile, the_stage, the_charger, sim)

@@ -1,0 +1,175 @@
+"""The simulated rig: GRBL core on a pty, charger node on a virtual bus or an SLCAN pty, coil physics.
+
+Started by ``tropha_cli.rig.session.open_rig`` whenever the profile's ``[stage] port`` or
+``[charger] channel`` is ``sim://`` (decision: the marker sits where the real device name would,
+so ``--stage-port /dev/ttyACM0`` swaps in the real stage and keeps the rest simulated), and by
+``tropha rig sim`` standalone. The charger current follows the coupling of the coils at the
+simulated stage's pose.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+from tropha_cli.rig.profile import SIM_URL, Pose, RigProfile
+from tropha_cli.sim.charger_node import ChargerNode, VirtualBusNode
+from tropha_cli.sim.coils import ChargerModel, CoilGeometry, CoilPair
+from tropha_cli.sim.grbl import GrblSettings, GrblSim
+from tropha_cli.sim.pty import PtyServer
+from tropha_cli.sim.slcan import SlcanAdapter
+
+DEFAULT_POSE: Pose = {"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 5.0}  # where nothing moves a dof
+POSE_QUANTUM = 0.05  # mm or degrees: poses closer than this share one physics evaluation
+_channels = itertools.count(1)
+
+
+def coil_pair(profile: RigProfile) -> CoilPair:
+    """The coil pair of the profile's ``[sim]`` section, in SI units."""
+    s = profile.sim
+
+    def geom(c: Any) -> CoilGeometry:
+        return CoilGeometry(
+            c.turns, c.inner_radius_mm / 1000, c.outer_radius_mm / 1000, c.layers, c.layer_pitch_mm / 1000,
+            c.wire_radius_mm / 1000,
+        )  # fmt: skip
+
+    return CoilPair(geom(s.tx), geom(s.rx), s.pivot_mm / 1000)
+
+
+class SimulatedRig:
+    """The simulator parts a profile asks for; ``stage_port`` / ``can_channel`` say where they are."""
+
+    def __init__(
+        self,
+        profile: RigProfile,
+        stage: bool | None = None,
+        charger: bool | None = None,
+        charger_transport: str | None = None,
+        boot_alarm: bool | None = None,
+    ) -> None:
+        self.profile = profile
+        sim = profile.sim
+        want_stage = profile.stage.port == SIM_URL if stage is None else stage
+        want_charger = profile.charger.channel == SIM_URL if charger is None else charger
+        self.transport = charger_transport or (
+            "slcan" if profile.charger.interface == "slcan" else "virtual"
+        )
+        self.pair = coil_pair(profile)
+        self.model = ChargerModel(
+            sim.threshold_k, sim.full_k, sim.current_limit_a, sim.voltage_v, sim.noise_a
+        )
+        self._k_cache: dict[tuple[int, int, int], float] = {}
+        self.grbl: GrblSim | None = None
+        self.grbl_server: PtyServer | None = None
+        self.node: ChargerNode | None = None
+        self.node_server: VirtualBusNode | PtyServer | None = None
+        self.slcan: SlcanAdapter | None = None
+        self.stage_port: str | None = None
+        self.can_channel: str | None = None
+        self.can_options: dict[str, Any] = {}
+        if want_stage:
+            self.grbl = GrblSim(self._grbl_settings(), position=self._boot_position())
+            if boot_alarm if boot_alarm is not None else sim.boot_alarm:
+                self.grbl.position[:] = [0.0, 0.0, 0.0]
+            else:
+                self.grbl.feed(b"$X\n")  # booted as if homed: position known, not locked
+            self.grbl.advance(0.0)  # the boot output is dropped; the driver resets on connect
+            self.grbl_server = PtyServer(self.grbl, name="grbl", time_scale=sim.time_scale)
+            self.stage_port = self.grbl_server.path
+        if want_charger:
+            from tropha_cli.hw.charger import load_dbc
+
+            db = load_dbc(profile.charger.dbc, {})
+            self.node = ChargerNode(
+                db,
+                profile.charger,
+                self.model,
+                self.coupling,
+                sim.frame_period_ms / 1000,
+                seed=sim.seed,
+            )
+            if self.transport == "slcan":
+                self.slcan = SlcanAdapter(self.node)
+                self.node_server = PtyServer(self.slcan, name="slcan", time_scale=1.0)
+                self.can_channel = self.node_server.path
+                self.can_options = {"sleep_after_open": 0.0}
+            else:
+                self.can_channel = f"tropha-sim-{next(_channels)}"
+                self.node_server = VirtualBusNode(self.node, self.can_channel)
+
+    def __enter__(self) -> SimulatedRig:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Start serving."""
+        if self.grbl_server is not None:
+            self.grbl_server.start()
+        if isinstance(self.node_server, PtyServer):
+            self.node_server.start()
+        elif self.node_server is not None:
+            self.node_server.__enter__()
+
+    def close(self) -> None:
+        """Stop serving and release ptys and buses."""
+        if self.node_server is not None:
+            self.node_server.close()
+        if self.grbl_server is not None:
+            self.grbl_server.close()
+
+    def _grbl_settings(self) -> GrblSettings:
+        s = self.profile.sim
+        travel = [100.0, 100.0, 100.0]
+        inside = True
+        for axis in self.profile.stage.axes.values():
+            idx = "XYZ".index(axis.axis)
+            ends = (axis.to_machine(axis.min), axis.to_machine(axis.max))
+            travel[idx] = max(travel[idx], math.ceil(-min(ends)) + 1.0)
+            inside = inside and max(ends) <= 0.0
+        return GrblSettings(
+            soft_limits=inside,  # Grbl's soft limits assume machine space 0 .. -travel
+            homing=self.profile.stage.homing,
+            max_rate_mm_min=(s.max_rate_mm_min,) * 3,
+            accel_mm_s2=(s.accel_mm_s2,) * 3,
+            max_travel_mm=(travel[0], travel[1], travel[2]),
+        )
+
+    def _boot_position(self) -> list[float]:
+        pos = [-1.0, -1.0, -1.0]  # homed: each axis pulled off its switch ($27)
+        park = {**DEFAULT_POSE, **self.profile.stage.park}
+        for dof, axis in self.profile.stage.axes.items():
+            value = min(max(park.get(dof, 0.0), axis.min), axis.max)
+            pos["XYZ".index(axis.axis)] = axis.to_machine(value)
+        return pos
+
+    def pose(self) -> Pose:
+        """The receiver's pose now: from the simulated stage, else fixed values."""
+        pose = {**DEFAULT_POSE, **self.profile.stage.park, **self.profile.stage.fixed}
+        if self.grbl is not None:
+            position = list(self.grbl.position)
+            for dof, axis in self.profile.stage.axes.items():
+                pose[dof] = axis.from_machine(position["XYZ".index(axis.axis)])
+        return pose
+
+    def coupling(self) -> float:
+        """Coupling factor of the coil pair at the current pose (cached on a fine grid)."""
+        pose = self.pose()
+        key = tuple(round(pose[d] / POSE_QUANTUM) for d in ("lateral_mm", "gap_mm", "yaw_deg"))
+        k = self._k_cache.get(key)  # type: ignore[arg-type]
+        if k is None:
+            lateral, gap, yaw = (v * POSE_QUANTUM for v in key)
+            k = self.pair.coupling(lateral / 1000, gap / 1000, math.radians(yaw))
+            self._k_cache[key] = k  # type: ignore[index]
+        return k
+
+    def expected_current_a(self, pose: Pose) -> float:
+        """Noise-free charger current at a pose (for tests and the README figure)."""
+        k = self.pair.coupling(
+            pose["lateral_mm"] / 1000, pose["gap_mm"] / 1000, math.radians(pose["yaw_deg"])
+        )
+        return self.model.current_a(k, True, 0.0)[0]
