@@ -186,3 +186,19 @@ def test_bouguet_images_match_published_result(real_data):
     assert abs(cam.fx - fc[0]) / fc[0] < 0.005
     assert abs(cam.fy - fc[1]) / fc[1] < 0.005
     assert abs(cam.cx - cc[0]) < 3 and abs(cam.cy - cc[1]) < 3
+
+
+@pytest.mark.realdata
+def test_edge_width_grows_with_blur(real_data):
+    from tropha_cli.vision.calibration import edge_width_px
+
+    gray = cv2.imread(
+        str(real_data / "calib" / "opencv_samples" / "left01.jpg"), cv2.IMREAD_GRAYSCALE
+    )
+    widths = []
+    for sigma in (0.0, 2.0):
+        image = cv2.GaussianBlur(gray, (0, 0), sigma) if sigma else gray
+        detection = detect_board(image, SPEC, timeout_ms=2000)
+        assert detection is not None
+        widths.append(edge_width_px(image, SPEC, detection))
+    assert widths[0] < MAX_EDGE_WIDTH_PX < widths[1]

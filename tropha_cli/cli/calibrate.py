@@ -145,11 +145,13 @@ def calibrate(
         )
     spec = _board_spec(board, cols, rows, square_mm, marker_mm, dictionary, legacy_charuco)
     statuses: dict[str, dict[str, Any]] = {}
+    # Progress goes to stderr, and only to a terminal: scripts and --json see clean output.
+    progress = not as_json and sys.stderr.isatty()
     if images:
-        views = _views_from_images(images, spec, statuses, progress=not as_json)
+        views = _views_from_images(images, spec, statuses, progress)
     else:
         views = _views_from_stream(
-            video, camera_index, spec, frames, statuses, progress=not as_json
+            video, camera_index, spec, frames, statuses, progress, not as_json
         )
 
     if not views:

@@ -293,8 +293,9 @@ def edge_width_px(gray: np.ndarray, spec: BoardSpec, detection: BoardDetection) 
     if not isinstance(spec, ChessboardSpec) or len(detection) != spec.cols * spec.rows:
         return None
     corners = detection.corners_px.astype(np.float32).reshape(-1, 1, 2)
-    value = cv2.estimateChessboardSharpness(gray, spec.pattern_size, corners)
-    return float(np.asarray(value, dtype=np.float64).reshape(-1)[0])
+    # Returns (Scalar(average edge width, min brightness, max brightness, 0), per-edge array).
+    scalar, _per_edge = cv2.estimateChessboardSharpness(gray, spec.pattern_size, corners)
+    return float(scalar[0])
 
 
 def _check_sizes(views: Sequence[CalibrationView]) -> None:
