@@ -21,6 +21,8 @@ from tropha_cli.errors import TrophaError
 SUBCOMMANDS: dict[str, str] = {
     "bank": "tropha_cli.cli.bank:bank",
     "calibrate": "tropha_cli.cli.calibrate:calibrate",
+    "marker": "tropha_cli.cli.marker:marker",
+    "dock": "tropha_cli.cli.dock:dock",
 }
 
 

@@ -35,7 +35,7 @@ from tropha_cli.vision.camera import CameraModel
 AMBIGUITY_RATIO = 2.0
 # Default bound on the detection time of one frame (the worst case with no marker is
 # 100 ms for the whole pose, detection included).
-DEFAULT_TIMEOUT_MS = 60.0
+DEFAULT_TIMEOUT_MS = 80.0
 # solvePnPRefineLM stop rule: 20 iterations or a step below machine precision (OpenCV default).
 REFINE_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 20, float(np.finfo(float).eps))
 

@@ -1,0 +1,87 @@
+"""``tropha marker``: find the docking marker in an image and measure its pose."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import click
+
+from tropha_cli.cli.common import echo_json
+
+MARKER_HELP = (
+    "Marker spec: chessboard:COLSxROWS:SQUARE_MM (inner corners), "
+    "charuco:SXxSY:SQUARE_MM:MARKER_MM[:DICT] or apriltag:FAMILY:ID:SIZE_MM."
+)
+
+
+@click.group("marker")
+def marker() -> None:
+    """Docking marker: detection and pose in the camera frame."""
+
+
+@marker.command("pose")
+@click.argument("image", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--camera-file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Camera intrinsics (OpenCV or ROS YAML, from 'tropha calibrate').",
+)
+@click.option("--marker", "marker_text", required=True, help=MARKER_HELP)
+@click.option(
+    "--timeout-ms",
+    type=click.FloatRange(1, 60_000),
+    default=80.0,
+    show_default=True,
+    help="Bound on the detection time.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
+def pose(
+    image: Path, camera_file: Path, marker_text: str, timeout_ms: float, as_json: bool
+) -> None:
+    """Pose of the marker in IMAGE: rotation, translation (mm), reprojection error, ambiguity.
+
+    The marker frame's z axis is the board's normal (into the board). A missing marker is a
+    result (found: false), not an error.
+    """
+    from tropha_cli.dock.files import read_gray_image
+    from tropha_cli.vision.camera_file import load_camera_file
+    from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
+
+    spec = parse_marker_spec(marker_text)
+    camera = load_camera_file(camera_file)
+    gray = read_gray_image(image)
+    _check_image_size(gray.shape, camera.image_size, image, camera_file)
+    result = estimate_marker_pose(gray, spec, camera, timeout_ms=timeout_ms)
+    if as_json:
+        echo_json(result.to_json())
+        return
+    if not result.found:
+        click.echo(f"{image}: no {spec.describe()} found")
+        return
+    t_mm = result.translation_m * 1000
+    click.echo(f"{image}: {spec.describe()}")
+    click.echo(f"  translation   {t_mm[0]:9.2f} {t_mm[1]:9.2f} {t_mm[2]:9.2f} mm (camera frame)")
+    click.echo(f"  distance      {float((t_mm**2).sum()) ** 0.5:9.2f} mm")
+    for i, row in enumerate(result.rotation):
+        label = "rotation" if i == 0 else ""
+        click.echo(f"  {label:<13} {row[0]:9.5f} {row[1]:9.5f} {row[2]:9.5f}")
+    click.echo(f"  reprojection  {result.reprojection_px:9.3f} px RMS")
+    ratio = result.ambiguity_ratio
+    ratio_text = "single solution" if math.isinf(ratio) else f"second solution {ratio:.1f}x worse"
+    flag = "AMBIGUOUS" if result.ambiguous else "unambiguous"
+    click.echo(f"  pose          {flag} ({ratio_text})")
+
+
+def _check_image_size(
+    shape: tuple[int, ...], size: tuple[int, int], image: Path, camera_file: Path
+) -> None:
+    from tropha_cli.errors import DataError
+
+    height, width = shape[:2]
+    if (width, height) != tuple(size):
+        raise DataError(
+            f"image {image} is {width}x{height} but camera file {camera_file} is for {size[0]}x{size[1]}",
+            hint="use the camera file calibrated for this camera at this resolution",
+        )
