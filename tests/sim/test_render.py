@@ -321,3 +321,72 @@ def test_marker_validation() -> None:
     assert board.object_points_m.shape == (COLS * ROWS, 3)
     np.testing.assert_allclose(board.object_points_m[1], [0.02, 0.0, 0.0])
     np.testing.assert_allclose(board.object_points_m[COLS], [0.0, 0.02, 0.0])
+
+
+def test_noise_does_not_depend_on_earlier_renders(
+    robot_with_board: RobotModel, pinhole: CameraModel
+) -> None:
+    import tropha_cli.sim.render as render_module
+
+    first, _ = render_view(robot_with_board, 0.0, pinhole, seed=9, noise_sigma=4.0)
+    render_module._noise_pool = None
+    small = CameraModel.from_fov(160, 120, 130.0)
+    render_view(
+        robot_with_board, 0.0, small, seed=9, noise_sigma=4.0
+    )  # pool sized for a small image
+    again, _ = render_view(robot_with_board, 0.0, pinhole, seed=9, noise_sigma=4.0)
+    assert np.array_equal(first, again)
+
+
+def test_board_pose_centres_the_board_and_rejects_oversized_boards() -> None:
+    robot = RobotModel.procedural("F", 6)
+    index, clear_h = robot.sides["front"]
+    face = robot.faces[index]
+    marker = Marker.chessboard(5, 4, 0.01)
+    pose = robot.board_pose(marker, "front")
+    # The board's middle inner corner region lies at the middle of the face, on its plane.
+    centre_marker = np.array([2 * 0.01, 1.5 * 0.01, 0.0, 1.0])
+    centre = (pose @ centre_marker)[:3]
+    width_m = face.polygon_st_m[:, 0].max()
+    expected = face.origin_m + width_m / 2 * face.u + clear_h / 2 * face.v
+    np.testing.assert_allclose(centre, expected, atol=1e-9)
+    np.testing.assert_allclose(pose[:3, 2], -face.normal, atol=1e-12)  # z into the robot
+    with_board = robot.with_marker(marker, pose)
+    assert with_board.faces[with_board.marker_faces[0]].parent == index
+    with pytest.raises(ValueError, match="does not fit"):
+        robot.board_pose(Marker.chessboard(7, 6, 0.05), "front")
+    with pytest.raises(ValueError, match="no side"):
+        robot.board_pose(marker, "top")
+
+
+def test_free_standing_board_and_truth_poses(pinhole: CameraModel) -> None:
+    """A board on a post in front of the robot (no parent face) is drawn and its truth holds."""
+    robot = RobotModel.procedural("G", 2)
+    marker = Marker.chessboard(5, 4, 0.03)
+    # Upright board 0.2 m in front of the robot's right side, facing -y (towards angle 0).
+    rot = np.column_stack([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    robot_T_marker = pose_matrix(rot, np.array([-0.06, -robot.size_m[1] / 2 - 0.2, 0.25]))
+    robot = robot.with_marker(marker, robot_T_marker)
+    assert robot.faces[robot.marker_faces[0]].parent is None
+    world_T_robot = pose_matrix(
+        cv2.Rodrigues(np.array([0.0, 0.0, 0.4]))[0], np.array([0.3, -0.2, 0.0])
+    )
+    world_T_camera = world_T_robot @ camera_pose_for_view(0.0, 1.0)
+    image, truth = render(Scene([(robot, world_T_robot)]), pinhole, world_T_camera)
+    np.testing.assert_allclose(
+        truth.T_camera_robot[0], np.linalg.inv(world_T_camera) @ world_T_robot, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        truth.markers[0].T_camera_marker, truth.T_camera_robot[0] @ robot_T_marker, atol=1e-12
+    )
+    found = detect_chessboard(image, (5, 4))
+    assert found is not None
+    assert np.linalg.norm(found - truth.markers[0].corners_px, axis=1).max() < 0.3
+
+
+def test_labels_grow_as_the_camera_approaches(pinhole: CameraModel) -> None:
+    robot = RobotModel.procedural("H", 4)
+    near = (render_view(robot, 45.0, pinhole, distance_m=0.8)[1].labels == 0).sum()
+    far = (render_view(robot, 45.0, pinhole, distance_m=1.6)[1].labels == 0).sum()
+    # Apparent area falls with the square of the distance (roughly: perspective, not exact).
+    assert 2.5 < near / far < 6.0

@@ -57,8 +57,8 @@ VIEW_TARGET_HEIGHT_M = 0.15
 VIEW_DISTANCE_M = 1.2
 # Camera views kept with their distortion maps (one per distinct camera model).
 _VIEW_CACHE_SIZE = 8
-# Noise pool: this many frames' worth of normals, drawn once from this seed (see _noise).
-NOISE_POOL_FACTOR = 4
+# Noise: frames take windows of one normal stream at offsets below this (see _noise).
+NOISE_POOL_SPAN = 1 << 21
 NOISE_POOL_SEED = 0x5EED
 
 
@@ -455,15 +455,19 @@ def _draw_floor(
 def _noise(shape: tuple[int, ...], seed: int) -> np.ndarray:
     """Standard normal noise of ``shape`` (float32), deterministic for a seed.
 
-    Drawing ~1 M normals costs ~10 ms, a third of the frame budget: frames take a window of a
-    pool drawn once, at a seeded random offset; pixels within a frame stay independent.
+    Drawing ~1 M normals costs ~10 ms, a third of the frame budget, so a frame takes a window
+    of one fixed normal stream at a seeded offset below NOISE_POOL_SPAN. Pixels within a frame
+    are independent; two frames see the stream shifted against each other. The stream is
+    prefix-stable, so growing the pool for a larger image leaves earlier windows unchanged.
     """
-    size = int(np.prod(shape))
     global _noise_pool
-    if _noise_pool is None or _noise_pool.size < NOISE_POOL_FACTOR * size:
-        rng = np.random.default_rng(NOISE_POOL_SEED)
-        _noise_pool = rng.standard_normal(NOISE_POOL_FACTOR * size, dtype=np.float32)
-    offset = int(np.random.default_rng(seed).integers(0, _noise_pool.size - size + 1))
+    size = int(np.prod(shape))
+    needed = NOISE_POOL_SPAN + size
+    if _noise_pool is None or _noise_pool.size < needed:
+        _noise_pool = np.random.default_rng(NOISE_POOL_SEED).standard_normal(
+            needed, dtype=np.float32
+        )
+    offset = int(np.random.default_rng(seed).integers(0, NOISE_POOL_SPAN))
     return _noise_pool[offset : offset + size].reshape(shape)
 
 
