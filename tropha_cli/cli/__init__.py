@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, str] = {
     "calibrate": "tropha_cli.cli.calibrate:calibrate",
     "marker": "tropha_cli.cli.marker:marker",
     "dock": "tropha_cli.cli.dock:dock",
+    "rig": "tropha_cli.cli.rig:rig",
 }
 
 

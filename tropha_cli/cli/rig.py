@@ -1,0 +1,423 @@
+"""``tropha rig``: drive the coil rig (GRBL stage + CAN charger), sweep, report, simulate.
+
+Click only. Drivers, numpy and matplotlib are imported inside the commands, so that
+``tropha rig sweep`` starts without OpenCV and ``tropha --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from collections.abc import Callable
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import click
+
+from tropha_cli.cli.common import echo_json, parse_range
+from tropha_cli.errors import Interrupted
+
+
+def _profile_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """The options every rig command shares: the profile and its overrides."""
+
+    @click.option(
+        "--rig", "rig_path", required=True, envvar="TROPHA_RIG", type=click.Path(path_type=Path),
+        help="Rig profile (.toml), e.g. rigs/sim.toml. Env: TROPHA_RIG.",
+    )  # fmt: skip
+    @click.option("--stage-port", help="Override [stage] port (device, pty or pyserial URL).")
+    @click.option(
+        "--can-interface",
+        help="Override [charger] interface (socketcan, slcan, pcan, virtual ...).",
+    )
+    @click.option("--can-channel", help="Override [charger] channel.")
+    @click.option("--can-bitrate", type=int, help="Override [charger] bitrate (bit/s).")
+    @click.option("--dbc", type=click.Path(path_type=Path), help="Override [charger] dbc.")
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from tropha_cli.rig.profile import load_profile
+
+        profile = load_profile(kwargs.pop("rig_path")).with_overrides(
+            stage_port=kwargs.pop("stage_port"),
+            can_interface=kwargs.pop("can_interface"),
+            can_channel=kwargs.pop("can_channel"),
+            can_bitrate=kwargs.pop("can_bitrate"),
+            dbc=kwargs.pop("dbc"),
+        )
+        return func(*args, profile=profile, **kwargs)
+
+    return wrapper
+
+
+@click.group()
+def rig() -> None:
+    """Measure charging current against coil misalignment on the rig.
+
+    \b
+    A rig profile (rigs/*.toml) names the GRBL stage's serial port, how its axes map onto
+    lateral offset (mm), yaw (deg) and gap (mm), and the charger's CAN bus and DBC.
+    "sim://" as port or channel runs the built-in simulator:
+      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
+      tropha rig report run/
+    """
+
+
+@rig.command()
+@_profile_options
+@click.option(
+    "--lateral",
+    default="0",
+    show_default=True,
+    help="Lateral offsets, mm: start:stop:step or a list.",
+)
+@click.option(
+    "--yaw", default="0", show_default=True, help="Yaw angles, degrees: start:stop:step or a list."
+)
+@click.option(
+    "--gap", default=None, help="Gaps, mm (default: [stage.park] gap, else the current gap)."
+)
+@click.option(
+    "--samples",
+    default=5,
+    show_default=True,
+    type=click.IntRange(1, 10000),
+    help="Fresh readings per point.",
+)
+@click.option(
+    "--settle-ms",
+    type=click.FloatRange(0),
+    help="Wait after arriving (default: [stage] settle_ms).",
+)
+@click.option(
+    "-o", "--output", "run_dir", required=True, type=click.Path(path_type=Path), help="Run folder."
+)
+@click.option(
+    "--resume", is_flag=True, help="Continue the run in the folder without repeating a point."
+)
+@click.option("--home", "home_first", is_flag=True, help="Run the homing cycle ($H) first.")
+@click.option("--no-park", is_flag=True, help="Leave the stage at the last point.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, settle_ms: float | None,
+          run_dir: Path, resume: bool, home_first: bool, no_park: bool, as_json: bool) -> None:  # fmt: skip
+    """Measure the current over a grid of lateral offsets and yaw angles."""
+    import hashlib
+    import statistics
+
+    from tropha_cli import __version__
+    from tropha_cli.logs.rig_samples import SampleLog, samples_path
+    from tropha_cli.rig.plan import check_plan, remaining, serpentine
+    from tropha_cli.rig.results import ResultsWriter, grid_text
+    from tropha_cli.rig.session import open_rig
+    from tropha_cli.rig.sweep import run_sweep
+
+    lateral_mm = parse_range(lateral, "--lateral")
+    yaw_deg = parse_range(yaw, "--yaw")
+    settle_s = (profile.stage.settle_ms if settle_ms is None else settle_ms) / 1000.0
+    gap_mm = parse_range(gap, "--gap") if gap is not None else None
+    if gap_mm is None and "gap_mm" in profile.stage.park:
+        gap_mm = [profile.stage.park["gap_mm"]]
+    if gap_mm is None and "gap_mm" in profile.stage.fixed:
+        gap_mm = [profile.stage.fixed["gap_mm"]]
+    if gap_mm is not None:  # refuse a bad grid before anything is opened
+        check_plan(profile.stage, serpentine(lateral_mm, yaw_deg, gap_mm))
+    with open_rig(profile) as rig_:
+        stage, charger = rig_.stage, rig_.charger
+        if home_first:
+            stage.home()
+        if gap_mm is None:
+            gap_mm = [stage.pose().get("gap_mm", 0.0)]
+        points = serpentine(lateral_mm, yaw_deg, gap_mm)
+        check_plan(profile.stage, points)
+        header = {
+            "tropha_version": __version__,
+            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "profile": str(profile.path),
+            "profile_sha256": profile.sha256,
+            "rig_name": profile.name,
+            "controller": stage.banner or "unknown",
+            "stage_port": rig_.stage_port,
+            "charger": rig_.charger_where,
+            "dbc": str(profile.charger.dbc),
+            "dbc_sha256": hashlib.sha256(Path(profile.charger.dbc).read_bytes()).hexdigest(),
+            "grid": grid_text(lateral_mm, yaw_deg, gap_mm),
+            "samples": str(samples),
+            "settle_ms": f"{settle_s * 1000:g}",
+            "simulated": "yes" if rig_.sim is not None else "no",
+        }
+        now_iso = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        with ResultsWriter(run_dir, header, resume, now_iso) as writer:
+            todo = remaining(points, writer.done)
+            skipped = len(points) - len(todo)
+            with SampleLog(samples_path(run_dir, writer.session)) as sample_log:
+                bar = click.progressbar(length=len(points), label="sweep", show_eta=True, file=sys.stderr,
+                                        item_show_func=_show_row)  # fmt: skip
+                with bar:
+                    bar.update(skipped)
+
+                    def progress(done: int, total: int, row: dict[str, Any]) -> None:
+                        bar.current_item = row  # type: ignore[attr-defined]
+                        bar.update(1)
+
+                    started = time.perf_counter()
+                    outcome = run_sweep(
+                        stage, charger, todo, writer, sample_log, samples, settle_s,
+                        park=None if no_park else (profile.stage.park or None), progress=progress,
+                        skipped=skipped,
+                    )  # fmt: skip
+                    elapsed = time.perf_counter() - started
+    summary = {
+        "run_dir": str(run_dir),
+        "results": str(run_dir / "results.csv"),
+        "points": len(points),
+        "measured": outcome.measured,
+        "skipped": outcome.skipped,
+        "elapsed_s": round(elapsed, 3),
+        "stage_state": outcome.stage_state,
+        "median_point_s": round(statistics.median(t.total_s for t in outcome.timings), 6)
+        if outcome.timings
+        else None,
+    }
+    if as_json:
+        echo_json(summary)
+    else:
+        click.echo(
+            f"measured {outcome.measured} points ({outcome.skipped} already there) in {elapsed:.1f} s; "
+            f"results in {summary['results']}; stage {outcome.stage_state}"
+        )
+
+
+def _show_row(row: Any) -> str | None:
+    if not row:
+        return None
+    return f"{row['lateral_mm']:g} mm {row['yaw_deg']:g} deg: {row['current_a_mean']:.3f} A"
+
+
+@rig.command()
+@_profile_options
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def status(profile: Any, as_json: bool) -> None:
+    """Show the stage's state and pose and the charger's latest values."""
+    from tropha_cli.rig.session import open_rig
+
+    with open_rig(profile) as rig_:
+        report = rig_.stage.status()
+        pose = rig_.stage.pose()
+        reading = rig_.charger.read()
+        out = {
+            "stage": {
+                "state": rig_.stage.state,
+                "lateral_mm": pose.get("lateral_mm"),
+                "yaw_deg": pose.get("yaw_deg"),
+                "gap_mm": pose.get("gap_mm"),
+                "port": rig_.stage_port,
+                "controller": rig_.stage.banner,
+                "raw": report.raw,
+            },
+            "charger": {
+                "current_a": reading.current_a,
+                "voltage_v": reading.voltage_v,
+                "status": reading.status,
+                "enabled": rig_.charger.enabled,
+                "bus": rig_.charger_where,
+                "period_ms": rig_.charger.period_s * 1000,
+                "age_ms": round((time.monotonic_ns() - reading.t_ns) / 1e6, 3),
+            },
+        }
+    if as_json:
+        echo_json(out)
+        return
+    s, c = out["stage"], out["charger"]
+    click.echo(f"stage   {s['state']:<8} lateral {_num(s['lateral_mm'])} mm  yaw {_num(s['yaw_deg'])} deg  "
+               f"gap {_num(s['gap_mm'])} mm   ({s['controller']} on {s['port']})")  # fmt: skip
+    click.echo(f"charger current {c['current_a']:.3f} A  voltage {_num(c['voltage_v'])} V  status {c['status']}  "
+               f"({c['bus']}, every {c['period_ms']:g} ms)")  # fmt: skip
+
+
+def _num(value: float | None) -> str:
+    return "-" if value is None else f"{value:g}"
+
+
+@rig.command()
+@_profile_options
+def home(profile: Any) -> None:
+    """Run the homing cycle ($H) on a stage with limit switches."""
+    from tropha_cli.rig.session import open_rig
+
+    with open_rig(profile, charger=False) as rig_:
+        pose = rig_.stage.home()
+    click.echo("homed; " + _pose_text(pose))
+
+
+def _pose_text(pose: dict[str, float]) -> str:
+    units = {"lateral_mm": "mm", "yaw_deg": "deg", "gap_mm": "mm"}
+    return "  ".join(f"{d.split('_')[0]} {pose[d]:g} {units[d]}" for d in units if d in pose)
+
+
+@rig.command()
+@_profile_options
+@click.option("--lateral", type=float, help="Lateral offset, mm.")
+@click.option("--yaw", type=float, help="Yaw, degrees.")
+@click.option("--gap", type=float, help="Gap, mm.")
+@click.option("--unlock", is_flag=True, help="Clear an alarm lock ($X) first, without homing.")
+@click.option("--json", "as_json", is_flag=True, help="Print the reached pose as JSON.")
+def move(
+    profile: Any,
+    lateral: float | None,
+    yaw: float | None,
+    gap: float | None,
+    unlock: bool,
+    as_json: bool,
+) -> None:
+    """Move the stage to a pose and wait until it is there."""
+    from tropha_cli.rig.profile import check_pose
+    from tropha_cli.rig.session import open_rig
+
+    target = {
+        k: v
+        for k, v in (("lateral_mm", lateral), ("yaw_deg", yaw), ("gap_mm", gap))
+        if v is not None
+    }
+    if not target:
+        raise click.UsageError("give at least one of --lateral, --yaw, --gap")
+    check_pose(profile.stage, target)
+    with open_rig(profile, charger=False) as rig_:
+        if unlock:
+            rig_.stage.unlock()
+        pose = rig_.stage.move_to(target)
+    if as_json:
+        echo_json({"stage": {"state": "Idle", **pose}})
+    else:
+        click.echo("at " + _pose_text(pose))
+
+
+@rig.command()
+@_profile_options
+@click.option(
+    "--duration", type=click.FloatRange(0), help="Stop after this many seconds (default: Ctrl-C)."
+)
+@click.option(
+    "--rate",
+    default=5.0,
+    show_default=True,
+    type=click.FloatRange(0.1, 100),
+    help="Lines per second.",
+)
+@click.option("--enable", "enable", is_flag=True, help="Enable charging while monitoring.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per line.")
+def monitor(profile: Any, duration: float | None, rate: float, enable: bool, as_json: bool) -> None:
+    """Print the charger's live values (and frame counts) until Ctrl-C."""
+    import json
+
+    from tropha_cli.rig.session import open_rig
+
+    with open_rig(profile, stage=False) as rig_:
+        charger = rig_.charger
+        if enable:
+            charger.enable()
+        start = time.monotonic()
+        try:
+            while duration is None or time.monotonic() - start < duration:
+                reading = charger.read()
+                stats = charger.stats()
+                line = {"t_s": round(time.monotonic() - start, 3), "current_a": reading.current_a,
+                        "voltage_v": reading.voltage_v, "status": reading.status, **stats}  # fmt: skip
+                if as_json:
+                    click.echo(json.dumps(line))
+                else:
+                    click.echo(f"{line['t_s']:8.2f} s  {reading.current_a:7.3f} A  {_num(reading.voltage_v):>6} V  "
+                               f"status {reading.status}  frames {stats['frames']}  lost {stats['lost_frames']}")  # fmt: skip
+                time.sleep(1.0 / rate)
+        except KeyboardInterrupt:
+            raise Interrupted("monitor stopped; charging disabled") from None
+
+
+@rig.command()
+@click.argument("run_dir", type=click.Path(path_type=Path, file_okay=False))
+@click.option("--fraction", default=0.9, show_default=True, type=click.FloatRange(0, 1, min_open=True),
+              help="Tolerance: keep at least this share of the peak current.")  # fmt: skip
+@click.option("--gap", type=float, help="Analyse this gap (default: the most measured one).")
+@click.option(
+    "-o",
+    "--output",
+    "out_png",
+    type=click.Path(path_type=Path),
+    help="PNG path (default RUN_DIR/report.png).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the analysis as JSON.")
+def report(
+    run_dir: Path, fraction: float, gap: float | None, out_png: Path | None, as_json: bool
+) -> None:
+    """Heatmap, curves and tolerance of a sweep, against the paper's 1 cm and 20 degrees."""
+    from tropha_cli.errors import DataError
+    from tropha_cli.rig.plots import write_report_png
+    from tropha_cli.rig.results import iter_points, read_results
+    from tropha_cli.rig.tolerance import analyse, to_grid
+
+    results = read_results(run_dir)
+    rows = list(iter_points(results))
+    try:
+        grid = to_grid(rows, gap)
+        tol = analyse(grid, fraction)
+    except ValueError as err:
+        raise DataError(
+            f"{run_dir / 'results.csv'}: {err}", hint="measure more points with 'tropha rig sweep'"
+        ) from None
+    title = f"{results.header.get('rig_name', '')} ({results.header.get('started', '')})".strip()
+    png = write_report_png(grid, tol, out_png or run_dir / "report.png", title=title)
+    out = {**tol.as_dict(), "png": str(png), "results": str(run_dir / "results.csv")}
+    if as_json:
+        echo_json(out)
+        return
+    paper = out["paper"]
+    assert isinstance(paper, dict)
+    click.echo(f"peak current   {tol.peak_current_a:.3f} A at lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
+               f"(gap {tol.gap_mm:g} mm, {tol.points} points)")  # fmt: skip
+    click.echo(f"tolerance      current >= {fraction:.0%} of peak ({tol.threshold_a:.3f} A)")
+    click.echo(
+        f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {'ok' if paper['lateral_ok'] else 'NOT met'})"
+    )
+    click.echo(
+        f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {'ok' if paper['yaw_ok'] else 'NOT met'})"
+    )
+    click.echo(
+        f"  paper box    +-10 mm x +-20 deg all above threshold: {'yes' if paper['box_ok'] else 'no'}"
+    )
+    if tol.edge_limited:
+        click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
+    click.echo(f"figure         {png}")
+
+
+@rig.command()
+@click.option("--rig", "rig_path", default=None, type=click.Path(path_type=Path),
+              help="Profile whose [stage] axes and [sim] coils/charger to simulate (default: rigs/sim.toml).")  # fmt: skip
+@click.option(
+    "--duration", type=click.FloatRange(0), help="Stop after this many seconds (default: Ctrl-C)."
+)
+@click.option("--boot-alarm/--boot-homed", default=True, show_default=True,
+              help="Boot in Alarm like firmware with homing switches, or as if homed.")  # fmt: skip
+def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None:
+    """Run the rig simulator standalone: GRBL on a pty, the charger behind an SLCAN pty."""
+    from tropha_cli.rig.profile import load_profile
+    from tropha_cli.sim.rig import SimulatedRig
+
+    path = rig_path or Path(__file__).resolve().parents[2] / "rigs" / "sim.toml"
+    profile = load_profile(path)
+    with SimulatedRig(
+        profile, stage=True, charger=True, charger_transport="slcan", boot_alarm=boot_alarm
+    ) as s:
+        click.echo(f"GRBL 1.1 stage : {s.stage_port}")
+        click.echo(f"SLCAN charger  : {s.can_channel}")
+        click.echo(f"use: tropha rig status --rig {path} --stage-port {s.stage_port} "
+                   f"--can-interface slcan --can-channel {s.can_channel}")  # fmt: skip
+        click.echo("Ctrl-C to stop.")
+        sys.stdout.flush()
+        start = time.monotonic()
+        try:
+            while duration is None or time.monotonic() - start < duration:
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass
+    if duration is None:
+        raise Interrupted("simulator stopped")
