@@ -390,3 +390,25 @@ def test_labels_grow_as_the_camera_approaches(pinhole: CameraModel) -> None:
     far = (render_view(robot, 45.0, pinhole, distance_m=1.6)[1].labels == 0).sum()
     # Apparent area falls with the square of the distance (roughly: perspective, not exact).
     assert 2.5 < near / far < 6.0
+
+
+def test_apriltag_truth_matches_detection(camera: CameraModel) -> None:
+    robot = RobotModel.procedural("T", 14)
+    marker = Marker.apriltag(3, 0.07)
+    robot = robot.with_marker(marker, robot.board_pose(marker, "right"))
+    image, truth = render_view(robot, -20.0, camera, distance_m=0.6)
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    corners, ids, _ = cv2.aruco.ArucoDetector(dictionary, params).detectMarkers(
+        cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    )
+    assert ids is not None and ids.ravel().tolist() == [3]
+    assert truth.markers[0].visible
+    found, expected = corners[0].reshape(4, 2), truth.markers[0].corners_px
+    # Sub-pixel refinement of an L-shaped (not X-shaped) corner is pulled ~0.1-0.3 px inwards;
+    # the pulls cancel in the tag's centre, which must sit where the truth puts it.
+    assert np.linalg.norm(found - expected, axis=1).max() < 0.5
+    assert np.linalg.norm(found.mean(axis=0) - expected.mean(axis=0)) < 0.15
+    with pytest.raises(ValueError, match="not in"):
+        Marker.apriltag(10_000, 0.05)

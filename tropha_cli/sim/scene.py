@@ -117,6 +117,8 @@ class Marker:
     reports exactly this corner first and then goes row by row, whatever the view (checked in the
     tests), so PnP on ``object_points_m`` gives ``T_camera_marker`` as rendered.
 
+    AprilTag: see :meth:`apriltag` (centre origin, cv2.aruco corner order).
+
     ChArUco: the frame of OpenCV's ``CharucoBoard`` (origin at the board's outer top-left corner,
     x along squares_x, y along squares_y, z into the board), so that PnP on
     ``board.getChessboardCorners()`` matches; ``object_points_m[i]`` is ChArUco corner id i and the
@@ -131,6 +133,7 @@ class Marker:
     marker_m: float = 0.0
     dictionary: str = ""
     _board: object = field(default=None, repr=False)
+    tag_id: int = -1
 
     @classmethod
     def chessboard(cls, cols_inner: int, rows_inner: int, square_m: float) -> Marker:
@@ -200,6 +203,43 @@ class Marker:
             float(marker_m),
             dictionary,
             board,
+        )
+
+    @classmethod
+    def apriltag(cls, tag_id: int, size_m: float, family: str = "36h11") -> Marker:
+        """One AprilTag (cv2.aruco's ``DICT_APRILTAG_<family>``) with a black square of size_m.
+
+        Frame: origin at the tag's centre, x to the right and y down as printed, z into the tag;
+        object points are the black square's corners in cv2.aruco's order (top-left, top-right,
+        bottom-right, bottom-left), so PnP on a detection gives ``T_camera_marker``.
+        """
+        name = f"DICT_APRILTAG_{family}"
+        if not hasattr(cv2.aruco, name):
+            raise ValueError(f"unknown AprilTag family {family!r} (e.g. 36h11, 25h9, 16h5)")
+        if not size_m > 0:
+            raise ValueError(f"size_m must be positive, got {size_m}")
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+        if not 0 <= tag_id < dictionary.bytesList.shape[0]:
+            raise ValueError(
+                f"tag id {tag_id} is not in {name} (0..{dictionary.bytesList.shape[0] - 1})"
+            )
+        cells = dictionary.markerSize + 2  # data bits plus the one-bit black border
+        cell_px = textures.MARKER_PX_PER_SQUARE // 4
+        tag = cv2.aruco.generateImageMarker(dictionary, tag_id, cells * cell_px, borderBits=1)
+        # Two cells of white quiet zone, as printed tags have, so the detector sees the border.
+        margin = 2 * cell_px
+        grey = cv2.copyMakeBorder(
+            tag, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=255
+        )
+        px_per_m = cells * cell_px / size_m
+        # The tag's centre lies between texels: margin + cells * cell_px / 2 - 0.5.
+        face = _board_face(
+            cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), px_per_m, margin + cells * cell_px / 2 - 0.5
+        )
+        h = size_m / 2
+        points = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+        return cls(
+            "apriltag", (2, 2), float(size_m), points, face, float(size_m), name, tag_id=int(tag_id)
         )
 
     @property
