@@ -271,7 +271,7 @@ def _board_face(image: np.ndarray, px_per_m: float, origin_tex_px: float) -> Fac
 # Default light: from above, in front and to the right of the world x axis (towards the light).
 DEFAULT_LIGHT_DIR = (0.35, -0.5, 1.0)
 # Share of light that reaches faces turned away from the light (walls and floor bounce light).
-DEFAULT_AMBIENT = 0.45
+DEFAULT_AMBIENT = 0.55
 
 
 @dataclass
