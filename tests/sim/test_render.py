@@ -166,7 +166,8 @@ def test_charuco_truth_matches_detection(camera: CameraModel) -> None:
     robot = robot.with_marker(marker, robot.board_pose(marker, "right"))
     image, truth = render_view(robot, 10.0, camera, distance_m=0.55)
     gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    detector = cv2.aruco.CharucoDetector(marker.board)  # type: ignore[arg-type]
+    assert marker.board is not None
+    detector = cv2.aruco.CharucoDetector(marker.board)
     corners, ids, _, _ = detector.detectBoard(gray)
     assert ids is not None and len(ids) >= 8
     expected = truth.markers[0].corners_px[ids.ravel()]

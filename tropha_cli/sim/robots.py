@@ -188,7 +188,7 @@ class _Painter:
         self.rng = rng
         self.plain = plain
         self.symmetric = symmetric
-        self.base = textures._random_colour(rng, muted=plain)
+        self.base = textures.random_colour(rng, muted=plain)
 
     def panel(self, width_m: float, height_m: float, *, self_mirror: bool = False) -> np.ndarray:
         """A panel; mirror-symmetric left/right when the robot is symmetric and ``self_mirror``."""
@@ -301,7 +301,7 @@ def _build(name: str, seed: int, *, symmetric: bool, plain: bool) -> RobotModel:
     four = bool(rng.integers(0, 2))
     xs = [-(length / 2 - wheel_r - 0.02), length / 2 - wheel_r - 0.02] if four else [0.0]
     strip = textures.wheel_strip(_px(2 * math.pi * wheel_r), _px(wheel_w), max(4, _px(0.012)))
-    cap = textures.wheel_cap(_px(2 * wheel_r), textures._random_colour(painter.rng))
+    cap = textures.wheel_cap(_px(2 * wheel_r), textures.random_colour(painter.rng))
     wheel_y = width / 2 + wheel_w / 2 + 0.004 if four else width / 2 - wheel_w / 2 - 0.01
     outer_w = wheel_w + 0.004 if four else 0.0
     for x in xs:

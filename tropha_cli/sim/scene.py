@@ -132,7 +132,7 @@ class Marker:
     face: Face
     marker_m: float = 0.0
     dictionary: str = ""
-    _board: object = field(default=None, repr=False)
+    _board: cv2.aruco.CharucoBoard | None = field(default=None, repr=False)
     tag_id: int = -1
 
     @classmethod
@@ -243,7 +243,7 @@ class Marker:
         )
 
     @property
-    def board(self) -> object:
+    def board(self) -> cv2.aruco.CharucoBoard | None:
         """The ``cv2.aruco.CharucoBoard`` of a ChArUco marker (None for a chessboard)."""
         return self._board
 

@@ -71,7 +71,7 @@ class Texture:
         return self._levels[k], k
 
 
-def _random_colour(rng: np.random.Generator, *, muted: bool = False) -> tuple[int, int, int]:
+def random_colour(rng: np.random.Generator, *, muted: bool = False) -> tuple[int, int, int]:
     """A BGR colour from a random hue; ``muted`` gives low saturation (plain robots, floors)."""
     hue = int(rng.integers(0, 180))
     sat = int(rng.integers(20, 70)) if muted else int(rng.integers(90, 256))
@@ -84,7 +84,7 @@ def _random_colour(rng: np.random.Generator, *, muted: bool = False) -> tuple[in
 def _contrast_colour(rng: np.random.Generator, base: tuple[int, int, int]) -> tuple[int, int, int]:
     """A random colour clearly different in brightness from ``base`` (so shapes have edges)."""
     for _ in range(16):
-        colour = _random_colour(rng)
+        colour = random_colour(rng)
         if abs(sum(colour) - sum(base)) > 150:
             return colour
     return (20, 20, 20) if sum(base) > 382 else (235, 235, 235)
@@ -156,7 +156,7 @@ def panel(
     robots), exactly, pixel for pixel. Returns (height_px, width_px, 3) uint8 BGR.
     """
     width_px, height_px = max(2, int(width_px)), max(2, int(height_px))
-    colour = base if base is not None else _random_colour(rng, muted=plain)
+    colour = base if base is not None else random_colour(rng, muted=plain)
     draw_w = (width_px + 1) // 2 if mirror else width_px
     img = np.empty((height_px, draw_w, 3), np.uint8)
     img[:] = colour
@@ -208,7 +208,7 @@ def floor_tile(seed: int) -> np.ndarray:
     spectrum[0, 0] = 0
     field_ = np.fft.ifft2(spectrum).real
     field_ /= np.abs(field_).max() + 1e-12
-    base = np.array(_random_colour(rng, muted=True), np.float64) * 0.8 + 30
+    base = np.array(random_colour(rng, muted=True), np.float64) * 0.8 + 30
     img = base[None, None, :] * (1.0 + 0.12 * field_[..., None])
     return np.clip(img, 0, 255).astype(np.uint8)
 
@@ -216,7 +216,7 @@ def floor_tile(seed: int) -> np.ndarray:
 def backdrop(seed: int, width_px: int, height_px: int) -> np.ndarray:
     """A soft wall behind the scene: a vertical gradient with faint large blotches, few features."""
     rng = np.random.default_rng([seed, 0xBA])
-    top = np.array(_random_colour(rng, muted=True), np.float64)
+    top = np.array(random_colour(rng, muted=True), np.float64)
     bottom = top * 0.75
     ramp = np.linspace(0.0, 1.0, height_px)[:, None, None]
     img = top * (1 - ramp) + bottom * ramp
