@@ -202,3 +202,57 @@ def test_edge_width_grows_with_blur(real_data):
         assert detection is not None
         widths.append(edge_width_px(image, SPEC, detection))
     assert widths[0] < MAX_EDGE_WIDTH_PX < widths[1]
+
+
+# Renderer case (issue 3, section 4): 640x480, f about 600 px, barrel distortion, blur and noise.
+RENDER_K = np.array([[600.0, 0.0, 321.3], [0.0, 601.2, 238.7], [0.0, 0.0, 1.0]])
+RENDER_DIST = (-0.28, 0.09, 0.0012, -0.0008, -0.01)
+# Sensor noise of 6 grey levels after a 0.7 px blur moves the detected corners by about 0.1 px
+# RMS (measured below, against the renderer's projected truth).
+RENDER_BLUR_PX = 0.7
+RENDER_NOISE = 6.0
+
+
+def test_recovers_rendered_camera_within_0_3_percent():
+    from tropha_cli.sim.render import Marker, RobotModel, Scene, pose_matrix, render
+    from tropha_cli.vision.camera import CameraModel
+
+    camera = CameraModel(RENDER_K, np.asarray(RENDER_DIST), SIZE)
+    marker = Marker.chessboard(9, 6, 0.025)
+    # A free-standing board: a "robot" whose only face is the marker plate.
+    target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
+    scene = Scene([(target, np.eye(4))], floor=False)
+    centre = marker.object_points_m.mean(axis=0)
+    rng = np.random.default_rng(0)
+    views, errors = [], []
+    for i in range(20):
+        rot = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
+        aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
+        position = aim - rot @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
+        image, truth = render(
+            scene,
+            camera,
+            pose_matrix(rot, position),
+            blur_px=RENDER_BLUR_PX,
+            noise_sigma=RENDER_NOISE,
+            seed=i,
+        )
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        detection = detect_board(gray, SPEC, timeout_ms=2000)
+        if detection is None:
+            continue
+        true_px = truth.markers[0].corners_px
+        if (
+            np.abs(detection.corners_px[::-1] - true_px).max()
+            < np.abs(detection.corners_px - true_px).max()
+        ):
+            true_px = true_px[::-1]  # the 180-degree corner order; either is a valid view
+        errors.append(np.linalg.norm(detection.corners_px - true_px, axis=1))
+        views.append(CalibrationView(f"r{i:02d}", detection, SIZE))
+    assert len(views) >= 15
+    corner_rms_px = float(np.sqrt(np.mean(np.concatenate(errors) ** 2)))
+    assert 0.05 < corner_rms_px < 0.2  # "noise that moves corners by about 0.1 px"
+    result = calibrate(views)
+    k = result.camera.camera_matrix
+    for i, j in [(0, 0), (1, 1), (0, 2), (1, 2)]:
+        assert abs(k[i, j] - RENDER_K[i, j]) / RENDER_K[i, j] < 0.003, (i, j, k[i, j])

@@ -27,6 +27,9 @@ SUBPIX_HALF_WINDOW_MIN_PX = 2
 HALF_RES_MIN_SIDE_PX = 400
 # The pre-check image is at most this wide or high (checkChessboard's cost grows with area).
 PRECHECK_MAX_SIDE_PX = 640
+# Worst time of findChessboardCornersSB on frames without a board, per megapixel: 90 ms on
+# 320x240 blob-noise frames (benchmarks/bench_calibrate.py, one core of the development machine).
+SB_COST_MS_PER_MPIX = 1200.0
 # ChArUco boards give a detection only with at least this many interpolated corners (PnP needs 4).
 MIN_CHARUCO_CORNERS = 4
 
@@ -150,8 +153,9 @@ def detect_board(
 ) -> BoardDetection | None:
     """Find the board in a grey image, or None; a frame without a board returns quickly.
 
-    gray: (H, W) uint8. ``timeout_ms`` bounds the optional slower stages: each only starts while
-    the time used is below its share of the budget, so one stage may overrun it a little.
+    gray: (H, W) uint8. ``timeout_ms`` bounds the optional slower stages: each starts only if
+    its expected worst cost fits in the time left. The quick check and the first (classic)
+    search always run: together about 10-70 ms at 640x480 on frames without a board.
     ``clock`` (seconds) is the only time source; the budget is the one reason it is read.
     """
     gray = _check_gray(gray)
@@ -220,15 +224,21 @@ def _detect_chessboard(
     if found:
         corners = refine_corners(work, corners.reshape(-1, 2).astype(np.float64), size)
     # Stage 3 (and 4 at full resolution): the sector-based detector, robust to distortion, with
-    # accurate corners but slower; each starts only while at most half the budget is spent, to
-    # finish within the rest.
+    # accurate corners but slower; each starts only if its expected worst cost fits in the
+    # time left, so that a frame without a board stays within the budget.
     searches = [(work, scale)] + ([(gray, 1.0)] if scale != 1.0 else [])
     for image, image_scale in searches:
-        if found or (clock() - start) * 1e3 >= timeout_ms / 2:
+        cost_ms = SB_COST_MS_PER_MPIX * image.size / 1e6
+        if found or (clock() - start) * 1e3 + cost_ms > timeout_ms:
             break
+        # Without CALIB_CB_LARGER this detector reports a 9x6 part of a larger board as a
+        # 9x6 board (seen on Bouguet's 13x12 images); with it, a larger board is reported
+        # whole, and a board of the wrong size is not taken for the one asked for.
         found, corners = cv2.findChessboardCornersSB(
-            image, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE
+            image, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_LARGER
         )
+        if found and corners is not None and len(corners) != spec.cols * spec.rows:
+            return None
         scale = image_scale
     if not found or corners is None:
         return None
