@@ -26,3 +26,26 @@ def real_data() -> Path:
             pytest.fail(message)
         pytest.skip(message)
     return path
+
+
+@pytest.fixture(scope="session")
+def demo_bank_src(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The demo's rendered bank sources: robots R1..R4 x 8 viewpoints under {robot}/{angle}.png."""
+    from tropha_cli.sim.demo import demo_robots, write_bank_sources
+
+    return write_bank_sources(tmp_path_factory.mktemp("demo") / "bank-src", demo_robots())
+
+
+@pytest.fixture(scope="session")
+def demo_bank_file(demo_bank_src: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The demo bank built from ``demo_bank_src`` by ``tropha bank build``."""
+    from click.testing import CliRunner
+
+    from tropha_cli.cli import tropha
+
+    out = tmp_path_factory.mktemp("bank") / "demo.bank"
+    result = CliRunner().invoke(
+        tropha, ["bank", "build", str(demo_bank_src), "-o", str(out)], catch_exceptions=False
+    )
+    assert result.exit_code == 0, result.output
+    return out

@@ -95,7 +95,7 @@ def evaluate(
     step_views = int(round(config.step_deg / bank.view_spacing_deg))
     kernel = np.asarray(config.kernel)
     outcomes = []
-    for q, (scores, elapsed_ms) in zip(queries, singles):
+    for q, (scores, elapsed_ms) in zip(queries, singles, strict=True):
         view_true = bank.nearest_view(q.angle_deg)
         flat = int(np.argmax(scores.similarity))
         s_robot, s_view = divmod(flat, bank.n_views)

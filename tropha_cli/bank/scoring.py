@@ -165,7 +165,7 @@ class BankMatcher:
         verified = np.zeros_like(inliers, dtype=bool)
         if self._pair_matcher is None:
             self._pair_matcher = cv2.FlannBasedMatcher(_flann_params(self._binary), {"checks": 32})
-        for entry, state in zip(self.bank.entries, self._states):
+        for entry, state in zip(self.bank.entries, self._states, strict=True):
             verified[state] = True
             train = entry.features
             if len(query) < 2 or len(train) < 2:

@@ -1,0 +1,100 @@
+"""Features and scoring on rendered robots with known viewpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from tropha_cli.bank.features import DetectorConfig, FeatureExtractor, to_gray8
+from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
+from tropha_cli.bank.store import load_bank
+from tropha_cli.sim.demo import DEMO_CAMERA, demo_robots
+from tropha_cli.sim.render import render_view
+
+
+def test_to_gray8_accepts_any_depth_and_channels() -> None:
+    bgr = np.zeros((4, 5, 3), np.uint8)
+    bgr[..., 2] = 255
+    assert to_gray8(bgr).shape == (4, 5) and to_gray8(bgr)[0, 0] == 76  # BT.601 weight of red
+    assert to_gray8(np.full((4, 5), 65535, np.uint16))[0, 0] == 255
+    assert to_gray8(np.full((4, 5, 4), 10, np.uint8))[0, 0] == 10
+    assert to_gray8(np.full((4, 5), 0.5))[0, 0] == 127
+    with pytest.raises(ValueError, match="image"):
+        to_gray8(np.zeros((2, 2, 2, 2)))
+
+
+def test_rootsift_descriptors_have_unit_l2_norm() -> None:
+    image, _ = render_view(demo_robots()[0], 45, DEMO_CAMERA)
+    feats = FeatureExtractor(DetectorConfig()).extract(image)
+    assert len(feats) > 50
+    np.testing.assert_allclose(np.linalg.norm(feats.descriptors, axis=1), 1.0, atol=1e-3)
+    orb = FeatureExtractor(DetectorConfig(name="orb")).extract(image)
+    assert orb.descriptors.dtype == np.uint8 and orb.descriptors.shape[1] == 32
+
+
+def _view_image(robot_index: int, angle: float, seed: int = 5) -> np.ndarray:
+    image, _ = render_view(
+        demo_robots()[robot_index],
+        angle,
+        DEMO_CAMERA,
+        distance_m=1.1,
+        seed=seed,
+        blur_px=0.5,
+        noise_sigma=2.0,
+        background_seed=3,
+    )
+    return image
+
+
+@pytest.mark.parametrize(
+    ("robot", "angle", "view"), [(0, 90, 2), (1, 180, 4), (2, 250, 6), (3, 10, 0)]
+)
+def test_fast_and_exhaustive_scoring_find_the_true_state(
+    demo_bank_file: Path, robot: int, angle: float, view: int
+) -> None:
+    bank = load_bank(demo_bank_file)
+    matcher = BankMatcher(bank)
+    feats = FeatureExtractor(bank.detector).extract(_view_image(robot, angle))
+    fast = matcher.score(feats)
+    full = matcher.score_exhaustive(feats)
+    for scores in (fast, full):
+        assert np.unravel_index(np.argmax(scores.similarity), scores.similarity.shape) == (
+            robot,
+            view,
+        )
+    assert fast.verified.sum() == matcher.config.shortlist
+    assert full.verified.all()
+    # The fast path verifies the best state with the same correspondences quality: similar inliers.
+    assert fast.inliers[robot, view] >= 0.7 * full.inliers[robot, view]
+
+
+def test_twins_are_ambiguous_from_their_shared_side(demo_bank_file: Path) -> None:
+    bank = load_bank(demo_bank_file)
+    feats = FeatureExtractor(bank.detector).extract(_view_image(0, 0))
+    sim = BankMatcher(bank).score(feats).similarity
+    r1, r2 = sim[0, 0], sim[1, 0]
+    assert min(r1, r2) > 0.5 * max(r1, r2), "R1 and R2 look alike from the right side"
+    lik = likelihood_from_similarity(sim)
+    assert lik.min() >= 1.0, "the floor keeps every state alive"
+
+
+def test_query_of_another_size_and_depth_is_handled(demo_bank_file: Path) -> None:
+    bank = load_bank(demo_bank_file)
+    image = _view_image(3, 135)
+    big16 = (
+        cv2.resize(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None, fx=2, fy=2).astype(np.uint16)
+        * 257
+    )
+    scores = BankMatcher(bank).score(FeatureExtractor(bank.detector).extract(big16))
+    assert np.unravel_index(np.argmax(scores.similarity), scores.similarity.shape) == (3, 3)
+
+
+def test_featureless_query_scores_nothing(demo_bank_file: Path) -> None:
+    bank = load_bank(demo_bank_file)
+    scores = BankMatcher(bank).score(
+        FeatureExtractor(bank.detector).extract(np.full((240, 320), 128, np.uint8))
+    )
+    assert scores.n_features == 0 and scores.inliers.sum() == 0

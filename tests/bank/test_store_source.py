@@ -1,0 +1,119 @@
+"""The bank file round trip and its damage cases; finding images by pattern; robots.toml."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tropha_cli.bank.features import DetectorConfig, Features
+from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
+from tropha_cli.bank.source import find_images, load_robots_file, pattern_regex
+from tropha_cli.bank.store import load_bank, save_bank
+from tropha_cli.errors import DataError, InputError
+
+
+def _bank() -> Bank:
+    rng = np.random.default_rng(0)
+    entries = [
+        BankEntry(
+            r,
+            v,
+            Features(rng.random((n, 2), dtype=np.float32), rng.random((n, 128), dtype=np.float32)),
+            f"{r}/{v}",
+        )
+        for (r, v, n) in [(0, 0, 5), (0, 1, 7), (1, 1, 9)]
+    ]
+    robots = [RobotInfo("A", "first", 90.0, {"coil_height_mm": 80}), RobotInfo("B")]
+    return Bank(
+        DetectorConfig(), robots, [0.0, 180.0], entries, (64, 48), "2026-01-01T00:00:00+00:00"
+    )
+
+
+def test_round_trip_keeps_everything(tmp_path: Path) -> None:
+    bank = _bank()
+    save_bank(bank, tmp_path / "b.bank")
+    back = load_bank(tmp_path / "b.bank")
+    assert back.robots == bank.robots
+    assert back.angles_deg == bank.angles_deg and back.image_size == (64, 48)
+    assert back.detector == bank.detector
+    for a, b in zip(back.entries, bank.entries, strict=True):
+        assert (a.robot, a.view, a.source) == (b.robot, b.view, b.source)
+        np.testing.assert_array_equal(a.features.descriptors, b.features.descriptors)
+        np.testing.assert_array_equal(a.features.points_px, b.features.points_px)
+    assert back.feature_counts().tolist() == [[5, 7], [-1, 9]]
+    assert not list(tmp_path.glob("*.tmp")), "no temporary file left behind"
+
+
+def test_truncated_foreign_and_newer_files_are_clear_errors(tmp_path: Path) -> None:
+    path = tmp_path / "b.bank"
+    save_bank(_bank(), path)
+    data = path.read_bytes()
+    (tmp_path / "cut.bank").write_bytes(data[: len(data) // 2])
+    with pytest.raises(DataError, match="cut.bank is not a readable tropha bank"):
+        load_bank(tmp_path / "cut.bank")
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(DataError, match="not a tropha bank"):
+        load_bank(tmp_path / "other.npz")
+    (tmp_path / "text.bank").write_text("hello")
+    with pytest.raises(DataError, match="not a readable tropha bank"):
+        load_bank(tmp_path / "text.bank")
+    with np.load(path) as archive:
+        arrays = {k: archive[k] for k in archive.files}
+    meta = json.loads(arrays["meta"].tobytes())
+    meta["version"] = 99
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    np.savez(tmp_path / "new.npz", **arrays)
+    with pytest.raises(DataError, match="version 99") as err:
+        load_bank(tmp_path / "new.npz")
+    assert "tropha bank build" in (err.value.hint or "")
+    with pytest.raises(DataError, match="does not exist"):
+        load_bank(tmp_path / "missing.bank")
+
+
+def test_pattern_fields_and_matching(tmp_path: Path) -> None:
+    rx = pattern_regex("obj{robot}__{angle}.png")
+    m = rx.match("obj12__135.png")
+    assert m and m.group("robot") == "12" and m.group("angle") == "135"
+    assert rx.match("obj12__135.png.bak") is None
+    with pytest.raises(InputError, match="must contain"):
+        pattern_regex("{robot}.png")
+    for name in ["R1/0.png", "R1/45.png", "R2/0.png", "R2/notes.txt"]:
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        (tmp_path / name).write_bytes(b"x")
+    images = find_images(tmp_path, "{robot}/{angle}.png")
+    assert [(im.robot, im.angle_deg) for im in images] == [("R1", 0.0), ("R1", 45.0), ("R2", 0.0)]
+    assert [im.robot for im in find_images(tmp_path, "{robot}/{angle}.png", [45.0])] == ["R1"]
+
+
+def test_source_mistakes(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="not a folder"):
+        find_images(tmp_path / "nope", "{robot}/{angle}.png")
+    (tmp_path / "R1").mkdir()
+    (tmp_path / "R1" / "a.jpg").write_bytes(b"x")
+    with pytest.raises(DataError, match="no image under .* matches"):
+        find_images(tmp_path, "{robot}/{angle}.png")
+    (tmp_path / "R1" / "0.png").write_bytes(b"x")
+    (tmp_path / "R1" / "360.png").write_bytes(b"x")
+    with pytest.raises(DataError, match="two images for robot 'R1' at 0 degrees"):
+        find_images(tmp_path, "{robot}/{angle}.png")
+    (tmp_path / "R1" / "360.png").unlink()
+    with pytest.raises(DataError, match="none is at the requested angles"):
+        find_images(tmp_path, "{robot}/{angle}.png", [90.0])
+
+
+def test_robots_file(tmp_path: Path) -> None:
+    assert load_robots_file(tmp_path, ["A"]) == [RobotInfo("A")]
+    (tmp_path / "robots.toml").write_text(
+        '[robot.A]\nlabel = "vacuum"\ncoil_view_deg = 450\nmass_kg = 3\n'
+    )
+    (a,) = load_robots_file(tmp_path, ["A"])
+    assert (a.label, a.coil_view_deg, a.extra) == ("vacuum", 90.0, {"mass_kg": 3})
+    (tmp_path / "robots.toml").write_text("[robot.A\n")
+    with pytest.raises(DataError, match="robots.toml is not valid TOML"):
+        load_robots_file(tmp_path, ["A"])
+    (tmp_path / "robots.toml").write_text('[robot.A]\ncoil_view_deg = "front"\n')
+    with pytest.raises(DataError, match="coil_view_deg must be a number"):
+        load_robots_file(tmp_path, ["A"])

@@ -1,0 +1,152 @@
+"""``tropha bank``: the commands end to end on the demo bank, and every bad input named."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tropha_cli.cli import main, tropha
+from tropha_cli.sim.demo import DEMO_CAMERA, demo_robots, write_sequence
+
+
+def run(*args: str) -> str:
+    result = CliRunner().invoke(tropha, list(args), catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    return result.stdout
+
+
+def fail(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    """Run through the real entry point; return the exit code and stderr."""
+    with pytest.raises(SystemExit) as done:
+        main(list(args))
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return int(done.value.code or 0), err
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    return write_sequence(tmp_path_factory.mktemp("seq"), demo_robots()[0], 0.0, 45.0, 3)
+
+
+def test_info_json(demo_bank_file: Path) -> None:
+    info = json.loads(run("bank", "info", str(demo_bank_file), "--json"))
+    assert [r["name"] for r in info["robots"]] == ["R1", "R2", "R3", "R4"]
+    assert info["angles_deg"] == [0, 45, 90, 135, 180, 225, 270, 315]
+    assert all(c > 50 for r in info["robots"] for c in r["features"])
+    assert info["robots"][0]["coil_view_deg"] == 90
+    assert "R4" in run("bank", "info", str(demo_bank_file))
+
+
+def test_query_json_has_every_state(demo_bank_file: Path, demo_bank_src: Path) -> None:
+    out = json.loads(
+        run(
+            "bank",
+            "query",
+            str(demo_bank_file),
+            str(demo_bank_src / "R3" / "270.png"),
+            "--json",
+            "--top",
+            "3",
+        )
+    )
+    assert len(out["states"]) == 32 and len(out["top"]) == 3
+    assert (out["top"][0]["robot"], out["top"][0]["view_deg"]) == ("R3", 270)
+    assert out["accepted"] and out["degree_of_belief"] >= 1.8
+    assert sum(s["probability"] for s in out["states"]) == pytest.approx(1.0)
+
+
+def test_track_resolves_the_twins_within_three_steps(
+    demo_bank_file: Path, sequence: list[Path]
+) -> None:
+    out = json.loads(run("bank", "track", str(demo_bank_file), *map(str, sequence), "--json"))
+    first = out["steps"][0]
+    assert not first["accepted"] or first["robot"] != "R1", "the first view alone is ambiguous"
+    assert out["accepted_at_step"] is not None and out["accepted_at_step"] <= 3
+    accepted = out["steps"][out["accepted_at_step"] - 1]
+    assert accepted["robot"] == "R1"
+    assert accepted["view_deg"] == 45 * (out["accepted_at_step"] - 1)
+    table = run("bank", "track", str(demo_bank_file), *map(str, sequence))
+    assert "Accepted at step" in table
+
+
+def test_eval_json_and_csv(demo_bank_file: Path, tmp_path: Path) -> None:
+    queries = tmp_path / "q"
+    for robot in demo_robots():
+        (queries / robot.name).mkdir(parents=True)
+        for angle in range(0, 360, 45):
+            write_sequence(tmp_path / "tmp", robot, angle, 0, 1)
+            (src,) = (tmp_path / "tmp").glob("*.png")
+            shutil.move(src, queries / robot.name / f"{angle}.png")
+    csv_path = tmp_path / "rows.csv"
+    out = json.loads(
+        run("bank", "eval", str(demo_bank_file), str(queries), "--json", "--csv", str(csv_path))
+    )
+    assert out["queries"] == 32 and out["bank_images"] == 32
+    assert out["single_view"]["type_accuracy"] >= 0.9
+    assert out["tracking"]["accuracy"] >= 0.95
+    assert out["tracking"]["accuracy"] >= out["single_view"]["view_accuracy"]
+    assert out["timing"]["query_ms_median"] > 0
+    rows = csv_path.read_text().splitlines()
+    assert len(rows) == 33 and rows[0].startswith("source,robot_true,angle_deg")
+
+
+def test_bad_inputs_are_named(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, demo_bank_file: Path, demo_bank_src: Path
+) -> None:
+    bank, image = str(demo_bank_file), str(demo_bank_src / "R1" / "0.png")
+    code, err = fail(capsys, "bank", "build", str(tmp_path), "-o", str(tmp_path / "x.bank"))
+    assert code == 3 and "no image under" in err and "Hint:" in err
+    code, err = fail(
+        capsys,
+        "bank",
+        "build",
+        str(demo_bank_src),
+        "--angles",
+        "-45:315:45",
+        "-o",
+        str(tmp_path / "x.bank"),
+    )
+    assert code == 2 and "outside 0..360" in err
+    code, err = fail(capsys, "bank", "query", bank, image, "--threshold", "0.5")
+    assert code == 2 and "below 1" in err
+    code, err = fail(capsys, "bank", "track", bank, image, "--step-deg", "30")
+    assert code == 2 and "multiple of 45" in err
+    (tmp_path / "cut.bank").write_bytes(demo_bank_file.read_bytes()[:1000])
+    code, err = fail(capsys, "bank", "info", str(tmp_path / "cut.bank"))
+    assert code == 3 and "cut.bank" in err and "rebuild" in err
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    code, err = fail(capsys, "bank", "query", bank, str(tmp_path / "bad.png"))
+    assert code == 3 and "bad.png is not a readable image" in err
+    assert not (tmp_path / "x.bank").exists(), "nothing half-written"
+
+
+def test_build_skips_corrupt_images_and_rejects_featureless_ones(
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    demo_bank_src: Path,
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    src = tmp_path / "src"
+    shutil.copytree(demo_bank_src / "R4", src / "R4")
+    (src / "R4" / "45.png").write_bytes(b"\x89PNG broken")
+    run("bank", "build", str(src), "-o", str(tmp_path / "ok.bank"))
+    assert any(
+        "45.png" in r.getMessage() and "not a readable image" in r.getMessage()
+        for r in caplog.records
+    )
+    cv2.imwrite(str(src / "R4" / "45.png"), np.full((240, 320, 3), 90, np.uint8))
+    code, err = fail(capsys, "bank", "build", str(src), "-o", str(tmp_path / "no.bank"))
+    assert code == 3 and "45.png has only 0 features" in err and "--min-features" in err
+    assert not (tmp_path / "no.bank").exists()
+
+
+def test_demo_camera_is_the_bank_size(demo_bank_file: Path) -> None:
+    info = json.loads(run("bank", "info", str(demo_bank_file), "--json"))
+    assert tuple(info["image_size"]) == DEMO_CAMERA.image_size

@@ -1,0 +1,49 @@
+"""Every command teaches with --help, and the top level starts without OpenCV."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import click
+from click.testing import CliRunner
+
+from tropha_cli.cli import tropha
+
+
+def _all_commands(group: click.Group, ctx: click.Context, prefix: list[str]) -> list[list[str]]:
+    paths = []
+    for name in group.list_commands(ctx):
+        command = group.get_command(ctx, name)
+        assert command is not None, name
+        paths.append([*prefix, name])
+        if isinstance(command, click.Group):
+            paths += _all_commands(command, ctx, [*prefix, name])
+    return paths
+
+
+def test_help_for_every_command() -> None:
+    ctx = click.Context(tropha)
+    commands = _all_commands(tropha, ctx, [])
+    assert ["bank", "build"] in commands
+    for path in commands:
+        result = CliRunner().invoke(tropha, [*path, "--help"], catch_exceptions=False)
+        assert result.exit_code == 0, (path, result.output)
+        assert "Usage:" in result.output
+
+
+def test_top_level_help_and_version_do_not_import_opencv() -> None:
+    code = (
+        "import sys\n"
+        "from tropha_cli.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "assert 'cv2' not in sys.modules, 'tropha --help imported OpenCV'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "tropha_cli", "--version"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    assert "tropha, version" in out.stdout
