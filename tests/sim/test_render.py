@@ -413,3 +413,13 @@ def test_apriltag_truth_matches_detection(camera: CameraModel) -> None:
     assert np.linalg.norm(found.mean(axis=0) - expected.mean(axis=0)) < 0.15
     with pytest.raises(ValueError, match="not in"):
         Marker.apriltag(10_000, 0.05)
+
+
+def test_uniform_backdrop_without_floor(pinhole: CameraModel) -> None:
+    robot = RobotModel.procedural("K", 5)
+    scene = Scene([(robot, np.eye(4))], floor=False, backdrop_bgr=(0, 0, 0))
+    image, truth = render(scene, pinhole, camera_pose_for_view(30.0, 1.2))
+    outside = truth.labels == -1
+    assert outside.any() and (~outside).sum() > 2000
+    assert image[outside].max() == 0
+    assert image[~outside].mean() > 40

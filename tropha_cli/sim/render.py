@@ -192,7 +192,11 @@ def render(
     view = _camera_view(camera)
     camera_T_world = np.linalg.inv(world_T_camera)
     cw, ch = view.canvas_size
-    canvas = _backdrop(scene.background_seed, cw, ch).copy()
+    if scene.backdrop_bgr is not None:
+        canvas = np.empty((ch, cw, 3), np.uint8)
+        canvas[:] = scene.backdrop_bgr
+    else:
+        canvas = _backdrop(scene.background_seed, cw, ch).copy()
     # Face id per canvas pixel: -1 backdrop, 0 floor, then robot 0's faces, robot 1's, ...
     ids = np.full((ch, cw), -1, np.int16)
     light = np.asarray(scene.light_dir, np.float64)

@@ -280,7 +280,8 @@ class Scene:
 
     robots: (model, world_T_robot (4, 4)) pairs. light_dir: direction TOWARDS the light, world
     frame (any length). ambient: 0..1, the brightness of a face that the light does not reach.
-    background_seed: seeds the floor tile and the backdrop.
+    background_seed: seeds the floor tile and the backdrop. backdrop_bgr: a uniform backdrop
+    colour instead (e.g. (0, 0, 0) with floor=False for COIL-100-like object images).
     """
 
     robots: list[tuple[RobotModel, np.ndarray]]
@@ -288,6 +289,7 @@ class Scene:
     background_seed: int = 0
     light_dir: tuple[float, float, float] = DEFAULT_LIGHT_DIR
     ambient: float = DEFAULT_AMBIENT
+    backdrop_bgr: tuple[int, int, int] | None = None
 
     def __post_init__(self) -> None:
         self.robots = [
