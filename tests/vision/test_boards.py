@@ -198,3 +198,14 @@ def test_opencv_samples_detected_like_opencv(real_data):
         _, ref = cv2.findChessboardCorners(gray, (9, 6))
         ref = cv2.cornerSubPix(gray, ref, (5, 5), (-1, -1), (3, 50, 0.001)).reshape(-1, 2)
         assert same_up_to_order(detection.corners_px, ref) < 0.05, path.name
+
+
+@pytest.mark.realdata
+def test_part_of_a_larger_board_is_not_taken_for_the_board(real_data):
+    # On this 13x12 board, findChessboardCornersSB without CALIB_CB_LARGER reports a 9x6 part
+    # of it as a 9x6 board (checked below), which would give wrong correspondences.
+    gray = cv2.imread(str(real_data / "calib" / "bouguet" / "Image12.tif"), cv2.IMREAD_GRAYSCALE)
+    half = cv2.resize(gray, (320, 240), interpolation=cv2.INTER_AREA)
+    assert cv2.findChessboardCornersSB(half, (9, 6), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)[0]
+    assert detect_board(gray, ChessboardSpec(13, 12, 0.03), timeout_ms=10_000) is not None
+    assert detect_board(gray, ChessboardSpec(9, 6, 0.03), timeout_ms=10_000) is None
