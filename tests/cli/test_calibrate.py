@@ -199,6 +199,7 @@ def test_fewer_than_three_usable_views(board_dir, capsys):
     code, _, err = run_cli(args, capsys)
     assert code == 3
     assert "only 2 usable" in err and "at least 3" in err
+    assert "no board found in empty.png" in err
 
 
 def test_unreadable_image(tmp_path, capsys):

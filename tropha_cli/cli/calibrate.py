@@ -135,6 +135,7 @@ def calibrate(
       tropha calibrate *.png --board charuco --cols 7 --rows 5 --square-mm 40 --marker-mm 30
     Each image is reported as used, no board, or rejected (outlier view).
     """
+    from tropha_cli.vision.calibration import MIN_VIEWS
     from tropha_cli.vision.calibration import calibrate as solve
 
     sources = sum([bool(images), video is not None, camera_index is not None])
@@ -156,6 +157,8 @@ def calibrate(
 
     if not views:
         raise _no_board_error(images, video, camera_index, spec, statuses)
+    if len(views) < MIN_VIEWS:
+        raise _too_few_error(views, spec, statuses)
     result = solve(views, model=model, reject_outliers=not no_reject, camera_name=camera_name)
     for name in result.per_view_px:
         statuses[name].update(status="used", error_px=result.per_view_px[name])
@@ -385,6 +388,19 @@ def _no_board_error(
         )
     return DataError(
         message, hint="check --cols/--rows (squares), --dictionary and --legacy-charuco"
+    )
+
+
+def _too_few_error(views: list, spec: BoardSpec, statuses: dict[str, dict[str, Any]]) -> DataError:
+    from tropha_cli.vision.calibration import MIN_VIEWS
+
+    missing = [name for name, row in statuses.items() if row["status"] == "no board"]
+    shown = ", ".join(missing[:10]) + (" ..." if len(missing) > 10 else "")
+    found = ", ".join(v.name for v in views)
+    return DataError(
+        f"only {len(views)} usable view(s) of the {spec.describe()} ({found}); calibration needs "
+        f"at least {MIN_VIEWS}" + (f"; no board found in {shown}" if missing else ""),
+        hint="add images that show the whole board, tilted and at different places in the image",
     )
 
 

@@ -19,6 +19,8 @@ from tropha_cli.vision.camera import CameraModel
 
 # Fewest views OpenCV's planar calibration can solve with a full pinhole + distortion model.
 MIN_VIEWS = 3
+# Fewest corners for a view to count: 6 points of a plane fix its homography with redundancy.
+MIN_POINTS_PER_VIEW = 6
 # Below this many views the solve works but is weakly constrained (OpenCV's tutorial asks for at
 # least 10 good views).
 RECOMMENDED_VIEWS = 10
@@ -137,7 +139,7 @@ def calibrate(
             hint=f"use --model with one of {', '.join(DISTORTION_MODELS)}",
         )
     _check_sizes(views)
-    usable = [v for v in views if len(v.detection) >= _min_points(v.detection)]
+    usable = [v for v in views if len(v.detection) >= MIN_POINTS_PER_VIEW]
     if len(usable) < MIN_VIEWS:
         names = ", ".join(v.name for v in views) or "none"
         raise DataError(
@@ -311,11 +313,6 @@ def _check_sizes(views: Sequence[CalibrationView]) -> None:
             "images of different sizes in one calibration (" + "; ".join(parts) + ")",
             hint="calibrate each camera / resolution separately; give only images of one size",
         )
-
-
-def _min_points(detection: BoardDetection) -> int:
-    # 6 points of a plane fix a homography with redundancy; fewer make a view that only adds noise.
-    return 6
 
 
 @dataclass(frozen=True)
