@@ -144,6 +144,7 @@ class GrblSim:
         self._critical = False  # hard/soft limit alarm: only a reset helps
         self._hold = False  # feed hold requested
         self._forced_error: int | None = None
+        self._armed_alarm: int | None = None
         self._status_pending = False
         self._wco_count = 0
         self._ov_count = 1
@@ -183,13 +184,20 @@ class GrblSim:
 
     def inject_alarm(self, code: int) -> bytes:
         """Throw ``ALARM:code`` now (e.g. 1 = hard limit): motion stops, position is kept as is."""
+        self._throw_alarm(code)
+        return self._drain()
+
+    def _throw_alarm(self, code: int) -> None:
         self._stop_motion_now()
         self._state = "Alarm"
         self._critical = code in (1, 2)
         self._out.append(f"ALARM:{code}")
         if self._critical:
             self._out.append("[MSG:Reset to continue]")
-        return self._drain()
+
+    def arm_alarm(self, code: int) -> None:
+        """Throw ``ALARM:code`` halfway through the next motion block (a switch hit mid-move)."""
+        self._armed_alarm = code
 
     def inject_error(self, code: int) -> None:
         """Answer the next line with ``error:code`` instead of executing it."""
@@ -268,8 +276,8 @@ class GrblSim:
 
     def _blocked(self) -> bool:
         """Whether Grbl would wait before parsing the next line (planner full or a dwell)."""
-        if len(self._planner) >= PLANNER_BLOCKS:
-            return True
+        if len(self._planner) >= PLANNER_BLOCKS or self._state == "Home":
+            return True  # homing and a full planner hold the parser (the host sees no "ok")
         return any(b.dwell_s is not None for b in self._planner)
 
     def _execute_line(self, raw: str) -> None:
@@ -522,6 +530,15 @@ class GrblSim:
                     return  # held
             profile = block.profile
             assert profile is not None
+            if (
+                self._armed_alarm is not None
+                and not block.homing
+                and self.now_s >= 0.5 * (profile.t0_s + profile.t_end_s)
+            ):
+                self._place(block, profile.at(self.now_s)[0])
+                code, self._armed_alarm = self._armed_alarm, None
+                self._throw_alarm(code)
+                return
             s, _ = profile.at(self.now_s)
             self._place(block, s)
             if self.now_s < profile.t_end_s:

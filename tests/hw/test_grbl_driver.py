@@ -1,0 +1,192 @@
+"""The GRBL driver: against the simulator over a real pty, and against scripted real exchanges."""
+
+from __future__ import annotations
+
+import re
+import time
+from collections import deque
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from tropha_cli.errors import InputError, StageError
+from tropha_cli.hw.grbl import GrblStage, classify, move_line, open_stage, parse_status
+from tropha_cli.rig.profile import load_profile
+from tropha_cli.sim.grbl import GrblSettings, GrblSim
+from tropha_cli.sim.pty import PtyServer
+from tropha_cli.sim.rig import SimulatedRig
+
+PROFILE = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml")
+STAGE = PROFILE.stage
+
+
+class ScriptedPort:
+    """A serial double that expects exact writes and answers each (pymeasure expected_protocol)."""
+
+    def __init__(self, exchanges: list[tuple[bytes, bytes]]) -> None:
+        self.exchanges = deque(exchanges)
+        self.buffer = bytearray()
+        self.timeout = 0.001
+
+    def write(self, data: bytes) -> int:
+        assert self.exchanges, f"unexpected write {data!r}"
+        expected, reply = self.exchanges.popleft()
+        assert data == expected, f"wrote {data!r}, expected {expected!r}"
+        self.buffer += reply
+        return len(data)
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.buffer)
+
+    def read(self, size: int = 1) -> bytes:
+        if not self.buffer:
+            time.sleep(0.0005)
+            return b""
+        out = bytes(self.buffer[:size])
+        del self.buffer[:size]
+        return out
+
+    def reset_input_buffer(self) -> None:
+        self.buffer.clear()
+
+    def assert_done(self) -> None:
+        assert not self.exchanges, f"left over: {list(self.exchanges)}"
+
+
+def crlf(*lines: str) -> bytes:
+    return "".join(f"{line}\r\n" for line in lines).encode()
+
+
+@pytest.fixture
+def sim_stage():
+    """The simulated stage (booting in Alarm, as with homing switches) and a connected driver."""
+    with SimulatedRig(PROFILE, stage=True, charger=False, boot_alarm=True) as sim:
+        with open_stage(STAGE, sim.stage_port) as stage:
+            yield sim, stage
+
+
+def test_parse_status_optional_fields() -> None:
+    r = parse_status("<Hold:1|WPos:1.000,-2.500,3.000|Bf:15,128|Ln:99|FS:500,8000|Pn:XZ|WCO:0.000,1.551,5.664>")
+    assert (r.state, r.substate, r.wpos, r.mpos) == ("Hold", 1, (1.0, -2.5, 3.0), None)
+    assert (r.planner_free, r.rx_free, r.line_number, r.feed, r.spindle, r.pins) == (15, 128, 99, 500, 8000, "XZ")
+    assert r.wco == (0.0, 1.551, 5.664)
+    r = parse_status("<Idle|MPos:0.000,0.000,0.000|F:0|Ov:100,100,100|A:SF>")
+    assert r.feed == 0 and r.spindle is None and r.overrides == (100, 100, 100)
+    assert classify("error:9") == ("error", 9) and classify("ALARM:2") == ("alarm", 2)
+    assert classify("Grbl 1.1h ['$' for help]")[0] == "banner"
+    assert classify(">G54G20:ok") == ("push", ">G54G20:ok")  # startup line: not a stream "ok"
+
+
+def test_real_status_reports_parse(real_data: Path) -> None:
+    text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
+    reports = re.findall(r"<[A-Z][a-z]+[^<>\s]*>", text)
+    reports += ["<" + m for m in re.findall(r"(?<![<\w])(Idle\|MPos:[^>\s]*>)", text)]
+    assert len(reports) >= 4
+    for line in reports:
+        r = parse_status(line)
+        assert r.state in ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")
+        assert r.mpos is not None and len(r.mpos) == 3
+    assert any(parse_status(r).feed is None for r in reports)  # the malformed "FS:,0" case
+
+
+def test_connect_against_a_real_transcript(real_data: Path) -> None:
+    text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
+    banner = re.search(r"^Grbl 1\.1f \['\$' for help\]$", text, re.M)
+    settings = re.findall(r"^\$\d+=[\d.]+$", text, re.M)
+    status = re.search(r"^\[verbose\](<Alarm\|[^\n]*WCO[^\n]*>)$", text, re.M)
+    assert banner and settings and status
+    port = ScriptedPort([
+        (b"\x18", crlf("", banner.group(0))),
+        (b"$$\n", crlf(*settings, "ok")),
+        (b"?", crlf(status.group(1))),
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="COM12")
+    stage.connect()
+    port.assert_done()
+    assert stage.banner == "Grbl 1.1f ['$' for help]" and stage.state == "Alarm"
+    assert stage.settings[22] == "1" and stage.settings[130] == "200.000"
+    with pytest.raises(StageError, match="Alarm"):
+        stage.move_to({"lateral_mm": 1.0})  # refused before anything is written
+    port.assert_done()
+
+
+def test_error_with_grblhal_text_line_names_the_code() -> None:
+    target = {"lateral_mm": 2.0}
+    line = move_line(STAGE.axes, target)
+    port = ScriptedPort([
+        (f"{line}\n".encode(), crlf("error:9", "G-code locked out during alarm or jog state.")),
+        (b"G4 P0.001\n", crlf("ok")),
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="/dev/ttyACM0")
+    stage.state = "Idle"
+    with pytest.raises(StageError) as err:
+        stage.move_to(target)
+    assert "error:9 (G-code locked out during alarm or jog)" in err.value.message
+    assert "/dev/ttyACM0" in err.value.message and "tropha rig home" in (err.value.hint or "")
+    port.assert_done()
+
+
+def test_soft_limits_checked_before_anything_is_sent() -> None:
+    port = ScriptedPort([])
+    stage = GrblStage(port, STAGE, name="p")
+    stage.state = "Idle"
+    with pytest.raises(InputError, match="outside the soft limits"):
+        stage.move_to({"lateral_mm": 41.0, "yaw_deg": 0.0})
+    port.assert_done()
+
+
+def test_home_then_move_waits_until_idle_at_target(sim_stage) -> None:
+    sim, stage = sim_stage
+    assert stage.state == "Alarm" and stage.banner == "Grbl 1.1h ['$' for help]"
+    with pytest.raises(StageError, match="Alarm"):
+        stage.move_to({"lateral_mm": 0.0})
+    stage.home()
+    reached = stage.move_to({"lateral_mm": 12.5, "yaw_deg": -20.0, "gap_mm": 8.0})
+    assert reached == {"lateral_mm": 12.5, "yaw_deg": -20.0, "gap_mm": 8.0}
+    assert sim.grbl.state == "Idle"  # the driver returned only once motion was over
+    assert sim.grbl.position == pytest.approx([-37.5, -110.0, -37.0], abs=1e-9)
+
+
+def test_work_position_reports_with_offset() -> None:
+    grbl = GrblSim(GrblSettings(homing=False, status_mask=0, work_offset_mm=(-3.0, 4.0, 1.0)))
+    cfg = replace(STAGE, homing=False)
+    with PtyServer(grbl, time_scale=50) as server, open_stage(cfg, server.path) as stage:
+        assert stage.status().wpos is not None
+        assert stage.move_to({"lateral_mm": 1.0, "yaw_deg": 2.0, "gap_mm": 3.0}) == pytest.approx(
+            {"lateral_mm": 1.0, "yaw_deg": 2.0, "gap_mm": 3.0}
+        )
+
+
+def test_error_and_alarm_mid_move(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    with sim.grbl_server.lock:
+        sim.grbl.inject_error(20)
+    with pytest.raises(StageError, match=r"error:20 \(unsupported or invalid G-code\)"):
+        stage.move_to({"lateral_mm": 5.0})
+    with sim.grbl_server.lock:
+        sim.grbl.arm_alarm(1)
+    with pytest.raises(StageError, match=r"ALARM:1 \(hard limit") as err:
+        stage.move_to({"lateral_mm": -30.0})
+    assert "stage state: Alarm" in err.value.message
+    assert stage.stop() == "Alarm"  # after a hard limit Grbl stays locked until homed
+
+
+def test_stop_holds_then_resets_without_losing_position(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    stage._stream(["G53 G1 X-90 F300"], timeout_s=2.0, what="long move")  # "ok" = planned only
+    time.sleep(0.05)
+    assert stage.stop() == "Idle"  # feed hold completed before the reset: no ALARM:3
+    assert -90.0 < sim.grbl.position[0] < -0.1  # stopped on the way (booted at machine 0)
+
+
+def test_port_vanishing_is_a_clear_error_with_state_unknown(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    sim.grbl_server.vanish()
+    with pytest.raises(StageError, match="vanished.*stage state: unknown"):
+        stage.move_to({"lateral_mm": 3.0})
+    assert stage.state == "unknown" and stage.stop() == "unknown"
