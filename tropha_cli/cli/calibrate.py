@@ -251,7 +251,7 @@ def _views_from_images(
                 "error_px": None,
             }
             if detection is not None:
-                statuses[name]["points"] = len(detection)
+                statuses[name].update(points=len(detection), status="found")
                 views.append(CalibrationView(name, detection, size))
     return views
 
