@@ -59,6 +59,7 @@ def test_recovers_known_camera():
     # The standard deviations are honest: the true value lies within 4 sigma.
     assert abs(result.camera.fx - TRUE_K[0, 0]) < 4 * result.std["fx"]
     assert set(result.std) == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
+    assert "k3" not in calibrate(synthetic_views(n=8), model="4").std  # fixed, not estimated
     assert len(result.residuals_px["v00"]) == 54
 
 

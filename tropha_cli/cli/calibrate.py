@@ -374,7 +374,7 @@ def _no_board_error(
     message = f"no {spec.describe()} found in any image ({where})"
     if isinstance(spec, ChessboardSpec):
         for path in images[:SIZE_CHECK_IMAGES]:
-            mistake = find_size_mistake(_read_gray(path), spec)
+            mistake = find_size_mistake(_read_gray(path), spec, timeout_ms=IMAGE_TIMEOUT_MS)
             if mistake is not None:
                 return DataError(
                     f"{message}, but a {mistake.cols}x{mistake.rows} board was found in {path.name}",
@@ -494,9 +494,11 @@ def _print_table(
     click.echo(f"RMS reprojection error  {result.rms_px:.4f} px")
     for key in ("fx", "fy", "cx", "cy"):
         click.echo(f"{key:<4} {getattr(cam, key):10.3f} px  +- {s.get(key, float('nan')):.3f}")
-    coeff_names = [k for k in s if k not in ("fx", "fy", "cx", "cy")]
-    for key, value in zip(coeff_names, cam.dist_coeffs, strict=False):
-        click.echo(f"{key:<4} {value:10.5f}     +- {s[key]:.5f}")
+    from tropha_cli.vision.calibration import INTRINSIC_NAMES
+
+    for key, value in zip(INTRINSIC_NAMES[4:], cam.dist_coeffs, strict=False):
+        spread = f"+- {s[key]:.5f}" if key in s else "(fixed)"
+        click.echo(f"{key:<4} {value:10.5f}     {spread}")
     bars = "  ".join(f"{k} {v:4.0%}" for k, v in result.coverage.bars.items())
     click.echo(f"coverage  {bars}  fill {result.coverage.fill:.0%}")
     for warning in result.warnings:

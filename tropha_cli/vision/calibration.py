@@ -170,8 +170,11 @@ def calibrate(
         rms_px=solution.rms_px,
     )
     n_estimated = 4 + _COEFFS_BY_MODEL[model]
+    # Fixed coefficients (k3 in model 4, all in model none) have a standard deviation of exactly 0.
     std = {
-        name: float(s) for name, s in zip(INTRINSIC_NAMES[:n_estimated], solution.std, strict=False)
+        name: float(s)
+        for name, s in zip(INTRINSIC_NAMES[:n_estimated], solution.std, strict=False)
+        if s > 0 or name in ("fx", "fy", "cx", "cy")
     }
     per_view = {v.name: float(e) for v, e in zip(active, solution.per_view_px, strict=True)}
     residuals = dict(zip((v.name for v in active), solution.residuals_px, strict=True))
