@@ -17,6 +17,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 
+from tropha_cli.atomic import atomic_write
 from tropha_cli.errors import DataError, InputError
 from tropha_cli.vision.camera import CameraModel
 
@@ -85,8 +86,6 @@ def save_camera_file(
     extras values: numbers, strings, lists of numbers or numpy arrays (OpenCV format only: ROS
     tools ignore fields they do not know, so they are written there too, as plain YAML).
     """
-    from tropha_cli.cli.common import atomic_write
-
     text = format_camera_text(model, format, extras)
     with atomic_write(Path(path), "w") as handle:
         handle.write(text)
