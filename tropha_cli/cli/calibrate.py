@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Iterator
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -232,12 +233,14 @@ def _views_from_images(
 
     names = _unique_names(images)
     views = []
-    with click.progressbar(
-        list(zip(images, names, strict=True)),
-        label="Detecting boards",
-        file=sys.stderr,
-        hidden=not progress,
-    ) as bar:
+    items = list(zip(images, names, strict=True))
+    # No progressbar(hidden=...): that argument needs click 8.2, setup.cfg allows 8.1.
+    bar_context = (
+        click.progressbar(items, label="Detecting boards", file=sys.stderr)
+        if progress
+        else nullcontext(items)
+    )
+    with bar_context as bar:
         for path, name in bar:
             gray = _read_gray(path)
             detection = detect_board(gray, spec, timeout_ms=IMAGE_TIMEOUT_MS)
