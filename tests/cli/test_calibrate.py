@@ -276,3 +276,43 @@ def test_charuco_board(tmp_path):
     data = json.loads(result.stdout)
     assert sum(v["status"] == "used" for v in data["views"]) >= 6
     assert abs(data["fx"] - TRUE_K[0, 0]) / TRUE_K[0, 0] < 0.02
+
+
+class FakeCapture:
+    """Stands in for cv2.VideoCapture(N): the board images, each twice, then more of the last."""
+
+    frames: list[np.ndarray] = []
+    released = False
+
+    def __init__(self, index):
+        self.index = index
+        self.position = 0
+
+    def isOpened(self):  # noqa: N802 - the OpenCV name
+        return self.index == 0
+
+    def read(self):
+        frame = self.frames[min(self.position // 2, len(self.frames) - 1)]
+        self.position += 1
+        return True, frame
+
+    def release(self):
+        FakeCapture.released = True
+
+
+def test_live_camera_stops_after_enough_views(board_dir, monkeypatch):
+    FakeCapture.frames = [cv2.imread(p) for p in board_images(board_dir)]
+    FakeCapture.released = False
+    monkeypatch.setattr(cv2, "VideoCapture", FakeCapture)
+    args = ["calibrate", "--camera", "0", "--frames", "5", *BOARD_ARGS, "--json"]
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert len(data["views"]) == 5
+    assert FakeCapture.released  # the camera is released when enough views are kept
+
+
+def test_live_camera_that_does_not_open(monkeypatch, capsys):
+    monkeypatch.setattr(cv2, "VideoCapture", FakeCapture)
+    code, _, err = run_cli(["calibrate", "--camera", "3", *BOARD_ARGS], capsys)
+    assert code == 4 and "camera 3 cannot be opened" in err

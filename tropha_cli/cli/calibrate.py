@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
-from contextlib import nullcontext
+from collections.abc import Generator
+from contextlib import closing, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -265,7 +265,7 @@ def _unique_names(paths: tuple[Path, ...]) -> list[str]:
     return [str(p) if names.count(p.name) > 1 else p.name for p in paths]
 
 
-def _frames(video: Path | None, camera_index: int | None) -> Iterator[np.ndarray]:
+def _frames(video: Path | None, camera_index: int | None) -> Generator[np.ndarray, None, None]:
     """Grey frames of a video file or a live camera, released when the caller stops."""
     import cv2
 
@@ -322,36 +322,38 @@ def _views_from_stream(
     selector: ViewSelector | None = None
     seen = {"frames": 0, "no board": 0, "blurred": 0, "similar": 0}
     try:
-        for index, gray in enumerate(_frames(video, camera_index)):
-            seen["frames"] += 1
-            size = (gray.shape[1], gray.shape[0])
-            selector = selector or ViewSelector(size)
-            detection = detect_board(gray, spec, timeout_ms=STREAM_TIMEOUT_MS)
-            if detection is None:
-                seen["no board"] += 1
-                continue
-            reason = selector.offer(detection, edge_width_px(gray, spec, detection))
-            if reason is not None:
-                seen[reason] += 1
-                continue
-            name = f"frame{index:05d}"
-            statuses[name] = {
-                "name": name,
-                "path": source,
-                "size": size,
-                "points": len(detection),
-                "status": "kept",
-                "error_px": None,
-            }
-            views.append(CalibrationView(name, detection, size))
-            if progress:
-                click.echo(
-                    f"\rkept {len(views)}/{wanted} views from {seen['frames']} frames",
-                    err=True,
-                    nl=False,
-                )
-            if len(views) >= wanted:
-                break
+        # closing(): the capture is released as soon as enough views are kept.
+        with closing(_frames(video, camera_index)) as stream:
+            for index, gray in enumerate(stream):
+                seen["frames"] += 1
+                size = (gray.shape[1], gray.shape[0])
+                selector = selector or ViewSelector(size)
+                detection = detect_board(gray, spec, timeout_ms=STREAM_TIMEOUT_MS)
+                if detection is None:
+                    seen["no board"] += 1
+                    continue
+                reason = selector.offer(detection, edge_width_px(gray, spec, detection))
+                if reason is not None:
+                    seen[reason] += 1
+                    continue
+                name = f"frame{index:05d}"
+                statuses[name] = {
+                    "name": name,
+                    "path": source,
+                    "size": size,
+                    "points": len(detection),
+                    "status": "kept",
+                    "error_px": None,
+                }
+                views.append(CalibrationView(name, detection, size))
+                if progress:
+                    click.echo(
+                        f"\rkept {len(views)}/{wanted} views from {seen['frames']} frames",
+                        err=True,
+                        nl=False,
+                    )
+                if len(views) >= wanted:
+                    break
     except KeyboardInterrupt:
         click.echo("\ninterrupted: calibrating with the views kept so far", err=True)
     if summary and seen["frames"]:
