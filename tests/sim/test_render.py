@@ -423,3 +423,19 @@ def test_uniform_backdrop_without_floor(pinhole: CameraModel) -> None:
     assert outside.any() and (~outside).sum() > 2000
     assert image[outside].max() == 0
     assert image[~outside].mean() > 40
+
+
+def test_robot_without_faces_and_a_bare_plate(pinhole: CameraModel) -> None:
+    """A model may be just a marker plate (calibration targets), or empty (nothing drawn)."""
+    empty = RobotModel("empty", (), (0.1, 0.1, 0.1))
+    marker = Marker.chessboard(5, 4, 0.03)
+    plate = empty.with_marker(marker, np.eye(4))
+    pose = pose_matrix(np.eye(3), np.array([-0.06, -0.045, -0.5]))  # camera 0.5 m in front
+    image, truth = render(
+        Scene([(empty, np.eye(4)), (plate, np.eye(4))], floor=False), pinhole, pose
+    )
+    assert (truth.labels == 0).sum() == 0 and (truth.labels == 1).sum() > 10_000
+    assert truth.markers[0].robot_index == 1 and truth.markers[0].visible
+    found = detect_chessboard(image, (5, 4))
+    assert found is not None
+    assert np.linalg.norm(found - truth.markers[0].corners_px, axis=1).max() < 0.3

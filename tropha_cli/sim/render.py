@@ -220,6 +220,8 @@ def render(
 
     frames = [
         _RobotFrame.build(model, camera_T_robots[ri], world_T_robot, k, light, scene.ambient)
+        if model.faces
+        else None
         for ri, (model, world_T_robot) in enumerate(scene.robots)
     ]
     # Painter's algorithm: far to near by face centroid; decals right after their parent face.
@@ -227,6 +229,8 @@ def render(
     decals: dict[tuple[int, int], list[int]] = {}
     for ri, (model, _) in enumerate(scene.robots):
         frame = frames[ri]
+        if frame is None:
+            continue
         for fi in np.flatnonzero(frame.facing).tolist():
             parent = model.faces[fi].parent
             if parent is None:
@@ -235,10 +239,11 @@ def render(
                 decals.setdefault((ri, parent), []).append(fi)
     order.sort()
     for _, ri, fi in order:
-        model = scene.robots[ri][0]
-        frames[ri].draw(canvas, ids, model, fi, base_ids[ri] + fi)
+        model, frame = scene.robots[ri][0], frames[ri]
+        assert frame is not None  # only robots with faces are in the order
+        frame.draw(canvas, ids, model, fi, base_ids[ri] + fi)
         for di in decals.get((ri, fi), ()):
-            frames[ri].draw(canvas, ids, model, di, base_ids[ri] + di)
+            frame.draw(canvas, ids, model, di, base_ids[ri] + di)
 
     if view.maps_linear is not None:
         image = cv2.remap(
