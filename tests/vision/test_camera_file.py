@@ -155,3 +155,10 @@ def test_opencv_missing_distortion(tmp_path):
     path.write_text(head + "rms" + tail.split("rms", 1)[1])
     with pytest.raises(DataError, match="no distortion_coefficients"):
         load_camera_file(path)
+
+
+def test_unwritable_location_is_a_data_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(DataError, match="cannot write camera file"):
+        save_camera_file(blocker / "camera.yaml", model())  # a file where a folder should be

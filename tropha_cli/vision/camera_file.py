@@ -87,8 +87,14 @@ def save_camera_file(
     tools ignore fields they do not know, so they are written there too, as plain YAML).
     """
     text = format_camera_text(model, format, extras)
-    with atomic_write(Path(path), "w") as handle:
-        handle.write(text)
+    try:
+        with atomic_write(Path(path), "w") as handle:
+            handle.write(text)
+    except OSError as err:
+        raise DataError(
+            f"cannot write camera file {path}: {err.strerror or err}",
+            hint="choose a writable location for -o",
+        ) from err
 
 
 def format_camera_text(
