@@ -122,6 +122,22 @@ def test_chessboard_truth_matches_detection_with_distortion(
     assert err.mean() < 0.12
 
 
+def test_chessboard_truth_rms_over_a_sweep_is_below_0_1_px(
+    robot_with_board: RobotModel, camera: CameraModel
+) -> None:
+    """Sub-0.1 px consistency: RMS corner error over 15 clean views with distortion."""
+    errors = []
+    for angle in (-40.0, -20.0, 0.0, 20.0, 40.0):
+        for distance in (0.45, 0.6, 0.9):
+            image, truth = render_view(robot_with_board, angle, camera, distance_m=distance)
+            found = detect_chessboard(image, (COLS, ROWS))
+            assert found is not None, (angle, distance)
+            errors.append(np.linalg.norm(found - truth.markers[0].corners_px, axis=1))
+    err = np.concatenate(errors)
+    assert err.max() < 0.3
+    assert np.sqrt(np.mean(err**2)) < 0.1
+
+
 @pytest.mark.parametrize("roll_deg", [90.0, 180.0, 270.0])
 def test_chessboard_first_corner_is_view_independent(
     robot_with_board: RobotModel, camera: CameraModel, roll_deg: float
