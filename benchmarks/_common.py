@@ -1,0 +1,24 @@
+"""Shared bits of the benchmark scripts: where the real data is, and writing the results."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "bench-out"
+
+
+def shared_data() -> Path:
+    """The real data set: TROPHA_TEST_DATA or ../shared/data beside the project."""
+    env = os.environ.get("TROPHA_TEST_DATA")
+    return Path(env) if env else ROOT.parent / "shared" / "data"
+
+
+def write_results(area: str, results: dict) -> Path:
+    """Write ``bench-out/<area>.json`` and return its path."""
+    OUT.mkdir(exist_ok=True)
+    path = OUT / f"{area}.json"
+    path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    return path
