@@ -316,3 +316,11 @@ def test_live_camera_that_does_not_open(monkeypatch, capsys):
     monkeypatch.setattr(cv2, "VideoCapture", FakeCapture)
     code, _, err = run_cli(["calibrate", "--camera", "3", *BOARD_ARGS], capsys)
     assert code == 4 and "camera 3 cannot be opened" in err
+
+
+def test_unwritable_report_folder(board_dir, tmp_path, capsys):
+    blocker = tmp_path / "report"
+    blocker.write_text("a file, not a folder")
+    args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "--report", str(blocker)]
+    code, _, err = run_cli(args, capsys)
+    assert code == 3 and "cannot write the report" in err and "Traceback" not in err

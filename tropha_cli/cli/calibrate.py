@@ -431,13 +431,13 @@ def _write_report(
 
     try:
         directory.mkdir(parents=True, exist_ok=True)
+        for stem, figure in report_figures(result, detections).items():
+            figure.savefig(directory / f"{stem}.png", dpi=110)  # type: ignore[attr-defined]
     except OSError as err:
         raise DataError(
-            f"cannot create report folder {directory}: {err}",
+            f"cannot write the report to {directory}: {err.strerror or err}",
             hint="choose a writable --report folder",
         ) from err
-    for stem, figure in report_figures(result, detections).items():
-        figure.savefig(directory / f"{stem}.png", dpi=110)  # type: ignore[attr-defined]
 
 
 def _as_dict(
