@@ -321,6 +321,6 @@ def test_live_camera_that_does_not_open(monkeypatch, capsys):
 def test_unwritable_report_folder(board_dir, tmp_path, capsys):
     blocker = tmp_path / "report"
     blocker.write_text("a file, not a folder")
-    args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "--report", str(blocker)]
+    args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "--report", str(blocker / "sub")]
     code, _, err = run_cli(args, capsys)
     assert code == 3 and "cannot write the report" in err and "Traceback" not in err
