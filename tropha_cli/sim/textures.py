@@ -93,11 +93,12 @@ def _contrast_colour(rng: np.random.Generator, base: tuple[int, int, int]) -> tu
 def _draw_shapes(rng: np.random.Generator, img: np.ndarray, count: int) -> None:
     """Draw ``count`` random corner-rich shapes (boxes, polygons, discs, stripes, glyph rows)."""
     h, w = img.shape[:2]
-    base = tuple(int(c) for c in img[0, 0])
+    b, g, r = (int(c) for c in img[0, 0])
+    base = (b, g, r)
     scale = min(h, w)
     for _ in range(count):
         kind = int(rng.integers(0, 6))
-        colour = _contrast_colour(rng, base)  # type: ignore[arg-type]
+        colour = _contrast_colour(rng, base)
         cx, cy = int(rng.integers(0, w)), int(rng.integers(0, h))
         size = int(rng.integers(max(4, scale // 12), max(6, scale // 3)))
         if kind == 0:
@@ -111,7 +112,7 @@ def _draw_shapes(rng: np.random.Generator, img: np.ndarray, count: int) -> None:
             cv2.fillPoly(img, [pts.astype(np.int32)], colour)
         elif kind == 2:
             cv2.circle(img, (cx, cy), max(3, size // 2), colour, -1)
-            cv2.circle(img, (cx, cy), max(1, size // 5), base, -1)  # type: ignore[arg-type]
+            cv2.circle(img, (cx, cy), max(1, size // 5), base, -1)
         elif kind == 3:
             period = int(rng.integers(6, 20))
             width = int(rng.integers(2, max(3, period - 2)))
@@ -135,7 +136,7 @@ def _draw_shapes(rng: np.random.Generator, img: np.ndarray, count: int) -> None:
                 x = cx + 4
                 while x + 6 < cx + bw:
                     glyph_w = int(rng.integers(2, 9))
-                    cv2.rectangle(img, (x, y), (x + glyph_w, y + 5), ink, -1)  # type: ignore[arg-type]
+                    cv2.rectangle(img, (x, y), (x + glyph_w, y + 5), ink, -1)
                     x += glyph_w + int(rng.integers(2, 6))
                 y += 10
 
