@@ -1,0 +1,195 @@
+"""``tropha dock train`` / ``offset`` on rendered images, the bare group, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from dock_images import (
+    CAMERA,
+    MARKER_SPEC,
+    MOUNT_TOML,
+    write_blank,
+    write_camera,
+    write_mount,
+    write_view,
+)
+
+from tropha_cli.cli import main, tropha
+from tropha_cli.geometry.motion import MovePlan, dead_reckon
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.vision.camera import CameraModel
+
+START = Pose2D(-0.25, 0.12, math.radians(-20))  # the robot, in the docking frame
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("dock")
+    write_view(root / "dock.png", Pose2D(), seed=1)
+    write_view(root / "start.png", START, seed=2)
+    write_blank(root / "blank.png")
+    camera = write_camera(root / "camera.yaml")
+    mount = write_mount(root / "mount.toml")
+    ref = root / "dock_ref.toml"
+    train = ["dock", "train", str(root / "dock.png"), "--camera-file", str(camera)]
+    result = CliRunner().invoke(
+        tropha,
+        [*train, "--marker", MARKER_SPEC, "--mount", str(mount), "-o", str(ref)],
+        catch_exceptions=False,
+    )
+    assert result.exit_code == 0, result.output
+    return {"root": root, "camera": camera, "mount": mount, "ref": ref}
+
+
+def invoke_error(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return int(exit_info.value.code or 0), err
+
+
+def test_train_writes_a_reference(files: dict[str, Path]) -> None:
+    text = files["ref"].read_text()
+    assert 'marker = "chessboard:7x6:30"' in text and "[camera]" in text and "[mount]" in text
+
+
+def test_offset_json_recovers_the_start_pose(files: dict[str, Path]) -> None:
+    args = [
+        "dock",
+        "offset",
+        str(files["root"] / "start.png"),
+        "--ref",
+        str(files["ref"]),
+        "--json",
+    ]
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    truth = START.inverse()  # the docking pose in the start robot's frame
+    assert out["x_mm"] == pytest.approx(truth.x_m * 1000, abs=3.0)
+    assert out["y_mm"] == pytest.approx(truth.y_m * 1000, abs=3.0)
+    assert out["theta_deg"] == pytest.approx(math.degrees(truth.theta_rad), abs=0.5)
+    plan = out["plan"]
+    reached = dead_reckon(
+        Pose2D(),
+        MovePlan(
+            math.radians(plan["rotate1_deg"]),
+            plan["straight_mm"] / 1000,
+            math.radians(plan["rotate2_deg"]),
+        ),
+    )
+    assert reached.x_m * 1000 == pytest.approx(out["x_mm"], abs=1e-6)
+    assert reached.y_m * 1000 == pytest.approx(out["y_mm"], abs=1e-6)
+    assert plan["straight_mm"] > 0  # forward only unless --allow-reverse
+
+
+def test_offset_table_and_reverse(files: dict[str, Path]) -> None:
+    args = ["dock", "offset", str(files["root"] / "start.png"), "--ref", str(files["ref"])]
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0 and "rotate" in result.output and "drive" in result.output
+    rev = CliRunner().invoke(tropha, [*args, "--allow-reverse", "--json"], catch_exceptions=False)
+    forward = CliRunner().invoke(tropha, [*args, "--json"], catch_exceptions=False)
+    turns = [
+        abs(json.loads(r.output)["plan"]["rotate1_deg"])
+        + abs(json.loads(r.output)["plan"]["rotate2_deg"])
+        for r in (rev, forward)
+    ]
+    assert turns[0] <= turns[1] + 1e-9
+
+
+def test_offset_without_marker_is_found_false(files: dict[str, Path]) -> None:
+    args = [
+        "dock",
+        "offset",
+        str(files["root"] / "blank.png"),
+        "--ref",
+        str(files["ref"]),
+        "--json",
+    ]
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0 and json.loads(result.output) == {"found": False}
+
+
+def test_bare_dock_says_the_procedure_is_not_available(capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = invoke_error(["dock"], capsys)
+    assert code == 2
+    assert "not available yet" in err and "offset" in err and "train" in err
+
+
+def test_reference_made_with_another_camera(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    other = write_camera(
+        files["root"] / "other.yaml", CameraModel.from_fov(640, 480, 700.0, CAMERA.dist_coeffs)
+    )
+    args = [
+        "dock",
+        "offset",
+        str(files["root"] / "start.png"),
+        "--ref",
+        str(files["ref"]),
+        "--camera-file",
+        str(other),
+    ]
+    code, err = invoke_error(args, capsys)
+    assert code == 3
+    assert (
+        "dock_ref.toml was made with another camera" in err
+        and "other.yaml" in err
+        and "fx 700.0" in err
+    )
+    write_blank(files["root"] / "hd.png", (1280, 720))
+    code, err = invoke_error(
+        ["dock", "offset", str(files["root"] / "hd.png"), "--ref", str(files["ref"])], capsys
+    )
+    assert code == 3 and "another camera" in err and "1280x720" in err
+    # The same camera passes the check.
+    same = [
+        "dock",
+        "offset",
+        str(files["root"] / "start.png"),
+        "--ref",
+        str(files["ref"]),
+        "--camera-file",
+        str(files["camera"]),
+    ]
+    assert CliRunner().invoke(tropha, same, catch_exceptions=False).exit_code == 0
+
+
+def train_args(
+    files: dict[str, Path], mount: Path, image: str = "dock.png", marker: str = MARKER_SPEC
+) -> list[str]:
+    return [
+        "dock", "train", str(files["root"] / image), "--camera-file", str(files["camera"]),
+        "--marker", marker, "--mount", str(mount), "-o", str(files["root"] / "out.toml"),
+    ]  # fmt: skip
+
+
+def test_mount_missing_field(files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    mount = write_mount(
+        files["root"] / "no_pitch.toml", MOUNT_TOML.replace("pitch_deg = 30.0\n", "")
+    )
+    code, err = invoke_error(train_args(files, mount), capsys)
+    assert code == 3 and "no_pitch.toml" in err and "pitch_deg" in err and "Hint:" in err
+
+
+def test_mount_non_rotation(files: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    text = "[mount]\nx_mm = 0\ny_mm = 0\nz_mm = 0\nrotation = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]\n"
+    mount = write_mount(files["root"] / "mirror.toml", text)
+    code, err = invoke_error(train_args(files, mount), capsys)
+    assert code == 3 and "mirror.toml" in err and "not a rotation matrix" in err
+
+
+def test_train_without_marker_and_with_bad_spec(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, err = invoke_error(train_args(files, files["mount"], image="blank.png"), capsys)
+    assert code == 3 and "blank.png" in err and "INNER corners" in err
+    assert not (files["root"] / "out.toml").exists()
+    code, err = invoke_error(train_args(files, files["mount"], marker="chessboard:7x6:x"), capsys)
+    assert code == 2 and "does not parse" in err

@@ -1,0 +1,115 @@
+"""``tropha marker pose`` on rendered images; its clean no-marker result and its errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from dock_images import write_blank, write_camera, write_view
+
+from tropha_cli.cli import main, tropha
+from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    root = tmp_path_factory.mktemp("marker")
+    truth = write_view(root / "view.png", Pose2D(-0.1, 0.05, 0.1))
+    write_blank(root / "blank.png")
+    return {"root": root, "truth": truth, "camera": write_camera(root / "camera.yaml")}
+
+
+def pose_args(files: dict, image: str, *extra: str) -> list[str]:
+    return [
+        "marker",
+        "pose",
+        str(files["root"] / image),
+        "--camera-file",
+        str(files["camera"]),
+        *extra,
+    ]
+
+
+def test_json_pose_matches_the_rendered_truth(files: dict) -> None:
+    args = pose_args(files, "view.png", "--marker", "chessboard:7x6:30", "--json")
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    assert out["found"] is True and out["ambiguous"] is False
+    truth = files["truth"]
+    np.testing.assert_allclose(out["translation_mm"], truth[:3, 3] * 1000, atol=2.0)
+    rotation = np.array(out["rotation"])
+    assert rotation.shape == (3, 3)
+    assert np.degrees(rotation_angle_rad(rotation.T @ truth[:3, :3])) < 0.5
+    assert 0 < out["reprojection_px"] < 0.5
+
+
+def test_table_output(files: dict) -> None:
+    result = CliRunner().invoke(
+        tropha, pose_args(files, "view.png", "--marker", "chessboard:7x6:30")
+    )
+    assert result.exit_code == 0
+    assert "translation" in result.output and "unambiguous" in result.output
+
+
+def test_no_marker_is_found_false_and_exit_0(files: dict) -> None:
+    args = pose_args(files, "blank.png", "--marker", "chessboard:7x6:30", "--json")
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0
+    assert json.loads(result.output) == {"found": False}
+    text = CliRunner().invoke(
+        tropha, pose_args(files, "blank.png", "--marker", "chessboard:7x6:30")
+    )
+    assert "no chessboard 7x6" in text.output
+
+
+@pytest.mark.parametrize(
+    "marker, code, words",
+    [
+        ("chessboard:7x6", 2, "--marker 'chessboard:7x6' does not parse"),
+        ("chessboard:7x6:0", 2, "positive"),
+        ("apriltag:36h11:9999:50", 2, "outside"),
+    ],
+)
+def test_bad_marker_spec(
+    files: dict, capsys: pytest.CaptureFixture[str], marker: str, code: int, words: str
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(pose_args(files, "view.png", "--marker", marker))
+    assert exit_info.value.code == code
+    err = capsys.readouterr().err
+    assert words in err and "Hint:" in err and "Traceback" not in err
+
+
+def test_missing_camera_file_and_image(
+    files: dict, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(
+            [
+                "marker",
+                "pose",
+                str(files["root"] / "view.png"),
+                "--camera-file",
+                str(tmp_path / "no.yaml"),
+                "--marker",
+                "chessboard:7x6:30",
+            ]
+        )
+    assert exit_info.value.code == 3
+    assert "no.yaml" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(pose_args(files, "missing.png", "--marker", "chessboard:7x6:30"))
+    assert exit_info.value.code == 3
+    assert "missing.png does not exist" in capsys.readouterr().err
+
+
+def test_image_of_another_size(files: dict, capsys: pytest.CaptureFixture[str]) -> None:
+    write_blank(files["root"] / "big.png", (800, 600))
+    with pytest.raises(SystemExit) as exit_info:
+        main(pose_args(files, "big.png", "--marker", "chessboard:7x6:30"))
+    assert exit_info.value.code == 3
+    assert "800x600" in capsys.readouterr().err
