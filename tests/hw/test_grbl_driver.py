@@ -68,9 +68,18 @@ def sim_stage():
 
 
 def test_parse_status_optional_fields() -> None:
-    r = parse_status("<Hold:1|WPos:1.000,-2.500,3.000|Bf:15,128|Ln:99|FS:500,8000|Pn:XZ|WCO:0.000,1.551,5.664>")
+    r = parse_status(
+        "<Hold:1|WPos:1.000,-2.500,3.000|Bf:15,128|Ln:99|FS:500,8000|Pn:XZ|WCO:0.000,1.551,5.664>"
+    )
     assert (r.state, r.substate, r.wpos, r.mpos) == ("Hold", 1, (1.0, -2.5, 3.0), None)
-    assert (r.planner_free, r.rx_free, r.line_number, r.feed, r.spindle, r.pins) == (15, 128, 99, 500, 8000, "XZ")
+    assert (r.planner_free, r.rx_free, r.line_number, r.feed, r.spindle, r.pins) == (
+        15,
+        128,
+        99,
+        500,
+        8000,
+        "XZ",
+    )
     assert r.wco == (0.0, 1.551, 5.664)
     r = parse_status("<Idle|MPos:0.000,0.000,0.000|F:0|Ov:100,100,100|A:SF>")
     assert r.feed == 0 and r.spindle is None and r.overrides == (100, 100, 100)

@@ -51,7 +51,10 @@ def test_silent_node_sends_nothing_and_catch_up_is_bounded() -> None:
 
 def test_virtual_bus_node_serves_frames_and_obeys_enable() -> None:
     node = ChargerNode(DB, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.002)
-    with VirtualBusNode(node, "test-node-1") as served, can.Bus(interface="virtual", channel="test-node-1") as bus:
+    with (
+        VirtualBusNode(node, "test-node-1") as served,
+        can.Bus(interface="virtual", channel="test-node-1") as bus,
+    ):
         first = bus.recv(timeout=1.0)
         assert first is not None and first.arbitration_id == 0x311
         bus.send(can.Message(arbitration_id=0x310, data=ENABLE, is_extended_id=False))
@@ -61,4 +64,7 @@ def test_virtual_bus_node_serves_frames_and_obeys_enable() -> None:
         assert node.enabled and served.running
         for _ in range(20):  # drain frames sent before the enable took effect
             msg = bus.recv(timeout=1.0)
-        assert msg is not None and DB.decode_message(msg.arbitration_id, msg.data)["CHG_Current"] == 0.5
+        assert (
+            msg is not None
+            and DB.decode_message(msg.arbitration_id, msg.data)["CHG_Current"] == 0.5
+        )

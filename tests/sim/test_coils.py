@@ -48,13 +48,18 @@ def test_elliptic_integrals_match_scipy() -> None:
     np.testing.assert_allclose(e, special.ellipe(m), rtol=1e-13)
 
 
-@pytest.mark.parametrize(("a", "b", "d"), [(0.02, 0.02, 0.005), (0.02, 0.01, 0.002), (0.01, 0.03, 0.05), (0.02, 0.019, 0.0005)])
+@pytest.mark.parametrize(
+    ("a", "b", "d"),
+    [(0.02, 0.02, 0.005), (0.02, 0.01, 0.002), (0.01, 0.03, 0.05), (0.02, 0.019, 0.0005)],
+)
 def test_maxwell_closed_form_against_neumann_and_ours(a: float, b: float, d: float) -> None:
     closed = maxwell_coaxial(a, b, d)
     ours = mutual_inductance([Loop((0, 0, 0), (0, 0, 1), a)], [Loop((0, 0, d), (0, 0, 1), b)])
     assert ours == pytest.approx(closed, rel=1e-6)
     if d / min(a, b) > 0.05:  # the brute-force integral needs the loops apart to converge
-        assert neumann(Loop((0, 0, 0), (0, 0, 1), a), Loop((0, 0, d), (0, 0, 1), b)) == pytest.approx(closed, rel=1e-6)
+        assert neumann(
+            Loop((0, 0, 0), (0, 0, 1), a), Loop((0, 0, d), (0, 0, 1), b)
+        ) == pytest.approx(closed, rel=1e-6)
 
 
 def test_off_axis_and_tilted_against_neumann() -> None:
@@ -107,7 +112,9 @@ def test_coil_self_inductance_is_turn_sum_plus_mutuals() -> None:
 
 
 def test_charger_model_threshold_and_plateau() -> None:
-    model = ChargerModel(threshold_k=0.1, full_k=0.3, current_limit_a=0.5, voltage_v=4.2, noise_a=0.01)
+    model = ChargerModel(
+        threshold_k=0.1, full_k=0.3, current_limit_a=0.5, voltage_v=4.2, noise_a=0.01
+    )
     assert model.current_a(0.09, True) == (0.0, 0.0, 2)
     assert model.current_a(0.5, False) == (0.0, 0.0, 0)
     assert model.current_a(0.3, True)[0] == pytest.approx(0.5)

@@ -20,7 +20,9 @@ def idle_sim(**settings: object) -> GrblSim:
     return sim
 
 
-def run_until_idle(sim: GrblSim, step_s: float = 0.01, limit_s: float = 60.0) -> tuple[float, list[str]]:
+def run_until_idle(
+    sim: GrblSim, step_s: float = 0.01, limit_s: float = 60.0
+) -> tuple[float, list[str]]:
     out: list[str] = []
     t = 0.0
     while sim.state != "Idle" and t < limit_s:
@@ -41,7 +43,13 @@ def test_boot_with_homing_is_alarm_locked() -> None:
 def test_every_line_gets_one_response_and_empty_lines_ok() -> None:
     sim = idle_sim()
     assert lines(sim.feed(b"G21 G90\n\nG1 X-1\n")) == ["ok", "ok", "error:22"]  # no feed rate yet
-    assert lines(sim.feed(b"Q5\n5\nG1 F\nG99\nX-1 X-2\n")) == ["error:20", "error:1", "error:2", "error:20", "error:25"]
+    assert lines(sim.feed(b"Q5\n5\nG1 F\nG99\nX-1 X-2\n")) == [
+        "error:20",
+        "error:1",
+        "error:2",
+        "error:20",
+        "error:25",
+    ]
 
 
 def test_ok_means_planned_and_dwell_ok_means_done() -> None:
@@ -65,7 +73,9 @@ def test_triangular_profile_when_too_short_to_cruise() -> None:
 def test_status_report_fields() -> None:
     sim = idle_sim(status_mask=2, work_offset_mm=(1.0, 2.0, 3.0))  # WPos + Bf
     first = lines(sim.feed(b"?"))[0]
-    assert first.startswith("<Idle|WPos:-1.000,-2.000,-3.000|Bf:15,127|FS:0,0|WCO:1.000,2.000,3.000>")
+    assert first.startswith(
+        "<Idle|WPos:-1.000,-2.000,-3.000|Bf:15,127|FS:0,0|WCO:1.000,2.000,3.000>"
+    )
     second = lines(sim.feed(b"?"))[0]
     assert "WCO" not in second and "Ov:100,100,100" in second
     third = lines(sim.feed(b"?"))[0]

@@ -26,7 +26,11 @@ def make_node(period_s: float = 0.01) -> ChargerNode:
 
 
 def test_frame_text_round_trip() -> None:
-    for frame in (Frame(0x311, bytes(range(8))), Frame(0x1806E5F4, b"\x01\x02", True), Frame(0x7FF, b"")):
+    for frame in (
+        Frame(0x311, bytes(range(8))),
+        Frame(0x1806E5F4, b"\x01\x02", True),
+        Frame(0x7FF, b""),
+    ):
         text = encode_frame(frame).decode()
         assert text.endswith("\r")
         assert decode_frame(text[:-1]) == frame
@@ -66,7 +70,9 @@ def test_python_can_slcan_over_pty() -> None:
             msg = bus.recv(timeout=1.0)  # frames flow only once the channel is open
             assert adapter.bitrate == 800_000  # python-can sent S7 for 750000: Lawicel S7 is 800k
             assert msg is not None and msg.arbitration_id == 0x311 and msg.dlc == 8
-            bus.send(can.Message(arbitration_id=0x310, data=b"\x01\x00\xf4\x01", is_extended_id=False))
+            bus.send(
+                can.Message(arbitration_id=0x310, data=b"\x01\x00\xf4\x01", is_extended_id=False)
+            )
             deadline = time.monotonic() + 1.0
             while not node.enabled and time.monotonic() < deadline:
                 time.sleep(0.01)

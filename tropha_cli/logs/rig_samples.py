@@ -94,12 +94,14 @@ class SampleLog:
 def read_samples(path: Path) -> Iterator[dict[str, Any]]:
     """The samples of one file, also of one whose writer was killed (stops at the broken end)."""
     from mcap.exceptions import McapError
-    from mcap.reader import NonSeekingReader
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
 
     with open(path, "rb") as stream:
-        reader = NonSeekingReader(stream, validate_crcs=False)
+        reader = StreamReader(stream, skip_magic=False)
         try:
-            for _schema, _channel, message in reader.iter_messages():
-                yield json.loads(message.data)
+            for record in reader.records:  # in file order, so a torn tail loses only itself
+                if isinstance(record, Message):
+                    yield json.loads(record.data)
         except (McapError, EOFError, ValueError, struct.error):  # a record cut short by a kill
             return

@@ -1,0 +1,148 @@
+"""``tropha rig``: every command end to end on the simulator, and user mistakes as clear errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
+
+from tropha_cli.cli import main, tropha
+from tropha_cli.rig.results import read_results
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = str(ROOT / "rigs" / "sim.toml")
+COMMANDS = ["sweep", "status", "home", "move", "monitor", "report", "sim"]
+
+
+def run(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(tropha, list(args), catch_exceptions=False)
+    return result.exit_code, result.output
+
+
+def fail(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as exit_info:
+        main(list(args))
+    return int(exit_info.value.code or 0), capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help(command: str) -> None:
+    code, out = run("rig", command, "--help")
+    assert code == 0 and "Usage:" in out
+
+
+def test_sweep_starts_without_opencv(tmp_path: Path) -> None:
+    code = (
+        "import sys\nfrom tropha_cli.cli import main\n"
+        f"main(['rig', 'sweep', '--rig', {SIM!r}, '--lateral', '0,1', '-o', {str(tmp_path / 'r')!r}])\n"
+        "assert 'cv2' not in sys.modules, 'rig sweep imported OpenCV'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, cwd=ROOT)
+
+
+def test_sweep_then_report(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    code, out = run("rig", "sweep", "--rig", SIM, "--lateral", "-16:16:4", "--yaw", "-30:30:15", "--samples", "3",
+                    "--settle-ms", "0", "-o", str(run_dir), "--json")  # fmt: skip
+    assert code == 0, out
+    summary = json.loads(out[out.index("{") :])
+    assert summary["measured"] == 9 * 5 and summary["stage_state"] == "Idle"
+    results = read_results(run_dir)
+    assert results.header["controller"] == "Grbl 1.1h ['$' for help]"
+    assert len(results.header["dbc_sha256"]) == 64 and results.header["tropha_version"]
+    assert all(r["samples"] == 3 and r["lost_frames"] == 0 for r in results.rows)
+    code, out = run("rig", "report", str(run_dir), "--json")
+    assert code == 0, out
+    rep = json.loads(out)
+    assert {"peak_current_a", "lateral_tolerance_mm", "yaw_tolerance_deg", "points"} <= set(rep)
+    assert rep["points"] == 45 and 0.4 < rep["peak_current_a"] <= 0.55
+    assert 4.0 <= rep["lateral_tolerance_mm"] <= 16.0
+    assert Path(rep["png"]).stat().st_size > 10_000
+    code, out = run("rig", "report", str(run_dir))
+    assert code == 0 and "lateral" in out and "paper needs 10 mm" in out
+
+
+def test_status_home_move_monitor() -> None:
+    code, out = run("rig", "status", "--rig", SIM, "--json")
+    assert code == 0, out
+    status = json.loads(out)
+    assert (
+        set(status["stage"]) >= {"state", "lateral_mm", "yaw_deg", "gap_mm"}
+        and status["stage"]["state"] == "Idle"
+    )
+    assert status["charger"]["current_a"] == 0.0 and status["charger"]["period_ms"] == 10.0
+    code, out = run("rig", "home", "--rig", SIM)
+    assert code == 0 and "homed" in out
+    code, out = run("rig", "move", "--rig", SIM, "--lateral", "5", "--yaw", "10", "--json")
+    assert code == 0, out
+    assert json.loads(out)["stage"] == {
+        "state": "Idle",
+        "lateral_mm": 5.0,
+        "yaw_deg": 10.0,
+        "gap_mm": 5.0,
+    }
+    code, out = run(
+        "rig", "monitor", "--rig", SIM, "--duration", "0.3", "--rate", "20", "--enable", "--json"
+    )
+    assert code == 0, out
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert (
+        len(lines) >= 3
+        and lines[-1]["frames"] > lines[0]["frames"]
+        and lines[-1]["lost_frames"] == 0
+    )
+
+
+def test_sim_prints_its_ptys() -> None:
+    code, out = run("rig", "sim", "--duration", "0.2")
+    assert code == 0 and "GRBL 1.1 stage : /dev/" in out and "SLCAN charger  : /dev/" in out
+
+
+def test_bad_profile_field(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "rig.toml"
+    bad.write_text(Path(SIM).read_text().replace("settle_ms = 20", "settle_ms = 20\nsettle = 5"))
+    code, err = fail(capsys, "rig", "status", "--rig", str(bad))
+    assert (
+        code == 3
+        and "unknown field 'stage.settle'" in err
+        and str(bad) in err
+        and "Traceback" not in err
+    )
+
+
+def test_grid_outside_soft_limits_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, err = fail(
+        capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0:50:10", "-o", str(tmp_path / "r")
+    )
+    assert code == 2 and "lateral_mm = 50 mm is outside the soft limits -40 .. 40" in err
+    assert not (tmp_path / "r").exists()  # refused before anything was opened or written
+
+
+def test_bad_dbc_names_file_and_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    dbc = tmp_path / "broken.dbc"
+    dbc.write_text(
+        (ROOT / "rigs" / "tropha_charger.dbc")
+        .read_text()
+        .replace("BO_ 785 CHG_Status: 8", "BO_ 785 CHG_Status 8")
+    )
+    code, err = fail(capsys, "rig", "status", "--rig", SIM, "--dbc", str(dbc))
+    assert code == 3 and "broken.dbc does not parse" in err and "line " in err
+
+
+def test_missing_stage_port(capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = fail(capsys, "rig", "home", "--rig", SIM, "--stage-port", "/dev/ttyNOPE0")
+    assert code == 4 and "cannot open stage port /dev/ttyNOPE0" in err and "Hint:" in err
+
+
+def test_existing_run_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir = str(tmp_path / "r")
+    assert run("rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", run_dir)[0] == 0
+    code, err = fail(capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", run_dir)
+    assert code == 2 and "exists already" in err and "--resume" in err

@@ -1,0 +1,138 @@
+"""The CAN charger driver: DBC checks, reading, sampling, silence, and keeping up at 2000 frames/s."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from tropha_cli.errors import ChargerError, DataError
+from tropha_cli.hw.charger import charger_refs, load_dbc, open_charger
+from tropha_cli.rig.profile import SignalRef, load_profile
+from tropha_cli.sim.rig import SimulatedRig
+
+ROOT = Path(__file__).resolve().parents[2]
+PROFILE = load_profile(ROOT / "rigs" / "sim.toml")
+
+
+def sim_charger(transport: str = "virtual", frame_period_ms: float = 10.0, **charger: object):
+    """A simulated charger node plus an open driver on it (a context manager pair)."""
+    profile = replace(PROFILE, sim=replace(PROFILE.sim, frame_period_ms=frame_period_ms))
+    if charger:
+        profile = replace(profile, charger=replace(profile.charger, **charger))
+    sim = SimulatedRig(profile, stage=False, charger=True, charger_transport=transport)
+    cfg = replace(profile.charger, interface=transport)
+    return sim, open_charger(cfg, sim.can_channel, sim.can_options)
+
+
+def test_project_dbc_has_the_profile_signals() -> None:
+    db = load_dbc(PROFILE.charger.dbc, charger_refs(PROFILE.charger))
+    assert db.get_message_by_name("CHG_Status").cycle_time == 10
+
+
+def test_missing_message_or_signal_is_named(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no signal 'CHG_Amps'.*charger.current") as err:
+        load_dbc(PROFILE.charger.dbc, {"charger.current": SignalRef("CHG_Status", "CHG_Amps")})
+    assert "CHG_Current" in (err.value.hint or "")
+    with pytest.raises(DataError, match="no message 'Nope'"):
+        load_dbc(PROFILE.charger.dbc, {"charger.enable": SignalRef("Nope", "X")})
+
+
+def test_dbc_syntax_error_names_file_and_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.dbc"
+    text = PROFILE.charger.dbc.read_text().replace(
+        "SG_ CHG_Voltage : 16|16@1+", "SG_ CHG_Voltage 16|16@1+"
+    )
+    bad.write_text(text)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "CHG_Voltage 16" in t)
+    with pytest.raises(DataError, match=rf"bad.dbc does not parse: .*line {line}"):
+        load_dbc(bad, {})
+
+
+def test_real_dbcs(real_data: Path) -> None:
+    can_dir = real_data / "can"
+    nlg5 = load_dbc(can_dir / "brusa_nlg5" / "NLG5_BRUSA.dbc",
+                    {"charger.enable": SignalRef("NLG5_CTL", "NLG5_C_C_EN"),
+                     "charger.current": SignalRef("NLG5_ACT_I", "NLG5_OC_ACT")})  # fmt: skip
+    assert nlg5.get_message_by_name("NLG5_CTL").frame_id == 0x618
+    zero_ev = can_dir / "we-ev-can-dashboard" / "ZeroEvDBC_onlyBMS_DU.dbc"
+    with pytest.raises(
+        DataError, match=r"ZeroEvDBC_onlyBMS_DU.dbc does not parse: line \d+: unused VAL_"
+    ):
+        load_dbc(zero_ev, {})
+
+
+def test_read_enable_and_fresh_samples() -> None:
+    sim, opener = sim_charger()
+    with sim, opener as charger:
+        first = charger.read()
+        assert first.current_a == 0.0 and first.status == 0  # disabled
+        charger.enable()
+        time.sleep(0.05)
+        start = time.time()
+        samples = charger.sample(4, start)
+        assert len(samples) == 4 and all(s.bus_time_s > start for s in samples)
+        assert all(s.status == 1 and s.current_a > 0.3 for s in samples)
+        counters = [s.counter for s in samples]
+        assert counters == list(range(counters[0], counters[0] + 4))
+        charger.disable()
+        time.sleep(0.05)
+        assert charger.sample(1)[0].current_a == 0.0
+        assert charger.stats()["lost_frames"] == 0
+
+
+def test_silence_is_a_timeout_naming_the_message() -> None:
+    sim, opener = sim_charger()
+    with sim, opener as charger:
+        charger.read()
+        sim.node.silent = True
+        time.sleep(charger.stale_s + 0.02)
+        with pytest.raises(
+            ChargerError, match=r"CHG_Status from the charger on virtual:.* is stale"
+        ):
+            charger.read()
+        with pytest.raises(ChargerError, match=r"CHG_Status.*expected one every 10 ms"):
+            charger.sample(3)
+
+
+def test_no_charger_at_all() -> None:
+    cfg = replace(PROFILE.charger, channel="nobody-here")
+    with open_charger(cfg, "nobody-here") as charger:
+        with pytest.raises(
+            ChargerError, match="no CHG_Status frame from the charger on virtual:nobody-here"
+        ):
+            charger.read()
+
+
+def keep_up(transport: str, seconds: float) -> dict[str, float]:
+    """Run the node at 2000 frames/s for ``seconds``; frames sent vs received and lost."""
+    sim, opener = sim_charger(transport, frame_period_ms=0.5)
+    with sim, opener as charger:
+        charger.read()
+        sent0, got0 = sim.node.sent, charger.listener.count
+        time.sleep(seconds)
+        sent = sim.node.sent - sent0
+        time.sleep(0.2)  # let the frames in flight arrive
+        got = charger.listener.count - got0
+        stats = charger.stats()
+        lag = sim.node.sent - sent0 - sent
+    return {"sent": sent, "received": got, "lost": stats["lost_frames"], "decode_errors": stats["decode_errors"],
+            "in_flight_after": lag}  # fmt: skip
+
+
+@pytest.mark.parametrize("transport", ["virtual", "slcan"])
+def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
+    result = keep_up(transport, 3.0)
+    assert result["sent"] >= 0.9 * 2000 * 3.0  # the node really sent at the rate
+    assert result["lost"] == 0 and result["decode_errors"] == 0
+    assert result["received"] >= result["sent"]  # every frame sent in the window arrived
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("transport", ["virtual", "slcan"])
+def test_listener_keeps_up_for_60_s(transport: str) -> None:
+    result = keep_up(transport, 60.0)
+    assert result["sent"] >= 0.9 * 2000 * 60.0
+    assert result["lost"] == 0 and result["received"] >= result["sent"]

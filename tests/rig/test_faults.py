@@ -1,0 +1,142 @@
+"""Faults in the middle of a sweep: each stops safely, says what state the stage is in, keeps results."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from click.testing import CliRunner
+
+from tropha_cli.cli import tropha
+from tropha_cli.errors import ChargerError, Interrupted, StageError, TrophaError
+from tropha_cli.logs.rig_samples import read_samples, samples_path
+from tropha_cli.rig.plan import point_key, serpentine
+from tropha_cli.rig.profile import load_profile
+from tropha_cli.rig.results import ResultsWriter, grid_text, read_results
+from tropha_cli.rig.session import open_rig
+from tropha_cli.rig.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "rigs" / "sim.toml"
+PROFILE = load_profile(SIM)
+LAT, YAW, GAP = [-4.0, -2.0, 0.0, 2.0, 4.0], [0.0, 10.0], [5.0]
+
+
+def sweep_with_fault(
+    tmp_path: Path, fault: Callable[[Any, int], None]
+) -> tuple[BaseException, Any]:
+    """Run a small sweep on the simulator; ``fault(rig, done)`` is called after each point."""
+    points = serpentine(LAT, YAW, GAP)
+    with open_rig(PROFILE) as rig:
+        header = {"grid": grid_text(LAT, YAW, GAP), "samples": "2"}
+        with ResultsWriter(tmp_path, header, resume=False, now_iso="t") as writer:
+            with pytest.raises(TrophaError) as err:
+                run_sweep(rig.stage, rig.charger, list(enumerate(points)), writer, None, 2, 0.0,
+                          park=PROFILE.stage.park, progress=lambda done, total, row: fault(rig, done))  # fmt: skip
+        enabled_after = rig.sim.node.enabled
+    return err.value, enabled_after
+
+
+def rows(tmp_path: Path) -> int:
+    return len(read_results(tmp_path).rows)
+
+
+def test_serial_port_vanishing(tmp_path: Path) -> None:
+    def unplug(rig: Any, done: int) -> None:
+        if done == 3:
+            rig.sim.grbl_server.vanish()
+
+    err, enabled = sweep_with_fault(tmp_path, unplug)
+    assert isinstance(err, StageError)
+    assert (
+        "vanished" in err.message
+        and "stage state: unknown" in err.message
+        and "results kept" in err.message
+    )
+    assert rows(tmp_path) == 3 and not enabled
+
+
+def test_alarm_mid_move(tmp_path: Path) -> None:
+    def hard_limit(rig: Any, done: int) -> None:
+        if done == 2:
+            with rig.sim.grbl_server.lock:
+                rig.sim.grbl.arm_alarm(1)
+
+    err, enabled = sweep_with_fault(tmp_path, hard_limit)
+    assert isinstance(err, StageError) and "ALARM:1 (hard limit" in err.message
+    assert "stage state: Alarm" in err.message and rows(tmp_path) == 2 and not enabled
+
+
+def test_error_mid_move(tmp_path: Path) -> None:
+    def error(rig: Any, done: int) -> None:
+        if done == 4:
+            with rig.sim.grbl_server.lock:
+                rig.sim.grbl.inject_error(9)
+
+    err, enabled = sweep_with_fault(tmp_path, error)
+    assert (
+        isinstance(err, StageError)
+        and "error:9 (G-code locked out during alarm or jog)" in err.message
+    )
+    assert rows(tmp_path) == 4 and not enabled
+
+
+def test_can_silence(tmp_path: Path) -> None:
+    def silence(rig: Any, done: int) -> None:
+        if done == 2:
+            rig.sim.node.silent = True
+
+    err, _ = sweep_with_fault(tmp_path, silence)
+    assert isinstance(err, ChargerError) and "CHG_Status" in err.message and "10 ms" in err.message
+    assert "stage state: Idle" in err.message and rows(tmp_path) == 2
+
+
+def test_ctrl_c_stops_disables_parks_and_keeps_results(tmp_path: Path) -> None:
+    seen: dict[str, Any] = {}
+
+    def interrupt(rig: Any, done: int) -> None:
+        seen["rig"] = rig
+        if done == 3:
+            raise KeyboardInterrupt
+
+    err, enabled = sweep_with_fault(tmp_path, interrupt)
+    assert isinstance(err, Interrupted) and err.exit_code == 130
+    assert "stage state: Idle" in err.message and "--resume" in (err.hint or "")
+    assert rows(tmp_path) == 3 and not enabled
+
+
+def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    args = ["rig", "sweep", "--rig", str(SIM), "--lateral", "-6:6:1", "--yaw", "-10:10:10", "--samples", "2",
+            "--settle-ms", "30", "-o", str(run)]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-m", "tropha_cli", *args], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    results = run / "results.csv"
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline:
+            if results.exists() and results.read_text().count("\n") >= 20 + 6:  # header + >= 5 rows
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the sweep ended before it could be killed"
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = len(read_results(run).rows)
+    assert 5 <= before < 39
+    result = CliRunner().invoke(tropha, [*args, "--resume", "--json"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    res = read_results(run)
+    keys = [point_key(r) for r in res.rows]
+    assert len(keys) == len(set(keys)) == 13 * 3  # every point exactly once
+    assert {r["session"] for r in res.rows} == {1.0, 2.0}
+    killed = list(read_samples(samples_path(run, 1)))  # readable up to the kill
+    assert len(killed) >= 2 * (before - 1)
+    assert len(list(read_samples(samples_path(run, 2)))) == 2 * (39 - before)

@@ -1,0 +1,118 @@
+"""Sweep planning, the results file and its resume logic, and the tolerance analysis."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tropha_cli.errors import InputError
+from tropha_cli.rig.plan import check_plan, point_key, remaining, serpentine, travel
+from tropha_cli.rig.profile import load_profile
+from tropha_cli.rig.results import COLUMNS, ResultsWriter, grid_text, read_results
+from tropha_cli.rig.tolerance import analyse, line_tolerance, to_grid
+
+STAGE = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml").stage
+LAT = [float(x) for x in range(-20, 21)]
+YAW = [float(y) for y in range(-30, 31, 5)]
+
+
+def test_serpentine_visits_each_point_once_with_short_moves() -> None:
+    points = serpentine(LAT, YAW, [5.0, 8.0])
+    keys = [point_key(p) for p in points]
+    assert len(keys) == len(set(keys)) == 41 * 13 * 2
+    steps = [sum(abs(a[d] - b[d]) for d in a) for a, b in zip(points, points[1:], strict=False)]
+    assert max(steps) <= 5.0  # never a long return move
+    raster = [{"lateral_mm": x, "yaw_deg": y, "gap_mm": 5.0} for y in YAW for x in LAT]
+    assert (
+        travel(points[: 41 * 13]) == 40 * 13 + 60
+    )  # no return moves: about half a raster's travel
+    assert travel(points[: 41 * 13]) < 0.6 * travel(raster)
+
+
+def test_plan_outside_soft_limits_is_refused_whole() -> None:
+    check_plan(STAGE, serpentine(LAT, YAW, [5.0]))
+    with pytest.raises(
+        InputError, match=r"grid point \d+ lateral_mm = 45 mm is outside .* nothing was moved"
+    ):
+        check_plan(STAGE, serpentine([0.0, 45.0], [0.0], [5.0]))
+    with pytest.raises(InputError, match="gap_mm = 1 mm"):
+        check_plan(STAGE, serpentine([0.0], [0.0], [1.0]))
+
+
+def row(i: int, pose: dict[str, float], session: int = 1) -> dict[str, float]:
+    return {"index": i, **pose, "current_a_mean": 0.1 * i, "current_a_std": 0.0, "current_a_min": 0.0,
+            "current_a_max": 0.0, "voltage_v_mean": 4.2, "status": 1, "samples": 3, "lost_frames": 0,
+            "t_start_ns": 1, "t_end_ns": 2, "session": session}  # fmt: skip
+
+
+def test_results_round_trip_and_resume_after_a_torn_row(tmp_path: Path) -> None:
+    points = serpentine([0.0, 1.0, 2.0], [0.0, 5.0], [5.0])
+    header = {
+        "grid": grid_text([0.0, 1.0, 2.0], [0.0, 5.0], [5.0]),
+        "samples": "3",
+        "controller": "Grbl 1.1h",
+    }
+    with ResultsWriter(tmp_path, header, resume=False, now_iso="t0") as w:
+        for i, p in enumerate(points[:3]):
+            w.append(row(i, p))
+    with open(tmp_path / "results.csv", "a") as handle:
+        handle.write("3,2,5,5,0.3")  # a row cut off by kill -9
+    with pytest.raises(InputError, match="exists already"):
+        ResultsWriter(tmp_path, header, resume=False, now_iso="t1")
+    with pytest.raises(InputError, match="--resume: .* samples '3'"):
+        ResultsWriter(tmp_path, {**header, "samples": "5"}, resume=True, now_iso="t1")
+    with ResultsWriter(tmp_path, header, resume=True, now_iso="t1") as w:
+        assert w.session == 2 and len(w.done) == 3
+        todo = remaining(points, w.done)
+        assert [i for i, _ in todo] == [3, 4, 5]
+        for i, p in todo:
+            w.append(row(i, p, w.session))
+    results = read_results(tmp_path)
+    assert sorted(results.column("index")) == [0, 1, 2, 3, 4, 5]
+    assert results.header["controller"] == "Grbl 1.1h" and results.header["resumed"].startswith(
+        "t1"
+    )
+    text = (tmp_path / "results.csv").read_text()
+    assert ",".join(COLUMNS) in text and "lateral_mm" in COLUMNS and "current_a_mean" in COLUMNS
+
+
+def plateau_rows(
+    half_width_mm: float, half_yaw_deg: float
+) -> list[tuple[float, float, float, float]]:
+    rows = []
+    for y in YAW:
+        for x in LAT:
+            # 1.0 inside, linear fall to 0 over 4 units outside
+            fx = np.clip(1 - max(abs(x) - half_width_mm, 0) / 4, 0, 1)
+            fy = np.clip(1 - max(abs(y) - half_yaw_deg, 0) / 20, 0, 1)
+            rows.append((x, y, 5.0, float(fx * fy)))
+    return rows
+
+
+def test_tolerance_of_a_known_plateau() -> None:
+    tol = analyse(to_grid(plateau_rows(8.0, 10.0)), fraction=0.9)
+    assert tol.peak_current_a == 1.0 and tol.threshold_a == pytest.approx(0.9)
+    assert tol.lateral_tolerance_mm == pytest.approx(8.4)  # 8 + 0.1 * 4
+    assert tol.yaw_tolerance_deg == pytest.approx(12.0)  # 10 + 0.1 * 20
+    d = tol.as_dict()
+    assert d["paper"] == {
+        "lateral_mm": 10.0,
+        "yaw_deg": 20.0,
+        "lateral_ok": False,
+        "yaw_ok": False,
+        "box_ok": False,
+    }
+    assert d["points"] == 41 * 13 and not d["edge_limited"]
+    wide = analyse(to_grid(plateau_rows(12.0, 35.0)))
+    assert (
+        wide.as_dict()["paper"]["box_ok"] and wide.edge_limited
+    )  # yaw plateau reaches the grid edge
+    assert wide.yaw_tolerance_deg == 30.0
+
+
+def test_line_tolerance_is_the_reach_per_side() -> None:
+    axis = np.array([-3.0, -2.0, -1.0, 0.0, 1.0, 2.0])
+    values = np.array([0.0, 0.5, 1.0, 1.0, 1.0, 0.0])
+    assert line_tolerance(axis, values, 0.0, 0.75) == pytest.approx((1.5, 1.25))
