@@ -76,6 +76,8 @@ def load_dbc(path: Path, refs: dict[str, SignalRef]) -> Any:
             f"DBC file {path} does not parse: {_dbc_problem(str(err), path)}",
             hint="fix that line, or point [charger] dbc at a DBC that cantools can load",
         ) from err
+    if not isinstance(db, cantools.database.can.Database):
+        raise DataError(f"{path} is not a CAN database", hint="point [charger] dbc at a .dbc file")
     for field_name, ref in refs.items():
         try:
             message = db.get_message_by_name(ref.message)

@@ -226,10 +226,14 @@ class _Table:
             )
         return value
 
+    def optional_positive(self, key: str) -> float | None:
+        if key not in self.data:
+            self.used.add(key)
+            return None
+        return self.positive(key)
+
     def positive(self, key: str, default: Any = ..., allow_zero: bool = False) -> float:
         value = self.get(key, float, default)
-        if value is None:
-            return value  # type: ignore[no-any-return]
         if value < 0 or (value == 0 and not allow_zero):
             raise DataError(
                 f"{self.source}: field '{self._field(key)}' must be positive, not {value}"
@@ -369,8 +373,8 @@ def _parse_charger(t: _Table, source: Path) -> ChargerConfig:
         status=_signal(t, "status", required=False),
         counter=_signal(t, "counter", required=False),
         current_limit=_signal(t, "current_limit", required=False),
-        current_limit_a=t.positive("current_limit_a", None),
-        period_ms=t.positive("period_ms", None),
+        current_limit_a=t.optional_positive("current_limit_a"),
+        period_ms=t.optional_positive("period_ms"),
         stale_periods=t.positive("stale_periods", 5.0),
         options=_options(t.table("options", default={})),
     )

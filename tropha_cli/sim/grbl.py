@@ -298,10 +298,10 @@ class GrblSim:
         if self._state == "Alarm":
             self._out.append("error:9")
             return
-        code = self._gcode(line)
-        if code is None:
-            return  # an alarm was thrown; no response for this line
-        self._out.append("ok" if code == 0 else f"error:{code}")
+        result = self._gcode(line)
+        if result is None:
+            return  # an alarm was thrown, or a dwell answers when it ends
+        self._out.append("ok" if result == 0 else f"error:{result}")
 
     def _system_command(self, line: str) -> None:
         idle_like = self._state in ("Idle", "Alarm")
@@ -435,8 +435,8 @@ class GrblSim:
             if p_s < 0:
                 return 4
             self._modal = m
-            last = self._planner[-1].target if self._planner else tuple(self.position)
-            self._planner.append(_Block(last, last, 0.0, dwell_s=p_s))  # type: ignore[arg-type]
+            last = self._planner[-1].target if self._planner else self._pos3()
+            self._planner.append(_Block(last, last, 0.0, dwell_s=p_s))
             self._run_planner()
             return None  # the planner prints "ok" when the dwell ends
         if not axes:
@@ -445,7 +445,7 @@ class GrblSim:
         if m["motion"] == 1 and m["feed_mm_min"] <= 0 and not jog:
             return 22
         scale = 25.4 if m["inches"] else 1.0
-        start = self._planner[-1].target if self._planner else tuple(self.position)
+        start = self._planner[-1].target if self._planner else self._pos3()
         wco = (0.0, 0.0, 0.0) if machine_coords else self.settings.work_offset_mm
         target = list(start)
         for i, axis in enumerate(AXES):
@@ -473,6 +473,9 @@ class GrblSim:
         self._start_block()
         return 0
 
+    def _pos3(self) -> tuple[float, float, float]:
+        return (self.position[0], self.position[1], self.position[2])
+
     def _within_travel(self, target: list[float]) -> bool:
         return all(-t <= p <= 0.0 for p, t in zip(target, self.settings.max_travel_mm, strict=True))
 
@@ -485,8 +488,9 @@ class GrblSim:
 
     def _start_homing(self) -> None:
         self._state = "Home"
-        target = tuple(-self.settings.homing_pulloff_mm for _ in AXES)
-        block = _Block(tuple(self.position), target, self.settings.homing_seek_mm_min, homing=True)  # type: ignore[arg-type]
+        off = -self.settings.homing_pulloff_mm  # each axis ends pulled off its switch ($27)
+        target = (off, off, off)
+        block = _Block(self._pos3(), target, self.settings.homing_seek_mm_min, homing=True)
         self._planner.append(block)
         self._start_block()
 
