@@ -43,21 +43,24 @@ def scene_with_marker() -> Scene:
 
 def time_frames(
     scene: Scene, camera: CameraModel, blur_px: float = 0.0, noise_sigma: float = 0.0
-) -> list[float]:
-    """Seconds per frame over a sweep around the robot (after a warm-up)."""
+) -> tuple[list[float], list[float]]:
+    """Wall and CPU seconds per frame over a sweep around the robot (after a warm-up)."""
     poses = [camera_pose_for_view(360.0 * i / FRAMES, 0.9) for i in range(FRAMES)]
     for pose in poses[:WARMUP]:
         render(scene, camera, pose, blur_px=blur_px, noise_sigma=noise_sigma)
-    out = []
+    wall, cpu = [], []
     for i, pose in enumerate(poses):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         render(scene, camera, pose, blur_px=blur_px, noise_sigma=noise_sigma, seed=i)
-        out.append(time.perf_counter() - start)
-    return out
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return wall, cpu
 
 
 def main() -> int:
-    cv2.setNumThreads(1)  # the target is per core
+    # The target is per core: one OpenCV thread, and CPU time (on a shared machine, wall time
+    # also counts the time other processes hold the core).
+    cv2.setNumThreads(1)
     scene = scene_with_marker()
     pinhole = CameraModel.from_fov(640, 480, 520.0)
     distorted = CameraModel.from_fov(640, 480, 520.0, dist_coeffs=DIST)
@@ -68,25 +71,24 @@ def main() -> int:
     ]
     rows: list[dict[str, Any]] = []
     for name, camera, kwargs in cases:
-        seconds = time_frames(scene, camera, **kwargs)
-        median_s = statistics.median(seconds)
-        p95_s = float(np.percentile(seconds, 95))
+        wall, cpu = time_frames(scene, camera, **kwargs)
         rows.append(
             {
                 "case": name,
-                "fps_median": 1.0 / median_s,
-                "ms_median": 1e3 * median_s,
-                "ms_p95": 1e3 * p95_s,
+                "fps_median": 1.0 / statistics.median(cpu),
+                "ms_median": 1e3 * statistics.median(cpu),
+                "ms_p95": 1e3 * float(np.percentile(cpu, 95)),
+                "wall_fps_median": 1.0 / statistics.median(wall),
             }
         )
     reference = rows[0]["ms_median"]
-    print(f"renderer, 640x480, one OpenCV thread, {FRAMES} frames per case")
-    print(f"{'case':36s} {'fps':>7s} {'ms med':>7s} {'ms p95':>7s} {'x ref':>6s}")
+    print(f"renderer, 640x480, one OpenCV thread, {FRAMES} frames per case, CPU time per frame")
+    print(f"{'case':36s} {'fps':>7s} {'ms med':>7s} {'ms p95':>7s} {'x ref':>6s} {'wall fps':>9s}")
     for row in rows:
         row["time_vs_reference"] = row["ms_median"] / reference
         print(
             f"{row['case']:36s} {row['fps_median']:7.1f} {row['ms_median']:7.2f} {row['ms_p95']:7.2f} "
-            f"{row['time_vs_reference']:6.2f}"
+            f"{row['time_vs_reference']:6.2f} {row['wall_fps_median']:9.1f}"
         )
     target = float(rows[1]["fps_median"])
     print(
@@ -98,6 +100,7 @@ def main() -> int:
         "area": "render",
         "image_size": [640, 480],
         "threads": 1,
+        "clock": "process CPU time",
         "frames": FRAMES,
         "target_fps": TARGET_FPS,
         "fps_median": target,

@@ -1,9 +1,10 @@
 """A deterministic pinhole renderer of textured robots, with lens distortion, blur and noise.
 
-Pure computation (no files, no clock). Painter's algorithm over textured convex faces: each face
-is clipped against the near plane, projected with the undistorted pinhole model and filled with
-its texture through the plane's homography (``cv2.warpPerspective`` into the face's bounding
-box, texture mip level matched to the scale). Lambert shading per face from its normal. The
+Pure computation (no files, no clock). Textured convex faces, z-buffered: each face is clipped
+against the near plane, projected with the undistorted pinhole model and filled with its texture
+through the plane's homography (``cv2.warpPerspective`` into the face's bounding box, texture mip
+level matched to the scale) where its inverse depth, linear in the pixel on a plane, beats what
+is drawn. Lambert shading per face from its normal. The
 undistorted canvas is then distorted with ``cv2.remap`` through a map built once per camera:
 for each output pixel, the undistorted pixel it sees (``cv2.undistortPoints`` on the pixel
 grid), so truth projected with ``cv2.projectPoints(..., camera_matrix, dist_coeffs)`` lands on
@@ -57,6 +58,9 @@ VIEW_TARGET_HEIGHT_M = 0.15
 VIEW_DISTANCE_M = 1.2
 # Camera views kept with their distortion maps (one per distinct camera model).
 _VIEW_CACHE_SIZE = 8
+# A decal (a board printed on a face) passes the depth test against its own face although
+# rounding may put it a hair behind: its 1/z is scaled up by this (0.01% of the distance).
+DECAL_DEPTH_TIE = 1.0001
 # Noise: frames take windows of one normal stream at offsets below this (see _noise).
 NOISE_POOL_SPAN = 1 << 21
 NOISE_POOL_SEED = 0x5EED
@@ -197,14 +201,20 @@ def render(
         canvas[:] = scene.backdrop_bgr
     else:
         canvas = _backdrop(scene.background_seed, cw, ch).copy()
-    # Face id per canvas pixel: -1 backdrop, 0 floor, then robot 0's faces, robot 1's, ...
-    ids = np.full((ch, cw), -1, np.int16)
+    buffers = _Buffers(
+        canvas,
+        # Face id per canvas pixel: -1 backdrop, 0 floor, then robot 0's faces, robot 1's, ...
+        np.full((ch, cw), -1, np.int16),
+        # Inverse depth 1/z per pixel (0: nothing drawn, infinitely far).
+        np.zeros((ch, cw), np.float32),
+    )
+    ids = buffers.ids
     light = np.asarray(scene.light_dir, np.float64)
     light = light / np.linalg.norm(light)
     k = view.canvas_matrix
 
     if scene.floor:
-        _draw_floor(canvas, ids, k, camera_T_world, scene, light)
+        _draw_floor(buffers, k, camera_T_world, scene, light)
 
     camera_T_robots: list[np.ndarray] = []
     base_ids: list[int] = []
@@ -224,7 +234,8 @@ def render(
         else None
         for ri, (model, world_T_robot) in enumerate(scene.robots)
     ]
-    # Painter's algorithm: far to near by face centroid; decals right after their parent face.
+    # Z-buffered; near to far by face centroid, so that hidden faces are mostly skipped before
+    # their texture is warped. Decals follow their parent face and win depth ties with it.
     order: list[tuple[float, int, int]] = []
     decals: dict[tuple[int, int], list[int]] = {}
     for ri, (model, _) in enumerate(scene.robots):
@@ -234,16 +245,16 @@ def render(
         for fi in np.flatnonzero(frame.facing).tolist():
             parent = model.faces[fi].parent
             if parent is None:
-                order.append((-float(frame.depth[fi]), ri, fi))
+                order.append((float(frame.depth[fi]), ri, fi))
             else:
                 decals.setdefault((ri, parent), []).append(fi)
     order.sort()
     for _, ri, fi in order:
         model, frame = scene.robots[ri][0], frames[ri]
         assert frame is not None  # only robots with faces are in the order
-        frame.draw(canvas, ids, model, fi, base_ids[ri] + fi)
+        frame.draw(buffers, model, fi, base_ids[ri] + fi)
         for di in decals.get((ri, fi), ()):
-            frame.draw(canvas, ids, model, di, base_ids[ri] + di)
+            frame.draw(buffers, model, di, base_ids[ri] + di, decal=True)
 
     if view.maps_linear is not None:
         image = cv2.remap(
@@ -281,6 +292,7 @@ class _RobotFrame:
     hi: np.ndarray  # (F, 2) per-face maximum pixel
     needs_clip: np.ndarray  # (F,) bool, some vertex is closer than the near plane
     homographies: np.ndarray  # (F, 3, 3) texture pixels -> canvas pixels
+    inv_depth: np.ndarray  # (F, 3) 1/z = a x + b y + c over the face's canvas pixels (x, y)
     area_px: np.ndarray  # (F,) projected area
     shade: np.ndarray  # (F,) Lambert factor
     starts: np.ndarray  # (F + 1,)
@@ -313,6 +325,7 @@ class _RobotFrame:
         # Plane homographies (s, t, 1) -> canvas, K [R u, R v, R o + t], then texture -> canvas.
         planes = np.stack([g.u @ r.T, g.v @ r.T, origins], axis=2)
         homographies = k @ planes @ g.tex_from_st_inv
+        inv_depth = _inverse_depth(g.normals @ r.T, origins, k)
         nxt = pts[g.next_vertex]
         cross = pts[:, 0] * nxt[:, 1] - nxt[:, 0] * pts[:, 1]
         area_px = 0.5 * np.abs(np.add.reduceat(cross, starts))
@@ -327,6 +340,7 @@ class _RobotFrame:
             hi,
             needs_clip,
             homographies,
+            inv_depth,
             area_px,
             shade,
             g.vertex_start,
@@ -334,9 +348,9 @@ class _RobotFrame:
         )
 
     def draw(
-        self, canvas: np.ndarray, ids: np.ndarray, model: RobotModel, fi: int, face_id: int
+        self, buffers: _Buffers, model: RobotModel, fi: int, face_id: int, *, decal: bool = False
     ) -> None:
-        """Draw face fi into canvas and id buffer."""
+        """Draw face fi where it is nearer than what is drawn (decals: or as near)."""
         face = model.faces[fi]
         g = model.geometry
         a, b = self.starts[fi], self.starts[fi + 1]
@@ -352,17 +366,39 @@ class _RobotFrame:
             pts, lo, hi = self.pts[a:b], self.lo[fi], self.hi[fi]
             level = _mip_level(g.texel_area[fi], float(self.area_px[fi]))
         _fill(
-            canvas,
-            ids,
+            buffers,
             face_id,
             pts,
             lo,
             hi,
             self.homographies[fi],
+            self.inv_depth[fi],
             face.texture,
             level,
             float(self.shade[fi]),
+            decal=decal,
         )
+
+
+@dataclass(frozen=True)
+class _Buffers:
+    """The undistorted canvas of one frame: colour, face id and inverse depth per pixel."""
+
+    canvas: np.ndarray  # (h, w, 3) uint8
+    ids: np.ndarray  # (h, w) int16
+    inv_depth: np.ndarray  # (h, w) float32, 1/z in 1/m
+
+
+def _inverse_depth(normals: np.ndarray, points: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Per plane (n . X = n . p, camera frame), the (a, b, c) with 1/z = a x + b y + c on it.
+
+    normals, points: (F, 3). A pixel (x, y) sees the ray X = z K^-1 (x, y, 1); on the plane,
+    1/z = n^T K^-1 (x, y, 1) / (n . p): linear in the pixel, so a face's depth test costs one
+    broadcast add per pixel.
+    """
+    d = np.einsum("ij,ij->i", normals, points)
+    d = np.where(np.abs(d) > 1e-12, d, 1e-12)
+    return (normals @ np.linalg.inv(k)) / d[:, None]
 
 
 def _mip_level(texel_area: float, area_px: float) -> int:
@@ -374,27 +410,53 @@ def _mip_level(texel_area: float, area_px: float) -> int:
 
 
 def _fill(
-    canvas: np.ndarray,
-    ids: np.ndarray,
+    buffers: _Buffers,
     face_id: int,
     pts: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     tex_to_canvas: np.ndarray,
+    inv_depth: np.ndarray,
     texture: Texture,
     level: int,
     shade: float,
     *,
+    decal: bool = False,
     subsample: int = 1,
+    exact_edges: bool = True,
 ) -> None:
-    """Warp a texture into the polygon ``pts`` (canvas pixels) and mark its pixels with face_id.
+    """Warp a texture into the polygon ``pts`` (canvas pixels) where it passes the depth test.
 
-    subsample: warp at 1/subsample resolution and enlarge (for smooth textures: the floor).
+    inv_depth: (a, b, c) of the face's 1/z = a x + b y + c. decal: also wins ties (a board
+    printed on a face). subsample: warp at 1/subsample resolution and enlarge (smooth textures).
+    exact_edges: a pixel belongs to the face if its centre is inside (two faces sharing an edge
+    then neither overlap nor leave gaps); otherwise cv2.fillConvexPoly's coverage, which also
+    takes pixels the edge only touches (cheaper on huge faces whose edges nothing abuts).
     """
+    ids = buffers.ids
     ch, cw = ids.shape
     x0, y0 = max(int(math.floor(lo[0])) - 1, 0), max(int(math.floor(lo[1])) - 1, 0)
     x1, y1 = min(int(math.ceil(hi[0])) + 2, cw), min(int(math.ceil(hi[1])) + 2, ch)
     if x1 <= x0 or y1 <= y0:
+        return
+    w, h = x1 - x0, y1 - y0
+    if exact_edges:
+        inside = _inside_polygon(pts - (x0, y0), w, h)
+        if inside is None:
+            return
+    else:
+        mask = np.zeros((h, w), np.uint8)
+        poly = np.rint((pts - (x0, y0)) * 16).astype(np.int32)
+        cv2.fillConvexPoly(mask, poly, 1, lineType=cv2.LINE_8, shift=4)
+        inside = mask.view(bool)
+    a, b, c = (float(v) for v in inv_depth)
+    depth = (a * np.arange(x0, x1, dtype=np.float32))[None, :] + (
+        b * np.arange(y0, y1, dtype=np.float32) + np.float32(c)
+    )[:, None]
+    drawn = buffers.inv_depth[y0:y1, x0:x1]
+    nearer = depth * np.float32(DECAL_DEPTH_TIE) >= drawn if decal else depth > drawn
+    visible = inside & nearer
+    if not visible.any():
         return
     image, level = texture.level(level)
     # Level-k texel c is level-0 texel c * 2**k (pyrDown centres output i on input 2i).
@@ -403,7 +465,6 @@ def _fill(
     m[0] -= x0 * m[2]
     m[1] -= y0 * m[2]
     border = cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REPLICATE
-    w, h = x1 - x0, y1 - y0
     if subsample > 1:
         # Small pixel j stands for big pixel (j + 0.5) * n - 0.5, as cv2.resize assumes.
         n = subsample
@@ -417,16 +478,30 @@ def _fill(
         warped = cv2.warpPerspective(image, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=border)
     if shade != 1.0:
         warped = cv2.convertScaleAbs(warped, alpha=shade)
-    id_roi = ids[y0:y1, x0:x1]
-    poly = np.rint((pts - (x0, y0)) * 16).astype(np.int32)
-    cv2.fillConvexPoly(id_roi, poly, face_id, lineType=cv2.LINE_8, shift=4)
-    mask = (id_roi == face_id).view(np.uint8)
-    cv2.copyTo(warped, mask, canvas[y0:y1, x0:x1])
+    np.copyto(drawn, depth, where=visible)
+    np.copyto(ids[y0:y1, x0:x1], np.int16(face_id), where=visible)
+    cv2.copyTo(warped, visible.view(np.uint8), buffers.canvas[y0:y1, x0:x1])
+
+
+def _inside_polygon(pts: np.ndarray, w: int, h: int) -> np.ndarray | None:
+    """(h, w) bool, pixel centre inside the convex polygon pts (K, 2); None if it has no area."""
+    nxt = np.roll(pts, -1, axis=0)
+    signed = float(np.sum(pts[:, 0] * nxt[:, 1] - nxt[:, 0] * pts[:, 1]))
+    if abs(signed) < 1e-12:
+        return None
+    sign = 1.0 if signed > 0 else -1.0
+    xs = np.arange(w, dtype=np.float32)
+    ys = np.arange(h, dtype=np.float32)
+    inside = np.ones((h, w), bool)
+    for (px, py), (qx, qy) in zip(pts, nxt, strict=True):
+        # Inside = on the interior side of every edge: sign * cross(q - p, X - p) >= 0.
+        ex, ey = np.float32(sign * (qx - px)), np.float32(sign * (qy - py))
+        inside &= (ex * (ys - np.float32(py)))[:, None] >= (ey * (xs - np.float32(px)))[None, :]
+    return inside
 
 
 def _draw_floor(
-    canvas: np.ndarray,
-    ids: np.ndarray,
+    buffers: _Buffers,
     k: np.ndarray,
     camera_T_world: np.ndarray,
     scene: Scene,
@@ -446,18 +521,20 @@ def _draw_floor(
     h = k @ plane @ np.linalg.inv(floor.st_to_tex)
     shade = scene.ambient + (1 - scene.ambient) * max(0.0, float(light[2]))
     # The floor tile is smooth (low frequencies only): half resolution looks the same, 4x cheaper.
+    inv_depth = _inverse_depth((r @ floor.normal)[None], (r @ floor.origin_m + t)[None], k)[0]
     _fill(
-        canvas,
-        ids,
+        buffers,
         0,
         pts,
         pts.min(axis=0),
         pts.max(axis=0),
         h,
+        inv_depth,
         floor.texture,
         0,
         shade,
         subsample=2,
+        exact_edges=False,
     )
 
 
