@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 import re
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -26,7 +28,13 @@ import numpy as np
 
 from tropha_cli.errors import InputError
 from tropha_cli.geometry.transforms import make_transform
-from tropha_cli.vision.boards import BoardDetection, CharucoSpec, ChessboardSpec, detect_board
+from tropha_cli.vision.boards import (
+    BoardDetection,
+    CharucoSpec,
+    ChessboardSpec,
+    detect_board,
+    refine_corners,
+)
 from tropha_cli.vision.camera import CameraModel
 
 # A planar pose counts as ambiguous when the second IPPE solution reprojects less than this many
@@ -36,6 +44,9 @@ AMBIGUITY_RATIO = 2.0
 # Default bound on the detection time of one frame (the issue's worst case with no marker is
 # 100 ms for the whole pose, detection included).
 DEFAULT_TIMEOUT_MS = 80.0
+# The full-resolution fallback search only starts while less than this share of the budget is
+# spent, so that it (a few ms on a frame with a board) ends within the budget.
+FULL_RES_BUDGET_SHARE = 0.75
 # solvePnPRefineLM stop rule: 20 iterations or a step below machine precision (OpenCV default).
 REFINE_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 20, float(np.finfo(float).eps))
 
@@ -193,18 +204,44 @@ def _mm(text: str) -> float:
 
 
 def detect_marker(
-    gray: np.ndarray, spec: MarkerSpec, *, timeout_ms: float = DEFAULT_TIMEOUT_MS
+    gray: np.ndarray,
+    spec: MarkerSpec,
+    *,
+    timeout_ms: float = DEFAULT_TIMEOUT_MS,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> BoardDetection | None:
     """The marker's image points and matching marker points, or None; bounded in time.
 
-    gray: (H, W) uint8.
+    gray: (H, W) uint8. ``clock`` (seconds) is read only to keep within ``timeout_ms``.
     """
     if isinstance(spec, AprilTagSpec):
         return _detect_apriltag(gray, spec)
-    detection = detect_board(gray, spec, timeout_ms=timeout_ms)
+    start = clock()
+    detection = detect_board(gray, spec, timeout_ms=timeout_ms, clock=clock)
+    if detection is None and isinstance(spec, ChessboardSpec):
+        if (clock() - start) * 1e3 < timeout_ms * FULL_RES_BUDGET_SHARE:
+            detection = _full_resolution_chessboard(gray, spec)
     if detection is not None and isinstance(spec, ChessboardSpec) and not is_symmetric(spec):
         detection = _orient_chessboard(gray, spec, detection)
     return detection
+
+
+def _full_resolution_chessboard(gray: np.ndarray, spec: ChessboardSpec) -> BoardDetection | None:
+    """The quad detector at full resolution, for boards too small for the half-size search.
+
+    A marker far away has squares of ~10 px, ~5 px in detect_board's half-resolution search,
+    where the quad detector loses them; at full size it finds them in a few ms. The fast
+    check makes a frame without a board return at once.
+    """
+    if not cv2.checkChessboard(gray, spec.pattern_size):
+        return None
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    found, corners = cv2.findChessboardCorners(gray, spec.pattern_size, flags=flags)
+    if not found or corners is None:
+        return None
+    refined = refine_corners(gray, corners.reshape(-1, 2).astype(np.float64), spec.pattern_size)
+    ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
+    return BoardDetection(refined, ids, spec.object_points_m)
 
 
 def _orient_chessboard(
