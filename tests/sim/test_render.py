@@ -455,3 +455,37 @@ def test_robot_without_faces_and_a_bare_plate(pinhole: CameraModel) -> None:
     found = detect_chessboard(image, (5, 4))
     assert found is not None
     assert np.linalg.norm(found - truth.markers[0].corners_px, axis=1).max() < 0.3
+
+
+def test_depth_test_keeps_a_board_standing_at_the_far_end_of_a_plate(pinhole: CameraModel) -> None:
+    """Visibility is per pixel: a far, small face above a near, big one is not painted over.
+
+    Ordering faces by centroid (painter's algorithm) draws the big plate last here, because its
+    centroid is nearer, and hides the foot of the standing board.
+    """
+    empty = RobotModel("empty", (), (0.1, 0.1, 0.1))
+    plate = Marker.chessboard(7, 6, 0.05)  # lying face up, about 0.5 x 0.45 m
+    face_up = np.column_stack([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+    floor_plate = empty.with_marker(plate, pose_matrix(face_up, np.array([-0.15, 0.125, 0.0])))
+    board = Marker.chessboard(5, 4, 0.03)  # upright near the plate's far end, facing -x
+    facing_minus_x = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+    foot_m = float(board.face.polygon_st_m[:, 1].max())  # from the origin down to the lower edge
+    standing = empty.with_marker(
+        board, pose_matrix(facing_minus_x, np.array([0.12, 0.06, foot_m + 0.002]))
+    )
+    camera_at = np.array([-0.9, 0.0, 0.9])
+    forward = np.array([0.25, 0.0, 0.05]) - camera_at
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    pose = pose_matrix(np.column_stack([right, np.cross(forward, right), forward]), camera_at)
+    scene = Scene([(floor_plate, np.eye(4)), (standing, np.eye(4))], floor=False)
+    _, truth = render(scene, pinhole, pose)
+    plate_truth, board_truth = truth.markers
+    assert plate_truth.robot_index == 0 and board_truth.robot_index == 1
+    # The board's image overlaps the plate's, and the board is in front: all its corners show.
+    assert board_truth.visible
+    px = np.rint(board_truth.corners_px).astype(int)
+    assert (truth.labels[px[:, 1], px[:, 0]] == 1).all()
+    # Plate corners behind the board are hidden, the others visible.
+    assert 0 < plate_truth.corners_visible.sum() < len(plate_truth.corners_visible)

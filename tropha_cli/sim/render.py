@@ -485,19 +485,16 @@ def _fill(
 
 def _inside_polygon(pts: np.ndarray, w: int, h: int) -> np.ndarray | None:
     """(h, w) bool, pixel centre inside the convex polygon pts (K, 2); None if it has no area."""
-    nxt = np.roll(pts, -1, axis=0)
-    signed = float(np.sum(pts[:, 0] * nxt[:, 1] - nxt[:, 0] * pts[:, 1]))
-    if abs(signed) < 1e-12:
+    p = pts.astype(np.float32)
+    q = p[np.r_[1 : len(p), 0]]
+    signed = float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
+    if abs(signed) < 1e-9:
         return None
-    sign = 1.0 if signed > 0 else -1.0
-    xs = np.arange(w, dtype=np.float32)
-    ys = np.arange(h, dtype=np.float32)
-    inside = np.ones((h, w), bool)
-    for (px, py), (qx, qy) in zip(pts, nxt, strict=True):
-        # Inside = on the interior side of every edge: sign * cross(q - p, X - p) >= 0.
-        ex, ey = np.float32(sign * (qx - px)), np.float32(sign * (qy - py))
-        inside &= (ex * (ys - np.float32(py)))[:, None] >= (ey * (xs - np.float32(px)))[None, :]
-    return inside
+    # Inside = on the interior side of every edge p -> q: sign * cross(q - p, X - p) >= 0.
+    e = (q - p) * np.float32(1.0 if signed > 0 else -1.0)
+    rows = e[:, 0, None] * (np.arange(h, dtype=np.float32)[None, :] - p[:, 1, None])  # (K, h)
+    cols = e[:, 1, None] * (np.arange(w, dtype=np.float32)[None, :] - p[:, 0, None])  # (K, w)
+    return np.all(rows[:, :, None] >= cols[:, None, :], axis=0)
 
 
 def _draw_floor(
