@@ -63,7 +63,7 @@ def test_loop_with_projected_corners() -> None:
 
 
 def test_loop_with_rendered_images() -> None:
-    trials = run(60, RenderedObserver(), first_seed=10_000)
+    trials = run(100, RenderedObserver(), first_seed=10_000)
     print(report("rendered", trials))
     assert success_rate(trials) >= SUCCESS_RATE
 
