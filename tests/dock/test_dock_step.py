@@ -36,6 +36,16 @@ def fresh() -> DockState:
     return DockState(CA_T_M, MOUNT.robot_T_camera(), CONFIG)
 
 
+def test_state_from_a_reference() -> None:
+    from tropha_cli.dock.reference import DockReference
+    from tropha_cli.vision.camera import CameraModel
+
+    ref = DockReference(CA_T_M, "chessboard:7x6:30", MOUNT, CameraModel.from_fov(640, 480, 600.0))
+    state = DockState.from_reference(ref)
+    np.testing.assert_allclose(state.robot_T_camera, MOUNT.robot_T_camera())
+    assert state.moves == 0 and state.config == DockConfig()
+
+
 def test_at_the_dock_is_done() -> None:
     state, command = step(fresh(), seen_from(Pose2D(0.0003, 0.0, 0.001)))
     assert isinstance(command, Done)

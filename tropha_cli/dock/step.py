@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from tropha_cli.dock.reference import DockReference
 from tropha_cli.geometry.docking import docking_offset
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.transforms import Pose2D
@@ -62,6 +63,11 @@ class DockState:
     config: DockConfig = DockConfig()
     moves: int = 0
     offsets: tuple[Pose2D, ...] = field(default=())
+
+    @classmethod
+    def from_reference(cls, ref: DockReference, config: DockConfig | None = None) -> DockState:
+        """The start state of a docking run with a trained dock reference."""
+        return cls(ref.ca_T_m, ref.mount.robot_T_camera(), config or DockConfig())
 
 
 @dataclass(frozen=True)
