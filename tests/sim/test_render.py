@@ -22,7 +22,7 @@ from tropha_cli.vision.camera import CameraModel
 # Barrel distortion of a typical small wide-angle webcam (k1, k2, p1, p2, k3).
 DIST = (-0.28, 0.09, 0.0012, -0.0008, -0.01)
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
-# Marker frame of a board on a face seen from outside: x along the face's u, y along v, z inward.
+# Inner corners of the test chessboard: odd x even, so the detector's corner order is unique.
 COLS, ROWS = 7, 6
 
 
@@ -45,6 +45,7 @@ def with_board(robot: RobotModel, side: str, fill: float = 0.85) -> RobotModel:
 
 
 def detect_chessboard(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
+    """Sub-pixel chessboard corners (N, 2) in OpenCV's order, or None."""
     gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     found, corners = cv2.findChessboardCorners(gray, pattern)
     if not found:
