@@ -55,6 +55,13 @@ def test_table_output(files: dict) -> None:
     assert "translation" in result.output and "unambiguous" in result.output
 
 
+def test_symmetric_board_warns(files: dict) -> None:
+    result = CliRunner().invoke(
+        tropha, pose_args(files, "blank.png", "--marker", "chessboard:8x6:30")
+    )
+    assert result.exit_code == 0 and "180 degrees" in result.output  # stderr is mixed in
+
+
 def test_no_marker_is_found_false_and_exit_0(files: dict) -> None:
     args = pose_args(files, "blank.png", "--marker", "chessboard:7x6:30", "--json")
     result = CliRunner().invoke(tropha, args, catch_exceptions=False)

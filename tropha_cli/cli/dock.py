@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from tropha_cli.cli.common import echo_json
-from tropha_cli.cli.marker import MARKER_HELP
+from tropha_cli.cli.marker import MARKER_HELP, warn_if_symmetric
 
 CAMERA_FILE_HELP = "Camera intrinsics (OpenCV or ROS YAML, from 'tropha calibrate')."
 
@@ -75,7 +75,7 @@ def train(
     from tropha_cli.vision.camera_file import load_camera_file
     from tropha_cli.vision.marker import parse_marker_spec
 
-    parse_marker_spec(marker_text)  # a bad spec fails before any file is read
+    warn_if_symmetric(parse_marker_spec(marker_text))  # a bad spec fails before any file is read
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from tropha_cli.cli.common import echo_json
+
+if TYPE_CHECKING:
+    from tropha_cli.vision.marker import MarkerSpec
 
 MARKER_HELP = (
     "Marker spec: chessboard:COLSxROWS:SQUARE_MM (inner corners), "
@@ -50,6 +54,7 @@ def pose(
     from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
     spec = parse_marker_spec(marker_text)
+    warn_if_symmetric(spec)
     camera = load_camera_file(camera_file)
     gray = read_gray_image(image)
     _check_image_size(gray.shape, camera.image_size, image, camera_file)
@@ -72,6 +77,18 @@ def pose(
     ratio_text = "single solution" if math.isinf(ratio) else f"second solution {ratio:.1f}x worse"
     flag = "AMBIGUOUS" if result.ambiguous else "unambiguous"
     click.echo(f"  pose          {flag} ({ratio_text})")
+
+
+def warn_if_symmetric(spec: MarkerSpec) -> None:
+    """Warn on stderr about a chessboard whose corner order (and pose) can flip by 180 degrees."""
+    from tropha_cli.vision.marker import is_symmetric
+
+    if is_symmetric(spec):
+        click.echo(
+            "Warning: this chessboard looks the same turned by 180 degrees, so its pose can flip; "
+            "prefer odd x even inner corners (e.g. 7x6)",
+            err=True,
+        )
 
 
 def _check_image_size(
