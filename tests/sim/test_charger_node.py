@@ -44,7 +44,8 @@ def test_period_counter_and_enable() -> None:
 def test_silent_node_sends_nothing_and_catch_up_is_bounded() -> None:
     node = ChargerNode(DB, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.001)
     node.poll(0.0)
-    assert len(node.poll(10.0)) <= 51  # a stalled adapter does not flood the bus afterwards
+    assert len(node.poll(10.0)) <= 201  # a stalled adapter sends at most 0.2 s of late frames
+    assert node.dropped >= 9700
     node.silent = True
     assert node.poll(10.1) == []
 

@@ -73,7 +73,7 @@ def line_tolerance(
         return 0.0, 0.0
     pos = _side_reach(axis[i0:] - axis[i0], values[i0:], threshold)
     neg = _side_reach(axis[i0] - axis[i0::-1], values[i0::-1], threshold)
-    return neg, pos
+    return float(neg), float(pos)
 
 
 @dataclass(frozen=True)

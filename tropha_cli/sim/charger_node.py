@@ -21,7 +21,7 @@ from tropha_cli.sim.coils import ChargerModel
 
 log = logging.getLogger(__name__)
 
-MAX_CATCH_UP_FRAMES = 50  # after a long stall, send at most this many late frames at once
+MAX_CATCH_UP_S = 0.2  # after a longer stall, late frames older than this are dropped, not sent
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,7 @@ class ChargerNode:
         self.enabled = False
         self.silent = False  # fault injection: the node stops sending
         self.sent = 0
+        self.dropped = 0  # frames skipped after a stall of the serving thread
         self.received = 0
         self._rng = random.Random(seed)
         self._command = db.get_message_by_name(config.enable.message)
@@ -75,8 +76,9 @@ class ChargerNode:
         if self._next_s is None:
             self._next_s = now_s
         frames: list[Frame] = []
-        if now_s - self._next_s > MAX_CATCH_UP_FRAMES * self.period_s:
-            self._next_s = now_s - MAX_CATCH_UP_FRAMES * self.period_s
+        if now_s - self._next_s > MAX_CATCH_UP_S:
+            self.dropped += int((now_s - self._next_s - MAX_CATCH_UP_S) / self.period_s)
+            self._next_s = now_s - MAX_CATCH_UP_S
         if self._next_s > now_s:
             return frames
         # One look at the physics per burst: a burst must not mix poses from before and after

@@ -137,6 +137,7 @@ class GrblSim:
 
     def __post_init__(self) -> None:
         self.now_s = 0.0
+        self.moving_s = 0.0  # machine time spent in completed motion (benchmarks subtract it)
         self._rx = bytearray()
         self._out: list[str] = []
         self._planner: deque[_Block] = deque()
@@ -553,6 +554,7 @@ class GrblSim:
                 self._state = "Hold:0"
                 return
             self._planner.popleft()
+            self.moving_s += profile.t_end_s - profile.t0_s
             if block.homing:
                 self._state = "Idle"
                 self._wco_count = 0

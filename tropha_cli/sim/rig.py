@@ -167,6 +167,17 @@ class SimulatedRig:
             self._k_cache[key] = k  # type: ignore[index]
         return k
 
+    def warm(self, poses: list[Pose]) -> None:
+        """Evaluate the physics for these poses now, so the node need not pause for it later."""
+        for pose in poses:
+            full = {**DEFAULT_POSE, **self.profile.stage.fixed, **pose}
+            key = tuple(round(full[d] / POSE_QUANTUM) for d in ("lateral_mm", "gap_mm", "yaw_deg"))
+            if key not in self._k_cache:
+                lateral, gap, yaw = (v * POSE_QUANTUM for v in key)
+                self._k_cache[key] = self.pair.coupling(
+                    lateral / 1000, gap / 1000, math.radians(yaw)
+                )  # type: ignore[index]
+
     def expected_current_a(self, pose: Pose) -> float:
         """Noise-free charger current at a pose (for tests and the README figure)."""
         k = self.pair.coupling(
