@@ -47,6 +47,8 @@ DEFAULT_TIMEOUT_MS = 80.0
 # The full-resolution fallback search only starts while less than this share of the budget is
 # spent, so that it (a few ms on a frame with a board) ends within the budget.
 FULL_RES_BUDGET_SHARE = 0.75
+# Border added around the image for the fallback search (about one square of a far marker).
+FALLBACK_PAD_PX = 16
 # solvePnPRefineLM stop rule: 20 iterations or a step below machine precision (OpenCV default).
 REFINE_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 20, float(np.finfo(float).eps))
 
@@ -227,19 +229,27 @@ def detect_marker(
 
 
 def _full_resolution_chessboard(gray: np.ndarray, spec: ChessboardSpec) -> BoardDetection | None:
-    """The quad detector at full resolution, for boards too small for the half-size search.
+    """The quad detector at full resolution, for boards the half-size search loses.
 
     A marker far away has squares of ~10 px, ~5 px in detect_board's half-resolution search,
-    where the quad detector loses them; at full size it finds them in a few ms. The fast
-    check makes a frame without a board return at once.
+    where the quad detector loses them; at full size it finds them in a few ms. A board whose
+    white margin is cut by the image border leaves the quad detector searching for hundreds of
+    ms; a replicated border restores the margin and it finds the board quickly. The fast check
+    makes a frame without a board return at once.
     """
     if not cv2.checkChessboard(gray, spec.pattern_size):
         return None
+    pad = FALLBACK_PAD_PX
+    padded = cv2.copyMakeBorder(gray, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
-    found, corners = cv2.findChessboardCorners(gray, spec.pattern_size, flags=flags)
+    found, corners = cv2.findChessboardCorners(padded, spec.pattern_size, flags=flags)
     if not found or corners is None:
         return None
-    refined = refine_corners(gray, corners.reshape(-1, 2).astype(np.float64), spec.pattern_size)
+    coarse = corners.reshape(-1, 2).astype(np.float64) - pad
+    height, width = gray.shape
+    if np.any(coarse < 0) or np.any(coarse[:, 0] > width - 1) or np.any(coarse[:, 1] > height - 1):
+        return None  # a corner in the padding is not a corner of the image
+    refined = refine_corners(gray, coarse, spec.pattern_size)
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
     return BoardDetection(refined, ids, spec.object_points_m)
 
