@@ -275,3 +275,50 @@ def test_face_on_small_tag_is_ambiguous_oblique_board_is_not() -> None:
         cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), ChessboardSpec(7, 6, 0.03), CAMERA
     )
     assert board.found and not board.ambiguous and board.ambiguity_ratio > 10
+
+
+# --- real images with published poses ----------------------------------------------------------
+
+# Bouguet's Camera Calibration Toolbox, first example (data/calib/bouguet/REFERENCE.md): his
+# intrinsics (fc, cc, kc) and extrinsics of images 1 and 20 (omc Rodrigues, Tc mm).
+BOUGUET_CAMERA = CameraModel(
+    np.array(
+        [
+            [657.462902987407, 0, 303.136648967949],
+            [0, 657.946729179114, 242.569349480213],
+            [0, 0, 1],
+        ]
+    ),
+    np.array([-0.254025425598, 0.121433037265, -0.000208645993, 0.000019419183, 0.0]),
+    (640, 480),
+)
+BOUGUET_EXTRINSICS = {
+    1: ((1.654927, 1.651990, -0.669406), (-177.7722, -83.87717, 853.1470)),
+    20: ((1.895969, 1.593180, 1.471967), (-143.9592, -88.00889, 396.3770)),
+}
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("image", sorted(BOUGUET_EXTRINSICS))
+def test_pose_matches_bouguets_published_extrinsics(real_data, image: int) -> None:
+    gray = cv2.imread(
+        str(real_data / "calib" / "bouguet" / f"Image{image}.tif"), cv2.IMREAD_GRAYSCALE
+    )
+    assert gray is not None
+    spec = parse_marker_spec("chessboard:13x12:30")
+    pose = estimate_marker_pose(gray, spec, BOUGUET_CAMERA, timeout_ms=5000.0)
+    assert pose.found
+    omc, tc_mm = BOUGUET_EXTRINSICS[image]
+    rotation, _ = cv2.Rodrigues(np.array(omc))
+    # Bouguet's grid runs 12 corners along his x: compare the corners as point sets in the
+    # camera frame (independent of how each tool names the board axes) and the board normal.
+    ys, xs = np.mgrid[0:13, 0:12]
+    his_points = np.stack([xs.ravel() * 30.0, ys.ravel() * 30.0, np.zeros(xs.size)], axis=1)
+    his = his_points @ rotation.T + np.array(tc_mm)
+    ours = (spec.object_points_m @ pose.rotation.T + pose.translation_m) * 1000
+    nearest_mm = np.linalg.norm(ours[:, None, :] - his[None, :, :], axis=2).min(axis=1)
+    normal_deg = math.degrees(math.acos(min(1.0, abs(float(rotation[:, 2] @ pose.rotation[:, 2])))))
+    print(f"Image{image}: corners within {nearest_mm.max():.3f} mm, normal {normal_deg:.3f} deg")
+    assert nearest_mm.max() < 1.0  # at 0.4-0.85 m
+    assert normal_deg < 0.2
+    np.testing.assert_allclose(pose.translation_m * 1000, tc_mm, atol=1.0)  # same origin corner
