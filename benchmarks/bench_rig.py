@@ -42,6 +42,7 @@ TARGET_OVERHEAD_MS = 10.0  # issue 4, section 7
 TARGET_FRAMES_PER_S = 2000  # issue 4, section 7
 TARGET_SWEEP_S = 60.0  # issue 4, section 7
 PROFILE = load_profile(ROOT / "rigs" / "sim.toml")
+FRAME_PERIOD_S = 0.010  # CHG_Status cycle time in rigs/tropha_charger.dbc
 
 
 def overhead() -> dict[str, float]:
@@ -121,7 +122,7 @@ def full_sweep() -> dict[str, float]:
     import json
 
     rep = json.loads(report.stdout)
-    sampling_floor = 41 * 13 * 5 * PROFILE.sim.frame_period_ms / 1000
+    sampling_floor = 41 * 13 * 5 * FRAME_PERIOD_S  # 5 samples per point
     return {"points": 41 * 13, "wall_s": round(wall, 2), "baseline_sampling_s": sampling_floor,
             "ratio_to_baseline": round(wall / sampling_floor, 2), "peak_current_a": rep["peak_current_a"],
             "lateral_tolerance_mm": rep["lateral_tolerance_mm"], "yaw_tolerance_deg": rep["yaw_tolerance_deg"]}  # fmt: skip

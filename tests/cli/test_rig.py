@@ -77,7 +77,7 @@ def test_status_home_move_monitor() -> None:
     )
     assert status["charger"]["current_a"] == 0.0 and status["charger"]["period_ms"] == 10.0
     code, out = run("rig", "home", "--rig", SIM)
-    assert code == 0 and "homed" in out
+    assert code == 0 and "homed" in out and "parked at lateral 0 mm  yaw 0 deg  gap 5 mm" in out
     code, out = run("rig", "move", "--rig", SIM, "--lateral", "5", "--yaw", "10", "--json")
     assert code == 0, out
     assert json.loads(out)["stage"] == {

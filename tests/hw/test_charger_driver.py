@@ -136,3 +136,17 @@ def test_listener_keeps_up_for_60_s(transport: str) -> None:
     result = keep_up(transport, 60.0)
     assert result["sent"] >= 0.9 * 2000 * 60.0
     assert result["lost"] == 0 and result["received"] >= result["sent"]
+
+
+def test_bus_error_names_the_bus_and_message() -> None:
+    sim, opener = sim_charger("slcan")
+    with sim, opener as charger:
+        charger.read()
+        sim.node_server.vanish()  # the USB adapter is pulled out
+        deadline = time.monotonic() + 2.0
+        while charger.listener.error is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        with pytest.raises(
+            ChargerError, match=r"CAN bus slcan:/dev/\S+ failed while reading CHG_Status"
+        ):
+            charger.read()

@@ -112,6 +112,22 @@ def test_tolerance_of_a_known_plateau() -> None:
     assert wide.yaw_tolerance_deg == 30.0
 
 
+def test_peak_off_centre_and_noisy_plateau() -> None:
+    rng = np.random.default_rng(3)
+    sharp = [
+        (x, y, 5.0, float(np.exp(-((x - 6) ** 2) / 20 - (y + 10) ** 2 / 400)))
+        for y in YAW
+        for x in LAT
+    ]
+    tol = analyse(to_grid(sharp))
+    assert (tol.peak_lateral_mm, tol.peak_yaw_deg) == (6.0, -10.0)  # curves go through the peak
+    assert tol.lateral_tolerance_mm == pytest.approx(np.sqrt(-20 * np.log(0.9)), abs=0.1)
+    noisy = [(x, y, g, c + float(rng.normal(0, 0.004))) for x, y, g, c in plateau_rows(8.0, 10.0)]
+    tol = analyse(to_grid(noisy))
+    assert (tol.peak_lateral_mm, tol.peak_yaw_deg) == (0.0, 0.0)  # not wherever noise put the max
+    assert tol.lateral_tolerance_mm == pytest.approx(8.4, abs=0.3)
+
+
 def test_line_tolerance_is_the_reach_per_side() -> None:
     axis = np.array([-3.0, -2.0, -1.0, 0.0, 1.0, 2.0])
     values = np.array([0.0, 0.5, 1.0, 1.0, 1.0, 0.0])

@@ -48,7 +48,7 @@ def test_sim_profile_loads() -> None:
         ('current = { message = "CHG_Status", signal = "CHG_Current" }', 'current = { message = "CHG_Status" }',
          "missing field 'charger.current.signal'"),
         ("min = -40.0", "min = 50.0", "field 'stage.axes.lateral.min' (50.0) is above max"),
-        ("frame_period_ms = 10.0", "frame_period_ms = -1", "field 'sim.frame_period_ms' must be positive"),
+        ("noise_a = 0.002", "noise_a = -1", "field 'sim.noise_a' must be positive"),
     ],
 )  # fmt: skip
 def test_bad_fields_are_named(tmp_path: Path, old: str, new: str, message: str) -> None:
@@ -56,6 +56,21 @@ def test_bad_fields_are_named(tmp_path: Path, old: str, new: str, message: str) 
     with pytest.raises(DataError) as err:
         load_profile(path)
     assert message in err.value.message and str(path) in err.value.message
+
+
+def test_set_overrides_any_field_and_is_checked(tmp_path: Path) -> None:
+    p = load_profile(SIM, ["stage.settle_ms=50", "charger.options.sleep_after_open=0", "sim.seed=7",
+                           "stage.port=/dev/ttyACM0"])  # fmt: skip
+    assert (
+        p.stage.settle_ms == 50.0
+        and p.charger.options == {"sleep_after_open": 0}
+        and p.sim.seed == 7
+    )
+    assert p.stage.port == "/dev/ttyACM0"
+    with pytest.raises(DataError, match="unknown field 'stage.settle'"):
+        load_profile(SIM, ["stage.settle=5"])
+    with pytest.raises(InputError, match="not FIELD=VALUE"):
+        load_profile(SIM, ["stage.settle_ms"])
 
 
 def test_missing_file_and_bad_toml(tmp_path: Path) -> None:

@@ -35,11 +35,13 @@ def _profile_options(func: Callable[..., Any]) -> Callable[..., Any]:
     @click.option("--can-channel", help="Override [charger] channel.")
     @click.option("--can-bitrate", type=int, help="Override [charger] bitrate (bit/s).")
     @click.option("--dbc", type=click.Path(path_type=Path), help="Override [charger] dbc.")
+    @click.option("--set", "settings", multiple=True, metavar="FIELD=VALUE",
+                  help="Override any profile field, e.g. --set stage.settle_ms=50 (repeatable).")  # fmt: skip
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         from tropha_cli.rig.profile import load_profile
 
-        profile = load_profile(kwargs.pop("rig_path")).with_overrides(
+        profile = load_profile(kwargs.pop("rig_path"), kwargs.pop("settings")).with_overrides(
             stage_port=kwargs.pop("stage_port"),
             can_interface=kwargs.pop("can_interface"),
             can_channel=kwargs.pop("can_channel"),
@@ -241,13 +243,19 @@ def _num(value: float | None) -> str:
 
 @rig.command()
 @_profile_options
-def home(profile: Any) -> None:
-    """Run the homing cycle ($H) on a stage with limit switches."""
+@click.option(
+    "--no-park", is_flag=True, help="Stay at the switches instead of going to [stage.park]."
+)
+def home(profile: Any, no_park: bool) -> None:
+    """Run the homing cycle ($H) on a stage with limit switches, then park."""
     from tropha_cli.rig.session import open_rig
 
     with open_rig(profile, charger=False) as rig_:
         pose = rig_.stage.home()
-    click.echo("homed; " + _pose_text(pose))
+        click.echo("homed; " + _pose_text(pose))
+        if profile.stage.park and not no_park:
+            pose = rig_.stage.move_to(profile.stage.park)
+            click.echo("parked at " + _pose_text(pose))
 
 
 def _pose_text(pose: dict[str, float]) -> str:
@@ -409,8 +417,10 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
     ) as s:
         click.echo(f"GRBL 1.1 stage : {s.stage_port}")
         click.echo(f"SLCAN charger  : {s.can_channel}")
-        click.echo(f"use: tropha rig status --rig {path} --stage-port {s.stage_port} "
-                   f"--can-interface slcan --can-channel {s.can_channel}")  # fmt: skip
+        click.echo(
+            f"use: tropha rig status --rig {path} --stage-port {s.stage_port} --can-interface slcan "
+            f"--can-channel {s.can_channel} --set charger.options.sleep_after_open=0"
+        )
         click.echo("Ctrl-C to stop.")
         sys.stdout.flush()
         start = time.monotonic()

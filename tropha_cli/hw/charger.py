@@ -276,7 +276,7 @@ class CanCharger:
         )
         try:
             self.bus.send(msg, timeout=1.0)
-        except can.CanError as err:
+        except (can.CanError, OSError) as err:  # pyserial's errors (slcan) are OSErrors
             raise ChargerError(
                 f"could not send {self._command.name} to the charger on {self.where}: {err}",
                 hint="check the CAN wiring, termination and bit rate ([charger] bitrate)",
@@ -397,4 +397,20 @@ def open_charger(
                     log.warning("could not disable the charger: %s", err)
                 charger.close()
         finally:
-            bus.shutdown()
+            _shutdown(bus)
+
+
+def _shutdown(bus: Any) -> None:
+    """Shut the bus down, also when its adapter is gone."""
+    try:
+        bus.shutdown()
+    except (can.CanError, OSError) as err:
+        log.warning("CAN bus did not shut down cleanly: %s", err)
+        # python-can's slcan driver sends "C" before it closes its serial port, so with the
+        # adapter unplugged it raises first and leaves the port open: close it here.
+        port = getattr(bus, "serialPortOrig", None)
+        if port is not None:
+            try:
+                port.close()
+            except OSError:
+                pass

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -131,7 +131,7 @@ class SimConfig:
     current_limit_a: float
     voltage_v: float
     noise_a: float
-    frame_period_ms: float
+    frame_period_ms: float | None  # status frame period; None: the DBC's cycle time
 
 
 @dataclass(frozen=True)
@@ -177,8 +177,8 @@ class RigProfile:
         return replace(self, stage=stage, charger=charger)
 
 
-def load_profile(path: Path) -> RigProfile:
-    """Read and check a rig profile file."""
+def load_profile(path: Path, settings: Sequence[str] = ()) -> RigProfile:
+    """Read and check a rig profile file; ``settings`` are ``--set field=value`` overrides."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -191,7 +191,28 @@ def load_profile(path: Path) -> RigProfile:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise DataError(f"rig profile {path} is not valid TOML: {err}") from err
+    for item in settings:
+        apply_setting(data, item)
     return parse_profile(data, path, hashlib.sha256(raw).hexdigest())
+
+
+def apply_setting(data: dict[str, Any], item: str) -> None:
+    """Apply ``stage.settle_ms=50`` (a dotted field, a TOML value or a bare string) to ``data``."""
+    key, sep, text = item.partition("=")
+    parts = [p.strip() for p in key.split(".")]
+    if not sep or not all(parts):
+        raise InputError(f"--set {item!r} is not FIELD=VALUE", hint="e.g. --set stage.settle_ms=50")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()  # a bare word: a string, as on a command line
+    table = data
+    for part in parts[:-1]:
+        nxt = table.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise InputError(f"--set {item!r}: '{part}' is a value, not a table")
+        table = nxt
+    table[parts[-1]] = value
 
 
 class _Table:
@@ -435,7 +456,7 @@ def _parse_sim(t: _Table) -> SimConfig:
         current_limit_a=t.positive("current_limit_a", 0.5),
         voltage_v=t.positive("voltage_v", 4.2),
         noise_a=t.positive("noise_a", 0.002, allow_zero=True),
-        frame_period_ms=t.positive("frame_period_ms", 10.0),
+        frame_period_ms=t.optional_positive("frame_period_ms"),
     )
     t.done()
     return sim

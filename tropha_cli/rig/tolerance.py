@@ -1,9 +1,11 @@
 """Tolerance analysis of a sweep: peak current, and how far lateral offset and yaw may go.
 
-Pure numpy. The tolerance along one degree of freedom is the largest misalignment from the
-reference (lateral 0, yaw 0 when measured, else the peak) that keeps the current at or above
-``fraction`` of the peak on the straight line through the reference, with the crossing
-interpolated linearly between grid points; the smaller of the two sides counts.
+Pure numpy. The peak is where the current is highest; on a plateau (points within 3 % of the
+highest current) it is the plateau point nearest lateral 0, yaw 0, so that noise does not
+decide it. The tolerance along one degree of freedom is the largest misalignment from the peak
+that keeps the current at or above ``fraction`` of the peak current on the straight line
+through the peak, with the crossing interpolated linearly between grid points; the smaller of
+the two sides counts.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from numpy.typing import NDArray
 PAPER_LATERAL_MM = 10.0  # paper, Appendix: the coil module needs about 1 cm position accuracy
 PAPER_YAW_DEG = 20.0  # paper, Appendix: ... and 20 degrees angle accuracy
 DEFAULT_FRACTION = 0.9
+PLATEAU_SHARE = 0.97  # within 3 % of the highest current: the plateau (noise there is ~1 %)
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,6 @@ class Tolerance:
                 "yaw_deg": self.peak_yaw_deg,
                 "gap_mm": self.gap_mm,
             },
-            "reference": {"lateral_mm": self.ref_lateral_mm, "yaw_deg": self.ref_yaw_deg},
             "fraction": self.fraction,
             "threshold_a": self.threshold_a,
             "lateral_tolerance_mm": self.lateral_tolerance_mm,
@@ -143,15 +145,10 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     current = grid.current_a
     if np.all(np.isnan(current)):
         raise ValueError("no measured current")
-    iy, ix = np.unravel_index(int(np.nanargmax(current)), current.shape)
-    peak = float(current[iy, ix])
+    peak = float(np.nanmax(current))
     threshold = fraction * peak
-    has_zero_x = bool(np.any(np.isclose(grid.lateral_mm, 0.0)))
-    has_zero_y = bool(np.any(np.isclose(grid.yaw_deg, 0.0)))
-    ref_x = 0.0 if has_zero_x else float(grid.lateral_mm[ix])
-    ref_y = 0.0 if has_zero_y else float(grid.yaw_deg[iy])
-    ry = int(np.argmin(np.abs(grid.yaw_deg - ref_y)))
-    rx = int(np.argmin(np.abs(grid.lateral_mm - ref_x)))
+    ry, rx = _peak_index(grid, peak)
+    ref_x, ref_y = float(grid.lateral_mm[rx]), float(grid.yaw_deg[ry])
     lat = line_tolerance(grid.lateral_mm, current[ry, :], ref_x, threshold)
     yaw = line_tolerance(grid.yaw_deg, current[:, rx], ref_y, threshold)
     span_x = (ref_x - grid.lateral_mm[0], grid.lateral_mm[-1] - ref_x)
@@ -166,8 +163,8 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     box_ok = bool(box_values.size) and bool(np.all(box_values >= threshold))
     return Tolerance(
         peak_current_a=peak,
-        peak_lateral_mm=float(grid.lateral_mm[ix]),
-        peak_yaw_deg=float(grid.yaw_deg[iy]),
+        peak_lateral_mm=ref_x,
+        peak_yaw_deg=ref_y,
         ref_lateral_mm=ref_x,
         ref_yaw_deg=ref_y,
         fraction=fraction,
@@ -179,3 +176,13 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
         points=int(np.sum(~np.isnan(current))),
         edge_limited=edge,
     )
+
+
+def _peak_index(grid: Grid, peak: float) -> tuple[int, int]:
+    """(yaw index, lateral index) of the plateau point nearest lateral 0, yaw 0 (in grid steps)."""
+    ys, xs = np.nonzero(np.nan_to_num(grid.current_a, nan=-np.inf) >= PLATEAU_SHARE * peak)
+    step_x = float(np.min(np.diff(grid.lateral_mm))) if len(grid.lateral_mm) > 1 else 1.0
+    step_y = float(np.min(np.diff(grid.yaw_deg))) if len(grid.yaw_deg) > 1 else 1.0
+    dist = np.hypot(grid.lateral_mm[xs] / step_x, grid.yaw_deg[ys] / step_y)
+    best = int(np.argmin(dist))
+    return int(ys[best]), int(xs[best])

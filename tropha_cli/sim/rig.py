@@ -21,6 +21,7 @@ from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.slcan import SlcanAdapter
 
 DEFAULT_POSE: Pose = {"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 5.0}  # where nothing moves a dof
+DEFAULT_FRAME_PERIOD_MS = 10.0  # when neither the profile nor the DBC gives a period
 POSE_QUANTUM = 0.05  # mm or degrees: poses closer than this share one physics evaluation
 _channels = itertools.count(1)
 
@@ -87,7 +88,7 @@ class SimulatedRig:
                 profile.charger,
                 self.model,
                 self.coupling,
-                sim.frame_period_ms / 1000,
+                self._frame_period_s(db),
                 seed=sim.seed,
             )
             if self.transport == "slcan":
@@ -121,6 +122,13 @@ class SimulatedRig:
             self.node_server.close()
         if self.grbl_server is not None:
             self.grbl_server.close()
+
+    def _frame_period_s(self, db: Any) -> float:
+        """The status frame period: [sim] frame_period_ms, else the DBC's cycle time, else 10 ms."""
+        if self.profile.sim.frame_period_ms is not None:
+            return self.profile.sim.frame_period_ms / 1000
+        cycle_ms = db.get_message_by_name(self.profile.charger.current.message).cycle_time
+        return (cycle_ms or DEFAULT_FRAME_PERIOD_MS) / 1000
 
     def _grbl_settings(self) -> GrblSettings:
         s = self.profile.sim
@@ -158,25 +166,25 @@ class SimulatedRig:
 
     def coupling(self) -> float:
         """Coupling factor of the coil pair at the current pose (cached on a fine grid)."""
-        pose = self.pose()
-        key = tuple(round(pose[d] / POSE_QUANTUM) for d in ("lateral_mm", "gap_mm", "yaw_deg"))
-        k = self._k_cache.get(key)  # type: ignore[arg-type]
-        if k is None:
-            lateral, gap, yaw = (v * POSE_QUANTUM for v in key)
-            k = self.pair.coupling(lateral / 1000, gap / 1000, math.radians(yaw))
-            self._k_cache[key] = k  # type: ignore[index]
-        return k
+        return self._coupling_at(self.pose())
 
     def warm(self, poses: list[Pose]) -> None:
         """Evaluate the physics for these poses now, so the node need not pause for it later."""
         for pose in poses:
-            full = {**DEFAULT_POSE, **self.profile.stage.fixed, **pose}
-            key = tuple(round(full[d] / POSE_QUANTUM) for d in ("lateral_mm", "gap_mm", "yaw_deg"))
-            if key not in self._k_cache:
-                lateral, gap, yaw = (v * POSE_QUANTUM for v in key)
-                self._k_cache[key] = self.pair.coupling(
-                    lateral / 1000, gap / 1000, math.radians(yaw)
-                )  # type: ignore[index]
+            self._coupling_at({**DEFAULT_POSE, **self.profile.stage.fixed, **pose})
+
+    def _coupling_at(self, pose: Pose) -> float:
+        key = (
+            round(pose["lateral_mm"] / POSE_QUANTUM),
+            round(pose["gap_mm"] / POSE_QUANTUM),
+            round(pose["yaw_deg"] / POSE_QUANTUM),
+        )
+        k = self._k_cache.get(key)
+        if k is None:
+            lateral, gap, yaw = (v * POSE_QUANTUM for v in key)
+            k = self.pair.coupling(lateral / 1000, gap / 1000, math.radians(yaw))
+            self._k_cache[key] = k
+        return k
 
     def expected_current_a(self, pose: Pose) -> float:
         """Noise-free charger current at a pose (for tests and the README figure)."""
