@@ -297,7 +297,7 @@ def _parse_stage(t: _Table, source: Path) -> StageConfig:
     baud = t.get("baud", int, 115200)
     homing = t.get("homing", bool)
     settle_ms = t.positive("settle_ms", 200.0, allow_zero=True)
-    poll_hz = t.positive("status_poll_hz", 50.0)
+    poll_hz = t.positive("status_poll_hz", 10.0)  # Grbl asks for <= 5..10 Hz on AVR boards
     connect_s = t.positive("connect_timeout_s", 5.0)
     move_s = t.positive("move_timeout_s", 60.0)
     home_s = t.positive("home_timeout_s", 120.0)
