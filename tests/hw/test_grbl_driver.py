@@ -121,6 +121,20 @@ def test_connect_against_a_real_transcript(real_data: Path) -> None:
     port.assert_done()
 
 
+def test_a_late_second_banner_at_connect_is_survived() -> None:
+    banner = "Grbl 1.1h ['$' for help]"
+    port = ScriptedPort([
+        (b"\x18", crlf("", banner)),
+        (b"$$\n", crlf("", banner, "[MSG:'$H'|'$X' to unlock]")),  # our reset acted on late
+        (b"$$\n", crlf("$20=0", "$22=1", "ok")),
+        (b"?", crlf("<Alarm|MPos:0.000,0.000,0.000|FS:0,0>")),
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="/dev/ttyUSB0")
+    stage.connect()
+    port.assert_done()
+    assert stage.state == "Alarm" and stage.settings == {20: "0", 22: "1"}
+
+
 def test_error_with_grblhal_text_line_names_the_code() -> None:
     target = {"lateral_mm": 2.0}
     line = move_line(STAGE.axes, target)

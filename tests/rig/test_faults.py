@@ -140,3 +140,23 @@ def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) 
     killed = list(read_samples(samples_path(run, 1)))  # readable up to the kill
     assert len(killed) >= 2 * (before - 1)
     assert len(list(read_samples(samples_path(run, 2)))) == 2 * (39 - before)
+
+
+def test_ctrl_c_on_the_command_line_exits_130_and_keeps_results(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "tropha_cli", "rig", "sweep", "--rig", str(SIM), "--lateral", "-6:6:1",
+           "--yaw", "-10:10:10", "--samples", "2", "--settle-ms", "30", "-o", str(run)]  # fmt: skip
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    results = run / "results.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (
+        results.exists() and results.read_text().count("\n") >= 23
+    ):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "Error: interrupted after" in err and "stage state: Idle" in err and "--resume" in err
+    assert 3 <= len(read_results(run).rows) < 39

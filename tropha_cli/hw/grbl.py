@@ -88,6 +88,10 @@ _ERROR_HINTS = {
 }
 
 
+class ControllerReset(StageError):
+    """The controller printed its banner in the middle of an exchange: it was reset."""
+
+
 class SerialLike(Protocol):
     """What the driver needs of a pyserial port."""
 
@@ -332,7 +336,12 @@ class GrblStage:
     def _connect(self) -> None:
         self._write(RT_RESET)  # a known start; an Arduino also resets when the port opens
         self._await_banner(timeout_s=self.config.connect_timeout_s)
-        self._command("$$", timeout_s=2.0)
+        try:
+            self._command("$$", timeout_s=2.0)
+        except ControllerReset:
+            # A board still booting when the port opened can act on our reset late, and
+            # print a second banner; it is up now, so ask again once.
+            self._command("$$", timeout_s=2.0)
         self._query_status()
         if self.settings.get(20) == "1":
             self._check_travel()
@@ -466,7 +475,7 @@ class GrblStage:
         elif kind == "banner":
             self.banner = payload
             self._pending.clear()
-            raise StageError(
+            raise ControllerReset(
                 f"GRBL on {self.name} reset itself during {what!r}; stage state: unknown"
             )
         elif kind == "msg":
