@@ -117,3 +117,10 @@ def test_robots_file(tmp_path: Path) -> None:
     (tmp_path / "robots.toml").write_text('[robot.A]\ncoil_view_deg = "front"\n')
     with pytest.raises(DataError, match="coil_view_deg must be a number"):
         load_robots_file(tmp_path, ["A"])
+
+
+def test_the_shipped_example_robots_file_parses(tmp_path: Path) -> None:
+    example = Path(__file__).resolve().parents[2] / "bank" / "robots.example.toml"
+    (tmp_path / "robots.toml").write_text(example.read_text())
+    r1, r2 = load_robots_file(tmp_path, ["R1", "R2"])
+    assert (r1.coil_view_deg, r2.coil_view_deg) == (90.0, 270.0)
