@@ -146,6 +146,12 @@ def offset(
         click.echo(f"{image}: no {ref.marker} marker found")
         return
     o, p = result.offset, result.plan
+    if result.marker.ambiguous:
+        click.echo(
+            "Warning: the marker pose is ambiguous (two planar solutions fit almost equally); "
+            "view the marker more obliquely or use a larger marker",
+            err=True,
+        )
     click.echo(f"{image}: docking pose in the robot frame")
     click.echo(f"  x       {o.x_m * 1000:9.1f} mm")
     click.echo(f"  y       {o.y_m * 1000:9.1f} mm")
