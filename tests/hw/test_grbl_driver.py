@@ -135,6 +135,19 @@ def test_a_late_second_banner_at_connect_is_survived() -> None:
     assert stage.state == "Alarm" and stage.settings == {20: "0", 22: "1"}
 
 
+def test_inch_reports_are_converted() -> None:
+    port = ScriptedPort([
+        (b"\x18", crlf("", "Grbl 1.1h ['$' for help]")),
+        (b"$$\n", crlf("$13=1", "ok")),
+        (b"?", crlf("<Idle|MPos:-1.9685,-3.5433,-1.5748|FS:0,0>")),  # -50, -90, -40 mm
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="p")
+    stage.connect()
+    assert stage._pose_of(stage.last_status) == pytest.approx(
+        {"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 5.0}, abs=0.002
+    )
+
+
 def test_error_with_grblhal_text_line_names_the_code() -> None:
     target = {"lateral_mm": 2.0}
     line = move_line(STAGE.axes, target)

@@ -140,6 +140,11 @@ def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) 
     killed = list(read_samples(samples_path(run, 1)))  # readable up to the kill
     assert len(killed) >= 2 * (before - 1)
     assert len(list(read_samples(samples_path(run, 2)))) == 2 * (39 - before)
+    assert (
+        (run / "profile-001.toml").read_bytes()
+        == SIM.read_bytes()
+        == (run / "profile-002.toml").read_bytes()
+    )
 
 
 def test_ctrl_c_on_the_command_line_exits_130_and_keeps_results(tmp_path: Path) -> None:

@@ -150,6 +150,10 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         }
         now_iso = datetime.now(timezone.utc).isoformat(timespec="seconds")
         with ResultsWriter(run_dir, header, resume, now_iso) as writer:
+            copy = run_dir / f"profile-{writer.session:03d}.toml"  # the profile as measured with
+            copy.write_bytes(Path(profile.path).read_bytes())
+            if writer.previous_header.get("profile_sha256", profile.sha256) != profile.sha256:
+                click.echo("warning: the rig profile changed since this run started", err=True)
             todo = remaining(points, writer.done)
             skipped = len(points) - len(todo)
             with SampleLog(samples_path(run_dir, writer.session)) as sample_log:

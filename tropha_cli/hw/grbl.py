@@ -28,6 +28,7 @@ RT_STATUS, RT_HOLD, RT_RESUME, RT_RESET = b"?", b"!", b"~", b"\x18"  # commands.
 SYNC_LINE = (
     "G4 P0.001"  # a dwell: its "ok" comes once all motion is done (interface.md, Synchronization)
 )
+MM_PER_INCH = 25.4
 POSITION_TOLERANCE = 0.002  # controller units; reports carry 3 decimals
 
 # Meanings of error:N and ALARM:N (Grbl 1.1 doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
@@ -213,7 +214,10 @@ def describe_alarm(code: int) -> str:
 
 
 def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
-    """The G-code block for a move to ``pose`` in machine coordinates (G53), slowest axis' feed."""
+    """The G-code block for a move to ``pose`` in machine coordinates (G53), slowest axis' feed.
+
+    G21 first: a startup block ($N) may have left the parser in inches.
+    """
     words = []
     feeds = []
     for dof, value in pose.items():
@@ -221,7 +225,7 @@ def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
         words.append(f"{axis.axis}{axis.to_machine(value):.3f}")
         feeds.append(axis.feed_per_min)
     words.sort()
-    return f"G53 G1 {' '.join(words)} F{min(feeds):.0f}"
+    return f"G21 G53 G1 {' '.join(words)} F{min(feeds):.0f}"
 
 
 class GrblStage:
@@ -393,13 +397,18 @@ class GrblStage:
         return pose
 
     def _machine_position(self, report: StatusReport) -> tuple[float, ...]:
+        """Machine position in mm from a report (WPos + WCO if need be; inches if $13=1)."""
         if report.wco is not None:
             self._wco = report.wco
         if report.mpos is not None:
-            return report.mpos
-        if report.wpos is not None:  # MPos = WPos + WCO (interface.md)
-            return tuple(w + o for w, o in zip(report.wpos, self._wco, strict=False))
-        raise StageError(f"status report from {self.name} has no position: {report.raw}")
+            machine = report.mpos
+        elif report.wpos is not None:  # MPos = WPos + WCO (interface.md)
+            machine = tuple(w + o for w, o in zip(report.wpos, self._wco, strict=False))
+        else:
+            raise StageError(f"status report from {self.name} has no position: {report.raw}")
+        if self.settings.get(13) == "1":  # $13 report inches: positions and WCO in inches
+            machine = tuple(v * MM_PER_INCH for v in machine)
+        return machine
 
     def _move(self, pose: Mapping[str, float]) -> Pose:
         line = move_line(self.config.axes, pose)

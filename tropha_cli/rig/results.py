@@ -124,6 +124,7 @@ class ResultsWriter:
         self.path = self.run_dir / RESULTS_NAME
         self.done: set[tuple[float, float, float]] = set()
         self.session = 1
+        self.previous_header: dict[str, str] = {}  # of the run being resumed
         self.run_dir.mkdir(parents=True, exist_ok=True)
         exists = self.path.exists() and self.path.stat().st_size > 0
         if exists and not resume:
@@ -157,6 +158,7 @@ class ResultsWriter:
                 handle.truncate(cut)
             raw = raw[:cut]
         old = parse_results(raw.decode(), self.path)
+        self.previous_header = old.header
         for key in HEADER_KEYS_MUST_MATCH:
             if old.header.get(key) != header.get(key):
                 raise InputError(
