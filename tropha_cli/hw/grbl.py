@@ -308,15 +308,10 @@ class GrblStage:
             self._write(RT_RESET)
             self._await_banner(timeout_s=2.0)
             self._query_status()
-        except (StageError, OSError) as err:
+        except (StageError, OSError) as err:  # pyserial's SerialException is an OSError
             log.warning("could not stop the stage on %s cleanly: %s", self.name, err)
-            if self._lost or isinstance(err, OSError):
-                self._lost = True
-                self.state = "unknown"
-        except Exception as err:  # pyserial's SerialException on a vanished port
-            log.warning("could not stop the stage on %s: %s", self.name, err)
-            self._lost = True
-            self.state = "unknown"
+            self._lost = self._lost or isinstance(err, OSError)
+            self.state = "unknown"  # no confirmed state after a failed stop
         return self.state
 
     # -- internals ----------------------------------------------------------------------------
@@ -556,10 +551,8 @@ class GrblStage:
 
 
 def _is_port_error(err: BaseException) -> bool:
-    """Whether an exception means the serial port itself failed (pyserial or the OS)."""
-    if isinstance(err, OSError):
-        return True
-    return type(err).__name__ in ("SerialException", "SerialTimeoutException", "PortNotOpenError")
+    """Whether an exception means the serial port itself failed (pyserial's errors are OSErrors)."""
+    return isinstance(err, OSError)
 
 
 @contextmanager

@@ -306,7 +306,7 @@ def _parse_stage(t: _Table, source: Path) -> StageConfig:
     axes: dict[str, AxisMap] = {}
     used_letters: dict[str, str] = {}
     for key in list(axes_t.data):
-        if key not in DOF_KEYS:
+        if key not in DOF_KEYS:  # let done() report it, with the known names as the hint
             axes_t.used.update(DOF_KEYS)
             axes_t.done()
         a = axes_t.table(key)

@@ -63,11 +63,6 @@ class PtyServer:
         self._thread = threading.Thread(target=self._serve, name=f"pty-{self.name}", daemon=True)
         self._thread.start()
 
-    def send(self, data: bytes) -> None:
-        """Write unsolicited device output (e.g. an injected alarm) to the host."""
-        if data and self._master >= 0:
-            os.write(self._master, data)
-
     def vanish(self) -> None:
         """Simulate an unplugged device: stop serving and close both ends of the pty."""
         self._stop.set()
