@@ -6,7 +6,7 @@ Marker specs, as the CLI takes them (sizes in millimetres):
     charuco:5x7:30:22[:DICT_4X4_50] 5 x 7 squares, 30 mm squares, 22 mm ArUco markers
     apriltag:36h11:3:80             AprilTag family 36h11, id 3, 80 mm black square
 
-The marker frame M: x along the marker's rows, y along its columns, z = x cross y the board's
+The marker frame M: x along each row of corners, y from row to row, z = x cross y the board's
 normal (pointing away from a camera that sees the printed side). Chessboard and ChArUco put the
 origin at their first inner corner; an AprilTag at its centre.
 
