@@ -156,3 +156,12 @@ def test_armed_alarm_fires_mid_move() -> None:
     _, out = run_until_idle(sim)
     assert "ALARM:1" in out and sim.state == "Alarm"
     assert -10.0 < sim.position[0] < 0.0
+
+
+def test_check_mode_parses_without_moving_and_resets_on_exit() -> None:
+    sim = idle_sim()
+    assert lines(sim.feed(b"$C\n")) == ["[MSG:Enabled]", "ok"] and sim.state == "Check"
+    assert lines(sim.feed(b"G0 X-10\nG1 X-5\n")) == ["ok", "error:22"]
+    sim.advance(1.0)
+    assert sim.position == [0.0, 0.0, 0.0]
+    assert lines(sim.feed(b"$C\n")) == ["[MSG:Disabled]", "ok", BANNER] and sim.state == "Idle"

@@ -339,9 +339,16 @@ class GrblSim:
             self._start_homing()
             return  # "ok" when the cycle completes
         elif line == "$C":
-            self._check_mode = not self._check_mode
-            self._out.append("[MSG:Enabled]" if self._check_mode else "[MSG:Disabled]")
-            self._state = "Check" if self._check_mode else "Idle"
+            if self._check_mode:  # leaving check mode resets Grbl (commands.md, $C)
+                self._out += ["[MSG:Disabled]", "ok"]
+                self._soft_reset()
+                return
+            if self._state != "Idle":
+                self._out.append("error:8")
+                return
+            self._check_mode = True
+            self._state = "Check"
+            self._out.append("[MSG:Enabled]")
         elif line.startswith("$J="):
             if self._state not in ("Idle", "Jog"):
                 self._out.append("error:9" if self._state == "Alarm" else "error:8")
