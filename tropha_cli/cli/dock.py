@@ -79,7 +79,14 @@ def train(
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
-    ref = train_reference(gray, marker_text, camera, mount, str(image))
+    ref, pose = train_reference(gray, marker_text, camera, mount, str(image))
+    if pose.ambiguous:
+        click.echo(
+            f"Warning: the marker pose in {image} is ambiguous (two planar solutions fit almost "
+            "equally), and every offset measured against it inherits that; view the marker more "
+            "obliquely from the docking position or use a larger marker",
+            err=True,
+        )
     save_reference(output, ref)
     t_mm = ref.ca_T_m[:3, 3] * 1000
     if as_json:

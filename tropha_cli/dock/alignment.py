@@ -68,8 +68,8 @@ def train_reference(
     image_name: str,
     *,
     timeout_ms: float = DEFAULT_TIMEOUT_MS,
-) -> DockReference:
-    """The dock reference from an image taken at the docking position.
+) -> tuple[DockReference, MarkerPose]:
+    """The dock reference from an image taken at the docking position, and the pose it used.
 
     Raises DataError when the marker is not in the image (``image_name`` names it).
     """
@@ -82,9 +82,10 @@ def train_reference(
             hint="take the training image at the docking position with the whole marker in view, "
             "and check --marker (chessboards count INNER corners)",
         )
-    return DockReference(
+    ref = DockReference(
         pose.camera_T_marker, format_marker_spec(spec), mount, camera, pose.reprojection_px
     )
+    return ref, pose
 
 
 def measure_offset(
