@@ -57,6 +57,9 @@ def test_real_dbcs(real_data: Path) -> None:
                     {"charger.enable": SignalRef("NLG5_CTL", "NLG5_C_C_EN"),
                      "charger.current": SignalRef("NLG5_ACT_I", "NLG5_OC_ACT")})  # fmt: skip
     assert nlg5.get_message_by_name("NLG5_CTL").frame_id == 0x618
+    # overlapping "Blank" filler signals: refused by a strict load, accepted by ours
+    orion = load_dbc(can_dir / "we-ev-can-dashboard" / "Orion_CANBUS.dbc", {})
+    assert len(orion.messages) >= 10
     zero_ev = can_dir / "we-ev-can-dashboard" / "ZeroEvDBC_onlyBMS_DU.dbc"
     with pytest.raises(
         DataError, match=r"ZeroEvDBC_onlyBMS_DU.dbc does not parse: line \d+: unused VAL_"
