@@ -7,8 +7,9 @@ Marker specs, as the CLI takes them (sizes in millimetres):
     apriltag:36h11:3:80             AprilTag family 36h11, id 3, 80 mm black square
 
 The marker frame M: x along each row of corners, y from row to row, z = x cross y the board's
-normal (pointing away from a camera that sees the printed side). Chessboard and ChArUco put the
-origin at their first inner corner; an AprilTag at its centre.
+normal (pointing away from a camera that sees the printed side). A chessboard has its origin at
+its first inner corner, a ChArUco board at its outer top-left corner (OpenCV's CharucoBoard
+frame), an AprilTag at its centre.
 
 Pose: IPPE (``cv2.solvePnPGeneric``, ``SOLVEPNP_IPPE``) gives both solutions of the planar
 pose; their reprojection-error ratio tells whether the pose is ambiguous; the best one is
