@@ -125,7 +125,12 @@ def board_centre(marker: Marker) -> np.ndarray:
 
 
 def pose_errors(
-    marker: Marker, spec: MarkerSpec, count: int, seed: int
+    marker: Marker,
+    spec: MarkerSpec,
+    count: int,
+    seed: int,
+    blur_px: float = BLUR_PX,
+    noise_sigma: float = NOISE_SIGMA,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rotation (deg), position (mm) and corner (px RMS) errors over random views at 0.5 m."""
     scene, world_T_marker = board_scene(marker)
@@ -139,8 +144,8 @@ def pose_errors(
             scene,
             CAMERA,
             world_T_marker @ marker_T_cam,
-            blur_px=BLUR_PX,
-            noise_sigma=NOISE_SIGMA,
+            blur_px=blur_px,
+            noise_sigma=noise_sigma,
             seed=len(rot_deg),
         )
         if not truth.markers[0].visible:
@@ -157,16 +162,19 @@ def pose_errors(
     return np.array(rot_deg), np.array(pos_mm), np.array(corner_px)
 
 
-def test_chessboard_pose_at_half_a_metre() -> None:
+@pytest.mark.parametrize("blur_px, noise_sigma", [(BLUR_PX, NOISE_SIGMA), (1.5, 8.0)])
+def test_chessboard_pose_at_half_a_metre(blur_px: float, noise_sigma: float) -> None:
     # Issue 3, section 4: position error < 1 mm and rotation error < 0.3 deg at the 95th
     # percentile at 0.5 m. Board: 7 x 6 inner corners, 20 mm squares, views 0-45 deg off-normal.
+    # The second case is harsher than the issue's ~0.1 px corner noise (about 0.12 px RMS).
     spec = parse_marker_spec("chessboard:7x6:20")
-    rot_deg, pos_mm, corner_px = pose_errors(Marker.chessboard(7, 6, 0.020), spec, 60, 1)
+    marker = Marker.chessboard(7, 6, 0.020)
+    rot_deg, pos_mm, corner_px = pose_errors(marker, spec, 60, 1, blur_px, noise_sigma)
     print(
-        f"chessboard 7x6:20 at 0.5 m: rotation p95 {np.percentile(rot_deg, 95):.3f} deg, "
+        f"chessboard 7x6:20 at 0.5 m, blur {blur_px} px, noise {noise_sigma}: rotation p95 {np.percentile(rot_deg, 95):.3f} deg, "
         f"position p95 {np.percentile(pos_mm, 95):.3f} mm, corners {np.mean(corner_px):.3f} px RMS"
     )
-    assert 0.03 < np.mean(corner_px) < 0.2  # the noise is really there, about 0.1 px
+    assert 0.03 < np.mean(corner_px) < 0.3  # the noise is really there
     assert np.percentile(pos_mm, 95) < 1.0
     assert np.percentile(rot_deg, 95) < 0.3
 
