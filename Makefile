@@ -22,6 +22,7 @@ demo: $(STAMP)
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check tropha_cli tests benchmarks
+	$(BIN)/ruff format --check tropha_cli tests benchmarks
 
 typecheck: $(TEST_STAMP)
 	$(BIN)/mypy

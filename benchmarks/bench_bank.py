@@ -67,7 +67,9 @@ def run_eval(bank: Bank, queries: list[LabelledImage], **kw) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sample", type=int, default=1, help="query the images of every N-th robot only")
+    parser.add_argument(
+        "--sample", type=int, default=1, help="query the images of every N-th robot only"
+    )
     args = parser.parse_args()
     cv2.setNumThreads(1)
     coil = shared_data() / "coil-100"
@@ -96,7 +98,10 @@ def main() -> None:
         for im in images
         if im.robot in sampled
     ]
-    print(f"{len(queries)} queries; bank built in {build_s:.1f} s, loaded in {load_s * 1e3:.0f} ms", flush=True)
+    print(
+        f"{len(queries)} queries; bank built in {build_s:.1f} s, loaded in {load_s * 1e3:.0f} ms",
+        flush=True,
+    )
     fast = run_eval(ours, queries)
     print(f"tropha: {fast}", flush=True)
     exhaustive_same_features = run_eval(ours, queries, exhaustive=True)
@@ -105,8 +110,12 @@ def main() -> None:
     print(f"baseline: {baseline}", flush=True)
 
     robots, views = synthetic_views(7 * ours.n_robots + 1)  # 8x the COIL bank's robots in all
-    coil_views = [ViewImage(ours.robots[e.robot].name, ours.angles_deg[e.view], read_image(Path(e.source)), e.source)
-                  for e in ours.entries]
+    coil_views = [
+        ViewImage(
+            ours.robots[e.robot].name, ours.angles_deg[e.view], read_image(Path(e.source)), e.source
+        )
+        for e in ours.entries
+    ]
     big = build_bank([*coil_views, *views], [*ours.robots, *robots], BANK_ANGLES, DetectorConfig())
     scaled = run_eval(big, queries)
     small_same = run_eval(ours, queries)
@@ -123,17 +132,28 @@ def main() -> None:
         "tropha_exhaustive": exhaustive_same_features,
         "baseline": baseline,
         "speedup_median": speedup,
-        "bank_8x": {"bank_images": len(big.entries), "figures": scaled, "same_queries_1x": small_same,
-                    "median_growth": growth},
+        "bank_8x": {
+            "bank_images": len(big.entries),
+            "figures": scaled,
+            "same_queries_1x": small_same,
+            "median_growth": growth,
+        },
     }
     print(f"\n{'figure':<34}{'tropha':>10}{'baseline':>10}")
-    for key, label in [("type_accuracy", "single view: type"), ("view_accuracy", "single view: type+view")]:
+    for key, label in [
+        ("type_accuracy", "single view: type"),
+        ("view_accuracy", "single view: type+view"),
+    ]:
         print(f"{label:<34}{fast['single_view'][key]:>10.3f}{baseline['single_view'][key]:>10.3f}")
     for key, label in [("accuracy", "tracking"), ("on_grid_accuracy", "tracking on bank views")]:
         print(f"{label:<34}{fast['tracking'][key]:>10.3f}{baseline['tracking'][key]:>10.3f}")
-    print(f"{'median query ms':<34}{fast['timing']['query_ms_median']:>10.1f}{baseline['timing']['query_ms_median']:>10.1f}")
-    print(f"speed-up of the median: {speedup:.1f}x; 8x bank median growth: {growth:.2f}x; "
-          f"build {build_s:.1f} s; load {load_s * 1e3:.0f} ms")
+    print(
+        f"{'median query ms':<34}{fast['timing']['query_ms_median']:>10.1f}{baseline['timing']['query_ms_median']:>10.1f}"
+    )
+    print(
+        f"speed-up of the median: {speedup:.1f}x; 8x bank median growth: {growth:.2f}x; "
+        f"build {build_s:.1f} s; load {load_s * 1e3:.0f} ms"
+    )
     print(f"wrote {write_results('bank', results)}")
 
 

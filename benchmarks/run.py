@@ -1,6 +1,6 @@
 """Run every benchmark script (benchmarks/bench_*.py) in turn; each writes bench-out/<area>.json.
 
-    python benchmarks/run.py [AREA ...]   # e.g. 'bank rig'; default: all
+python benchmarks/run.py [AREA ...]   # e.g. 'bank rig'; default: all
 """
 
 from __future__ import annotations

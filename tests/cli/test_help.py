@@ -47,3 +47,23 @@ def test_top_level_help_and_version_do_not_import_opencv() -> None:
         text=True,
     )
     assert "tropha, version" in out.stdout
+
+
+def test_exit_code_of_ctx_exit_is_kept() -> None:
+    """main() must not turn a command's ctx.exit(n) into success."""
+    import pytest
+
+    from tropha_cli.cli import SUBCOMMANDS, main
+
+    @tropha.command(name="_exit3")
+    @click.pass_context
+    def _exit3(ctx: click.Context) -> None:
+        ctx.exit(3)
+
+    try:
+        with pytest.raises(SystemExit) as done:
+            main(["_exit3"])
+        assert done.value.code == 3
+    finally:
+        tropha.commands.pop("_exit3", None)
+        assert "_exit3" not in SUBCOMMANDS

@@ -47,7 +47,11 @@ class LazyGroup(click.Group):
         return super().get_command(ctx, cmd_name)
 
 
-@click.group(cls=LazyGroup, lazy_subcommands=SUBCOMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(
+    cls=LazyGroup,
+    lazy_subcommands=SUBCOMMANDS,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
 @click.version_option(__version__, prog_name="tropha")
 @click.option("-v", "--verbose", count=True, help="More log output (-vv for debug messages).")
 @click.option("--debug", is_flag=True, help="Show the full traceback of errors.")
@@ -60,7 +64,10 @@ def tropha(ctx: click.Context, verbose: int, debug: bool) -> None:
       tropha bank build IMAGES -o robots.bank   # image bank of receiver robots
       tropha bank track robots.bank a.png b.png # which robot, seen from where
       tropha calibrate *.png --cols 9 --rows 6 --square-mm 25 -o camera.yaml
-      tropha rig sweep --rig rigs/sim.toml -o run/   # current vs coil misalignment
+      tropha marker pose shot.png --camera-file camera.yaml --marker chessboard:7x6:20
+      tropha dock train dock.png ... -o dock_ref.toml   # the docking position, once
+      tropha dock offset now.png --ref dock_ref.toml    # Eq. 5: where to drive
+      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
@@ -72,7 +79,8 @@ def main(argv: list[str] | None = None) -> None:
     """Run the CLI, turning user errors into ``Error: ...`` and an exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
-        tropha.main(args=argv, prog_name="tropha", standalone_mode=False)
+        # Without standalone mode click returns the code of ctx.exit(n) instead of exiting.
+        code = tropha.main(args=argv, prog_name="tropha", standalone_mode=False)
     except TrophaError as err:
         if debug:
             raise
@@ -88,3 +96,5 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(err.exit_code)
     except click.exceptions.Exit as err:
         sys.exit(err.exit_code)
+    if isinstance(code, int) and code != 0:
+        sys.exit(code)
