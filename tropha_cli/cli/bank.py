@@ -12,10 +12,30 @@ import click
 from tropha_cli.cli.common import echo_json, parse_angles, progress_bar
 from tropha_cli.errors import DataError, InputError
 
-THRESHOLD_HELP = (
-    "Degree of belief (largest / second-largest posterior) to accept an estimate; paper: 1.8."
+# Options shared by several subcommands, defined once.
+threshold_option = click.option(
+    "--threshold",
+    type=float,
+    default=1.8,
+    show_default=True,
+    help="Degree of belief (largest / second-largest posterior) to accept an estimate; paper: 1.8.",
 )
-MOTION_HELP = "Standard deviation of a move around the receiver, degrees (0 = exact moves)."
+motion_error_option = click.option(
+    "--motion-error-deg",
+    type=float,
+    default=10.0,
+    show_default=True,
+    help="Standard deviation of a move around the receiver, degrees (0 = exact moves).",
+)
+exhaustive_option = click.option(
+    "--exhaustive", is_flag=True, help="Verify every bank image (the paper's method; slower)."
+)
+pattern_option = click.option(
+    "--pattern",
+    default="{robot}/{angle}.png",
+    show_default=True,
+    help="Image paths relative to the folder, with the fields {robot} and {angle} (degrees).",
+)
 
 
 def _check_threshold(value: float) -> float:
@@ -78,12 +98,7 @@ def bank() -> None:
 @click.option(
     "-o", "--output", type=click.Path(path_type=Path), required=True, help="Bank file to write."
 )
-@click.option(
-    "--pattern",
-    default="{robot}/{angle}.png",
-    show_default=True,
-    help="Image paths relative to SRC, with the fields {robot} and {angle} (degrees).",
-)
+@pattern_option
 @click.option(
     "--angles",
     default=None,
@@ -234,10 +249,8 @@ def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
 @click.option(
     "--top", type=click.IntRange(min=1), default=5, show_default=True, help="States to show."
 )
-@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
-@click.option(
-    "--exhaustive", is_flag=True, help="Verify every bank image (the paper's method; slower)."
-)
+@threshold_option
+@exhaustive_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON with every state.")
 def query(
     bank_file: Path, image: Path, top: int, threshold: float, exhaustive: bool, as_json: bool
@@ -296,8 +309,8 @@ def query(
     show_default=True,
     help="Move around the receiver between images, degrees counter-clockwise (negative = clockwise).",
 )
-@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
-@click.option("--motion-error-deg", type=float, default=10.0, show_default=True, help=MOTION_HELP)
+@threshold_option
+@motion_error_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def track(
     bank_file: Path,
@@ -369,12 +382,7 @@ def track(
 @bank.command(name="eval")
 @click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
 @click.argument("query_src", type=click.Path(path_type=Path))
-@click.option(
-    "--pattern",
-    default="{robot}/{angle}.png",
-    show_default=True,
-    help="Query image paths, as for build.",
-)
+@pattern_option
 @click.option(
     "--angles", default=None, help="Query angles, start:stop:step degrees [default: all]."
 )
@@ -392,11 +400,9 @@ def track(
     show_default=True,
     help="Move between tracked images, degrees.",
 )
-@click.option("--threshold", type=float, default=1.8, show_default=True, help=THRESHOLD_HELP)
-@click.option("--motion-error-deg", type=float, default=10.0, show_default=True, help=MOTION_HELP)
-@click.option(
-    "--exhaustive", is_flag=True, help="Verify every bank image (the paper's method; slower)."
-)
+@threshold_option
+@motion_error_option
+@exhaustive_option
 @click.option(
     "--csv",
     "csv_path",
