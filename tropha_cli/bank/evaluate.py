@@ -12,7 +12,7 @@ from tropha_cli.bank.features import FeatureExtractor
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.estimate.grid_filter import degree_of_belief
-from tropha_cli.estimate.tracking import track
+from tropha_cli.estimate.tracking import step_in_views, track
 
 
 @dataclass(frozen=True)
@@ -33,8 +33,7 @@ class EvalConfig:
     max_steps: int = 3
     threshold: float = 1.8
     kernel: tuple[float, ...] = (1.0,)
-    floor: float = 1.0
-    power: float = 1.0
+    floor: float = 1.0  # likelihood = inliers + floor
     exhaustive: bool = False  # score every bank image (the paper's method) instead of the index
 
 
@@ -88,11 +87,11 @@ def evaluate(
         elapsed_ms = (clock() - t0) * 1e3
         singles.append((scores, elapsed_ms))
         likelihood[_key(q.robot, q.angle_deg)] = likelihood_from_similarity(
-            scores.similarity, floor=config.floor, power=config.power
+            scores.similarity, floor=config.floor
         )
         if progress:
             progress(i + 1)
-    step_views = int(round(config.step_deg / bank.view_spacing_deg))
+    step_views = step_in_views(config.step_deg, bank.view_spacing_deg)
     kernel = np.asarray(config.kernel)
     outcomes = []
     for q, (scores, elapsed_ms) in zip(queries, singles, strict=True):
