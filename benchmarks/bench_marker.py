@@ -1,9 +1,10 @@
 """Marker pose speed: per 640x480 frame with a marker (median) and without one (worst case).
 
 Run ``python benchmarks/bench_marker.py``; prints a table and writes bench-out/marker.json.
-Frames are rendered (lens distortion, blur 0.8 px, noise 2 grey levels) from random robot poses
-up to 400 mm / 45 deg from a docking pose 0.5 m from the board, plus frames without a marker:
-the same scene with the board turned away, and random-texture images. Targets (issue 3,
+Frames are rendered in the docking scene of ``tropha_cli.sim.dock_scene`` (lens distortion, blur
+0.8 px, noise 2 grey levels) from random robot poses up to 400 mm / 45 deg from a docking pose
+0.5 m from the board, plus frames without a marker: the same scene without the board, and
+random-texture images. Targets (issue 3,
 section 4): median under 15 ms with a marker, worst case under 100 ms without one, one core.
 Baseline, measured in the same run on the same frames: OpenCV's textbook pipeline
 (findChessboardCorners with its default flags, cornerSubPix, solvePnP iterative).
@@ -12,7 +13,6 @@ Baseline, measured in the same run on the same frames: OpenCV's textbook pipelin
 from __future__ import annotations
 
 import json
-import math
 import statistics
 import sys
 import time
@@ -25,11 +25,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tropha_cli.geometry.docking import CameraMount  # noqa: E402
-from tropha_cli.geometry.transforms import Pose2D, compose, invert, make_transform  # noqa: E402
-from tropha_cli.sim.render import Marker, RobotModel, Scene, render  # noqa: E402
+from tropha_cli.sim.dock_scene import (  # noqa: E402
+    CAMERA,
+    docking_scene,
+    random_start,
+    render_dock_view,
+)
 from tropha_cli.vision.boards import ChessboardSpec  # noqa: E402
-from tropha_cli.vision.camera import CameraModel  # noqa: E402
 from tropha_cli.vision.marker import estimate_marker_pose  # noqa: E402
 
 TARGET_MEDIAN_MS = 15.0  # issue 3, section 4
@@ -37,44 +39,17 @@ TARGET_NO_MARKER_MAX_MS = 100.0  # issue 3, section 4
 FRAMES = 80
 NO_MARKER_FRAMES = 40
 REPEATS = 3  # each frame is timed this many times; the median of the repeats counts
-CAMERA = CameraModel.from_fov(640, 480, 600.0, dist_coeffs=(-0.12, 0.05, 0.0005, -0.0003, 0.0))
-MOUNT = CameraMount(x_m=0.15, z_m=0.45, pitch_rad=math.radians(30.0))
 # The baseline's corner refinement: OpenCV's calibration sample values.
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
 
 
-def docking_scene(spec: ChessboardSpec, with_marker: bool = True) -> Scene:
-    """A receiver behind an upright board 0.5 m along the docking camera's optical axis."""
-    world_T_cam = MOUNT.robot_T_camera()
-    centre = world_T_cam[:3, 3] + 0.5 * world_T_cam[:3, 2]
-    rotation = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    half = np.array([(spec.cols - 1) / 2, (spec.rows - 1) / 2, 0.0]) * spec.square_m
-    world_T_marker = make_transform(rotation, centre - rotation @ half)
-    robot = RobotModel.procedural("receiver", 3)
-    world_T_robot = Pose2D(centre[0] + robot.size_m[1] / 2 + 0.01, 0.0, math.pi / 2).to_transform()
-    if with_marker:
-        board = Marker.chessboard(spec.cols, spec.rows, spec.square_m)
-        robot = robot.with_marker(board, invert(world_T_robot) @ world_T_marker)
-    return Scene([(robot, world_T_robot)])
-
-
 def frames(spec: ChessboardSpec, count: int, with_marker: bool, seed: int) -> list[np.ndarray]:
     """Grey frames from random robot poses near the dock (the marker fully in view if present)."""
-    scene = docking_scene(spec, with_marker)
+    scene = docking_scene(spec, with_marker=with_marker)
     rng = np.random.default_rng(seed)
     out: list[np.ndarray] = []
     while len(out) < count:
-        r = 0.4 * math.sqrt(rng.uniform())
-        phi = rng.uniform(-math.pi, math.pi)
-        pose = Pose2D(r * math.cos(phi), r * math.sin(phi), math.radians(rng.uniform(-45, 45)))
-        image, truth = render(
-            scene,
-            CAMERA,
-            compose(pose.to_transform(), MOUNT.robot_T_camera()),
-            blur_px=0.8,
-            noise_sigma=2.0,
-            seed=len(out),
-        )
+        image, truth = render_dock_view(scene, random_start(rng), seed=len(out))
         if with_marker and not truth.markers[0].visible:
             continue
         out.append(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))

@@ -1,9 +1,8 @@
-"""A docking scene for the tests: camera, mount, marker placement, start poses, observations.
+"""Closed-loop docking trials in the shared docking scene (``tropha_cli.sim.dock_scene``).
 
-World frame = the robot frame at the docking position (RA). The marker (a 7 x 6 chessboard of
-30 mm squares) stands upright in front of the camera, DOCK_DISTANCE_M away, facing it.
-Observations come either from projecting the marker corners with noise (fast) or from the
-renderer (the real image path: detection + PnP).
+World frame = the robot frame at the docking position (RA). Observations come either from
+projecting the marker corners with noise (fast) or from the renderer (the real image path:
+detection + PnP).
 """
 
 from __future__ import annotations
@@ -16,51 +15,28 @@ import cv2
 import numpy as np
 
 from tropha_cli.dock.step import Command, DockConfig, DockState, Done, Move, step
-from tropha_cli.geometry.docking import CameraMount
-from tropha_cli.geometry.transforms import Pose2D, compose, invert, make_transform
+from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.base import SimBase
-from tropha_cli.vision.boards import BoardDetection, ChessboardSpec
-from tropha_cli.vision.camera import CameraModel
-from tropha_cli.vision.marker import MarkerPose, solve_marker_pose
+from tropha_cli.sim.dock_scene import (
+    CAMERA,
+    MOUNT,
+    camera_T_marker,
+    docking_scene,
+    random_start,
+    render_dock_view,
+)
+from tropha_cli.sim.dock_scene import MARKER as SPEC
+from tropha_cli.vision.boards import BoardDetection
+from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, solve_marker_pose
 
-# The issue's synthetic camera: 640 x 480, f about 600 px, with lens distortion.
-CAMERA = CameraModel.from_fov(640, 480, 600.0, dist_coeffs=(-0.12, 0.05, 0.0005, -0.0003, 0.0))
-# The camera looks down at the upright marker: an oblique view pins the marker's yaw down
-# (a face-on planar target barely shows a small yaw, which becomes millimetres of lateral error).
-MOUNT = CameraMount(x_m=0.15, y_m=0.0, z_m=0.45, pitch_rad=math.radians(30.0))
-SPEC = ChessboardSpec(7, 6, 0.030)
-DOCK_DISTANCE_M = 0.5
 CORNER_NOISE_PX = 0.1
 DETECT_TIMEOUT_MS = 1000.0
 # Corners must stay this far inside the image to count as visible (the detector's quiet zone).
 VISIBLE_MARGIN_PX = 25.0
 MIN_MARKER_DISTANCE_M = 0.3
-# Issue 3, section 4: starting poses up to 400 mm and 45 degrees from the docking pose.
-MAX_START_OFFSET_M = 0.400
-MAX_START_HEADING_RAD = math.radians(45.0)
 # Issue 3, section 4: the coils end within 2 mm and 1 degree.
 ALIGNED_M = 0.002
 ALIGNED_RAD = math.radians(1.0)
-
-
-def world_T_marker() -> np.ndarray:
-    """The marker pose: upright, centred on the docking camera's optical axis, facing it."""
-    world_T_cam = MOUNT.robot_T_camera()
-    centre = world_T_cam[:3, 3] + DOCK_DISTANCE_M * world_T_cam[:3, 2]
-    # Board x = world -y (right, seen from the dock), y = down, z = into the board (+x).
-    rotation = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    cols, rows = SPEC.pattern_size
-    origin = centre - rotation @ (np.array([(cols - 1) / 2, (rows - 1) / 2, 0.0]) * SPEC.square_m)
-    return make_transform(rotation, origin)
-
-
-WORLD_T_MARKER = world_T_marker()
-
-
-def camera_T_marker(robot: Pose2D) -> np.ndarray:
-    """The true marker pose in the camera of a robot standing at ``robot`` (world frame)."""
-    world_T_cam = compose(robot.to_transform(), MOUNT.robot_T_camera())
-    return compose(invert(world_T_cam), WORLD_T_MARKER)
 
 
 def project_corners(cam_T_m: np.ndarray) -> np.ndarray:
@@ -87,10 +63,7 @@ def marker_visible(robot: Pose2D) -> bool:
 def sample_start(rng: np.random.Generator) -> tuple[Pose2D, int]:
     """A start pose within 400 mm / 45 deg of the dock with the marker in view; and the tries."""
     for tries in range(1, 10_000):
-        r = MAX_START_OFFSET_M * math.sqrt(rng.uniform())
-        phi = rng.uniform(-math.pi, math.pi)
-        theta = rng.uniform(-MAX_START_HEADING_RAD, MAX_START_HEADING_RAD)
-        pose = Pose2D(r * math.cos(phi), r * math.sin(phi), theta)
+        pose = random_start(rng)
         if marker_visible(pose):
             return pose, tries
     raise RuntimeError("no visible start pose found")
@@ -151,44 +124,11 @@ def run_trial(
 class RenderedObserver:
     """Observations from rendered images: the receiver robot carries the marker; detect + PnP."""
 
-    BLUR_PX = 0.8
-    NOISE_SIGMA = 2.0  # grey levels; with the blur, corners move by about 0.1 px RMS
-
-    def __init__(self, robot_seed: int = 3) -> None:
-        from tropha_cli.sim.render import Marker, RobotModel, Scene
-
-        cols, rows = SPEC.pattern_size
-        robot = RobotModel.procedural("receiver", robot_seed)
-        centre = WORLD_T_MARKER @ np.array(
-            [(cols - 1) / 2 * SPEC.square_m, (rows - 1) / 2 * SPEC.square_m, 0, 1]
-        )
-        # The receiver stands behind the board, its right side (-y) towards the dock.
-        world_T_robot = Pose2D(
-            centre[0] + robot.size_m[1] / 2 + 0.01, centre[1], math.pi / 2
-        ).to_transform()
-        robot = robot.with_marker(
-            Marker.chessboard(cols, rows, SPEC.square_m), invert(world_T_robot) @ WORLD_T_MARKER
-        )
-        self.scene = Scene([(robot, world_T_robot)])
-
-    def render(self, robot: Pose2D, seed: int) -> tuple[np.ndarray, np.ndarray]:
-        """The grey image seen from ``robot`` and the true camera_T_marker."""
-        from tropha_cli.sim.render import render
-
-        world_T_cam = compose(robot.to_transform(), MOUNT.robot_T_camera())
-        image, truth = render(
-            self.scene,
-            CAMERA,
-            world_T_cam,
-            blur_px=self.BLUR_PX,
-            noise_sigma=self.NOISE_SIGMA,
-            seed=seed,
-        )
-        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), truth.markers[0].T_camera_marker
+    def __init__(self) -> None:
+        self.scene = docking_scene()
 
     def __call__(self, robot: Pose2D, rng: np.random.Generator) -> MarkerPose:
-        from tropha_cli.vision.marker import estimate_marker_pose
-
-        gray, _ = self.render(robot, int(rng.integers(2**31)))
+        image, _ = render_dock_view(self.scene, robot, seed=int(rng.integers(2**31)))
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         # A generous detection budget: this measures accuracy, not speed, on a shared machine.
         return estimate_marker_pose(gray, SPEC, CAMERA, timeout_ms=DETECT_TIMEOUT_MS)

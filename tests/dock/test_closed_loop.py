@@ -12,9 +12,6 @@ import math
 import numpy as np
 import pytest
 from dock_scenario import (
-    MAX_START_HEADING_RAD,
-    MAX_START_OFFSET_M,
-    MOUNT,
     Observe,
     RenderedObserver,
     Trial,
@@ -26,6 +23,7 @@ from dock_scenario import (
 from tropha_cli.dock.step import MAX_MOVES
 from tropha_cli.geometry.docking import docking_offset
 from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.sim.dock_scene import MAX_START_HEADING_RAD, MAX_START_OFFSET_M, MOUNT
 
 SUCCESS_RATE = 0.99
 
