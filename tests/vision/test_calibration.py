@@ -242,13 +242,9 @@ def test_recovers_rendered_camera_within_0_3_percent():
         detection = detect_board(gray, SPEC, timeout_ms=2000)
         if detection is None:
             continue
-        true_px = truth.markers[0].corners_px
-        if (
-            np.abs(detection.corners_px[::-1] - true_px).max()
-            < np.abs(detection.corners_px - true_px).max()
-        ):
-            true_px = true_px[::-1]  # the 180-degree corner order; either is a valid view
-        errors.append(np.linalg.norm(detection.corners_px - true_px, axis=1))
+        # 9 x 6 is odd x even: the detector reports the renderer's corner order, never the
+        # 180-degree flip (a flipped view would show here as corner errors of many pixels).
+        errors.append(np.linalg.norm(detection.corners_px - truth.markers[0].corners_px, axis=1))
         views.append(CalibrationView(f"r{i:02d}", detection, SIZE))
     assert len(views) >= 15
     corner_rms_px = float(np.sqrt(np.mean(np.concatenate(errors) ** 2)))
