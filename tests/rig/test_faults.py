@@ -16,6 +16,7 @@ from click.testing import CliRunner
 
 from tropha_cli.cli import tropha
 from tropha_cli.errors import ChargerError, Interrupted, StageError, TrophaError
+from tropha_cli.hw.charger import ChargerReading
 from tropha_cli.logs.rig_samples import read_samples, samples_path
 from tropha_cli.rig.plan import point_key, serpentine
 from tropha_cli.rig.profile import load_profile
@@ -46,6 +47,60 @@ def sweep_with_fault(
 
 def rows(tmp_path: Path) -> int:
     return len(read_results(tmp_path).rows)
+
+
+class Recorder:
+    """Doubles of stage, charger, results writer and sample log that log their calls in order."""
+
+    def __init__(self, fail_on: str | None = None) -> None:
+        self.calls: list[str] = []
+        self.fail_on = fail_on
+        self.session, self.path, self.state = 1, Path("results.csv"), "Idle"
+
+    def _call(self, name: str) -> None:
+        self.calls.append(name)
+        if name == self.fail_on:
+            raise OSError(28, "No space left on device")
+
+    def move_to(self, pose: dict[str, float]) -> dict[str, float]:
+        self._call("move")
+        return pose
+
+    def stop(self) -> str:
+        self._call("stop")
+        return "Idle"
+
+    def enable(self) -> None:
+        self._call("enable")
+
+    def disable(self) -> None:
+        self._call("disable")
+
+    def sample(self, n: int, after_s: float) -> list[ChargerReading]:
+        self._call("sample")
+        return [ChargerReading(i, 0.5, 5.0, 1, i, after_s + i) for i in range(n)]
+
+    def write_point(self, *args: Any) -> None:
+        self._call("raw samples")
+
+    def append(self, row: dict[str, Any]) -> None:
+        self._call("csv row")
+
+
+def test_raw_samples_are_written_before_the_row_that_declares_the_point_done() -> None:
+    rec = Recorder()
+    plan = list(enumerate(serpentine([0.0, 1.0], [0.0], [5.0])))
+    run_sweep(rec, rec, plan, rec, rec, samples=2, settle_s=0.0)
+    point = ["move", "sample", "raw samples", "csv row"]
+    assert rec.calls == ["enable", *point, *point, "disable"]
+
+
+def test_an_unexpected_error_still_stops_motion_and_disables_charging() -> None:
+    rec = Recorder(fail_on="csv row")  # e.g. the disk is full
+    plan = list(enumerate(serpentine([0.0, 1.0], [0.0], [5.0])))
+    with pytest.raises(OSError, match="No space left"):
+        run_sweep(rec, rec, plan, rec, rec, samples=2, settle_s=0.0, park={"lateral_mm": 0.0})
+    assert rec.calls[-2:] == ["disable", "stop"] and rec.calls.count("move") == 1  # no park
 
 
 def test_serial_port_vanishing(tmp_path: Path) -> None:
@@ -138,7 +193,9 @@ def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) 
     assert len(keys) == len(set(keys)) == 13 * 3  # every point exactly once
     assert {r["session"] for r in res.rows} == {1.0, 2.0}
     killed = list(read_samples(samples_path(run, 1)))  # readable up to the kill
-    assert len(killed) >= 2 * (before - 1)
+    first = {int(r["index"]) for r in res.rows if r["session"] == 1.0}
+    assert first <= {s["point_index"] for s in killed}  # a point's row only after its samples
+    assert 2 * before <= len(killed) <= 2 * (before + 1)  # at most one point more, never less
     assert len(list(read_samples(samples_path(run, 2)))) == 2 * (39 - before)
     assert (
         (run / "profile-001.toml").read_bytes()

@@ -1,9 +1,12 @@
 """Run a sweep: per point move, wait for Idle, settle, sample N fresh readings, record.
 
 Works on any stage with ``move_to``/``stop`` and any charger with ``enable``/``disable``/
-``sample`` (the GRBL and CAN drivers, or test doubles). On Ctrl-C or a device error it stops the
-motion, disables charging, parks the stage when that is safe, keeps every row written so far and
-raises a :class:`~tropha_cli.errors.TrophaError` that says what state the stage is in.
+``sample`` (the GRBL and CAN drivers, or test doubles). On Ctrl-C or any error it stops the
+motion, disables charging, parks the stage after Ctrl-C when that is safe, keeps every row
+written so far and raises a :class:`~tropha_cli.errors.TrophaError` that says what state the
+stage is in (an unexpected error is re-raised as it is, after the same stop).
+
+Per point the raw samples are written before the CSV row: the row declares the point done.
 """
 
 from __future__ import annotations
@@ -74,31 +77,37 @@ def run_sweep(
             end_ns = time.time_ns()
             t3 = time.perf_counter()
             row = _row(index, pose, readings, start_ns, end_ns, writer.session)
-            writer.append(row)
             if sample_log is not None:
+                # Raw samples first: the CSV row is what declares a point done (resume reads
+                # only the CSV), so a kill in between costs a re-measurement, never raw data.
                 wall = [end_ns - (readings[-1].t_ns - r.t_ns) for r in readings]
                 sample_log.write_point(index, pose, readings, wall)
+            writer.append(row)
             t4 = time.perf_counter()
             outcome.measured += 1
             outcome.timings.append(PointTiming(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0))
             if progress is not None:
                 progress(skipped + outcome.measured, total, row)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        # Whatever went wrong (Ctrl-C, a device, a full disk): stop motion, disable charging.
         state = _abort(stage, charger)
-        if state == "Idle" and park:
-            state = _park(stage, park)
-        raise Interrupted(
-            f"interrupted after {outcome.measured} new points ({skipped + outcome.measured} of {total} "
-            f"measured); stage state: {state}; results kept in {writer.path}",
-            hint="run the same command with --resume to measure the rest",
-        ) from None
-    except TrophaError as err:
-        state = _abort(stage, charger)
-        raise type(err)(
-            f"{err.message}. Sweep stopped after {outcome.measured} new points "
-            f"({skipped + outcome.measured} of {total}); stage state: {state}; results kept in {writer.path}",
-            hint=err.hint or "fix the cause, then run the same command with --resume",
-        ) from err
+        done = f"{skipped + outcome.measured} of {total}"
+        if isinstance(exc, KeyboardInterrupt):
+            if state == "Idle" and park:
+                state = _park(stage, park)
+            raise Interrupted(
+                f"interrupted after {outcome.measured} new points ({done} measured); "
+                f"stage state: {state}; results kept in {writer.path}",
+                hint="run the same command with --resume to measure the rest",
+            ) from None
+        if isinstance(exc, TrophaError):
+            raise type(exc)(
+                f"{exc.message}. Sweep stopped after {outcome.measured} new points ({done}); "
+                f"stage state: {state}; results kept in {writer.path}",
+                hint=exc.hint or "fix the cause, then run the same command with --resume",
+            ) from exc
+        log.error("sweep stopped (stage state: %s); results kept in %s", state, writer.path)
+        raise
     _safe(charger.disable, "disable the charger")
     outcome.stage_state = _park(stage, park) if park else getattr(stage, "state", "Idle")
     return outcome
