@@ -85,6 +85,12 @@ def test_parse_status_optional_fields() -> None:
     assert r.feed == 0 and r.spindle is None and r.overrides == (100, 100, 100)
     assert classify("error:9") == ("error", 9) and classify("ALARM:2") == ("alarm", 2)
     assert classify("Grbl 1.1h ['$' for help]")[0] == "banner"
+    assert classify("GrblHAL 1.1f ['$' or '$HELP' for help]")[0] == "banner"
+    assert classify("Grbl 3.4 [FluidNC v3.4.2 (wifi) '$' for help]")[0] == "banner"
+    assert (
+        classify("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")[0]
+        == "push"
+    )
     assert classify(">G54G20:ok") == ("push", ">G54G20:ok")  # startup line: not a stream "ok"
 
 
@@ -133,6 +139,31 @@ def test_a_late_second_banner_at_connect_is_survived() -> None:
     stage.connect()
     port.assert_done()
     assert stage.state == "Alarm" and stage.settings == {20: "0", 22: "1"}
+
+
+def test_grblhal_banner_and_a_first_wpos_report_without_wco() -> None:
+    port = ScriptedPort([
+        (b"\x18", crlf("", "GrblHAL 1.1f ['$' or '$HELP' for help]", "[MSG:'$H'|'$X' to unlock]")),
+        (b"$$\n", crlf("$10=0", "ok")),
+        (b"?", crlf("<Idle|WPos:-10.000,-50.000,-5.000|FS:0,0>")),  # no WCO in this one
+        (b"?", crlf("<Idle|WPos:-10.000,-50.000,-5.000|FS:0,0|Pn:Z>")),
+        (b"?", crlf("<Idle|WPos:-10.000,-50.000,-5.000|FS:0,0|WCO:-40.000,-40.000,-30.000>")),
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="p")
+    assert stage.connect() == "Idle" and stage.banner.startswith("GrblHAL 1.1f")
+    assert stage.messages == ["'$H'|'$X' to unlock"]
+    # machine = WPos + WCO = (-50, -90, -35): lateral 0, yaw 0, gap 5 + 5 (sim.toml's axes)
+    assert stage.pose() == pytest.approx({"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 10.0})
+    port.assert_done()
+
+
+def test_grbl_0_9_is_refused_by_name() -> None:
+    port = ScriptedPort([(b"\x18", crlf("", "Grbl 0.9j ['$' for help]"))])
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="/dev/ttyUSB0")
+    with pytest.raises(
+        StageError, match=r'is "Grbl 0\.9j .*"; tropha speaks the Grbl 1\.1 protocol'
+    ):
+        stage.connect()
 
 
 def test_inch_reports_are_converted() -> None:

@@ -10,6 +10,7 @@ and then a status report must say ``Idle`` at the target before anything is meas
 from __future__ import annotations
 
 import logging
+import re
 import time
 from collections import deque
 from collections.abc import Iterator, Mapping
@@ -29,6 +30,10 @@ SYNC_LINE = (
     "G4 P0.001"  # a dwell: its "ok" comes once all motion is done (interface.md, Synchronization)
 )
 MM_PER_INCH = 25.4
+WCO_REFRESH_MAX = 30  # WCO comes every 10-30 reports, and first after a reset (interface.md)
+# The welcome line: "Grbl 1.1h ['$' for help]", and forks' variants of it
+# ("GrblHAL 1.1f ['$' or '$HELP' for help]", "Grbl 3.4 [FluidNC v3.4.2 (wifi) '$' for help]").
+_BANNER_VERSION = re.compile(r"^\S+ (\d+)\.(\d+)")
 POSITION_TOLERANCE = 0.002  # controller units; reports carry 3 decimals
 
 # Meanings of error:N and ALARM:N (Grbl 1.1 doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
@@ -189,7 +194,7 @@ def classify(line: str) -> tuple[str, Any]:
         return "alarm", _code(line[6:])
     if line.startswith("<") and line.endswith(">"):
         return "status", parse_status(line)
-    if line.startswith("Grbl ") and "[" in line:
+    if line.endswith(" for help]") and "'$'" in line and not line.startswith("["):
         return "banner", line
     if line.startswith("[MSG:"):
         return "msg", line[5:-1]
@@ -240,7 +245,7 @@ class GrblStage:
         self.last_status: StatusReport | None = None
         self.messages: list[str] = []
         self.settings: dict[int, str] = {}
-        self._wco: tuple[float, ...] = (0.0, 0.0, 0.0)
+        self._wco: tuple[float, ...] | None = None  # last WCO reported since the last reset
         self._pending: deque[str] = deque()
         self._buffer = bytearray()
         self._alarm: int | None = None
@@ -259,8 +264,7 @@ class GrblStage:
 
     def pose(self) -> Pose:
         """The current pose in dof units, from a fresh status report."""
-        report = self.status()
-        return self._pose_of(report)
+        return self._guard(lambda: self._pose_of(self._query_status()))
 
     def home(self) -> Pose:
         """Run the homing cycle (``$H``); only for rigs whose profile says they have switches."""
@@ -335,6 +339,12 @@ class GrblStage:
     def _connect(self) -> None:
         self._write(RT_RESET)  # a known start; an Arduino also resets when the port opens
         self._await_banner(timeout_s=self.config.connect_timeout_s)
+        version = _BANNER_VERSION.match(self.banner or "")
+        if version and (int(version.group(1)), int(version.group(2))) < (1, 1):
+            raise StageError(
+                f"the controller on {self.name} is {self.banner!r}; tropha speaks the Grbl 1.1 protocol",
+                hint="flash Grbl 1.1 (or grblHAL) onto the controller",
+            )
         try:
             self._command("$$", timeout_s=2.0)
         except ControllerReset:
@@ -363,6 +373,7 @@ class GrblStage:
                 self.banner = payload
                 self._pending.clear()
                 self._alarm = None
+                self._wco = None  # a reset clears G92; the next report carries WCO again
             elif kind == "alarm":
                 self._alarm = payload
             elif kind == "msg":
@@ -385,11 +396,24 @@ class GrblStage:
                 )  # fmt: skip
 
     def _pose_of(self, report: StatusReport) -> Pose:
+        if report.mpos is None and report.wco is None and self._wco is None:
+            report = self._report_with_wco()
         machine = self._machine_position(report)
         pose: Pose = dict(self.config.fixed)
         for dof, axis in self.config.axes.items():
             pose[dof] = round(axis.from_machine(machine["XYZ".index(axis.axis)]), 6)
         return pose
+
+    def _report_with_wco(self) -> StatusReport:
+        """Poll until a report carries WCO: a WPos report alone does not give the machine position."""
+        for _ in range(WCO_REFRESH_MAX):
+            report = self._query_status()
+            if report.mpos is not None or report.wco is not None:
+                return report
+        raise StageError(
+            f"GRBL on {self.name} reports WPos but sent no WCO in {WCO_REFRESH_MAX} status reports",
+            hint="set $10=1 on the controller (report MPos)",
+        )
 
     def _machine_position(self, report: StatusReport) -> tuple[float, ...]:
         """Machine position in mm from a report (WPos + WCO if need be; inches if $13=1)."""
@@ -397,7 +421,7 @@ class GrblStage:
             self._wco = report.wco
         if report.mpos is not None:
             machine = report.mpos
-        elif report.wpos is not None:  # MPos = WPos + WCO (interface.md)
+        elif report.wpos is not None and self._wco is not None:  # MPos = WPos + WCO (interface.md)
             machine = tuple(w + o for w, o in zip(report.wpos, self._wco, strict=False))
         else:
             raise StageError(f"status report from {self.name} has no position: {report.raw}")
@@ -479,6 +503,7 @@ class GrblStage:
         elif kind == "banner":
             self.banner = payload
             self._pending.clear()
+            self._wco = None
             raise ControllerReset(
                 f"GRBL on {self.name} reset itself during {what!r}; stage state: unknown"
             )
