@@ -146,3 +146,10 @@ def test_existing_run_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture
     assert run("rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", run_dir)[0] == 0
     code, err = fail(capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", run_dir)
     assert code == 2 and "exists already" in err and "--resume" in err
+
+
+def test_run_folder_that_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    taken = tmp_path / "results"
+    taken.write_text("not a folder")
+    code, err = fail(capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", str(taken))
+    assert code == 2 and "is a file" in err and "Traceback" not in err

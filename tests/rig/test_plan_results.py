@@ -112,6 +112,17 @@ def test_tolerance_of_a_known_plateau() -> None:
     assert wide.yaw_tolerance_deg == 30.0
 
 
+def test_a_grid_too_small_for_the_paper_box_says_so() -> None:
+    one_sided = [r for r in plateau_rows(12.0, 35.0) if r[0] >= 0 and r[1] == 0]  # lateral 0..20
+    tol = analyse(to_grid(one_sided))
+    assert tol.lateral_tolerance_mm == 0.0 and tol.edge_limited  # nothing known left of the peak
+    assert tol.as_dict()["paper"]["box_ok"] is None  # not "yes": the box was not measured
+    single = analyse(to_grid([(0.0, 0.0, 5.0, 0.5)]))
+    assert single.edge_limited and single.box_ok is None
+    narrow = analyse(to_grid([r for r in plateau_rows(2.0, 10.0) if abs(r[0]) <= 6]))
+    assert narrow.box_ok is False  # a point in the box below threshold: a definite no
+
+
 def test_peak_off_centre_and_noisy_plateau() -> None:
     rng = np.random.default_rng(3)
     sharp = [

@@ -93,7 +93,12 @@ def rig() -> None:
     help="Wait after arriving (default: [stage] settle_ms).",
 )
 @click.option(
-    "-o", "--output", "run_dir", required=True, type=click.Path(path_type=Path), help="Run folder."
+    "-o",
+    "--output",
+    "run_dir",
+    required=True,
+    type=click.Path(path_type=Path, file_okay=False),
+    help="Run folder (made if missing): results.csv, samples-NNN.mcap, profile-NNN.toml.",
 )
 @click.option(
     "--resume", is_flag=True, help="Continue the run in the folder without repeating a point."
@@ -393,9 +398,8 @@ def report(
     click.echo(
         f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {'ok' if paper['yaw_ok'] else 'NOT met'})"
     )
-    click.echo(
-        f"  paper box    +-10 mm x +-20 deg all above threshold: {'yes' if paper['box_ok'] else 'no'}"
-    )
+    box = {True: "yes", False: "no", None: "unknown (the grid does not cover it)"}[paper["box_ok"]]
+    click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")
     if tol.edge_limited:
         click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
     click.echo(f"figure         {png}")

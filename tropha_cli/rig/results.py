@@ -125,7 +125,13 @@ class ResultsWriter:
         self.done: set[tuple[float, float, float]] = set()
         self.session = 1
         self.previous_header: dict[str, str] = {}  # of the run being resumed
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise InputError(
+                f"cannot make the run folder {self.run_dir}: {err.strerror or err}",
+                hint="pick another -o folder",
+            ) from err
         exists = self.path.exists() and self.path.stat().st_size > 0
         if exists and not resume:
             raise InputError(

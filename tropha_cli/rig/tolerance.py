@@ -92,10 +92,14 @@ class Tolerance:
     threshold_a: float
     lateral_reach_mm: tuple[float, float]
     yaw_reach_deg: tuple[float, float]
-    box_ok: bool  # the whole paper box |lateral| <= 10 mm, |yaw| <= 20 deg stays above threshold
+    # The paper box (|lateral| <= 10 mm, |yaw| <= 20 deg around the peak) all above threshold;
+    # None when no measured point in it is below threshold but the grid does not cover it.
+    box_ok: bool | None
     gap_mm: float
     points: int
-    edge_limited: bool  # a reach ended at the edge of the grid, so it is a lower bound
+    edge_limited: (
+        bool  # a reach ended at the edge of the grid (or the peak is on it): a lower bound
+    )
 
     @property
     def lateral_tolerance_mm(self) -> float:
@@ -153,14 +157,17 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     yaw = line_tolerance(grid.yaw_deg, current[:, rx], ref_y, threshold)
     span_x = (ref_x - grid.lateral_mm[0], grid.lateral_mm[-1] - ref_x)
     span_y = (ref_y - grid.yaw_deg[0], grid.yaw_deg[-1] - ref_y)
-    edge = any(
-        math.isclose(r, s) and s > 0 for r, s in zip(lat + yaw, span_x + span_y, strict=True)
-    )
+    edge = any(math.isclose(r, s) for r, s in zip(lat + yaw, span_x + span_y, strict=True))
     in_box = (np.abs(grid.lateral_mm - ref_x) <= PAPER_LATERAL_MM + 1e-9)[None, :] & (
         np.abs(grid.yaw_deg - ref_y) <= PAPER_YAW_DEG + 1e-9
     )[:, None]
     box_values = current[in_box]
-    box_ok = bool(box_values.size) and bool(np.all(box_values >= threshold))
+    covered = min(span_x) >= PAPER_LATERAL_MM - 1e-9 and min(span_y) >= PAPER_YAW_DEG - 1e-9
+    box_ok: bool | None = None  # unknown: nothing in it fails, but the grid does not cover it
+    if bool(np.any(box_values < threshold)):
+        box_ok = False
+    elif covered:
+        box_ok = bool(np.all(box_values >= threshold))  # a point not measured (NaN) fails it
     return Tolerance(
         peak_current_a=peak,
         peak_lateral_mm=ref_x,
