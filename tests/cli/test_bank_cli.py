@@ -150,3 +150,26 @@ def test_build_skips_corrupt_images_and_rejects_featureless_ones(
 def test_demo_camera_is_the_bank_size(demo_bank_file: Path) -> None:
     info = json.loads(run("bank", "info", str(demo_bank_file), "--json"))
     assert tuple(info["image_size"]) == DEMO_CAMERA.image_size
+
+
+def test_orb_bank_uses_binary_matching(tmp_path: Path, demo_bank_src: Path) -> None:
+    bank = tmp_path / "orb.bank"
+    run(
+        "bank",
+        "build",
+        str(demo_bank_src),
+        "--detector",
+        "orb",
+        "--max-features",
+        "400",
+        "-o",
+        str(bank),
+    )
+    info = json.loads(run("bank", "info", str(bank), "--json"))
+    assert info["detector"]["name"] == "orb"
+    assert all(c <= 400 for r in info["robots"] for c in r["features"])
+    for flag in ([], ["--exhaustive"]):
+        out = json.loads(
+            run("bank", "query", str(bank), str(demo_bank_src / "R4" / "135.png"), "--json", *flag)
+        )
+        assert (out["top"][0]["robot"], out["top"][0]["view_deg"]) == ("R4", 135)
