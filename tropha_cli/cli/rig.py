@@ -108,7 +108,19 @@ def rig() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, settle_ms: float | None,
           run_dir: Path, resume: bool, home_first: bool, no_park: bool, as_json: bool) -> None:  # fmt: skip
-    """Measure the current over a grid of lateral offsets and yaw angles."""
+    """Measure the current over a grid of lateral offsets and yaw angles.
+
+    The grid is visited in serpentine order and refused before any motion if a point is
+    outside the profile's soft limits. Per point: move, wait until Idle, settle, take
+    --samples fresh readings; each row is flushed to RUN/results.csv at once (raw samples
+    in RUN/samples-NNN.mcap). Ctrl-C stops motion, disables charging and keeps the results;
+    --resume measures only what is missing.
+
+    \b
+      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
+      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/ --resume
+      tropha rig report run/
+    """
     import hashlib
     import statistics
 
@@ -209,7 +221,12 @@ def _show_row(row: Any) -> str | None:
 @_profile_options
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def status(profile: Any, as_json: bool) -> None:
-    """Show the stage's state and pose and the charger's latest values."""
+    """Show the stage's state and pose and the charger's latest values.
+
+    \b
+      tropha rig status --rig rigs/sim.toml --json
+      tropha rig status --rig my_rig.toml --stage-port /dev/ttyACM0 --can-channel can1
+    """
     from tropha_cli.rig.session import open_rig
 
     with open_rig(profile) as rig_:
@@ -287,7 +304,12 @@ def move(
     unlock: bool,
     as_json: bool,
 ) -> None:
-    """Move the stage to a pose and wait until it is there."""
+    """Move the stage to a pose and wait until it is there (dofs not given stay put).
+
+    \b
+      tropha rig move --rig rigs/sim.toml --lateral 5 --yaw 10
+      tropha rig move --rig my_rig.toml --lateral 0 --unlock   # rig without homing switches
+    """
     from tropha_cli.rig.profile import check_pose
     from tropha_cli.rig.session import open_rig
 
@@ -303,8 +325,9 @@ def move(
         if unlock:
             rig_.stage.unlock()
         pose = rig_.stage.move_to(target)
+        state = rig_.stage.state
     if as_json:
-        echo_json({"stage": {"state": "Idle", **pose}})
+        echo_json({"stage": {"state": state, **pose}})
     else:
         click.echo("at " + _pose_text(pose))
 
@@ -366,7 +389,15 @@ def monitor(profile: Any, duration: float | None, rate: float, enable: bool, as_
 def report(
     run_dir: Path, fraction: float, gap: float | None, out_png: Path | None, as_json: bool
 ) -> None:
-    """Heatmap, curves and tolerance of a sweep, against the paper's 1 cm and 20 degrees."""
+    """Heatmap, curves and tolerance of a sweep, against the paper's 1 cm and 20 degrees.
+
+    The tolerance along lateral offset and yaw is how far from the peak the current stays
+    at or above --fraction of the peak current (the smaller side counts).
+
+    \b
+      tropha rig report run/ --json
+      tropha rig report run/ --fraction 0.8 -o run/report-80.png
+    """
     from tropha_cli.errors import DataError
     from tropha_cli.rig.plots import write_report_png
     from tropha_cli.rig.results import iter_points, read_results
