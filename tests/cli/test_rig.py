@@ -125,6 +125,21 @@ def test_grid_outside_soft_limits_is_refused(
     assert not (tmp_path / "r").exists()  # refused before anything was opened or written
 
 
+def test_grid_refused_before_connecting_when_the_gap_is_the_stage_s(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    no_park_gap = tmp_path / "rig.toml"
+    no_park_gap.write_text(Path(SIM).read_text().replace("\ngap = 5.0\n", "\n"))
+    dbc = (ROOT / "rigs" / "tropha_charger.dbc").read_bytes()
+    (tmp_path / "tropha_charger.dbc").write_bytes(dbc)
+    sweep = ["rig", "sweep", "--rig", str(no_park_gap), "-o", str(tmp_path / "r")]
+    code, err = fail(capsys, *sweep, "--yaw", "-60:0:30", "--stage-port", "/dev/ttyNOPE0")
+    assert code == 2 and "yaw_deg = -60 deg is outside the soft limits" in err  # port never opened
+    code, out = run(*sweep, "--yaw", "0:30:30", "--json")
+    assert code == 0, out
+    assert read_results(tmp_path / "r").header["grid"].endswith("gap_mm=5")  # the stage's gap
+
+
 def test_bad_dbc_names_file_and_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     dbc = tmp_path / "broken.dbc"
     dbc.write_text(

@@ -139,8 +139,14 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         gap_mm = [profile.stage.park["gap_mm"]]
     if gap_mm is None and "gap_mm" in profile.stage.fixed:
         gap_mm = [profile.stage.fixed["gap_mm"]]
-    if gap_mm is not None:  # refuse a bad grid before anything is opened
+    # Refuse a bad grid before anything is opened (the gap, if it is the stage's current one,
+    # is checked as soon as it is known, still before any motion but --home).
+    if gap_mm is not None:
         check_plan(profile.stage, serpentine(lateral_mm, yaw_deg, gap_mm))
+    else:
+        check_plan(
+            profile.stage, [{"lateral_mm": x, "yaw_deg": y} for y in yaw_deg for x in lateral_mm]
+        )
     with open_rig(profile) as rig_:
         stage, charger = rig_.stage, rig_.charger
         if home_first:
