@@ -4,9 +4,10 @@ Run ``python benchmarks/bench_rig.py [--quick]``; prints a table and writes benc
 
 1. Software overhead per point (everything but commanded motion and settle time), median;
    target < 10 ms. Measured on a sweep with zero settle, one sample per point from a charger
-   sending every 1 ms, and simulated motion 10 000x faster than real time; the simulated motion
-   time (scaled to real time) is subtracted, and the simulator's coil physics is evaluated for
-   all grid poses beforehand (it is not the driver's overhead). Baseline in the same run: one bare status query
+   sending every 1 ms, raw samples written to MCAP as the CLI does, and simulated motion
+   10 000x faster than real time; the simulated motion time (scaled to real time) is
+   subtracted, and the simulator's coil physics is evaluated for all grid poses beforehand (it
+   is not the driver's overhead). Baseline in the same run: one bare status query
    ('?' -> '<...>') on the same pty, the smallest exchange a point can cost.
 2. The charger listener at 2000 frames/s for 60 s (``--quick``: 3 s) on python-can's virtual bus
    and over the SLCAN pty: frames sent, received, lost (rolling counter gaps); target: none lost.
@@ -32,6 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from _common import write_results  # noqa: E402
 
+from tropha_cli.logs.rig_samples import SampleLog, samples_path  # noqa: E402
 from tropha_cli.rig.plan import serpentine  # noqa: E402
 from tropha_cli.rig.profile import load_profile  # noqa: E402
 from tropha_cli.rig.results import ResultsWriter, grid_text  # noqa: E402
@@ -54,11 +56,13 @@ def overhead() -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp, open_rig(profile) as rig:
         grbl = rig.sim.grbl
         rig.sim.warm(points)  # the simulator's physics is not the driver's overhead
-        with ResultsWriter(
-            Path(tmp), {"grid": grid_text(lat, yaw, gap), "samples": "1"}, False, "t"
-        ) as w:
+        header = {"grid": grid_text(lat, yaw, gap), "samples": "1"}
+        with (
+            ResultsWriter(Path(tmp), header, False, "t") as w,
+            SampleLog(samples_path(Path(tmp), w.session)) as raw,
+        ):
             moving0 = grbl.moving_s
-            out = run_sweep(rig.stage, rig.charger, list(enumerate(points)), w, None, 1, 0.0)
+            out = run_sweep(rig.stage, rig.charger, list(enumerate(points)), w, raw, 1, 0.0)
             motion_real_s = (grbl.moving_s - moving0) / sim.time_scale
         queries = []
         for _ in range(200):
