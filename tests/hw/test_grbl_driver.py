@@ -250,6 +250,37 @@ def test_stop_holds_then_resets_without_losing_position(sim_stage) -> None:
     assert -90.0 < sim.grbl.position[0] < -0.1  # stopped on the way (booted at machine 0)
 
 
+def test_stop_aborts_a_homing_cycle(sim_stage) -> None:
+    sim, stage = sim_stage
+    with sim.grbl_server.lock:
+        sim.grbl.position[:] = [-90.0, -150.0, -40.0]  # far from the switches: a long cycle
+    stage._pending.append("$H\n")
+    stage._write(b"$H\n")  # homing ignores '!' and '?' (commands.md): only a reset stops it
+    time.sleep(0.1)
+    assert sim.grbl.state == "Home"
+    assert stage.stop() == "Alarm" and sim.grbl.state == "Alarm"  # ALARM:6, homing reset
+    time.sleep(0.2)
+    assert sim.grbl.state == "Alarm" and sim.grbl.position != pytest.approx([-1.0, -1.0, -1.0])
+
+
+def test_ctrl_c_while_homing_stops_the_cycle_on_the_way_out() -> None:
+    with SimulatedRig(PROFILE, stage=True, charger=False, boot_alarm=True) as sim:
+        with sim.grbl_server.lock:
+            sim.grbl.position[:] = [-90.0, -150.0, -40.0]
+        with pytest.raises(KeyboardInterrupt), open_stage(STAGE, sim.stage_port) as stage:
+            readline = stage._readline
+
+            def ctrl_c_once_homing(timeout_s: float) -> str | None:
+                if sim.grbl.state == "Home":
+                    stage._readline = readline  # type: ignore[method-assign]
+                    raise KeyboardInterrupt
+                return readline(timeout_s)
+
+            stage._readline = ctrl_c_once_homing  # type: ignore[method-assign]
+            stage.home()
+        assert sim.grbl.state == "Alarm"  # reset: ALARM:6, the cycle is over
+
+
 def test_port_vanishing_is_a_clear_error_with_state_unknown(sim_stage) -> None:
     sim, stage = sim_stage
     stage.unlock()

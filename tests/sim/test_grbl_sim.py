@@ -113,6 +113,15 @@ def test_reset_in_motion_alarms_after_hold_keeps_position() -> None:
     assert out == [BANNER] and sim.state == "Idle"
 
 
+def test_reset_during_homing_is_alarm_6() -> None:
+    sim = GrblSim(GrblSettings(homing=True))
+    sim.advance(0)
+    sim.feed(b"$H\n")
+    sim.advance(0.1)
+    assert lines(sim.feed(b"!")) == [] and sim.state == "Home"  # a feed hold does not stop homing
+    assert lines(sim.feed(b"\x18"))[:2] == ["ALARM:6", BANNER] and sim.state == "Alarm"
+
+
 def test_soft_limit_is_a_critical_alarm_until_reset() -> None:
     sim = idle_sim(max_travel_mm=(50.0, 50.0, 50.0))
     assert lines(sim.feed(b"G0 X-60\n")) == ["ALARM:2", "[MSG:Reset to continue]"]

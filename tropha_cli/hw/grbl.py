@@ -250,6 +250,7 @@ class GrblStage:
         self._buffer = bytearray()
         self._alarm: int | None = None
         self._lost = False
+        self.busy = False  # lines sent whose exchange did not finish (a move or $H may still run)
 
     # -- public -------------------------------------------------------------------------------
 
@@ -299,17 +300,11 @@ class GrblStage:
         """Stop motion: feed hold, wait for the hold to complete, soft reset. Returns the state."""
         if self._lost:
             return "unknown"
+        self.busy = False
         try:
             self._write(RT_HOLD)
-            deadline = time.monotonic() + 2.0
-            while time.monotonic() < deadline:
-                report = self._query_status(timeout_s=0.5)
-                if report.state in ("Idle", "Alarm") or (
-                    report.state == "Hold" and report.substate == 0
-                ):
-                    break
-                time.sleep(0.01)
-            self._write(RT_RESET)
+            self._await_hold(timeout_s=2.0)
+            self._write(RT_RESET)  # always: it is also what aborts a homing cycle
             self._await_banner(timeout_s=2.0)
             self._query_status()
         except (StageError, OSError) as err:  # pyserial's SerialException is an OSError
@@ -319,6 +314,20 @@ class GrblStage:
         return self.state
 
     # -- internals ----------------------------------------------------------------------------
+
+    def _await_hold(self, timeout_s: float) -> None:
+        """Wait until a feed hold has stopped the motion (a reset then keeps the position)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                report = self._query_status(timeout_s=0.5)
+            except StageError:
+                return  # no reports during homing (commands.md): only the reset stops it
+            if report.state in ("Idle", "Alarm") or (
+                report.state == "Hold" and report.substate == 0
+            ):
+                return
+            time.sleep(0.01)
 
     def _guard(self, action: Any) -> Any:
         """Run an action; a port that fails underneath becomes a StageError with state unknown."""
@@ -455,6 +464,7 @@ class GrblStage:
         queue = deque(lines)
         errors: list[tuple[str, int]] = []
         self._alarm = None
+        self.busy = True
         while queue or self._pending:
             while (
                 queue and sum(len(p) for p in self._pending) + len(queue[0]) + 1 <= RX_BUFFER_BYTES
@@ -482,6 +492,7 @@ class GrblStage:
                     queue.clear()  # stop streaming at the first error (interface.md)
             else:
                 self._push(kind, payload, what)
+        self.busy = False
         if errors:
             sent, code = errors[0]
             raise StageError(
@@ -589,6 +600,6 @@ def open_stage(config: StageConfig, port_url: str | None = None) -> Iterator[Grb
         try:
             stage.connect()
             yield stage
-        finally:
-            if stage.state.startswith(("Run", "Jog", "Hold", "Home")):
+        finally:  # also after Ctrl-C in the middle of a move or homing cycle
+            if stage.busy or stage.state.startswith(("Run", "Jog", "Hold", "Home")):
                 stage.stop()

@@ -624,8 +624,8 @@ class GrblSim:
         self._wco_count = 0
         self._ov_count = 1
         self._modal = {"motion": 0, "absolute": True, "inches": False, "feed_mm_min": 0.0}
-        if moving:
-            self._out.append("ALARM:3")  # reset while in motion: position may be lost
+        if moving:  # homing cycle reset: ALARM:6; else reset while in motion: position may be lost
+            self._out.append("ALARM:6" if self._state == "Home" else "ALARM:3")
         self._state = "Alarm" if (moving or alarm_before) else "Idle"
         self._boot_messages()
 
