@@ -11,9 +11,12 @@ from tropha_cli.errors import InputError
 from tropha_cli.rig.plan import check_plan, point_key, remaining, serpentine, travel
 from tropha_cli.rig.profile import load_profile
 from tropha_cli.rig.results import COLUMNS, ResultsWriter, grid_text, read_results
+from tropha_cli.rig.session import open_rig
+from tropha_cli.rig.sweep import run_sweep
 from tropha_cli.rig.tolerance import analyse, line_tolerance, to_grid
 
-STAGE = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml").stage
+PROFILE = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml")
+STAGE = PROFILE.stage
 LAT = [float(x) for x in range(-20, 21)]
 YAW = [float(y) for y in range(-30, 31, 5)]
 
@@ -143,3 +146,17 @@ def test_line_tolerance_is_the_reach_per_side() -> None:
     axis = np.array([-3.0, -2.0, -1.0, 0.0, 1.0, 2.0])
     values = np.array([0.0, 0.5, 1.0, 1.0, 1.0, 0.0])
     assert line_tolerance(axis, values, 0.0, 0.75) == pytest.approx((1.5, 1.25))
+
+
+def test_a_sweep_on_the_simulator_measures_what_the_physics_says(tmp_path: Path) -> None:
+    lat, yaw, gap = [-16.0, -8.0, 0.0, 8.0, 16.0], [-20.0, 0.0, 25.0], [5.0]
+    points = serpentine(lat, yaw, gap)
+    with open_rig(PROFILE) as rig:
+        with ResultsWriter(tmp_path, {"grid": grid_text(lat, yaw, gap)}, False, "t") as writer:
+            run_sweep(rig.stage, rig.charger, list(enumerate(points)), writer, None, 5, 0.0)
+        expected = {point_key(p): rig.sim.expected_current_a(p) for p in points}
+    rows = read_results(tmp_path).rows
+    assert len(rows) == len(points)
+    for r in rows:  # noise 2 mA (1 sigma) per sample, 1 mA steps in the DBC, 5 samples
+        assert r["current_a_mean"] == pytest.approx(expected[point_key(r)], abs=0.005), r
+    assert max(expected.values()) - min(expected.values()) > 0.3  # plateau and fall-off both seen

@@ -46,10 +46,22 @@ class ChargerReading:
 
 
 class Charger(Protocol):
-    """A charger whose receiver current can be read."""
+    """A charger that can be switched on and off and whose receiver current can be read."""
+
+    def enable(self) -> None:
+        """Start charging."""
+        ...
+
+    def disable(self) -> None:
+        """Stop charging."""
+        ...
 
     def read(self) -> ChargerReading:
         """The latest fresh reading."""
+        ...
+
+    def sample(self, n: int, after_s: float | None = None) -> list[ChargerReading]:
+        """``n`` readings of frames stamped after ``after_s`` (wall clock), oldest first."""
         ...
 
 

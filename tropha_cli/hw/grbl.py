@@ -113,6 +113,8 @@ class SerialLike(Protocol):
 class Stage(Protocol):
     """A positioning stage for the coil pair, in dof units (mm, degrees)."""
 
+    state: str  # the controller's state as last seen: Idle, Run, Alarm, ... or unknown
+
     def move_to(self, pose: Mapping[str, float]) -> Pose:
         """Move, wait until arrived, return the reached pose."""
         ...

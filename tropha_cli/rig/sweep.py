@@ -15,11 +15,15 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tropha_cli.errors import Interrupted, TrophaError
 from tropha_cli.rig.profile import Pose
 from tropha_cli.rig.results import ResultsWriter, summarise
+
+if TYPE_CHECKING:  # the drivers import pyserial and python-can; the sweep needs only their shape
+    from tropha_cli.hw.charger import Charger
+    from tropha_cli.hw.grbl import Stage
 
 log = logging.getLogger(__name__)
 
@@ -49,8 +53,8 @@ Progress = Callable[[int, int, dict[str, Any]], None]  # (done, total, row)
 
 
 def run_sweep(
-    stage: Any,
-    charger: Any,
+    stage: Stage,
+    charger: Charger,
     plan: Sequence[tuple[int, Pose]],
     writer: ResultsWriter,
     sample_log: Any,
@@ -109,7 +113,7 @@ def run_sweep(
         log.error("sweep stopped (stage state: %s); results kept in %s", state, writer.path)
         raise
     _safe(charger.disable, "disable the charger")
-    outcome.stage_state = _park(stage, park) if park else getattr(stage, "state", "Idle")
+    outcome.stage_state = _park(stage, park) if park else stage.state
     return outcome
 
 
@@ -139,23 +143,22 @@ def _row(
     }
 
 
-def _abort(stage: Any, charger: Any) -> str:
+def _abort(stage: Stage, charger: Charger) -> str:
     """Stop motion and charging after a failure; returns the stage state."""
     _safe(charger.disable, "disable the charger")
     try:
-        return str(stage.stop())
+        return stage.stop()
     except Exception as err:  # reporting the original failure matters more
         log.warning("could not stop the stage: %s", err)
         return "unknown"
 
 
-def _park(stage: Any, park: Pose) -> str:
+def _park(stage: Stage, park: Pose) -> str:
     try:
         stage.move_to(park)
-        return str(getattr(stage, "state", "Idle"))
     except TrophaError as err:
         log.warning("could not park the stage: %s", err)
-        return str(getattr(stage, "state", "unknown"))
+    return stage.state
 
 
 def _safe(action: Callable[[], Any], what: str) -> None:

@@ -187,7 +187,7 @@ class SimulatedRig:
         return k
 
     def expected_current_a(self, pose: Pose) -> float:
-        """Noise-free charger current at a pose (for tests and the README figure)."""
+        """Noise-free charger current at a pose (what a sweep should measure, for tests)."""
         k = self.pair.coupling(
             pose["lateral_mm"] / 1000, pose["gap_mm"] / 1000, math.radians(pose["yaw_deg"])
         )
