@@ -195,6 +195,35 @@ def test_error_with_grblhal_text_line_names_the_code() -> None:
     port.assert_done()
 
 
+class BufferedPort(ScriptedPort):
+    """A controller double that holds streamed lines in a 127-byte RX buffer, one ``ok`` per read."""
+
+    def __init__(self) -> None:
+        super().__init__([])
+        self.held: deque[bytes] = deque()
+        self.peak = 0
+
+    def write(self, data: bytes) -> int:
+        if data != b"?":
+            self.held.append(data)
+            self.peak = max(self.peak, sum(len(line) for line in self.held))
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        if self.held and not self.buffer:
+            self.held.popleft()
+            self.buffer += b"ok\r\n"
+        return super().read(size)
+
+
+def test_streaming_never_overfills_the_127_usable_rx_bytes() -> None:
+    port = BufferedPort()
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="p")
+    lines = ["(" + "x" * 61 + ")"] * 4  # 64 bytes each with the LF: two would make 128
+    stage._stream(lines, timeout_s=1.0, what="four lines")
+    assert not port.held and port.peak == 64
+
+
 def test_soft_limits_checked_before_anything_is_sent() -> None:
     port = ScriptedPort([])
     stage = GrblStage(port, STAGE, name="p")

@@ -25,6 +25,7 @@ from tropha_cli.rig.profile import AxisMap, Pose, StageConfig, check_pose
 log = logging.getLogger(__name__)
 
 RX_BUFFER_BYTES = 128  # Grbl's serial RX buffer (interface.md, character-counting protocol)
+RX_USABLE_BYTES = RX_BUFFER_BYTES - 1  # a ring buffer: it "stores up to 127 characters" (ibid.)
 RT_STATUS, RT_HOLD, RT_RESUME, RT_RESET = b"?", b"!", b"~", b"\x18"  # commands.md
 SYNC_LINE = (
     "G4 P0.001"  # a dwell: its "ok" comes once all motion is done (interface.md, Synchronization)
@@ -469,7 +470,7 @@ class GrblStage:
         self.busy = True
         while queue or self._pending:
             while (
-                queue and sum(len(p) for p in self._pending) + len(queue[0]) + 1 <= RX_BUFFER_BYTES
+                queue and sum(len(p) for p in self._pending) + len(queue[0]) + 1 <= RX_USABLE_BYTES
             ):
                 text = queue.popleft()
                 self._pending.append(text + "\n")
