@@ -56,6 +56,15 @@ def test_sweep_then_report(tmp_path: Path) -> None:
     assert results.header["controller"] == "Grbl 1.1h ['$' for help]"
     assert len(results.header["dbc_sha256"]) == 64 and results.header["tropha_version"]
     assert all(r["samples"] == 3 and r["lost_frames"] == 0 for r in results.rows)
+    from mcap.reader import make_reader
+
+    window = {int(r["index"]): (r["t_start_ns"], r["t_end_ns"]) for r in results.rows}
+    with open(run_dir / "samples-001.mcap", "rb") as stream:
+        raw = [(json.loads(m.data), m.log_time) for _, _, m in make_reader(stream).iter_messages()]
+    assert len(raw) == 3 * 45
+    for sample, log_time in raw:  # each raw sample was sent while its point was being sampled
+        start, end = window[sample["point_index"]]
+        assert start <= log_time <= end
     code, out = run("rig", "report", str(run_dir), "--json")
     assert code == 0, out
     rep = json.loads(out)

@@ -84,8 +84,8 @@ def run_sweep(
             if sample_log is not None:
                 # Raw samples first: the CSV row is what declares a point done (resume reads
                 # only the CSV), so a kill in between costs a re-measurement, never raw data.
-                wall = [end_ns - (readings[-1].t_ns - r.t_ns) for r in readings]
-                sample_log.write_point(index, pose, readings, wall)
+                wall_ns = [round(r.bus_time_s * 1e9) for r in readings]  # the frames' own stamps
+                sample_log.write_point(index, pose, readings, wall_ns)
             writer.append(row)
             t4 = time.perf_counter()
             outcome.measured += 1
