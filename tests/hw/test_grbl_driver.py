@@ -270,6 +270,17 @@ def test_error_and_alarm_mid_move(sim_stage) -> None:
     assert stage.stop() == "Alarm"  # after a hard limit Grbl stays locked until homed
 
 
+def test_alarm_while_idle_is_reported_at_the_next_move(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    with sim.grbl_server.lock:
+        sim.grbl.inject_alarm(1)  # a limit switch bumped between two moves
+    time.sleep(0.05)
+    with pytest.raises(StageError, match=r"raised ALARM:1 \(hard limit.*stage state: Alarm"):
+        stage.move_to({"lateral_mm": 2.0})
+    assert stage.state == "Alarm" and sim.grbl.position[0] == pytest.approx(0.0)  # nothing moved
+
+
 def test_stop_holds_then_resets_without_losing_position(sim_stage) -> None:
     sim, stage = sim_stage
     stage.unlock()

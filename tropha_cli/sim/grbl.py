@@ -183,10 +183,12 @@ class GrblSim:
 
     # -- fault injection for tests and benchmarks ---------------------------------------------
 
-    def inject_alarm(self, code: int) -> bytes:
-        """Throw ``ALARM:code`` now (e.g. 1 = hard limit): motion stops, position is kept as is."""
+    def inject_alarm(self, code: int) -> None:
+        """Throw ``ALARM:code`` now (e.g. 1 = hard limit): motion stops, position is kept as is.
+
+        The output goes with the next ``advance`` or ``feed``, so a pty adapter sends it.
+        """
         self._throw_alarm(code)
-        return self._drain()
 
     def _throw_alarm(self, code: int) -> None:
         self._stop_motion_now()
