@@ -157,6 +157,17 @@ def test_size_mistakes_are_recognised():
     assert ChessboardSpec(6, 9, 0.02) in candidates and ChessboardSpec(8, 5, 0.02) in candidates
 
 
+@pytest.mark.parametrize(
+    "cols, rows, first_col, first_row", [(7, 6, 0, 0), (8, 6, 1, 0), (9, 5, 0, 1), (7, 4, 1, 1)]
+)
+def test_a_part_of_a_board_is_told_from_the_whole(cols, rows, first_col, first_row):
+    image, truth = chessboard_image(9, 6, tilted_homography())
+    grid = truth.reshape(6, 9, 2)
+    part = grid[first_row : first_row + rows, first_col : first_col + cols].reshape(-1, 2)
+    assert boards.continues_beyond(image, part, (cols, rows))
+    assert not boards.continues_beyond(image, truth, (9, 6))
+
+
 def test_charuco_corners_match_board_geometry():
     spec = CharucoSpec(7, 5, 0.04, 0.03, "DICT_4X4_50")
     s = SUPERSAMPLE
@@ -209,3 +220,35 @@ def test_part_of_a_larger_board_is_not_taken_for_the_board(real_data):
     assert cv2.findChessboardCornersSB(half, (9, 6), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)[0]
     assert detect_board(gray, ChessboardSpec(13, 12, 0.03), timeout_ms=10_000) is not None
     assert detect_board(gray, ChessboardSpec(9, 6, 0.03), timeout_ms=10_000) is None
+
+
+@pytest.mark.realdata
+def test_a_part_of_opencvs_board_is_refused(real_data):
+    # Not every part is refused on these photos (blurred outer squares, see CONTINUES_...):
+    # left02.jpg shows the squares beyond the parts clearly.
+    gray = cv2.imread(str(real_data / "calib" / "opencv_samples" / "left02.jpg"), 0)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    for part in ((7, 6), (8, 6)):
+        assert cv2.findChessboardCorners(gray, part, flags=flags)[0]  # a part of the 9x6
+        assert detect_board(gray, ChessboardSpec(*part, 0.025), timeout_ms=2000) is None
+    assert detect_board(gray, ChessboardSpec(9, 6, 0.025), timeout_ms=2000) is not None
+
+
+@pytest.mark.realdata
+def test_parts_of_bouguets_board_are_refused_and_whole_boards_kept(real_data):
+    # The classic detector finds a 12x12 part of the 13x12 board in most of these images.
+    paths = sorted((real_data / "calib" / "bouguet").glob("Image*.tif"))
+    parts = 0
+    for path in paths:
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        found, corners = cv2.findChessboardCorners(
+            gray, (12, 12), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        if found:
+            parts += 1
+            assert boards.continues_beyond(gray, corners.reshape(-1, 2).astype(float), (12, 12))
+            assert detect_board(gray, ChessboardSpec(12, 12, 0.03), timeout_ms=2000) is None
+        whole = detect_board(gray, ChessboardSpec(13, 12, 0.03), timeout_ms=2000)
+        if whole is not None:
+            assert not boards.continues_beyond(gray, whole.corners_px, (13, 12)), path.name
+    assert parts >= 10

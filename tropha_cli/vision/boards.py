@@ -32,6 +32,17 @@ PRECHECK_MAX_SIDE_PX = 640
 SB_COST_MS_PER_MPIX = 1200.0
 # ChArUco boards give a detection only with at least this many interpolated corners (PnP needs 4).
 MIN_CHARUCO_CORNERS = 4
+# A found grid is part of a larger board when the squares one beyond its outer squares repeat the
+# board's dark / light alternation with at least this share of the board's own contrast (a real
+# board edge has a plain margin there). Measured on OpenCV's left/right*.jpg and Bouguet's images:
+# whole boards reach at most 0.44 (narrow paper margins on a busy background); parts of larger
+# boards 0.8-1.1 on Bouguet's, 0.0-1.0 on OpenCV's (blurred, foreshortened outer squares): the
+# guard refuses the clear cases, not all.
+CONTINUES_CONTRAST_SHARE = 0.55
+# A side is judged only when at least this many (and two thirds) of its next squares are in view.
+MIN_RING_SQUARES = 4
+# Below this contrast (grey levels) between the board's dark and light squares, do not judge.
+MIN_BOARD_CONTRAST = 20.0
 
 
 @dataclass(frozen=True)
@@ -248,8 +259,72 @@ def _detect_chessboard(
         # Pixel centres: full-resolution pixels 2i and 2i+1 average into half-resolution pixel i.
         coarse = (coarse + 0.5) / scale - 0.5
     refined = refine_corners(gray, coarse, size)
+    if continues_beyond(gray, refined, size):
+        return None
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
     return BoardDetection(refined, ids, spec.object_points_m)
+
+
+def continues_beyond(
+    gray: np.ndarray, corners_px: np.ndarray, pattern_size: tuple[int, int]
+) -> bool:
+    """Whether the chessboard grid found is clearly part of a larger board.
+
+    The classic detector reports a 7 x 6 part of a 9 x 6 board as a 7 x 6 board, whose pose is
+    then off by whole squares. corners_px: (cols*rows, 2) float64 in row-major grid order. On
+    each side, each corner line running towards it is extended by a quadratic fit (perspective
+    and lens distortion bend it) to the middle of the next square beyond the board's outer
+    square; where most of those squares lie in the image, their levels are compared with the
+    board's own dark / light alternation. A real board edge has a plain margin there.
+    """
+    cols, rows = pattern_size
+    grid = corners_px.reshape(rows, cols, 2)
+    height, width = gray.shape
+    window = np.arange(-1, 2)
+
+    def levels(points: np.ndarray) -> np.ndarray:
+        """(m,) mean of the 3 x 3 pixels at each of (m, 2) points; NaN outside the image."""
+        xy = np.rint(points).astype(np.intp)
+        x, y = xy[:, 0], xy[:, 1]
+        inside = (x >= 1) & (x < width - 1) & (y >= 1) & (y < height - 1)
+        out = np.full(len(points), np.nan)
+        patches = gray[
+            y[inside, None, None] + window[None, :, None], x[inside, None, None] + window
+        ]
+        out[inside] = patches.reshape(-1, window.size**2).mean(axis=1)
+        return out
+
+    def alternation(values: np.ndarray, parity: np.ndarray) -> float | None:
+        known = ~np.isnan(values)
+        even, odd = values[known & (parity == 0)], values[known & (parity == 1)]
+        return float(even.mean() - odd.mean()) if even.size and odd.size else None
+
+    # Square (r, c) spans corners c..c+1 along a row and r..r+1 across rows; parity (r + c) % 2.
+    inner = (grid[:-1, :-1] + grid[1:, :-1] + grid[:-1, 1:] + grid[1:, 1:]) / 4
+    inner_parity = np.add.outer(np.arange(rows - 1), np.arange(cols - 1)).ravel() % 2
+    contrast = alternation(levels(inner.reshape(-1, 2)), inner_parity)
+    if contrast is None or abs(contrast) < MIN_BOARD_CONTRAST:
+        return False
+    by_columns = grid.transpose(1, 0, 2)
+    # (corner lines running towards the side, their index to extend to): the middle of the
+    # square at index -2 before the first corner or at index n after the last of n.
+    sides = [(grid, -1.5), (grid, cols + 0.5), (by_columns, -1.5), (by_columns, rows + 0.5)]
+    for lines, at in sides:
+        n = lines.shape[1]
+        degree = min(2, n - 1)
+        # One fit for all lines and both coordinates: the columns of (n, lines * 2).
+        coeffs = np.polyfit(
+            np.arange(n, dtype=np.float64), lines.transpose(1, 0, 2).reshape(n, -1), degree
+        )
+        ends = (np.vander([at], degree + 1) @ coeffs).reshape(-1, 2)
+        values = levels((ends[:-1] + ends[1:]) / 2)  # square k lies between lines k and k+1
+        if np.count_nonzero(~np.isnan(values)) < max(MIN_RING_SQUARES, 2 * len(values) // 3):
+            continue  # the next squares are mostly out of the image: cannot tell
+        parity = (np.arange(len(values)) + (0 if at < 0 else n)) % 2
+        side = alternation(values, parity)
+        if side is not None and side * np.sign(contrast) > CONTINUES_CONTRAST_SHARE * abs(contrast):
+            return True
+    return False
 
 
 def refine_corners(

@@ -33,6 +33,7 @@ from tropha_cli.vision.boards import (
     BoardDetection,
     CharucoSpec,
     ChessboardSpec,
+    continues_beyond,
     detect_board,
     refine_corners,
 )
@@ -251,6 +252,8 @@ def _full_resolution_chessboard(gray: np.ndarray, spec: ChessboardSpec) -> Board
     if np.any(coarse < 0) or np.any(coarse[:, 0] > width - 1) or np.any(coarse[:, 1] > height - 1):
         return None  # a corner in the padding is not a corner of the image
     refined = refine_corners(gray, coarse, spec.pattern_size)
+    if continues_beyond(gray, refined, spec.pattern_size):
+        return None
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
     return BoardDetection(refined, ids, spec.object_points_m)
 
