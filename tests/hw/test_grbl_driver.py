@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import threading
 import time
 from collections import deque
 from dataclasses import replace
@@ -279,6 +280,25 @@ def test_alarm_while_idle_is_reported_at_the_next_move(sim_stage) -> None:
     with pytest.raises(StageError, match=r"raised ALARM:1 \(hard limit.*stage state: Alarm"):
         stage.move_to({"lateral_mm": 2.0})
     assert stage.state == "Alarm" and sim.grbl.position[0] == pytest.approx(0.0)  # nothing moved
+
+
+def test_a_feed_hold_from_outside_stops_the_move_at_once(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    sim.grbl_server.time_scale = 1.0  # real time: the 90 mm move takes 1.8 s
+
+    def press_hold() -> None:
+        with sim.grbl_server.lock:
+            sim.grbl.feed(b"!")  # the controller's feed-hold button
+
+    timer = threading.Timer(0.1, press_hold)
+    timer.start()
+    t0 = time.monotonic()
+    with pytest.raises(StageError, match=r"went into Hold:[01] during 'G21 G53 G1 X-90"):
+        stage.move_to({"lateral_mm": -40.0})
+    timer.join()
+    assert time.monotonic() - t0 < 1.0  # not after move_timeout_s
+    assert stage.stop() == "Idle" and -90.0 < sim.grbl.position[0] < -0.1
 
 
 def test_stop_holds_then_resets_without_losing_position(sim_stage) -> None:

@@ -506,6 +506,12 @@ class GrblStage:
     def _push(self, kind: str, payload: Any, what: str) -> None:
         if kind == "status":
             self._note_status(payload)
+            if payload.state in ("Hold", "Door"):  # we never hold mid-stream: someone else did
+                raise StageError(
+                    f"GRBL on {self.name} went into {self.state} during {what!r} (a feed hold "
+                    f"button or the safety door); stage state: {self.state}",
+                    hint="check the rig, then 'tropha rig status'; a sweep goes on with --resume",
+                )
         elif kind == "alarm":
             self._alarm = payload
             self.state = "Alarm"
