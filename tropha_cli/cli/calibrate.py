@@ -50,7 +50,11 @@ MAX_CAMERA_FRAMES = 3000
     help="Views to keep from --video or --camera (sharp, distinct).",
 )
 @click.option(
-    "--board", type=click.Choice(["chessboard", "charuco"]), default="chessboard", show_default=True
+    "--board",
+    type=click.Choice(["chessboard", "charuco"]),
+    default="chessboard",
+    show_default=True,
+    help="Calibration target; charuco also needs --marker-mm (and --dictionary).",
 )
 @click.option(
     "--cols",
@@ -98,7 +102,7 @@ MAX_CAMERA_FRAMES = 3000
     type=click.Choice(["opencv", "ros"]),
     default="opencv",
     show_default=True,
-    help="Camera file format.",
+    help="Camera file format: OpenCV FileStorage YAML or ROS camera_info YAML (both are read back).",
 )
 @click.option("--name", "camera_name", default="", help="Camera name stored in the file.")
 @click.option(

@@ -27,7 +27,7 @@ def dock(ctx: click.Context, replay: Path | None, live: bool) -> None:
           --mount mount.toml -o dock_ref.toml     # at the docking position, once
       tropha dock offset IMAGE --ref dock_ref.toml  # where the docking pose is now
 
-    Called without a subcommand, ``tropha dock`` will run the whole docking procedure
+    Called without a subcommand, 'tropha dock' will run the whole docking procedure
     (--replay LOG or --live); that procedure is not available yet.
     """
     if ctx.invoked_subcommand is not None:
@@ -130,9 +130,13 @@ def offset(
 ) -> None:
     """Where the docking pose is from the robot that took IMAGE, and the move that gets there.
 
-    The offset (x forward, y left, theta counter-clockwise) is in the current robot frame;
-    the plan turns by rotate1, drives straight, turns by rotate2. A missing marker is a
-    result (found: false), not an error.
+    \b
+    Example:
+      tropha dock offset now.png --ref dock_ref.toml --camera-file camera.yaml --json
+
+    The offset (x, y in mm: x forward, y left; theta in degrees, counter-clockwise) is the
+    docking pose in the current robot frame; the plan turns by rotate1, drives straight,
+    turns by rotate2. A missing marker is a result (found: false), not an error.
     """
     from tropha_cli.dock.alignment import measure_offset
     from tropha_cli.dock.files import load_reference, read_gray_image

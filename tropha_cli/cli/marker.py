@@ -46,8 +46,15 @@ def pose(
 ) -> None:
     """Pose of the marker in IMAGE: rotation, translation (mm), reprojection error, ambiguity.
 
-    The marker frame's z axis is the board's normal (into the board). A missing marker is a
-    result (found: false), not an error.
+    \b
+    Examples:
+      tropha marker pose view.png --camera-file camera.yaml --marker chessboard:7x6:20
+      tropha marker pose view.png --camera-file camera.yaml --marker apriltag:36h11:3:80 --json
+
+    The pose is the marker frame in the OpenCV camera frame (x right, y down, z forward); the
+    marker's z axis is the board's normal (into the board). "Ambiguous" means the two planar
+    pose solutions fit almost equally well. A missing marker is a result (found: false, exit
+    code 0), not an error.
     """
     from tropha_cli.dock.files import read_gray_image
     from tropha_cli.vision.camera_file import load_camera_file
