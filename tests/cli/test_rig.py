@@ -177,3 +177,15 @@ def test_run_folder_that_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture
     taken.write_text("not a folder")
     code, err = fail(capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", str(taken))
     assert code == 2 and "is a file" in err and "Traceback" not in err
+
+
+def test_command_line_overrides_are_recorded(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "r"
+    sweep = ["rig", "sweep", "--rig", SIM, "--lateral", "0,1", "-o", str(run_dir)]
+    main([*sweep, "--set", "stage.settle_ms=0"])
+    assert read_results(run_dir).header["overrides"] == "stage.settle_ms=0"
+    capsys.readouterr()
+    main([*sweep, "--resume"])
+    assert "started with the overrides 'stage.settle_ms=0', now 'none'" in capsys.readouterr().err

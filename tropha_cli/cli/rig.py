@@ -160,6 +160,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "profile": str(profile.path),
             "profile_sha256": profile.sha256,
+            "overrides": "; ".join(profile.overrides) or "none",  # --set, --stage-port ...
             "rig_name": profile.name,
             "controller": stage.banner or "unknown",
             "stage_port": rig_.stage_port,
@@ -175,8 +176,12 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         with ResultsWriter(run_dir, header, resume, now_iso) as writer:
             copy = run_dir / f"profile-{writer.session:03d}.toml"  # the profile as measured with
             copy.write_bytes(Path(profile.path).read_bytes())
-            if writer.previous_header.get("profile_sha256", profile.sha256) != profile.sha256:
+            before = writer.previous_header
+            if before.get("profile_sha256", profile.sha256) != profile.sha256:
                 click.echo("warning: the rig profile changed since this run started", err=True)
+            if before.get("overrides", header["overrides"]) != header["overrides"]:
+                click.echo(f"warning: this run started with the overrides {before['overrides']!r}, "
+                           f"now {header['overrides']!r}", err=True)  # fmt: skip
             todo = remaining(points, writer.done)
             skipped = len(points) - len(todo)
             with SampleLog(samples_path(run_dir, writer.session)) as sample_log:

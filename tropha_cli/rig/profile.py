@@ -144,6 +144,7 @@ class RigProfile:
     stage: StageConfig
     charger: ChargerConfig
     sim: SimConfig
+    overrides: tuple[str, ...] = ()  # what the command line changed: "field=value", in order
 
     @property
     def simulated(self) -> bool:
@@ -153,6 +154,7 @@ class RigProfile:
     def with_overrides(self, **overrides: Any) -> RigProfile:
         """A copy with command-line overrides (``stage_port``, ``can_interface`` ...) applied."""
         stage, charger = self.stage, self.charger
+        changed = list(self.overrides)
         mapping = {
             "stage_port": ("stage", "port"),
             "stage_baud": ("stage", "baud"),
@@ -168,13 +170,14 @@ class RigProfile:
             if key not in mapping:
                 raise InputError(f"no profile field to override with --{key.replace('_', '-')}")
             part, name = mapping[key]
+            changed.append(f"{part}.{name}={value}")
             if name == "dbc":
                 value = Path(value)
             if part == "stage":
                 stage = replace(stage, **{name: value})
             else:
                 charger = replace(charger, **{name: value})
-        return replace(self, stage=stage, charger=charger)
+        return replace(self, stage=stage, charger=charger, overrides=tuple(changed))
 
 
 def load_profile(path: Path, settings: Sequence[str] = ()) -> RigProfile:
@@ -193,7 +196,8 @@ def load_profile(path: Path, settings: Sequence[str] = ()) -> RigProfile:
         raise DataError(f"rig profile {path} is not valid TOML: {err}") from err
     for item in settings:
         apply_setting(data, item)
-    return parse_profile(data, path, hashlib.sha256(raw).hexdigest())
+    profile = parse_profile(data, path, hashlib.sha256(raw).hexdigest())
+    return replace(profile, overrides=tuple(settings))
 
 
 def apply_setting(data: dict[str, Any], item: str) -> None:
