@@ -40,8 +40,9 @@ def write_blank(path: Path, size: tuple[int, int] = (640, 480)) -> None:
     cv2.imwrite(str(path), cv2.GaussianBlur(noise, (0, 0), 2.0))
 
 
-def write_camera(path: Path, camera: CameraModel = CAMERA) -> Path:
-    save_camera_file(path, camera, "opencv")
+def write_camera(path: Path, camera: CameraModel = CAMERA, file_format: str = "opencv") -> Path:
+    """Write ``camera`` as an OpenCV (default) or ROS camera file; return the path."""
+    save_camera_file(path, camera, file_format)
     return path
 
 

@@ -161,6 +161,28 @@ def test_reference_made_with_another_camera(
     assert CliRunner().invoke(tropha, same, catch_exceptions=False).exit_code == 0
 
 
+def test_train_and_offset_take_a_ros_camera_file(files: dict[str, Path]) -> None:
+    ros = write_camera(files["root"] / "camera_ros.yaml", file_format="ros")
+    ref = files["root"] / "ref_ros.toml"
+    train = ["dock", "train", str(files["root"] / "dock.png"), "--camera-file", str(ros)]
+    train += ["--marker", MARKER_SPEC, "--mount", str(files["mount"]), "-o", str(ref), "--json"]
+    result = CliRunner().invoke(tropha, train, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["output"] == str(ref)
+    offsets = []
+    for reference in (files["ref"], ref):
+        args = ["dock", "offset", str(files["root"] / "start.png"), "--ref", str(reference)]
+        # The ROS file's camera is the one that trained the OpenCV-file reference, and back.
+        other = files["camera"] if reference == ref else ros
+        result = CliRunner().invoke(
+            tropha, [*args, "--camera-file", str(other), "--json"], catch_exceptions=False
+        )
+        assert result.exit_code == 0, result.output
+        out = json.loads(result.output)
+        offsets.append((out["x_mm"], out["y_mm"], out["theta_deg"]))
+    assert offsets[1] == pytest.approx(offsets[0], abs=1e-6)
+
+
 def train_args(
     files: dict[str, Path], mount: Path, image: str = "dock.png", marker: str = MARKER_SPEC
 ) -> list[str]:

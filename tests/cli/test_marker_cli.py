@@ -47,6 +47,20 @@ def test_json_pose_matches_the_rendered_truth(files: dict) -> None:
     assert 0 < out["reprojection_px"] < 0.5
 
 
+def test_ros_camera_file_gives_the_same_pose(files: dict) -> None:
+    ros = write_camera(files["root"] / "camera_ros.yaml", file_format="ros")
+    assert "distortion_model" in ros.read_text()
+    poses = []
+    for camera in (files["camera"], ros):
+        args = ["marker", "pose", str(files["root"] / "view.png"), "--camera-file", str(camera)]
+        result = CliRunner().invoke(
+            tropha, [*args, "--marker", "chessboard:7x6:30", "--json"], catch_exceptions=False
+        )
+        assert result.exit_code == 0, result.output
+        poses.append(json.loads(result.output)["translation_mm"])
+    np.testing.assert_allclose(poses[1], poses[0], atol=1e-6)
+
+
 def test_table_output(files: dict) -> None:
     result = CliRunner().invoke(
         tropha, pose_args(files, "view.png", "--marker", "chessboard:7x6:30")
