@@ -62,6 +62,7 @@ def test_results_round_trip_and_resume_after_a_torn_row(tmp_path: Path) -> None:
             w.append(row(i, p))
     with open(tmp_path / "results.csv", "a") as handle:
         handle.write("3,2,5,5,0.3")  # a row cut off by kill -9
+    assert len(read_results(tmp_path).rows) == 3  # a report of the killed run leaves it out
     with pytest.raises(InputError, match="exists already"):
         ResultsWriter(tmp_path, header, resume=False, now_iso="t1")
     with pytest.raises(InputError, match="--resume: .* samples '3'"):

@@ -69,7 +69,13 @@ def summarise(currents: Sequence[float]) -> dict[str, float]:
 
 
 def parse_results(text: str, source: Path) -> Results:
-    """Parse the text of a results file (pure)."""
+    """Parse the text of a results file (pure); a last row without its newline is left out.
+
+    Such a row was cut short by a kill (rows are written whole, newline included); a resume
+    measures that point again.
+    """
+    if not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
     header: dict[str, str] = {}
     data_lines: list[str] = []
     for line in text.splitlines():
