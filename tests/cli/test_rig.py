@@ -64,7 +64,7 @@ def test_sweep_then_report(tmp_path: Path) -> None:
     assert len(raw) == 3 * 45
     for sample, log_time in raw:  # each raw sample was sent while its point was being sampled
         start, end = window[sample["point_index"]]
-        assert start <= log_time <= end
+        assert start - 1000 <= log_time <= end + 1000  # 1 us: ns times read back as floats
     code, out = run("rig", "report", str(run_dir), "--json")
     assert code == 0, out
     rep = json.loads(out)
