@@ -53,21 +53,22 @@ def invoke_error(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[i
     return int(exit_info.value.code or 0), err
 
 
+def offset_args(
+    files: dict[str, Path], image: str, *extra: str, ref: Path | None = None
+) -> list[str]:
+    """``tropha dock offset`` on an image of the fixture folder, against the trained reference."""
+    return ["dock", "offset", str(files["root"] / image), "--ref", str(ref or files["ref"]), *extra]
+
+
 def test_train_writes_a_reference(files: dict[str, Path]) -> None:
     text = files["ref"].read_text()
     assert 'marker = "chessboard:7x6:30"' in text and "[camera]" in text and "[mount]" in text
 
 
 def test_offset_json_recovers_the_start_pose(files: dict[str, Path]) -> None:
-    args = [
-        "dock",
-        "offset",
-        str(files["root"] / "start.png"),
-        "--ref",
-        str(files["ref"]),
-        "--json",
-    ]
-    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    result = CliRunner().invoke(
+        tropha, offset_args(files, "start.png", "--json"), catch_exceptions=False
+    )
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
     truth = START.inverse()  # the docking pose in the start robot's frame
@@ -89,7 +90,7 @@ def test_offset_json_recovers_the_start_pose(files: dict[str, Path]) -> None:
 
 
 def test_offset_table_and_reverse(files: dict[str, Path]) -> None:
-    args = ["dock", "offset", str(files["root"] / "start.png"), "--ref", str(files["ref"])]
+    args = offset_args(files, "start.png")
     result = CliRunner().invoke(tropha, args, catch_exceptions=False)
     assert result.exit_code == 0 and "rotate" in result.output and "drive" in result.output
     rev = CliRunner().invoke(tropha, [*args, "--allow-reverse", "--json"], catch_exceptions=False)
@@ -103,15 +104,9 @@ def test_offset_table_and_reverse(files: dict[str, Path]) -> None:
 
 
 def test_offset_without_marker_is_found_false(files: dict[str, Path]) -> None:
-    args = [
-        "dock",
-        "offset",
-        str(files["root"] / "blank.png"),
-        "--ref",
-        str(files["ref"]),
-        "--json",
-    ]
-    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    result = CliRunner().invoke(
+        tropha, offset_args(files, "blank.png", "--json"), catch_exceptions=False
+    )
     assert result.exit_code == 0 and json.loads(result.output) == {"found": False}
 
 
@@ -127,16 +122,7 @@ def test_reference_made_with_another_camera(
     other = write_camera(
         files["root"] / "other.yaml", CameraModel.from_fov(640, 480, 700.0, CAMERA.dist_coeffs)
     )
-    args = [
-        "dock",
-        "offset",
-        str(files["root"] / "start.png"),
-        "--ref",
-        str(files["ref"]),
-        "--camera-file",
-        str(other),
-    ]
-    code, err = invoke_error(args, capsys)
+    code, err = invoke_error(offset_args(files, "start.png", "--camera-file", str(other)), capsys)
     assert code == 3
     assert (
         "dock_ref.toml was made with another camera" in err
@@ -144,20 +130,10 @@ def test_reference_made_with_another_camera(
         and "fx 700.0" in err
     )
     write_blank(files["root"] / "hd.png", (1280, 720))
-    code, err = invoke_error(
-        ["dock", "offset", str(files["root"] / "hd.png"), "--ref", str(files["ref"])], capsys
-    )
+    code, err = invoke_error(offset_args(files, "hd.png"), capsys)
     assert code == 3 and "another camera" in err and "1280x720" in err
     # The same camera passes the check.
-    same = [
-        "dock",
-        "offset",
-        str(files["root"] / "start.png"),
-        "--ref",
-        str(files["ref"]),
-        "--camera-file",
-        str(files["camera"]),
-    ]
+    same = offset_args(files, "start.png", "--camera-file", str(files["camera"]))
     assert CliRunner().invoke(tropha, same, catch_exceptions=False).exit_code == 0
 
 
@@ -171,12 +147,10 @@ def test_train_and_offset_take_a_ros_camera_file(files: dict[str, Path]) -> None
     assert json.loads(result.output)["output"] == str(ref)
     offsets = []
     for reference in (files["ref"], ref):
-        args = ["dock", "offset", str(files["root"] / "start.png"), "--ref", str(reference)]
         # The ROS file's camera is the one that trained the OpenCV-file reference, and back.
         other = files["camera"] if reference == ref else ros
-        result = CliRunner().invoke(
-            tropha, [*args, "--camera-file", str(other), "--json"], catch_exceptions=False
-        )
+        args = offset_args(files, "start.png", "--camera-file", str(other), "--json", ref=reference)
+        result = CliRunner().invoke(tropha, args, catch_exceptions=False)
         assert result.exit_code == 0, result.output
         out = json.loads(result.output)
         offsets.append((out["x_mm"], out["y_mm"], out["theta_deg"]))
