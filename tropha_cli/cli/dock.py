@@ -8,9 +8,7 @@ from pathlib import Path
 import click
 
 from tropha_cli.cli.common import echo_json
-from tropha_cli.cli.marker import MARKER_HELP, warn_if_symmetric
-
-CAMERA_FILE_HELP = "Camera intrinsics (OpenCV or ROS YAML, from 'tropha calibrate')."
+from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symmetric
 
 
 @click.group("dock", invoke_without_command=True)
@@ -43,12 +41,7 @@ def dock(ctx: click.Context, replay: Path | None, live: bool) -> None:
 
 @dock.command("train")
 @click.argument("image", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "--camera-file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help=CAMERA_FILE_HELP,
-)
+@camera_file_option()
 @click.option("--marker", "marker_text", required=True, help=MARKER_HELP)
 @click.option(
     "--mount",
@@ -116,10 +109,9 @@ def train(
     required=True,
     help="Dock reference from 'tropha dock train'.",
 )
-@click.option(
-    "--camera-file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Check that this camera is the one that trained the reference.",
+@camera_file_option(
+    required=False,
+    help_text="Check that this camera (OpenCV or ROS YAML) is the one that trained the reference.",
 )
 @click.option(
     "--allow-reverse", is_flag=True, help="The base may drive backwards (fewer degrees of turning)."

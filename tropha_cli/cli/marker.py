@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -17,6 +18,19 @@ MARKER_HELP = (
     "Marker spec: chessboard:COLSxROWS:SQUARE_MM (inner corners), "
     "charuco:SXxSY:SQUARE_MM:MARKER_MM[:DICT] or apriltag:FAMILY:ID:SIZE_MM."
 )
+CAMERA_FILE_HELP = "Camera intrinsics (OpenCV or ROS YAML, from 'tropha calibrate')."
+
+
+def camera_file_option(
+    required: bool = True, help_text: str = CAMERA_FILE_HELP
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """The ``--camera-file`` option of the commands that need a camera (either YAML format)."""
+    return click.option(
+        "--camera-file",
+        type=click.Path(dir_okay=False, path_type=Path),
+        required=required,
+        help=help_text,
+    )
 
 
 @click.group("marker")
@@ -26,12 +40,7 @@ def marker() -> None:
 
 @marker.command("pose")
 @click.argument("image", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "--camera-file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="Camera intrinsics (OpenCV or ROS YAML, from 'tropha calibrate').",
-)
+@camera_file_option()
 @click.option("--marker", "marker_text", required=True, help=MARKER_HELP)
 @click.option(
     "--timeout-ms",
