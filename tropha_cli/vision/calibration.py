@@ -392,9 +392,7 @@ def report_figures(
     corner's residual vector; ``coverage``: all corners of the used views over the image frame
     with the X / Y / size / skew bars. The caller saves them; nothing is written here.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # Figure objects outside pyplot need no backend: nothing global is switched here.
     from matplotlib.figure import Figure
 
     figures: dict[str, object] = {}
