@@ -330,3 +330,19 @@ def test_pose_matches_bouguets_published_extrinsics(real_data, image: int) -> No
     assert nearest_mm.max() < 1.0  # at 0.4-0.85 m
     assert normal_deg < 0.2
     np.testing.assert_allclose(pose.translation_m * 1000, tc_mm, atol=1.0)  # same origin corner
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("image", [1, 12])
+def test_a_part_of_a_larger_board_is_no_marker(real_data, image: int) -> None:
+    # A 12x12 part of Bouguet's 13x12 board would give a pose one square off; the classic
+    # detector finds that part (checked), the marker search must not report it.
+    gray = cv2.imread(
+        str(real_data / "calib" / "bouguet" / f"Image{image}.tif"), cv2.IMREAD_GRAYSCALE
+    )
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    assert cv2.findChessboardCorners(gray, (12, 12), flags=flags)[0]
+    spec = parse_marker_spec("chessboard:12x12:30")
+    assert not estimate_marker_pose(gray, spec, BOUGUET_CAMERA, timeout_ms=5000.0).found
+    whole = parse_marker_spec("chessboard:13x12:30")
+    assert estimate_marker_pose(gray, whole, BOUGUET_CAMERA, timeout_ms=5000.0).found
