@@ -12,7 +12,6 @@ Baseline, measured in the same run on the same frames: OpenCV's textbook pipelin
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import time
@@ -24,6 +23,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _common import write_results  # noqa: E402
 
 from tropha_cli.sim.dock_scene import (  # noqa: E402
     CAMERA,
@@ -145,8 +146,6 @@ def main() -> int:
         f"7x6:20: median {median_ms:.2f} ms with a marker (target < {TARGET_MEDIAN_MS:g}), "
         f"worst {no_marker_max_ms:.2f} ms without (target < {TARGET_NO_MARKER_MAX_MS:g})"
     )
-    out = ROOT / "bench-out" / "marker.json"
-    out.parent.mkdir(exist_ok=True)
     result = {
         "area": "marker",
         "image_size": [640, 480],
@@ -159,7 +158,7 @@ def main() -> int:
         and no_marker_max_ms < TARGET_NO_MARKER_MAX_MS,
         "cases": rows,
     }
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out = write_results("marker", result)
     print(f"wrote {out.relative_to(ROOT)}")
     return 0
 

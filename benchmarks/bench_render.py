@@ -8,7 +8,6 @@ distortion, blur or noise, so the ratios show what each stage costs.
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import time
@@ -20,6 +19,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _common import write_results  # noqa: E402
 
 from tropha_cli.sim.render import Marker, RobotModel, Scene, camera_pose_for_view, render  # noqa: E402
 from tropha_cli.vision.camera import CameraModel  # noqa: E402
@@ -94,8 +95,6 @@ def main() -> int:
     print(
         f"target case: {target:.1f} frames/s vs target {TARGET_FPS:.0f} ({target / TARGET_FPS:.1f}x)"
     )
-    out = ROOT / "bench-out" / "render.json"
-    out.parent.mkdir(exist_ok=True)
     result = {
         "area": "render",
         "image_size": [640, 480],
@@ -107,7 +106,7 @@ def main() -> int:
         "meets_target": target >= TARGET_FPS,
         "cases": rows,
     }
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out = write_results("render", result)
     print(f"wrote {out.relative_to(ROOT)}")
     return 0
 
