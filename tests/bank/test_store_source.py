@@ -73,6 +73,25 @@ def test_truncated_foreign_and_newer_files_are_clear_errors(tmp_path: Path) -> N
         load_bank(tmp_path / "missing.bank")
 
 
+def test_a_failed_write_keeps_the_old_bank_and_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "b.bank"
+    save_bank(_bank(), path)
+    good = path.read_bytes()
+
+    def savez_then_fail(handle, **arrays) -> None:
+        handle.write(b"PK half an archive")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", savez_then_fail)
+    with pytest.raises(DataError, match="cannot write bank file .*b.bank: No space left") as err:
+        save_bank(_bank(), path)
+    assert "-o" in (err.value.hint or "")
+    assert path.read_bytes() == good
+    assert [p.name for p in tmp_path.iterdir()] == ["b.bank"], "no temporary file left behind"
+
+
 def test_pattern_fields_and_matching(tmp_path: Path) -> None:
     rx = pattern_regex("obj{robot}__{angle}.png")
     m = rx.match("obj12__135.png")

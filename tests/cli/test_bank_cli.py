@@ -76,7 +76,9 @@ def test_track_resolves_the_twins_within_three_steps(
     assert "Accepted at step" in table
 
 
-def test_eval_json_and_csv(demo_bank_file: Path, tmp_path: Path) -> None:
+def test_eval_json_and_csv(
+    demo_bank_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
     queries = tmp_path / "q"
     for robot in demo_robots():
         (queries / robot.name).mkdir(parents=True)
@@ -84,6 +86,9 @@ def test_eval_json_and_csv(demo_bank_file: Path, tmp_path: Path) -> None:
             write_sequence(tmp_path / "tmp", robot, angle, 0, 1)
             (src,) = (tmp_path / "tmp").glob("*.png")
             shutil.move(src, queries / robot.name / f"{angle}.png")
+    (queries / "R1" / "15.png").write_bytes(b"\x89PNG broken")  # skipped with a warning
+    (queries / "R9").mkdir()  # a robot the bank does not know: not a query
+    shutil.copy(queries / "R1" / "0.png", queries / "R9" / "0.png")
     csv_path = tmp_path / "rows.csv"
     out = json.loads(
         run("bank", "eval", str(demo_bank_file), str(queries), "--json", "--csv", str(csv_path))
@@ -95,6 +100,7 @@ def test_eval_json_and_csv(demo_bank_file: Path, tmp_path: Path) -> None:
     assert out["timing"]["query_ms_median"] > 0
     rows = csv_path.read_text().splitlines()
     assert len(rows) == 33 and rows[0].startswith("source,robot_true,angle_deg")
+    assert any("skipping" in r.getMessage() and "15.png" in r.getMessage() for r in caplog.records)
 
 
 def test_bad_inputs_are_named(
@@ -125,6 +131,68 @@ def test_bad_inputs_are_named(
     code, err = fail(capsys, "bank", "query", bank, str(tmp_path / "bad.png"))
     assert code == 3 and "bad.png is not a readable image" in err
     assert not (tmp_path / "x.bank").exists(), "nothing half-written"
+    code, err = fail(capsys, "bank", "query", bank, str(tmp_path / "missing.png"))
+    assert code == 3 and "missing.png does not exist" in err and "WARN" not in err
+    code, err = fail(capsys, "bank", "info", str(demo_bank_src))
+    assert code == 3 and "is a folder, not a bank file" in err
+    code, err = fail(capsys, "bank", "info", image)
+    assert code == 3 and "0.png is not a readable tropha bank" in err and "pickle" not in err
+
+
+def test_bad_option_values_are_named(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, demo_bank_file: Path, demo_bank_src: Path
+) -> None:
+    bank, image = str(demo_bank_file), str(demo_bank_src / "R1" / "0.png")
+    for option, value, message in [
+        ("--threshold", "nan", "--threshold nan is not a number"),
+        ("--step-deg", "inf", "not a whole number of bank viewpoints"),
+        ("--motion-error-deg", "nan", "not a non-negative number"),
+        ("--motion-error-deg", "-1", "not a non-negative number"),
+    ]:
+        code, err = fail(capsys, "bank", "track", bank, image, option, value)
+        assert code == 2 and message in err and "Hint:" in err, (option, value, err)
+    src = str(demo_bank_src)
+    code, err = fail(
+        capsys, "bank", "build", src, "--angles", "0:360:1e-9", "-o", str(tmp_path / "x.bank")
+    )
+    assert code == 2 and "at most 100000" in err
+    code, err = fail(
+        capsys, "bank", "build", src, "--angles", "0:inf:45", "-o", str(tmp_path / "x.bank")
+    )
+    assert code == 2 and "is not a range" in err
+    code, err = fail(capsys, "bank", "build", src, "-o", str(tmp_path))
+    assert code == 2 and "is a folder" in err
+    (tmp_path / "rows").mkdir()
+    code, err = fail(
+        capsys, "bank", "eval", bank, src, "--max-steps", "1", "--csv", str(tmp_path / "rows")
+    )
+    assert code == 3 and "cannot write --csv" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rows"], "no temporary file left behind"
+
+
+def test_track_skips_an_unreadable_image_and_bridges_its_move(
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
+    tmp_path: Path,
+    demo_bank_file: Path,
+    sequence: list[Path],
+) -> None:
+    broken = tmp_path / "broken.png"
+    broken.write_bytes(b"\x89PNG broken")
+    images = [broken, *sequence[1:]]
+    out = json.loads(run("bank", "track", str(demo_bank_file), *map(str, images), "--json"))
+    assert [s["step"] for s in out["steps"]] == [2, 3]
+    assert out["steps"][0]["image"] == str(sequence[1])
+    table = run("bank", "track", str(demo_bank_file), *map(str, images))
+    step = out["accepted_at_step"]
+    assert step is not None
+    view = next(s["view_deg"] for s in out["steps"] if s["step"] == step)
+    assert f"Accepted at step {step}: R1 seen from {view:g} deg." in table
+    code, err = fail(capsys, "bank", "track", str(demo_bank_file), str(broken))
+    assert code == 3 and "none of the images" in err
+    assert any(
+        "skipping" in r.getMessage() and "broken.png" in r.getMessage() for r in caplog.records
+    )
 
 
 def test_build_skips_corrupt_images_and_rejects_featureless_ones(

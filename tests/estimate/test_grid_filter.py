@@ -55,6 +55,10 @@ def test_degree_of_belief_and_threshold() -> None:
     assert degree_of_belief(np.array([0.0, 1.0])) == float("inf")
     with pytest.raises(ValueError, match=">= 1"):
         GridFilter(2, 8, threshold=0.9)
+    with pytest.raises(ValueError, match=">= 1"):
+        GridFilter(2, 8, threshold=float("nan"))
+    with pytest.raises(ValueError, match="non-negative"):
+        motion_kernel(float("nan"), 45.0)
     with pytest.raises(ValueError, match="not all zero"):
         GridFilter(2, 8).update(np.zeros((2, 8)))
 
@@ -97,3 +101,5 @@ def test_step_in_views() -> None:
     assert step_in_views(-45.0, 45.0) == -1
     with pytest.raises(ValueError, match="whole number"):
         step_in_views(30.0, 45.0)
+    with pytest.raises(ValueError, match="whole number"):
+        step_in_views(float("inf"), 45.0)

@@ -60,6 +60,7 @@ def build_bank(
             log.warning("skipping %s: not a readable image", view.source)
             continue
         feats = extractor.extract(view.image)
+        log.debug("%s: %d features", view.source, len(feats))
         if len(feats) < min_features:
             raise DataError(
                 f"{view.source} has only {len(feats)} features (at least {min_features} are needed)",

@@ -139,6 +139,8 @@ def read_image(path: Path):
     """The image at ``path`` as a numpy array (any depth), or None when it is unreadable."""
     import cv2  # imported here: finding files must not need OpenCV
 
+    if not Path(path).is_file():
+        return None  # without asking OpenCV, which prints a warning of its own
     try:
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     except cv2.error:

@@ -8,6 +8,7 @@ and per entry its robot, view, source and feature count); ``points`` (sum N, 2) 
 from __future__ import annotations
 
 import json
+import logging
 import zipfile
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from tropha_cli.atomic import atomic_write
 from tropha_cli.bank.features import DetectorConfig, Features
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
 from tropha_cli.errors import DataError
+
+log = logging.getLogger(__name__)
 
 FORMAT = "tropha-bank"
 VERSION = 1
@@ -44,13 +47,20 @@ def save_bank(bank: Bank, path: Path) -> None:
     dtype = np.uint8 if bank.detector.binary else np.float32
     points = [e.features.points_px for e in bank.entries] or [np.zeros((0, 2), np.float32)]
     descs = [e.features.descriptors for e in bank.entries] or [np.zeros((0, width), dtype)]
-    with atomic_write(Path(path)) as handle:
-        np.savez(
-            handle,
-            meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
-            points=np.concatenate(points).astype(np.float32),
-            descriptors=np.concatenate(descs).astype(dtype),
-        )
+    try:
+        with atomic_write(Path(path)) as handle:
+            np.savez(
+                handle,
+                meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
+                points=np.concatenate(points).astype(np.float32),
+                descriptors=np.concatenate(descs).astype(dtype),
+            )
+    except OSError as err:
+        raise DataError(
+            f"cannot write bank file {path}: {err.strerror or err}",
+            hint="give -o a file path in a writable folder",
+        ) from err
+    log.info("wrote %s: %d images", path, len(bank.entries))
 
 
 def load_bank(path: Path) -> Bank:
@@ -58,8 +68,20 @@ def load_bank(path: Path) -> Bank:
     path = Path(path)
     hint = f"rebuild it with 'tropha bank build SRC -o {path}'"
     if not path.is_file():
+        if path.is_dir():
+            raise DataError(
+                f"{path} is a folder, not a bank file",
+                hint="give the file written by 'tropha bank build SRC -o FILE'",
+            )
         raise DataError(
             f"bank file {path} does not exist", hint="build one with 'tropha bank build'"
+        )
+    # np.load of a file that is no zip archive tries pickle and suggests allow_pickle=True:
+    # not advice to pass on for a file that is no bank at all.
+    if not zipfile.is_zipfile(path):
+        raise DataError(
+            f"{path} is not a readable tropha bank (not an .npz archive: truncated, or another kind of file)",
+            hint=hint,
         )
     try:
         with np.load(path, allow_pickle=False) as archive:
@@ -73,7 +95,8 @@ def load_bank(path: Path) -> Bank:
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as err:
         raise DataError(f"{path} is not a readable tropha bank ({err})", hint=hint) from err
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise DataError(f"{path} is not a tropha bank (format {meta.get('format')!r})", hint=hint)
+        found = meta.get("format") if isinstance(meta, dict) else None
+        raise DataError(f"{path} is not a tropha bank (format {found!r})", hint=hint)
     if meta.get("version") != VERSION:
         raise DataError(
             f"{path} is a bank of format version {meta.get('version')}; this tropha reads version {VERSION}",
@@ -93,7 +116,7 @@ def load_bank(path: Path) -> Bank:
             RobotInfo(r["name"], r.get("label", ""), r.get("coil_view_deg"), r.get("extra", {}))
             for r in meta["robots"]
         ]
-        return Bank(
+        bank = Bank(
             detector=DetectorConfig.from_dict(meta["detector"]),
             robots=robots,
             angles_deg=[float(a) for a in meta["angles_deg"]],
@@ -103,3 +126,13 @@ def load_bank(path: Path) -> Bank:
         )
     except (KeyError, TypeError, ValueError) as err:
         raise DataError(f"{path} is a damaged tropha bank ({err})", hint=hint) from err
+    log.info(
+        "loaded %s: %d robots x %d viewpoints, %d images, %d %s features",
+        path,
+        bank.n_robots,
+        bank.n_views,
+        len(bank.entries),
+        len(points),
+        bank.detector.name,
+    )
+    return bank

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 import csv
+import logging
+import math
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from tropha_cli.cli.common import echo_json, parse_angles, progress_bar
 from tropha_cli.errors import DataError, InputError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+log = logging.getLogger(__name__)
 
 # Options shared by several subcommands, defined once.
 threshold_option = click.option(
@@ -39,9 +46,11 @@ pattern_option = click.option(
 
 
 def _check_threshold(value: float) -> float:
-    if value < 1.0:
+    if not value >= 1.0:  # also refuses nan
         raise InputError(
-            f"--threshold {value:g} is below 1",
+            f"--threshold {value:g} is below 1"
+            if value < 1.0
+            else f"--threshold {value} is not a number",
             hint="the degree of belief is a ratio largest/second-largest >= 1; the paper uses 1.8",
         )
     return value
@@ -53,11 +62,20 @@ def _load(bank_path: Path):
     return load_bank(bank_path)
 
 
-def _read_query(path: Path):
+def _read_query(path: Path, *, skip_unreadable: bool = False):
+    """The camera image at ``path``; a missing file is an error, an unreadable one too unless skipped."""
     from tropha_cli.bank.source import read_image
 
+    if not path.is_file():
+        raise DataError(
+            f"image {path} does not exist" if not path.exists() else f"image {path} is not a file",
+            hint="check the image path",
+        )
     image = read_image(path)
     if image is None:
+        if skip_unreadable:
+            log.warning("skipping %s: not a readable image", path)
+            return None
         raise DataError(f"{path} is not a readable image", hint="give a PNG, JPEG or TIFF file")
     return image
 
@@ -65,9 +83,10 @@ def _read_query(path: Path):
 def _kernel(motion_error_deg: float, spacing_deg: float):
     from tropha_cli.estimate.grid_filter import motion_kernel
 
-    if motion_error_deg < 0:
+    if not (math.isfinite(motion_error_deg) and motion_error_deg >= 0):
         raise InputError(
-            f"--motion-error-deg {motion_error_deg:g} is negative", hint="give 0 for exact moves"
+            f"--motion-error-deg {motion_error_deg:g} is not a non-negative number of degrees",
+            hint="give the standard deviation of a move, e.g. 10, or 0 for exact moves",
         )
     return motion_kernel(motion_error_deg, spacing_deg)
 
@@ -102,7 +121,8 @@ def bank() -> None:
 @click.option(
     "--angles",
     default=None,
-    help="Viewpoints to keep, start:stop:step degrees [default: all found].",
+    help="Viewpoints to keep: start:stop:step degrees (ends included) or a list 0,90,180 "
+    "[default: all found].",
 )
 @click.option(
     "--detector",
@@ -151,6 +171,10 @@ def build(
     from tropha_cli.bank.source import find_images, load_robots_file, read_image
     from tropha_cli.bank.store import save_bank
 
+    if output.is_dir():
+        raise InputError(
+            f"-o {output} is a folder", hint="give the bank file to write, e.g. -o robots.bank"
+        )
     wanted = parse_angles(angles, "--angles") if angles else None
     images = find_images(src, pattern, wanted)
     view_angles = sorted(wanted if wanted else {im.angle_deg for im in images})
@@ -186,7 +210,12 @@ def build(
 @click.argument("bank_file", metavar="BANK", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def info(bank_file: Path, as_json: bool) -> None:
-    """Show the robots x viewpoints of a bank with their feature counts."""
+    """Show the robots x viewpoints of a bank with their feature counts.
+
+    \b
+    Example:
+      tropha bank info robots.bank
+    """
     from tropha_cli.bank.store import VERSION
 
     b = _load(bank_file)
@@ -257,9 +286,12 @@ def query(
 ) -> None:
     """Score one camera IMAGE against every bank state.
 
+    \b
     The score is the number of RANSAC homography inliers (5 px) among FLANN matches that pass
     the ratio test; the likelihood is inliers + 1, the probability its normalisation, and the
-    degree of belief the ratio of the two most probable states.
+    degree of belief the ratio of the two most probable states. Any image size or bit depth.
+    Example:
+      tropha bank query robots.bank camera.png --top 3
     """
     from tropha_cli.bank.features import FeatureExtractor
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
@@ -271,6 +303,13 @@ def query(
     feats = FeatureExtractor(b.detector).extract(pixels)
     matcher = BankMatcher(b)
     scores = matcher.score_exhaustive(feats) if exhaustive else matcher.score(feats)
+    log.info(
+        "%s: %d features, %d of %d bank states verified geometrically",
+        image,
+        scores.n_features,
+        int(scores.verified.sum()),
+        scores.verified.size,
+    )
     lik = likelihood_from_similarity(scores.similarity)
     grid = GridFilter(b.n_robots, b.n_views, threshold=threshold)
     est = grid.update(lik)
@@ -322,8 +361,12 @@ def track(
 ) -> None:
     """Fuse IMAGES taken one viewpoint step apart with the grid Bayesian filter.
 
+    \b
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
-    whether it is accepted. All images are used; the first accepted step is reported.
+    whether it is accepted. All images are used; the first accepted step is reported. An
+    unreadable image is skipped with a warning: the filter carries its belief over that move.
+    Example (three images, each 45 degrees further counter-clockwise around the receiver):
+      tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
     from tropha_cli.bank.features import FeatureExtractor
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
@@ -335,10 +378,17 @@ def track(
     kernel = _kernel(motion_error_deg, b.view_spacing_deg)
     extractor = FeatureExtractor(b.detector)
     matcher = BankMatcher(b)
-    liks = [
-        likelihood_from_similarity(matcher.score(extractor.extract(_read_query(p))).similarity)
-        for p in images
-    ]
+    liks: list[np.ndarray | None] = []
+    for path in images:
+        pixels = _read_query(path, skip_unreadable=True)
+        if pixels is None:
+            liks.append(None)  # the filter predicts the move and carries its belief on
+            continue
+        scores = matcher.score(extractor.extract(pixels))
+        log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
+        liks.append(likelihood_from_similarity(scores.similarity))
+    if all(lik is None for lik in liks):
+        raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
     trace = run_track(liks, steps, threshold=threshold, kernel=kernel, stop_when_accepted=False)
     accepted_at = next((s.step for s in trace if s.accepted), None)
     rows = [
@@ -373,7 +423,7 @@ def track(
     if accepted_at is None:
         click.echo(f"No estimate reached a degree of belief of {threshold:g}: take more views.")
     else:
-        final = rows[accepted_at - 1]
+        final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(
             f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg."
         )
@@ -448,15 +498,19 @@ def eval_(
     _step_views(step_deg, b.view_spacing_deg)
     images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
     queries = []
+    foreign = 0
     for im in images:
         robot = b.robot_index(im.robot)
         if robot is None:
+            foreign += 1
             continue
         pixels = read_image(im.path)
         if pixels is None:
-            click.echo(f"Warning: skipping {im.path}: not a readable image", err=True)
+            log.warning("skipping %s: not a readable image", im.path)
             continue
         queries.append(LabelledImage(robot, im.angle_deg, pixels, str(im.path)))
+    if foreign:
+        log.info("ignored %d images of robots that are not in the bank", foreign)
     if not queries:
         raise DataError(
             f"no image under {query_src} shows a robot of the bank {bank_file}",
@@ -480,10 +534,16 @@ def eval_(
     summary = summarise(outcomes, len(b.entries))
     if csv_path:
         rows = outcome_rows(outcomes)
-        with atomic_write(csv_path, "w") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        try:
+            with atomic_write(csv_path, "w") as handle:
+                writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+                writer.writeheader()
+                writer.writerows(rows)
+        except OSError as err:
+            raise DataError(
+                f"cannot write --csv {csv_path}: {err.strerror or err}",
+                hint="give --csv a file path in a writable folder",
+            ) from err
     if as_json:
         echo_json(summary)
         return

@@ -13,6 +13,10 @@ import click
 from tropha_cli.atomic import atomic_write  # noqa: F401  (re-exported for command modules)
 from tropha_cli.errors import InputError
 
+# More values than this is a typo in the step (0:360:0.0001), not a plan: refuse it before the
+# list fills the memory.
+MAX_RANGE_VALUES = 100_000
+
 
 def echo_json(obj: Any) -> None:
     """Print one JSON object on stdout (numpy scalars and arrays included)."""
@@ -36,14 +40,22 @@ def parse_range(text: str, option: str) -> list[float]:
     try:
         if ":" in text:
             parts = [float(p) for p in text.split(":")]
-            if len(parts) != 3:
+            if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
                 raise ValueError
             start, stop, step = parts
             if step == 0 or (stop - start) / step < 0:
                 raise ValueError
             count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            if count > MAX_RANGE_VALUES:
+                raise InputError(
+                    f"{option} {text!r} has {count} values (at most {MAX_RANGE_VALUES})",
+                    hint="use a larger step",
+                )
             return [round(start + i * step, 9) for i in range(count)]
-        return [float(p) for p in text.split(",") if p.strip()]
+        values = [float(p) for p in text.split(",") if p.strip()]
+        if not values or not all(math.isfinite(v) for v in values):
+            raise ValueError
+        return values
     except ValueError:
         raise InputError(
             f"{option} {text!r} is not a range",

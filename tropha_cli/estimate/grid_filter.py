@@ -28,8 +28,8 @@ def motion_kernel(error_deg: float, spacing_deg: float, radius: int = 2) -> np.n
 
     error_deg = 0 gives the Kronecker delta (exact motion).
     """
-    if error_deg < 0:
-        raise ValueError("the motion error must not be negative")
+    if not (np.isfinite(error_deg) and error_deg >= 0):
+        raise ValueError(f"the motion error must be a non-negative number (got {error_deg!r})")
     if error_deg == 0:
         return np.array([1.0])
     offsets = np.arange(-radius, radius + 1, dtype=np.float64)
@@ -69,7 +69,7 @@ class GridFilter:
         threshold: float = DOB_THRESHOLD,
         kernel: np.ndarray | None = None,
     ) -> None:
-        if threshold < 1.0:
+        if not threshold >= 1.0:  # also refuses nan
             raise ValueError(f"the degree-of-belief threshold must be >= 1 (got {threshold:g})")
         self.shape = (n_robots, n_views)
         self.threshold = threshold

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ class TrackStep:
 def step_in_views(step_deg: float, spacing_deg: float) -> int:
     """The move between images in bank viewpoints; ValueError unless a whole number of them."""
     steps = step_deg / spacing_deg
-    if abs(steps - round(steps)) > 1e-6:
+    if not math.isfinite(steps) or abs(steps - round(steps)) > 1e-6:
         raise ValueError(
             f"a step of {step_deg:g} degrees is not a whole number of bank viewpoints ({spacing_deg:g} apart)"
         )
