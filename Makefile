@@ -8,6 +8,7 @@ TEST_STAMP := $(VENV)/.installed-test
 .PHONY: demo test lint typecheck bench clean
 
 $(STAMP): setup.cfg pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "tropha needs Python 3.10 or newer, $(PYTHON) is " + sys.version.split()[0] + ": run make PYTHON=python3.11 (or another 3.10+)")'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e .

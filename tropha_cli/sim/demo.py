@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> None:
     print(
         "\nThe true robot is R1, first seen from its right side (0 deg), where R2 looks the same."
     )
-    print(f"$ tropha bank track {bank_file} {' '.join(p.name for p in sequence)}")
+    print(f"$ tropha bank track {bank_file} {' '.join(map(str, sequence))}")
     _run(tropha, ["bank", "track", str(bank_file), *map(str, sequence)])
 
 
