@@ -18,7 +18,6 @@ else:  # pragma: no cover
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PATTERN = "{robot}/{angle}.png"
 ROBOTS_FILE = "robots.toml"
 _FIELD = re.compile(r"\{(robot|angle)\}")
 

@@ -524,13 +524,7 @@ def eval_(
         exhaustive=exhaustive,
     )
     with progress_bar(len(queries), "Scoring queries") as bar:
-        done = [0]
-
-        def advance(n: int) -> None:
-            bar.update(n - done[0])
-            done[0] = n
-
-        outcomes = evaluate(b, queries, config, progress=advance)
+        outcomes = evaluate(b, queries, config, progress=lambda _done: bar.update(1))
     summary = summarise(outcomes, len(b.entries))
     if csv_path:
         rows = outcome_rows(outcomes)
@@ -566,8 +560,8 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
         f"query time  : median {tm['query_ms_median']:.1f} ms, p95 {tm['query_ms_p95']:.1f} ms"
     )
     wrong_type = Counter((o.robot_true, o.single_robot) for o in outcomes if not o.type_correct)
-    wrong_view = Counter(
-        (o.robot_true, ((o.single_view_deg - o.view_true_deg + 180) % 360) - 180)
+    view_offsets = Counter(
+        ((o.single_view_deg - o.view_true_deg + 180) % 360) - 180
         for o in outcomes
         if o.type_correct and not o.view_correct
     )
@@ -576,9 +570,8 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
             "most confused types (true -> estimated): "
             + ", ".join(f"{t}->{e} x{n}" for (t, e), n in wrong_type.most_common(5))
         )
-    if wrong_view:
-        offsets = Counter(off for (_r, off), n in wrong_view.items() for _ in range(n))
+    if view_offsets:
         click.echo(
             "viewpoint errors of right types (offset deg x count): "
-            + ", ".join(f"{off:+g} x{n}" for off, n in sorted(offsets.items()))
+            + ", ".join(f"{off:+g} x{n}" for off, n in sorted(view_offsets.items()))
         )

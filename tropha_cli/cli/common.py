@@ -1,4 +1,4 @@
-"""Small helpers shared by the command modules: JSON output, range parsing, atomic writes."""
+"""Small helpers shared by the command modules: JSON output, range parsing, progress bars."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from typing import Any
 
 import click
 
-from tropha_cli.atomic import atomic_write  # noqa: F401  (re-exported for command modules)
 from tropha_cli.errors import InputError
 
 # More values than this is a typo in the step (0:360:0.0001), not a plan: refuse it before the

@@ -77,10 +77,6 @@ class GridFilter:
         self.posterior: np.ndarray | None = None
         self.steps = 0
 
-    def reset(self) -> None:
-        self.posterior = None
-        self.steps = 0
-
     def predict(self, step_views: int) -> np.ndarray:
         """Prior after moving ``step_views`` viewpoints around the receiver (counter-clockwise > 0)."""
         if self.posterior is None:
