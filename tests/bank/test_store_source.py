@@ -133,8 +133,12 @@ def test_robots_file(tmp_path: Path) -> None:
     (tmp_path / "robots.toml").write_text("[robot.A\n")
     with pytest.raises(DataError, match="robots.toml is not valid TOML"):
         load_robots_file(tmp_path, ["A"])
-    (tmp_path / "robots.toml").write_text('[robot.A]\ncoil_view_deg = "front"\n')
-    with pytest.raises(DataError, match="coil_view_deg must be a number"):
+    for value in ['"front"', "true"]:
+        (tmp_path / "robots.toml").write_text(f"[robot.A]\ncoil_view_deg = {value}\n")
+        with pytest.raises(DataError, match="coil_view_deg must be a number"):
+            load_robots_file(tmp_path, ["A"])
+    (tmp_path / "robots.toml").write_text("[robot]\nA = 5\n")
+    with pytest.raises(DataError, match="robot.A must be a table"):
         load_robots_file(tmp_path, ["A"])
 
 

@@ -117,17 +117,27 @@ def load_robots_file(src: Path, robot_names: list[str]) -> list[RobotInfo]:
             ) from err
         tables = data.get("robot", {})
         if not isinstance(tables, dict):
-            raise DataError(f"{path}: 'robot' must be a table of [robot.NAME] tables")
+            raise DataError(
+                f"{path}: 'robot' must be a table of [robot.NAME] tables",
+                hint="see bank/robots.example.toml for the format",
+            )
         unknown = sorted(set(tables) - set(robot_names))
         if unknown:
             log.warning("%s describes robots with no image: %s", path, ", ".join(unknown))
     robots = []
     for name in robot_names:
-        table = dict(tables.get(name, {}))
-        coil = table.pop("coil_view_deg", None)
-        if coil is not None and not isinstance(coil, (int, float)):
+        table = tables.get(name, {})
+        if not isinstance(table, dict):
             raise DataError(
-                f"{path}: robot.{name}.coil_view_deg must be a number of degrees, got {coil!r}"
+                f"{path}: robot.{name} must be a table, got {table!r}",
+                hint=f"write it as [robot.{name}] followed by its keys",
+            )
+        table = dict(table)
+        coil = table.pop("coil_view_deg", None)
+        if coil is not None and (isinstance(coil, bool) or not isinstance(coil, (int, float))):
+            raise DataError(
+                f"{path}: robot.{name}.coil_view_deg must be a number of degrees, got {coil!r}",
+                hint="the viewpoint angle from which the coil side is seen, e.g. coil_view_deg = 90",
             )
         label = str(table.pop("label", ""))
         robots.append(RobotInfo(name, label, None if coil is None else float(coil) % 360.0, table))
