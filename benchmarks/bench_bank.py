@@ -62,7 +62,8 @@ def synthetic_views(n_robots: int, size_px: int = 128) -> tuple[list[RobotInfo],
 
 
 def run_eval(bank: Bank, queries: list[LabelledImage], **kw) -> dict:
-    return summarise(evaluate(bank, queries, EvalConfig(**kw)), len(bank.entries))
+    outcomes = evaluate(bank, queries, EvalConfig(**kw), clock=time.perf_counter)
+    return summarise(outcomes, len(bank.entries))
 
 
 def main() -> None:

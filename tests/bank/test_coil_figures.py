@@ -9,6 +9,7 @@ per-image baseline are measured by benchmarks/bench_bank.py, not asserted here.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -83,9 +84,13 @@ def test_shortlist_loses_no_accuracy_against_verifying_every_image(
         for im in images
         if bank.robot_index(im.robot) is not None
     ]
-    fast = summarise(evaluate(bank, queries, EvalConfig(max_steps=1)), len(bank.entries))
+    clock = time.perf_counter
+    fast = summarise(
+        evaluate(bank, queries, EvalConfig(max_steps=1), clock=clock), len(bank.entries)
+    )
     full = summarise(
-        evaluate(bank, queries, EvalConfig(max_steps=1, exhaustive=True)), len(bank.entries)
+        evaluate(bank, queries, EvalConfig(max_steps=1, exhaustive=True), clock=clock),
+        len(bank.entries),
     )
     assert fast["single_view"]["view_accuracy"] >= full["single_view"]["view_accuracy"]
     assert fast["single_view"]["type_accuracy"] >= full["single_view"]["type_accuracy"]

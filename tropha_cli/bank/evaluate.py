@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
@@ -64,11 +63,14 @@ def evaluate(
     queries: Sequence[LabelledImage],
     config: EvalConfig,
     *,
+    clock: Callable[[], float],
     matcher: BankMatcher | None = None,
-    clock: Callable[[], float] = time.perf_counter,
     progress: Callable[[int], None] | None = None,
 ) -> list[QueryOutcome]:
     """Score every query (timed, feature extraction included), then track from each one.
+
+    ``clock`` returns seconds (``time.perf_counter``); the caller passes it, so that this module
+    reads no clock of its own and a test can give a fake one.
 
     Tracking from an image at angle a feeds the images at a + k * step_deg (k = 0, 1, ...) until
     the degree of belief reaches the threshold or max_steps moves were made; a missing image is a

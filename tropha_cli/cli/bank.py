@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -524,7 +525,9 @@ def eval_(
         exhaustive=exhaustive,
     )
     with progress_bar(len(queries), "Scoring queries") as bar:
-        outcomes = evaluate(b, queries, config, progress=lambda _done: bar.update(1))
+        outcomes = evaluate(
+            b, queries, config, clock=time.perf_counter, progress=lambda _done: bar.update(1)
+        )
     summary = summarise(outcomes, len(b.entries))
     if csv_path:
         rows = outcome_rows(outcomes)
