@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -241,3 +243,19 @@ def test_orb_bank_uses_binary_matching(tmp_path: Path, demo_bank_src: Path) -> N
             run("bank", "query", str(bank), str(demo_bank_src / "R4" / "135.png"), "--json", *flag)
         )
         assert (out["top"][0]["robot"], out["top"][0]["view_deg"]) == ("R4", 135)
+
+
+def test_verbose_logs_and_debug_shows_the_traceback(demo_bank_file: Path, tmp_path: Path) -> None:
+    def tropha_cli(*args: str) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-m", "tropha_cli", *args]
+        return subprocess.run(command, capture_output=True, text=True, check=False)
+
+    quiet = tropha_cli("bank", "info", str(demo_bank_file))
+    assert quiet.returncode == 0 and "INFO" not in quiet.stderr
+    verbose = tropha_cli("-v", "bank", "info", str(demo_bank_file))
+    assert "INFO tropha_cli.bank.store: loaded" in verbose.stderr and "32 images" in verbose.stderr
+    missing = str(tmp_path / "missing.bank")
+    plain = tropha_cli("bank", "info", missing)
+    assert plain.returncode == 3 and "Traceback" not in plain.stderr and "Error:" in plain.stderr
+    debug = tropha_cli("--debug", "bank", "info", missing)
+    assert debug.returncode != 0 and "Traceback" in debug.stderr and "DataError" in debug.stderr

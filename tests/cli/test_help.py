@@ -11,25 +11,31 @@ from click.testing import CliRunner
 from tropha_cli.cli import tropha
 
 
-def _all_commands(group: click.Group, ctx: click.Context, prefix: list[str]) -> list[list[str]]:
-    paths = []
+def _all_commands(
+    group: click.Group, ctx: click.Context, prefix: list[str]
+) -> list[tuple[list[str], click.Command]]:
+    found = []
     for name in group.list_commands(ctx):
         command = group.get_command(ctx, name)
         assert command is not None, name
-        paths.append([*prefix, name])
+        found.append(([*prefix, name], command))
         if isinstance(command, click.Group):
-            paths += _all_commands(command, ctx, [*prefix, name])
-    return paths
+            found += _all_commands(command, ctx, [*prefix, name])
+    return found
 
 
 def test_help_for_every_command() -> None:
     ctx = click.Context(tropha)
     commands = _all_commands(tropha, ctx, [])
-    assert ["bank", "build"] in commands
-    for path in commands:
+    assert ["bank", "build"] in [path for path, _ in commands]
+    for path, command in commands:
         result = CliRunner().invoke(tropha, [*path, "--help"], catch_exceptions=False)
         assert result.exit_code == 0, (path, result.output)
         assert "Usage:" in result.output
+        # A help page teaches: what the command does, and what each option means.
+        assert (command.help or "").strip(), f"{' '.join(path)} has no help text"
+        bare = [p.name for p in command.params if isinstance(p, click.Option) and not p.help]
+        assert not bare, f"{' '.join(path)}: options without help: {bare}"
 
 
 def test_top_level_help_and_version_do_not_import_opencv() -> None:
@@ -53,7 +59,7 @@ def test_exit_code_of_ctx_exit_is_kept() -> None:
     """main() must not turn a command's ctx.exit(n) into success."""
     import pytest
 
-    from tropha_cli.cli import SUBCOMMANDS, main
+    from tropha_cli.cli import main
 
     @tropha.command(name="_exit3")
     @click.pass_context
@@ -66,4 +72,3 @@ def test_exit_code_of_ctx_exit_is_kept() -> None:
         assert done.value.code == 3
     finally:
         tropha.commands.pop("_exit3", None)
-        assert "_exit3" not in SUBCOMMANDS
