@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from tropha_cli.bank.features import DetectorConfig, FeatureExtractor, to_gray8
+from tropha_cli.bank.features import DetectorConfig, FeatureExtractor, Features, to_gray8
+from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
 from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
 from tropha_cli.bank.store import load_bank
 from tropha_cli.sim.demo import DEMO_CAMERA, demo_robots
@@ -98,3 +99,34 @@ def test_featureless_query_scores_nothing(demo_bank_file: Path) -> None:
         FeatureExtractor(bank.detector).extract(np.full((240, 320), 128, np.uint8))
     )
     assert scores.n_features == 0 and scores.inliers.sum() == 0
+
+
+class _SparseLshIndex:
+    """An LSH index that found only the nearest neighbour: the rest come back as index -1."""
+
+    def __init__(self, nearest: np.ndarray) -> None:
+        self.nearest = nearest
+
+    def knnSearch(self, descriptors: np.ndarray, k: int, params: dict) -> tuple:
+        idx = np.full((len(descriptors), k), -1, np.int32)
+        dist = np.full((len(descriptors), k), np.iinfo(np.int32).max, np.int32)
+        idx[:, 0], dist[:, 0] = self.nearest, 10
+        return idx, dist
+
+
+def test_neighbours_lsh_did_not_find_vote_for_no_bank_image() -> None:
+    rng = np.random.default_rng(1)
+
+    def feats(n: int) -> Features:
+        points = rng.random((n, 2), dtype=np.float32) * 100
+        return Features(points, rng.integers(0, 256, (n, 32), dtype=np.uint8))
+
+    entries = [BankEntry(0, 0, feats(6), "first"), BankEntry(0, 1, feats(6), "last")]
+    bank = Bank(DetectorConfig(name="orb"), [RobotInfo("A")], [0.0, 180.0], entries)
+    matcher = BankMatcher(bank)
+    matcher._index = _SparseLshIndex(nearest=np.arange(6))  # every query feature -> entry 0
+    scores = matcher.score(feats(6))
+    assert scores.votes[0, 0] == pytest.approx(6.0)
+    assert scores.votes[0, 1] == 0.0, "index -1 must not count for the last bank image"
+    # With no second neighbour found, the ratio test has nothing to pass against: no inliers.
+    assert scores.inliers.sum() == 0

@@ -123,18 +123,23 @@ class BankMatcher:
         self.build_index()
         assert self._index is not None
         idx, dist = self._index.knnSearch(query.descriptors, k, params={"checks": cfg.checks})
-        idx = idx.astype(np.int64)
+        # LSH (ORB) returns index -1 (distance INT_MAX) where it found fewer than k neighbours;
+        # a -1 must not index the last bank descriptor. The KD-tree always finds k.
+        found = idx >= 0
+        idx = np.where(found, idx, 0).astype(np.int64)
         dist = dist.astype(np.float64) if self._binary else np.sqrt(np.maximum(dist, 0.0))
-        owner = self._owner[idx]  # (n, k) bank entry of each neighbour
+        dist = np.where(found, dist, 0.0)
+        owner = np.where(found, self._owner[idx], -1)  # (n, k) bank entry of each neighbour
         # Each query descriptor votes once for each bank image among its neighbours, more for nearer ones.
-        first = np.ones_like(owner, dtype=bool)
+        first = found.copy()
         for j in range(1, k):
-            first[:, j] = ~(owner[:, :j] == owner[:, j : j + 1]).any(axis=1)
+            first[:, j] &= ~(owner[:, :j] == owner[:, j : j + 1]).any(axis=1)
         weight = np.broadcast_to(1.0 / (1.0 + np.arange(k)), owner.shape)
         votes = np.bincount(owner[first], weights=weight[first], minlength=n_entries)
         state_votes[self._states] = votes
         shortlist = np.argsort(-votes, kind="stable")[: cfg.shortlist]
         rows = np.arange(n)
+        farthest = dist.max(axis=1)  # the k-th distance, or the farthest neighbour found
         for entry in shortlist:
             if votes[entry] <= 0:
                 continue
@@ -147,7 +152,7 @@ class BankMatcher:
             d1 = dist[rows, k1]
             # The second-nearest descriptor of this image; when it is beyond the k retrieved, the
             # k-th distance bounds it from below, which only loosens the test a little.
-            d2 = np.where(has2, dist[rows, k2], dist[:, -1])
+            d2 = np.where(has2, dist[rows, k2], farthest)
             good = has1 & (d1 < cfg.ratio * d2)
             src = query.points_px[good]
             dst = self._points[idx[rows, k1][good]]
