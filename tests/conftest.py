@@ -1,4 +1,8 @@
-"""Shared fixtures: the real data set, and a guard that fails tests which leave ports open."""
+"""Shared fixtures: the real data set, and the demo bank (rendered once per session).
+
+The guard that fails a test which leaves a port or bus open is ``rig_leak_guard.py``, imported by
+the hardware, rig and simulator tests that open them.
+"""
 
 from __future__ import annotations
 
