@@ -21,6 +21,8 @@ def test_to_gray8_accepts_any_depth_and_channels() -> None:
     bgr[..., 2] = 255
     assert to_gray8(bgr).shape == (4, 5) and to_gray8(bgr)[0, 0] == 76  # BT.601 weight of red
     assert to_gray8(np.full((4, 5), 65535, np.uint16))[0, 0] == 255
+    twelve_bit = np.array([[0, 2048, 4095]], np.uint16)  # a 12-bit camera in a 16-bit file
+    assert to_gray8(twelve_bit).tolist() == [[0, 128, 255]]
     assert to_gray8(np.full((4, 5, 4), 10, np.uint8))[0, 0] == 10
     assert to_gray8(np.full((4, 5), 0.5))[0, 0] == 127
     with pytest.raises(ValueError, match="image"):
@@ -91,6 +93,14 @@ def test_query_of_another_size_and_depth_is_handled(demo_bank_file: Path) -> Non
     )
     scores = BankMatcher(bank).score(FeatureExtractor(bank.detector).extract(big16))
     assert np.unravel_index(np.argmax(scores.similarity), scores.similarity.shape) == (3, 3)
+    # A 12-bit camera image in a 16-bit file scores as well as the 8-bit one (with the top
+    # 8 of 16 bits it kept a quarter of the features and inliers).
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    matcher, extractor = BankMatcher(bank), FeatureExtractor(bank.detector)
+    eight = matcher.score(extractor.extract(gray))
+    twelve = matcher.score(extractor.extract(gray.astype(np.uint16) * 16))
+    assert np.unravel_index(np.argmax(twelve.similarity), twelve.similarity.shape) == (3, 3)
+    assert twelve.inliers[3, 3] >= 0.8 * eight.inliers[3, 3]
 
 
 def test_featureless_query_scores_nothing(demo_bank_file: Path) -> None:

@@ -61,7 +61,7 @@ class Features:
 
 
 def to_gray8(image: np.ndarray) -> np.ndarray:
-    """Any image (gray, BGR, BGRA; 8 or 16 bit or float in 0..1) as (H, W) uint8 gray."""
+    """Any image (gray, BGR, BGRA; 8, 12 or 16 bit or float in 0..1) as (H, W) uint8 gray."""
     img = np.asarray(image)
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[:, :, 0]
@@ -73,7 +73,10 @@ def to_gray8(image: np.ndarray) -> np.ndarray:
     if img.dtype == np.uint8:
         return img
     if img.dtype == np.uint16:
-        return (img >> 8).astype(np.uint8)
+        # Keep the 8 highest bits in use: a 12-bit camera image stored as 16 bit (values up to
+        # 4095) would otherwise come out nearly black, with few features.
+        shift = max(0, int(img.max(initial=0)).bit_length() - 8)
+        return (img >> shift).astype(np.uint8)
     if np.issubdtype(img.dtype, np.floating):
         return np.clip(img * 255.0, 0, 255).astype(np.uint8)
     return cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
