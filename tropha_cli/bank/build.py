@@ -46,7 +46,7 @@ def build_bank(
         check_even_spacing(angles_deg)
     except ValueError as err:
         raise InputError(
-            f"--angles: {err}", hint="bank viewpoints must be evenly spaced, e.g. 0:360:45"
+            f"bank viewpoints: {err}", hint="bank viewpoints must be evenly spaced, e.g. 0:360:45"
         ) from err
     extractor = FeatureExtractor(detector)
     view_of = {round(a % 360.0, 6): i for i, a in enumerate(angles_deg)}
