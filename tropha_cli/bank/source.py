@@ -84,9 +84,11 @@ def find_images(
             f"no image under {src} matches --pattern {pattern!r}",
             hint="the pattern is matched against paths relative to the folder, e.g. 'R1/45.png' for '{robot}/{angle}.png'",
         )
+    log.info("%d images under %s match %r", len(images), src, pattern)
     if angles_deg is not None:
         wanted = {round(a, 6) for a in angles_deg}
         images = [im for im in images if round(im.angle_deg, 6) in wanted]
+        log.info("%d of them at the requested angles", len(images))
         if not images:
             raise DataError(
                 f"images under {src} match the pattern but none is at the requested angles "
