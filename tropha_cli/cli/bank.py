@@ -110,6 +110,11 @@ def bank() -> None:
     \b
     A bank holds features of each robot type seen from evenly spaced viewpoints (angle 0 = the
     robot's right side, counter-clockwise seen from above, 90 = its front).
+    Typical use:
+      tropha bank build images/ -o robots.bank          # images/R1/0.png, images/R1/45.png ...
+      tropha bank info robots.bank
+      tropha bank track robots.bank a.png b.png c.png   # one 45-degree step apart
+      tropha bank eval robots.bank labelled/ --angles 0:360:15
     """
 
 
