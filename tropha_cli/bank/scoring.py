@@ -5,7 +5,8 @@ Two paths give the same kind of score (homography RANSAC inliers, the paper's se
 - :meth:`BankMatcher.score` (default) searches one FLANN index over all bank descriptors, lets
   each query descriptor vote for the bank images among its nearest neighbours, and verifies only
   the best ``shortlist`` images geometrically, with the correspondences found by that one search.
-  Its cost grows with log(bank size), not with the bank size.
+  Its cost barely grows with the bank: the search visits a fixed number of FLANN leaves
+  (``checks``) and RANSAC runs on a fixed shortlist.
 - :meth:`BankMatcher.score_exhaustive` is the paper's method: a FLANN match, ratio test and
   RANSAC against every bank image in turn. It is the baseline the fast path is measured against.
 
