@@ -72,3 +72,25 @@ def test_exit_code_of_ctx_exit_is_kept() -> None:
         assert done.value.code == 3
     finally:
         tropha.commands.pop("_exit3", None)
+
+
+def test_no_help_page_imports_opencv() -> None:
+    """Every command module imports OpenCV inside its commands, so --help starts fast everywhere."""
+    code = (
+        "import sys\n"
+        "import click\n"
+        "from click.testing import CliRunner\n"
+        "from tropha_cli.cli import tropha\n"
+        "ctx = click.Context(tropha)\n"
+        "def walk(group, prefix):\n"
+        "    for name in group.list_commands(ctx):\n"
+        "        command = group.get_command(ctx, name)\n"
+        "        yield [*prefix, name]\n"
+        "        if isinstance(command, click.Group):\n"
+        "            yield from walk(command, [*prefix, name])\n"
+        "for path in list(walk(tropha, [])):\n"
+        "    assert CliRunner().invoke(tropha, [*path, '--help']).exit_code == 0, path\n"
+        "    assert 'cv2' not in sys.modules, f'tropha {\" \".join(path)} --help imported OpenCV'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
