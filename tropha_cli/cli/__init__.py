@@ -53,7 +53,12 @@ class LazyGroup(click.Group):
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 @click.version_option(__version__, prog_name="tropha")
-@click.option("-v", "--verbose", count=True, help="More log output (-vv for debug messages).")
+@click.option(
+    "-v",
+    "--verbose",
+    count=True,
+    help="More log output: -v progress, -vv debug messages, -vvv also the libraries' (python-can ...).",
+)
 @click.option("--debug", is_flag=True, help="Show the full traceback of errors.")
 @click.pass_context
 def tropha(ctx: click.Context, verbose: int, debug: bool) -> None:
@@ -71,8 +76,15 @@ def tropha(ctx: click.Context, verbose: int, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
-    level = logging.WARNING - 10 * min(verbose, 2)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    # tropha's own loggers get -v / -vv; libraries stay at warnings until -vvv (matplotlib and
+    # python-can are chatty at debug level).
+    logging.basicConfig(
+        level=logging.DEBUG if verbose >= 3 else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    # Without -v the package logger inherits the root's level (a test's caplog may have set it).
+    own = logging.WARNING - 10 * min(verbose, 2) if verbose else logging.NOTSET
+    logging.getLogger("tropha_cli").setLevel(own)
 
 
 def main(argv: list[str] | None = None) -> None:
