@@ -168,7 +168,7 @@ def test_bad_option_values_are_named(
     code, err = fail(
         capsys, "bank", "eval", bank, src, "--max-steps", "1", "--csv", str(tmp_path / "rows")
     )
-    assert code == 3 and "cannot write --csv" in err
+    assert code == 2 and "--csv" in err and "is a folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rows"], "no temporary file left behind"
 
 
@@ -275,3 +275,26 @@ def test_the_demo_settles_on_the_twin_after_a_wrong_first_view(
     assert first[1] != "R1" or first[6] == "no", "the first view alone must not settle the twins"
     assert "Accepted at step" in out and "R1 seen from" in out, out
     assert (tmp_path / "demo" / "demo.bank").is_file()
+
+
+def test_an_unwritable_csv_is_an_error_naming_it(
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    demo_bank_file: Path,
+    demo_bank_src: Path,
+) -> None:
+    import contextlib
+
+    import tropha_cli.atomic
+
+    @contextlib.contextmanager
+    def full_disk(path: Path, mode: str = "wb"):
+        raise OSError(28, "No space left on device")
+        yield  # pragma: no cover
+
+    monkeypatch.setattr(tropha_cli.atomic, "atomic_write", full_disk)
+    csv_path = str(tmp_path / "rows.csv")
+    args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--max-steps", "1"]
+    code, err = fail(capsys, *args, "--csv", csv_path)
+    assert code == 3 and f"cannot write --csv {csv_path}: No space left on device" in err

@@ -502,6 +502,10 @@ def eval_(
     _check_threshold(threshold)
     b = _load(bank_file)
     _step_views(step_deg, b.view_spacing_deg)
+    if csv_path is not None and csv_path.is_dir():  # found out now, not after a long evaluation
+        raise InputError(
+            f"--csv {csv_path} is a folder", hint="give the CSV file to write, e.g. --csv rows.csv"
+        )
     images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
     queries = []
     foreign = 0
