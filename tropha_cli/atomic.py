@@ -17,6 +17,8 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[Any]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp makes the file private (0600); give it the mode a plain open() would have.
+        os.chmod(tmp, _mode_of_new_file())
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
@@ -25,3 +27,10 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[Any]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _mode_of_new_file() -> int:
+    """0666 less the process umask, as for a file made by open()."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask

@@ -45,6 +45,8 @@ def test_round_trip_keeps_everything(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a.features.points_px, b.features.points_px)
     assert back.feature_counts().tolist() == [[5, 7], [-1, 9]]
     assert not list(tmp_path.glob("*.tmp")), "no temporary file left behind"
+    (tmp_path / "plain").write_bytes(b"")  # the mode open() gives a new file here
+    assert (tmp_path / "b.bank").stat().st_mode == (tmp_path / "plain").stat().st_mode
 
 
 def test_truncated_foreign_and_newer_files_are_clear_errors(tmp_path: Path) -> None:
