@@ -135,6 +135,9 @@ def test_robots_file(tmp_path: Path) -> None:
     (tmp_path / "robots.toml").write_text("[robot.A\n")
     with pytest.raises(DataError, match="robots.toml is not valid TOML"):
         load_robots_file(tmp_path, ["A"])
+    (tmp_path / "robots.toml").write_bytes(b'[robot.A]\nlabel = "\xff"\n')
+    with pytest.raises(DataError, match="robots.toml is not UTF-8 text"):
+        load_robots_file(tmp_path, ["A"])
     for value in ['"front"', "true"]:
         (tmp_path / "robots.toml").write_text(f"[robot.A]\ncoil_view_deg = {value}\n")
         with pytest.raises(DataError, match="coil_view_deg must be a number"):

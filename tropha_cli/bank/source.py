@@ -112,8 +112,18 @@ def load_robots_file(src: Path, robot_names: list[str]) -> list[RobotInfo]:
     tables: dict = {}
     if path.is_file():
         try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as err:
+            raise DataError(
+                f"{path} is not UTF-8 text ({err})", hint="save the robots file as UTF-8 TOML"
+            ) from err
+        except OSError as err:
+            raise DataError(
+                f"cannot read {path}: {err.strerror or err}", hint="check the file's permissions"
+            ) from err
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
             raise DataError(
                 f"{path} is not valid TOML: {err}", hint="fix the syntax of the robots file"
             ) from err
