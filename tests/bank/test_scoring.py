@@ -24,9 +24,13 @@ def test_to_gray8_accepts_any_depth_and_channels() -> None:
     twelve_bit = np.array([[0, 2048, 4095]], np.uint16)  # a 12-bit camera in a 16-bit file
     assert to_gray8(twelve_bit).tolist() == [[0, 128, 255]]
     assert to_gray8(np.full((4, 5, 4), 10, np.uint8))[0, 0] == 10
+    gray_alpha = np.stack([np.full((4, 5), 30, np.uint8), np.full((4, 5), 255, np.uint8)], axis=2)
+    assert to_gray8(gray_alpha)[0, 0] == 30
     assert to_gray8(np.full((4, 5), 0.5))[0, 0] == 127
     with pytest.raises(ValueError, match="image"):
         to_gray8(np.zeros((2, 2, 2, 2)))
+    with pytest.raises(ValueError, match="image"):
+        to_gray8(np.zeros((2, 2, 5), np.uint8))
 
 
 def test_rootsift_descriptors_have_unit_l2_norm() -> None:

@@ -61,15 +61,15 @@ class Features:
 
 
 def to_gray8(image: np.ndarray) -> np.ndarray:
-    """Any image (gray, BGR, BGRA; 8, 12 or 16 bit or float in 0..1) as (H, W) uint8 gray."""
+    """Any image (gray, gray + alpha, BGR, BGRA; 8, 12 or 16 bit or float in 0..1) as (H, W) uint8."""
     img = np.asarray(image)
-    if img.ndim == 3 and img.shape[2] == 1:
+    if img.ndim == 3 and img.shape[2] in (1, 2):  # gray, or gray + alpha
         img = img[:, :, 0]
-    if img.ndim == 3:
+    if img.ndim == 3 and img.shape[2] in (3, 4):
         code = cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY
         img = cv2.cvtColor(img, code)
     if img.ndim != 2:
-        raise ValueError(f"expected a (H, W) or (H, W, C) image, got shape {img.shape}")
+        raise ValueError(f"expected a (H, W) image or (H, W, 1..4), got shape {img.shape}")
     if img.dtype == np.uint8:
         return img
     if img.dtype == np.uint16:

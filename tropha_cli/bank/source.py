@@ -166,4 +166,6 @@ def read_image(path: Path):
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     except cv2.error:
         return None
-    return image
+    if image is None or image.ndim == 2 or (image.ndim == 3 and 1 <= image.shape[2] <= 4):
+        return image
+    return None  # a multi-band image (more than 4 channels) is no camera image
