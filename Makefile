@@ -29,7 +29,7 @@ typecheck: $(TEST_STAMP)
 	$(BIN)/mypy
 
 test: lint typecheck
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest
 
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/run.py

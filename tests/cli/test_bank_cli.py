@@ -289,11 +289,11 @@ def test_an_unwritable_csv_is_an_error_naming_it(
     import tropha_cli.atomic
 
     @contextlib.contextmanager
-    def full_disk(path: Path, mode: str = "wb"):
+    def full_disk(path: Path, mode: str):
         raise OSError(28, "No space left on device")
         yield  # pragma: no cover
 
-    monkeypatch.setattr(tropha_cli.atomic, "atomic_write", full_disk)
+    monkeypatch.setattr(tropha_cli.atomic, "_replacing", full_disk)
     csv_path = str(tmp_path / "rows.csv")
     args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--max-steps", "1"]
     code, err = fail(capsys, *args, "--csv", csv_path)

@@ -47,19 +47,13 @@ def save_bank(bank: Bank, path: Path) -> None:
     dtype = np.uint8 if bank.detector.binary else np.float32
     points = [e.features.points_px for e in bank.entries] or [np.zeros((0, 2), np.float32)]
     descs = [e.features.descriptors for e in bank.entries] or [np.zeros((0, width), dtype)]
-    try:
-        with atomic_write(Path(path)) as handle:
-            np.savez(
-                handle,
-                meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
-                points=np.concatenate(points).astype(np.float32),
-                descriptors=np.concatenate(descs).astype(dtype),
-            )
-    except OSError as err:
-        raise DataError(
-            f"cannot write bank file {path}: {err.strerror or err}",
-            hint="give -o a file path in a writable folder",
-        ) from err
+    with atomic_write(Path(path), what="bank file") as handle:
+        np.savez(
+            handle,
+            meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
+            points=np.concatenate(points).astype(np.float32),
+            descriptors=np.concatenate(descs).astype(dtype),
+        )
     log.info("wrote %s: %d images", path, len(bank.entries))
 
 

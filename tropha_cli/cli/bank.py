@@ -540,16 +540,10 @@ def eval_(
     summary = summarise(outcomes, len(b.entries))
     if csv_path:
         rows = outcome_rows(outcomes)
-        try:
-            with atomic_write(csv_path, "w") as handle:
-                writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-                writer.writeheader()
-                writer.writerows(rows)
-        except OSError as err:
-            raise DataError(
-                f"cannot write --csv {csv_path}: {err.strerror or err}",
-                hint="give --csv a file path in a writable folder",
-            ) from err
+        with atomic_write(csv_path, "w", what="--csv", option="--csv") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
     if as_json:
         echo_json(summary)
         return

@@ -37,5 +37,5 @@ def load_reference(path: Path) -> DockReference:
 
 def save_reference(path: Path, ref: DockReference) -> None:
     """Write a dock reference atomically (a crash never leaves half a file)."""
-    with atomic_write(Path(path), "w") as handle:
+    with atomic_write(Path(path), "w", what="dock reference") as handle:
         handle.write(reference_to_toml(ref))

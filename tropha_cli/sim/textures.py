@@ -174,7 +174,7 @@ def panel(
         _draw_shapes(rng, img, max(4, int(round(density * 10 * area_units**0.8))))
     if mirror:
         right = img[:, : width_px - draw_w][:, ::-1]
-        img = np.concatenate([img, right], axis=1)
+        return np.ascontiguousarray(np.concatenate([img, right], axis=1))
     return np.ascontiguousarray(img)
 
 

@@ -87,14 +87,8 @@ def save_camera_file(
     tools ignore fields they do not know, so they are written there too, as plain YAML).
     """
     text = format_camera_text(model, format, extras)
-    try:
-        with atomic_write(Path(path), "w") as handle:
-            handle.write(text)
-    except OSError as err:
-        raise DataError(
-            f"cannot write camera file {path}: {err.strerror or err}",
-            hint="choose a writable location for -o",
-        ) from err
+    with atomic_write(Path(path), "w", what="camera file") as handle:
+        handle.write(text)
 
 
 def format_camera_text(
