@@ -7,7 +7,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tropha_cli.bank.features import FeatureExtractor
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.estimate.grid_filter import degree_of_belief
@@ -79,13 +78,11 @@ def evaluate(
     matcher = matcher or BankMatcher(bank)
     if not config.exhaustive:
         matcher.build_index()  # not part of any query's time
-    extractor = FeatureExtractor(bank.detector)
-    score = matcher.score_exhaustive if config.exhaustive else matcher.score
     likelihood: dict[tuple[int, float], np.ndarray] = {}
     singles: list[tuple[Scores, float]] = []
     for i, q in enumerate(queries):
         t0 = clock()
-        scores = score(extractor.extract(q.image))
+        scores = matcher.score_image(q.image, exhaustive=config.exhaustive)
         elapsed_ms = (clock() - t0) * 1e3
         singles.append((scores, elapsed_ms))
         likelihood[_key(q.robot, q.angle_deg)] = likelihood_from_similarity(

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tropha_cli.bank.features import Features
+from tropha_cli.bank.features import FeatureExtractor, Features
 from tropha_cli.bank.model import Bank
 
 RANSAC_REPROJ_PX = 5.0  # paper, section 4
@@ -102,6 +102,15 @@ class BankMatcher:
         )
         self._index: cv2.flann_Index | None = None
         self._pair_matcher: cv2.DescriptorMatcher | None = None
+        self._extractor = FeatureExtractor(bank.detector)
+
+    def score_image(self, image: np.ndarray, *, exhaustive: bool = False) -> Scores:
+        """Extract the features of ``image`` with the bank's detector and score them.
+
+        exhaustive: verify every bank image (the paper's method) instead of the shortlist.
+        """
+        features = self._extractor.extract(image)
+        return self.score_exhaustive(features) if exhaustive else self.score(features)
 
     # -- the fast path ---------------------------------------------------------------------
     def build_index(self) -> None:

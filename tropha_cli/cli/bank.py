@@ -299,16 +299,12 @@ def query(
     Example:
       tropha bank query robots.bank camera.png --top 3
     """
-    from tropha_cli.bank.features import FeatureExtractor
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.grid_filter import GridFilter
 
     _check_threshold(threshold)
     b = _load(bank_file)
-    pixels = _read_query(image)
-    feats = FeatureExtractor(b.detector).extract(pixels)
-    matcher = BankMatcher(b)
-    scores = matcher.score_exhaustive(feats) if exhaustive else matcher.score(feats)
+    scores = BankMatcher(b).score_image(_read_query(image), exhaustive=exhaustive)
     log.info(
         "%s: %d features, %d of %d bank states verified geometrically",
         image,
@@ -374,7 +370,6 @@ def track(
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
-    from tropha_cli.bank.features import FeatureExtractor
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.tracking import track as run_track
 
@@ -382,7 +377,6 @@ def track(
     b = _load(bank_file)
     steps = _step_views(step_deg, b.view_spacing_deg)
     kernel = _kernel(motion_error_deg, b.view_spacing_deg)
-    extractor = FeatureExtractor(b.detector)
     matcher = BankMatcher(b)
     liks: list[np.ndarray | None] = []
     for path in images:
@@ -390,7 +384,7 @@ def track(
         if pixels is None:
             liks.append(None)  # the filter predicts the move and carries its belief on
             continue
-        scores = matcher.score(extractor.extract(pixels))
+        scores = matcher.score_image(pixels)
         log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
         liks.append(likelihood_from_similarity(scores.similarity))
     if all(lik is None for lik in liks):
