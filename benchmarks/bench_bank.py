@@ -46,8 +46,8 @@ def coil_bank(coil: Path, detector: DetectorConfig, min_features: int = 5) -> Ba
 
 def synthetic_views(n_robots: int, size_px: int = 128) -> tuple[list[RobotInfo], list[ViewImage]]:
     """Rendered robots at the bank viewpoints, framed like COIL objects (128 px, black backdrop)."""
-    from tropha_cli.sim.render import render_view
-    from tropha_cli.sim.robots import RobotModel
+    from tropha_cli.sim.world.render import render_view
+    from tropha_cli.sim.world.robots import RobotModel
     from tropha_cli.vision.camera import CameraModel
 
     camera = CameraModel.from_fov(size_px, size_px, focal_px=size_px * 1.3)

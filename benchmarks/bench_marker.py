@@ -1,7 +1,7 @@
 """Marker pose speed: per 640x480 frame with a marker (median) and without one (worst case).
 
 Run ``python benchmarks/bench_marker.py``; prints a table and writes bench-out/marker.json.
-Frames are rendered in the docking scene of ``tropha_cli.sim.dock_scene`` (lens distortion, blur
+Frames are rendered in the docking scene of ``tropha_cli.sim.world.dock_scene`` (lens distortion, blur
 0.8 px, noise 2 grey levels) from random robot poses up to 400 mm / 45 deg from a docking pose
 0.5 m from the board, plus frames without a marker: the same scene without the board, and
 random-texture images. Targets (issue 3,
@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from _common import write_results  # noqa: E402
 
-from tropha_cli.sim.dock_scene import (  # noqa: E402
+from tropha_cli.sim.world.dock_scene import (  # noqa: E402
     CAMERA,
     docking_scene,
     random_start,

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from _common import write_results  # noqa: E402
 
-from tropha_cli.sim.render import Marker, RobotModel, Scene, camera_pose_for_view, render  # noqa: E402
+from tropha_cli.sim.world.render import Marker, RobotModel, Scene, camera_pose_for_view, render  # noqa: E402
 from tropha_cli.vision.camera import CameraModel  # noqa: E402
 
 TARGET_FPS = 30.0  # issue 2, section 2

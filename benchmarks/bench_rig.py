@@ -87,7 +87,7 @@ def overhead() -> dict[str, float]:
 def keep_up(transport: str, seconds: float) -> dict[str, float]:
     """Frames sent, received and lost with the node sending every 0.5 ms."""
     from tropha_cli.hw.charger import open_charger
-    from tropha_cli.sim.rig import SimulatedRig
+    from tropha_cli.sim.rig.rig import SimulatedRig
 
     profile = replace(
         PROFILE, sim=replace(PROFILE.sim, frame_period_ms=1000.0 / TARGET_FRAMES_PER_S)

@@ -35,7 +35,7 @@ def real_data() -> Path:
 @pytest.fixture(scope="session")
 def demo_bank_src(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The demo's rendered bank sources: robots R1..R4 x 8 viewpoints under {robot}/{angle}.png."""
-    from tropha_cli.sim.demo import demo_robots, write_bank_sources
+    from tropha_cli.sim.world.demo import demo_robots, write_bank_sources
 
     return write_bank_sources(tmp_path_factory.mktemp("demo") / "bank-src", demo_robots())
 

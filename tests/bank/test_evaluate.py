@@ -10,7 +10,7 @@ import pytest
 
 from tropha_cli.bank.evaluate import EvalConfig, LabelledImage, evaluate, summarise
 from tropha_cli.bank.store import load_bank
-from tropha_cli.sim.demo import demo_robots, write_sequence
+from tropha_cli.sim.world.demo import demo_robots, write_sequence
 
 
 def _queries(tmp_path: Path) -> list[LabelledImage]:

@@ -12,8 +12,8 @@ from tropha_cli.bank.features import DetectorConfig, FeatureExtractor, Features,
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
 from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
 from tropha_cli.bank.store import load_bank
-from tropha_cli.sim.demo import DEMO_CAMERA, demo_robots
-from tropha_cli.sim.render import render_view
+from tropha_cli.sim.world.demo import DEMO_CAMERA, demo_robots
+from tropha_cli.sim.world.render import render_view
 
 
 def test_to_gray8_accepts_any_depth_and_channels() -> None:

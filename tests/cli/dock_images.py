@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from tropha_cli.geometry.transforms import Pose2D
-from tropha_cli.sim.dock_scene import CAMERA, MARKER, docking_scene, render_dock_view
+from tropha_cli.sim.world.dock_scene import CAMERA, MARKER, docking_scene, render_dock_view
 from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.camera_file import save_camera_file
 from tropha_cli.vision.marker import format_marker_spec

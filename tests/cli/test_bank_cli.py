@@ -14,7 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from tropha_cli.cli import main, tropha
-from tropha_cli.sim.demo import DEMO_CAMERA, demo_robots, write_sequence
+from tropha_cli.sim.world.demo import DEMO_CAMERA, demo_robots, write_sequence
 
 
 def run(*args: str) -> str:
@@ -265,7 +265,7 @@ def test_the_demo_settles_on_the_twin_after_a_wrong_first_view(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """What ``make demo`` runs and the README shows: step 1 is R2 or unsure, then R1 is accepted."""
-    from tropha_cli.sim.demo import main as demo
+    from tropha_cli.sim.world.demo import main as demo
 
     demo([str(tmp_path / "demo")])
     out = capsys.readouterr().out

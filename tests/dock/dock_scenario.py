@@ -1,4 +1,4 @@
-"""Closed-loop docking trials in the shared docking scene (``tropha_cli.sim.dock_scene``).
+"""Closed-loop docking trials in the shared docking scene (``tropha_cli.sim.world.dock_scene``).
 
 World frame = the robot frame at the docking position (RA). Observations come either from
 projecting the marker corners with noise (fast) or from the renderer (the real image path:
@@ -16,8 +16,8 @@ import numpy as np
 
 from tropha_cli.dock.step import Command, DockConfig, DockState, Done, Move, step
 from tropha_cli.geometry.transforms import Pose2D
-from tropha_cli.sim.base import SimBase
-from tropha_cli.sim.dock_scene import (
+from tropha_cli.sim.world.base import SimBase
+from tropha_cli.sim.world.dock_scene import (
     CAMERA,
     MOUNT,
     camera_T_marker,
@@ -25,7 +25,7 @@ from tropha_cli.sim.dock_scene import (
     random_start,
     render_dock_view,
 )
-from tropha_cli.sim.dock_scene import MARKER as SPEC
+from tropha_cli.sim.world.dock_scene import MARKER as SPEC
 from tropha_cli.vision.boards import BoardDetection
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, solve_marker_pose
 

@@ -23,7 +23,7 @@ from dock_scenario import (
 from tropha_cli.dock.step import MAX_MOVES
 from tropha_cli.geometry.docking import docking_offset
 from tropha_cli.geometry.transforms import Pose2D
-from tropha_cli.sim.dock_scene import MAX_START_HEADING_RAD, MAX_START_OFFSET_M, MOUNT
+from tropha_cli.sim.world.dock_scene import MAX_START_HEADING_RAD, MAX_START_OFFSET_M, MOUNT
 
 SUCCESS_RATE = 0.99
 

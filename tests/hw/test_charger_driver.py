@@ -11,7 +11,7 @@ import pytest
 from tropha_cli.errors import ChargerError, DataError
 from tropha_cli.hw.charger import charger_refs, load_dbc, open_charger
 from tropha_cli.rig.profile import SignalRef, load_profile
-from tropha_cli.sim.rig import SimulatedRig
+from tropha_cli.sim.rig.rig import SimulatedRig
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = load_profile(ROOT / "rigs" / "sim.toml")

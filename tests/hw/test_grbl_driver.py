@@ -14,9 +14,9 @@ import pytest
 from tropha_cli.errors import InputError, StageError
 from tropha_cli.hw.grbl import GrblStage, classify, move_line, open_stage, parse_status
 from tropha_cli.rig.profile import load_profile
-from tropha_cli.sim.grbl import GrblSettings, GrblSim
 from tropha_cli.sim.pty import PtyServer
-from tropha_cli.sim.rig import SimulatedRig
+from tropha_cli.sim.rig.grbl import GrblSettings, GrblSim
+from tropha_cli.sim.rig.rig import SimulatedRig
 
 PROFILE = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml")
 STAGE = PROFILE.stage

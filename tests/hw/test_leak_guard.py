@@ -6,8 +6,8 @@ import can
 import serial
 from rig_leak_guard import open_resources
 
-from tropha_cli.sim.grbl import GrblSim
 from tropha_cli.sim.pty import PtyServer
+from tropha_cli.sim.rig.grbl import GrblSim
 
 
 def test_guard_sees_open_bus_port_and_sim_thread() -> None:

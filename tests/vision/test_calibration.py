@@ -215,7 +215,7 @@ RENDER_NOISE = 6.0
 
 
 def test_recovers_rendered_camera_within_0_3_percent():
-    from tropha_cli.sim.render import Marker, RobotModel, Scene, pose_matrix, render
+    from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render
     from tropha_cli.vision.camera import CameraModel
 
     camera = CameraModel(RENDER_K, np.asarray(RENDER_DIST), SIZE)

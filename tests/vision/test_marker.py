@@ -17,7 +17,7 @@ from tropha_cli.geometry.transforms import (
     rot_z,
     rotation_angle_rad,
 )
-from tropha_cli.sim.render import Marker, RobotModel, Scene, render
+from tropha_cli.sim.world.render import Marker, RobotModel, Scene, render
 from tropha_cli.vision.boards import CharucoSpec, ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.marker import (

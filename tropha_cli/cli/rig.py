@@ -458,7 +458,7 @@ def report(
 def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None:
     """Run the rig simulator standalone: GRBL on a pty, the charger behind an SLCAN pty."""
     from tropha_cli.rig.profile import load_profile
-    from tropha_cli.sim.rig import SimulatedRig
+    from tropha_cli.sim.rig.rig import SimulatedRig
 
     path = rig_path or Path(__file__).resolve().parents[2] / "rigs" / "sim.toml"
     profile = load_profile(path)

@@ -2,7 +2,7 @@
 
 ``parse_profile`` is pure (a dict in, dataclasses out); ``load_profile`` reads the file. Unknown
 and missing fields are errors that name the field and the file. The special port/channel
-``sim://`` means "serve the built-in simulator here" (see ``tropha_cli.sim.rig``).
+``sim://`` means "serve the built-in simulator here" (see ``tropha_cli.sim.rig.rig``).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ class Rig:
     profile: RigProfile
     stage: Any
     charger: Any
-    sim: Any  # tropha_cli.sim.rig.SimulatedRig or None
+    sim: Any  # tropha_cli.sim.rig.rig.SimulatedRig or None
 
     @property
     def stage_port(self) -> str:
@@ -42,7 +42,7 @@ def open_rig(profile: RigProfile, stage: bool = True, charger: bool = True) -> I
         sim_stage = stage and profile.stage.port == SIM_URL
         sim_charger = charger and profile.charger.channel == SIM_URL
         if sim_stage or sim_charger:
-            from tropha_cli.sim.rig import SimulatedRig
+            from tropha_cli.sim.rig.rig import SimulatedRig
 
             sim = stack.enter_context(SimulatedRig(profile, stage=sim_stage, charger=sim_charger))
         the_stage = None

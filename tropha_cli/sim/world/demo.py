@@ -1,6 +1,6 @@
 """The built-in demo data: a synthetic bank of receiver robots and an ambiguous query sequence.
 
-``python -m tropha_cli.sim.demo OUT`` (run by ``make demo``) renders the bank sources and a
+``python -m tropha_cli.sim.world.demo OUT`` (run by ``make demo``) renders the bank sources and a
 sequence of views, then builds the bank and tracks the sequence with the ``tropha`` commands, so
 the demo exercises exactly what a user runs. Robots R1 and R2 are twins: the same body, and the
 same right side, but different panels elsewhere - from the right (viewpoint 0) one cannot tell
@@ -16,10 +16,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tropha_cli.sim import textures
-from tropha_cli.sim.render import render_view
-from tropha_cli.sim.robots import RobotModel
-from tropha_cli.sim.scene import Face
+from tropha_cli.sim.world import textures
+from tropha_cli.sim.world.render import render_view
+from tropha_cli.sim.world.robots import RobotModel
+from tropha_cli.sim.world.scene import Face
 from tropha_cli.vision.camera import CameraModel
 
 BANK_ANGLES_DEG = tuple(range(0, 360, 45))

@@ -8,7 +8,7 @@ CR for success and BEL (0x07) for an error; ``t``/``T`` transmits are acknowledg
 
 from __future__ import annotations
 
-from tropha_cli.sim.charger_node import ChargerNode, Frame
+from tropha_cli.sim.rig.charger_node import ChargerNode, Frame
 
 OK, ERROR = b"\r", b"\x07"
 # Lawicel "Sn" bit rates. S7 is 800 kbit/s in the Lawicel spec; python-can's slcan driver sends

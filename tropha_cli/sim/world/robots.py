@@ -12,9 +12,9 @@ from functools import cached_property
 
 import numpy as np
 
-from tropha_cli.sim import textures
-from tropha_cli.sim.scene import Face, Marker, check_pose, pose_matrix, rect_face
-from tropha_cli.sim.textures import PANEL_PX_PER_M, Texture
+from tropha_cli.sim.world import textures
+from tropha_cli.sim.world.scene import Face, Marker, check_pose, pose_matrix, rect_face
+from tropha_cli.sim.world.textures import PANEL_PX_PER_M, Texture
 
 X = np.array([1.0, 0.0, 0.0])
 Y = np.array([0.0, 1.0, 0.0])

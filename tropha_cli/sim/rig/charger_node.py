@@ -1,9 +1,9 @@
 """A simulated charger node on CAN: sends the DBC's status frame every period, obeys enable.
 
 ``ChargerNode`` is the pure core (frames in, frames out, time passed in); ``VirtualBusNode``
-serves it in-process on python-can's virtual bus; ``tropha_cli.sim.slcan`` serves it behind an
+serves it in-process on python-can's virtual bus; ``tropha_cli.sim.rig.slcan`` serves it behind an
 SLCAN (Lawicel) adapter on a pty. The current comes from a coupling callback (the coil physics at
-the stage's pose) through a :class:`~tropha_cli.sim.coils.ChargerModel`.
+the stage's pose) through a :class:`~tropha_cli.sim.rig.coils.ChargerModel`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from tropha_cli.rig.profile import ChargerConfig
-from tropha_cli.sim.coils import ChargerModel
+from tropha_cli.sim.rig.coils import ChargerModel
 
 log = logging.getLogger(__name__)
 

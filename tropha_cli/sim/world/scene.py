@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from tropha_cli.sim import textures
-from tropha_cli.sim.textures import Texture
+from tropha_cli.sim.world import textures
+from tropha_cli.sim.world.textures import Texture
 
 if TYPE_CHECKING:
-    from tropha_cli.sim.robots import RobotModel
+    from tropha_cli.sim.world.robots import RobotModel
 
 
 def pose_matrix(rotation: np.ndarray, translation_m: np.ndarray) -> np.ndarray:

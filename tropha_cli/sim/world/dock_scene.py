@@ -20,7 +20,7 @@ import numpy as np
 
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, invert, make_transform
-from tropha_cli.sim.render import Marker, RenderTruth, RobotModel, Scene, render
+from tropha_cli.sim.world.render import Marker, RenderTruth, RobotModel, Scene, render
 from tropha_cli.vision.boards import ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
 

@@ -9,8 +9,8 @@ from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 from rig_sim_helpers import sim_profile
 
 from tropha_cli.hw.charger import load_dbc
-from tropha_cli.sim.charger_node import ChargerNode, Frame, VirtualBusNode
-from tropha_cli.sim.coils import ChargerModel
+from tropha_cli.sim.rig.charger_node import ChargerNode, Frame, VirtualBusNode
+from tropha_cli.sim.rig.coils import ChargerModel
 
 PROFILE = sim_profile()
 DB = load_dbc(PROFILE.charger.dbc, {})

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tropha_cli.sim.coils import (
+from tropha_cli.sim.rig.coils import (
     MU0,
     ChargerModel,
     CoilGeometry,

@@ -24,10 +24,10 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from tropha_cli.sim import textures
-from tropha_cli.sim.robots import RobotModel
-from tropha_cli.sim.scene import Face, Marker, Scene, check_pose, pose_matrix
-from tropha_cli.sim.textures import Texture
+from tropha_cli.sim.world import textures
+from tropha_cli.sim.world.robots import RobotModel
+from tropha_cli.sim.world.scene import Face, Marker, Scene, check_pose, pose_matrix
+from tropha_cli.sim.world.textures import Texture
 from tropha_cli.vision.camera import CameraModel
 
 __all__ = [

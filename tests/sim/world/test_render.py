@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tropha_cli.sim.render import (
+from tropha_cli.sim.world.render import (
     Marker,
     RobotModel,
     Scene,
@@ -73,7 +73,7 @@ def test_pose_matrix_builds_homogeneous_transform() -> None:
 
 def test_distortion_map_inverts_project_points(camera: CameraModel) -> None:
     """Rendered content sits where projectPoints puts it: the map is its inverse to < 0.05 px."""
-    from tropha_cli.sim.render import _camera_view
+    from tropha_cli.sim.world.render import _camera_view
 
     view = _camera_view(camera)
     assert view.maps_linear is not None
@@ -344,7 +344,7 @@ def test_marker_validation() -> None:
 def test_noise_does_not_depend_on_earlier_renders(
     robot_with_board: RobotModel, pinhole: CameraModel
 ) -> None:
-    import tropha_cli.sim.render as render_module
+    import tropha_cli.sim.world.render as render_module
 
     first, _ = render_view(robot_with_board, 0.0, pinhole, seed=9, noise_sigma=4.0)
     render_module._noise_pool = None

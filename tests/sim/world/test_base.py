@@ -9,7 +9,7 @@ import pytest
 
 from tropha_cli.geometry.motion import MovePlan, dead_reckon
 from tropha_cli.geometry.transforms import Pose2D
-from tropha_cli.sim.base import SimBase
+from tropha_cli.sim.world.base import SimBase
 
 
 def test_odometry_is_the_dead_reckoning_of_the_commands() -> None:

@@ -7,7 +7,7 @@ import math
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.sim.grbl import BANNER, RX_BUFFER_BYTES, GrblSettings, GrblSim
+from tropha_cli.sim.rig.grbl import BANNER, RX_BUFFER_BYTES, GrblSettings, GrblSim
 
 
 def lines(data: bytes) -> list[str]:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from tropha_cli.rig.profile import RigProfile, load_profile
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SIM_PROFILE = ROOT / "rigs" / "sim.toml"
 
 

@@ -14,11 +14,11 @@ import math
 from typing import Any
 
 from tropha_cli.rig.profile import SIM_URL, Pose, RigProfile
-from tropha_cli.sim.charger_node import ChargerNode, VirtualBusNode
-from tropha_cli.sim.coils import ChargerModel, CoilGeometry, CoilPair
-from tropha_cli.sim.grbl import GrblSettings, GrblSim
 from tropha_cli.sim.pty import PtyServer
-from tropha_cli.sim.slcan import SlcanAdapter
+from tropha_cli.sim.rig.charger_node import ChargerNode, VirtualBusNode
+from tropha_cli.sim.rig.coils import ChargerModel, CoilGeometry, CoilPair
+from tropha_cli.sim.rig.grbl import GrblSettings, GrblSim
+from tropha_cli.sim.rig.slcan import SlcanAdapter
 
 DEFAULT_POSE: Pose = {"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 5.0}  # where nothing moves a dof
 DEFAULT_FRAME_PERIOD_MS = 10.0  # when neither the profile nor the DBC gives a period

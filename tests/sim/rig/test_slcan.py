@@ -11,10 +11,10 @@ from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 from rig_sim_helpers import sim_profile
 
 from tropha_cli.hw.charger import bus_kwargs, load_dbc
-from tropha_cli.sim.charger_node import ChargerNode, Frame
-from tropha_cli.sim.coils import ChargerModel
 from tropha_cli.sim.pty import PtyServer
-from tropha_cli.sim.slcan import SlcanAdapter, decode_frame, encode_frame
+from tropha_cli.sim.rig.charger_node import ChargerNode, Frame
+from tropha_cli.sim.rig.coils import ChargerModel
+from tropha_cli.sim.rig.slcan import SlcanAdapter, decode_frame, encode_frame
 
 PROFILE = sim_profile()
 MODEL = ChargerModel(0.05, 0.3, 0.5, 4.2, 0.0)

@@ -1,0 +1,1 @@
+"""The coil rig's simulators: GRBL stage, SLCAN adapter, charger node, coil physics."""

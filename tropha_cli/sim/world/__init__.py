@@ -1,0 +1,1 @@
+"""The docking scene's simulated world: renderer, receiver robots, the transmitter base."""
