@@ -48,6 +48,14 @@ class ChargerError(DeviceError):
     """The charger on the CAN bus is silent, stale or refused a command."""
 
 
+class BaseError(DeviceError):
+    """The robot base stopped a move (bump, cliff, wheel drop, mode drop, silence) or vanished."""
+
+
+class CameraError(DeviceError):
+    """The camera gave no frame in time, or disconnected."""
+
+
 class ProcedureError(TrophaError):
     """A procedure ran to its end without success (docking failed, no estimate accepted)."""
 
