@@ -49,12 +49,17 @@ class Scores:
     verified: (n_robots, n_views) bool, which states were verified geometrically.
     votes: (n_robots, n_views) float, index votes (the fast path only; zeros otherwise).
     n_features: features in the query image.
+    homographies: (n_robots, n_views, 3, 3) float64, the RANSAC homography from the query's
+    pixels to the bank image's pixels of each verified state (NaN where none was found): where
+    the receiver is in the query image and how large, for the docking procedure's range and
+    bearing.
     """
 
     inliers: np.ndarray
     verified: np.ndarray
     votes: np.ndarray
     n_features: int
+    homographies: np.ndarray
 
     @property
     def similarity(self) -> np.ndarray:
@@ -125,11 +130,12 @@ class BankMatcher:
         n_entries = len(self.bank.entries)
         inliers = np.zeros(self.bank.n_robots * self.bank.n_views, dtype=np.int64)
         verified = np.zeros_like(inliers, dtype=bool)
+        homographies = np.full((inliers.size, 3, 3), np.nan)
         state_votes = np.zeros(inliers.shape, dtype=np.float64)
         n = len(query)
         k = min(cfg.neighbours, len(self._owner))
         if n < MIN_MATCHES or k < 2:
-            return self._scores(inliers, verified, state_votes, n)
+            return self._scores(inliers, verified, state_votes, n, homographies)
         self.build_index()
         assert self._index is not None
         idx, dist = self._index.knnSearch(query.descriptors, k, params={"checks": cfg.checks})
@@ -167,15 +173,16 @@ class BankMatcher:
             src = query.points_px[good]
             dst = self._points[idx[rows, k1][good]]
             state = self._states[entry]
-            inliers[state] = self._ransac_inliers(src, dst)
+            inliers[state], homographies[state] = self._ransac(src, dst)
             verified[state] = True
-        return self._scores(inliers, verified, state_votes, n)
+        return self._scores(inliers, verified, state_votes, n, homographies)
 
     # -- the baseline: the paper's per-image method -------------------------------------------
     def score_exhaustive(self, query: Features) -> Scores:
         """Score ``query`` against every bank image with its own FLANN match, ratio test and RANSAC."""
         inliers = np.zeros(self.bank.n_robots * self.bank.n_views, dtype=np.int64)
         verified = np.zeros_like(inliers, dtype=bool)
+        homographies = np.full((inliers.size, 3, 3), np.nan)
         if self._pair_matcher is None:
             self._pair_matcher = cv2.FlannBasedMatcher(_flann_params(self._binary), {"checks": 32})
         for entry, state in zip(self.bank.entries, self._states, strict=True):
@@ -191,20 +198,35 @@ class BankMatcher:
             ]
             src = query.points_px[[g.queryIdx for g in good]]
             dst = train.points_px[[g.trainIdx for g in good]]
-            inliers[state] = self._ransac_inliers(src, dst)
-        return self._scores(inliers, verified, np.zeros(inliers.shape), len(query))
+            inliers[state], homographies[state] = self._ransac(src, dst)
+        return self._scores(inliers, verified, np.zeros(inliers.shape), len(query), homographies)
 
     # -- shared ------------------------------------------------------------------------------
-    def _ransac_inliers(self, src: np.ndarray, dst: np.ndarray) -> int:
+    def _ransac(self, src: np.ndarray, dst: np.ndarray) -> tuple[int, np.ndarray]:
+        """RANSAC inliers of the query -> bank correspondences, and their homography (or NaN)."""
+        none = np.full((3, 3), np.nan)
         if len(src) < MIN_MATCHES:
-            return 0
-        _, mask = cv2.findHomography(
+            return 0, none
+        h, mask = cv2.findHomography(
             src.reshape(-1, 1, 2), dst.reshape(-1, 1, 2), cv2.RANSAC, self.config.ransac_px
         )
-        return 0 if mask is None else int(mask.sum())
+        if mask is None or h is None:
+            return 0, none
+        return int(mask.sum()), h
 
     def _scores(
-        self, inliers: np.ndarray, verified: np.ndarray, votes: np.ndarray, n: int
+        self,
+        inliers: np.ndarray,
+        verified: np.ndarray,
+        votes: np.ndarray,
+        n: int,
+        homographies: np.ndarray,
     ) -> Scores:
         shape = (self.bank.n_robots, self.bank.n_views)
-        return Scores(inliers.reshape(shape), verified.reshape(shape), votes.reshape(shape), n)
+        return Scores(
+            inliers.reshape(shape),
+            verified.reshape(shape),
+            votes.reshape(shape),
+            n,
+            homographies.reshape((*shape, 3, 3)),
+        )

@@ -5,10 +5,13 @@ errors, and the odometry reports what was commanded, as a base without feedback 
 The error model (issue 3, section 4: "about 1 % of distance and 1 degree per turn"): each
 straight move is off by N(0, 1 %) of its length, each turn by N(0, 1 deg) per 90 deg turned, so
 a typical quarter turn of a rotate / go-straight / rotate plan is off by about 1 degree.
+Driving straight also drifts the heading (unequal wheels): N(0, 0.5 deg) per metre, applied
+half way (the path bends as the heading turns), so a straight move ends off its line and turned.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +21,9 @@ from tropha_cli.geometry.transforms import Pose2D
 
 DISTANCE_ERROR_FRAC = 0.01
 TURN_ERROR_FRAC = 1.0 / 90.0  # 1 degree per 90 degrees turned
+# Heading drift while driving straight: a real base's wheels differ a little in diameter and
+# grip; 0.5 deg per metre is a typical figure for a small differential-drive base.
+DRIFT_RAD_PER_M = math.radians(0.5)
 
 
 @dataclass
@@ -33,6 +39,7 @@ class SimBase:
     distance_error_frac: float = DISTANCE_ERROR_FRAC
     turn_error_frac: float = TURN_ERROR_FRAC
     turn_error_rad: float = 0.0
+    drift_rad_per_m: float = DRIFT_RAD_PER_M
     odometry: Pose2D = field(default_factory=Pose2D)
     _rng: np.random.Generator = field(init=False, repr=False)
 
@@ -52,7 +59,12 @@ class SimBase:
         if distance_m == 0.0:
             return
         sigma = self.distance_error_frac * abs(distance_m)
-        self.pose = straight(self.pose, distance_m + float(self._rng.normal(0.0, sigma)))
+        driven = distance_m + float(self._rng.normal(0.0, sigma))
+        drift = float(self._rng.normal(0.0, self.drift_rad_per_m * abs(distance_m)))
+        # The heading turns gradually along the way: half of it before, half after, the
+        # midpoint rule for a path of constant curvature.
+        pose = rotate(self.pose, drift / 2)
+        self.pose = rotate(straight(pose, driven), drift / 2)
         self.odometry = straight(self.odometry, distance_m)
 
     def execute(self, plan: MovePlan) -> Pose2D:
