@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, str] = {
     "marker": "tropha_cli.cli.marker:marker",
     "dock": "tropha_cli.cli.dock:dock",
     "rig": "tropha_cli.cli.rig:rig",
+    "sim": "tropha_cli.cli.sim:sim",
 }
 
 

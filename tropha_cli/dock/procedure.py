@@ -1,0 +1,593 @@
+"""The docking procedure (paper Fig. 1 and Fig. 9) as one pure state machine.
+
+``step(state, observation) -> (state, command)`` with no I/O and no clock: the simulated world,
+a replayed log and a live robot all run this same function (docs/design.md, "The procedure").
+The runner executes each command (look, move, switch the charger) and feeds back what it got.
+
+Phases:
+- ``identify``: score the image against the bank and fuse it in the grid filter; below the
+  degree-of-belief threshold (or with too little evidence in the image), orbit one viewpoint step
+  counter-clockwise around the receiver and look again; a full turn without acceptance fails
+  with ``recognition_failed``.
+- ``coil_side``: from the accepted type and (continuous) viewpoint, the receiver's pose follows;
+  orbit the shorter way round to a staging pose in front of its coil side.
+- ``marker``: look for the marker; if it is not seen, a bounded search of small turns and a step
+  back, then ``marker_not_found``.
+- ``align``: the alignment step (``tropha_cli.dock.step``: Eq. 5, rotate / go-straight /
+  rotate, re-measure); on failure back off to staging and retry, up to ``retries``.
+- ``charge``: enable the charger; the current must reach ``min_current_a`` within
+  ``charge_timeout_s``, else disable, back off and re-align (a retry), then
+  ``charge_not_started``.
+- ``docked``, or ``failed`` with a code of FAILURE_CODES. Every phase has a timeout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from tropha_cli.dock.perception import ReceiverSighting
+from tropha_cli.dock.receivers import ReceiverType, Transmitter
+from tropha_cli.dock.step import DockConfig, DockState
+from tropha_cli.dock.step import Done as AlignDone
+from tropha_cli.dock.step import Fail as AlignFail
+from tropha_cli.dock.step import step as align_step
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter, motion_kernel
+from tropha_cli.geometry.motion import MovePlan, plan_move
+from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view
+from tropha_cli.geometry.transforms import Pose2D, wrap_angle
+from tropha_cli.vision.marker import MarkerPose
+
+IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE = "identify", "coil_side", "marker", "align", "charge"
+PHASES = (IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE)
+DOCKED = "docked"
+FAILURE_CODES = (
+    "recognition_failed",
+    "marker_not_found",
+    "alignment_failed",
+    "charge_not_started",
+    "timeout",
+    "interrupted",
+    "hardware_fault",
+)
+# The bounded marker search: small turns either way, then a step back to widen the view.
+SEARCH_MOVES = (
+    MovePlan(math.radians(12.0), 0.0, 0.0),
+    MovePlan(math.radians(-24.0), 0.0, 0.0),
+    MovePlan(math.radians(12.0), -0.15, 0.0),
+    MovePlan(math.radians(15.0), 0.0, 0.0),
+    MovePlan(math.radians(-30.0), 0.0, 0.0),
+)
+# Backing off when the marker was lost and no offset is known: straight back.
+BLIND_BACKOFF = MovePlan(0.0, -0.15, 0.0)
+
+
+@dataclass(frozen=True)
+class PhaseTimeouts:
+    """Seconds each phase may take (in the observations' clock: simulated, logged or wall)."""
+
+    identify: float = 300.0
+    coil_side: float = 120.0
+    marker: float = 60.0
+    align: float = 180.0
+    charge: float = 60.0
+
+    def of(self, phase: str) -> float:
+        return float(getattr(self, phase))
+
+
+@dataclass(frozen=True)
+class ProcedureConfig:
+    """The procedure's settings; the defaults are the measured ones (README, docking)."""
+
+    threshold: float = DOB_THRESHOLD
+    step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
+    motion_error_deg: float = 10.0
+    # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
+    # threshold: a degree of belief alone is a ratio, and a receiver that is not in the bank
+    # can give one state 8 inliers and the rest 1.
+    min_inliers: int = 12
+    assumed_range_m: float = 1.0  # where the receiver is taken to be before any match places it
+    max_orbit_step_deg: float = 45.0  # orbit steps on the way to the coil side
+    staging_m: float = 0.30  # staging pose: this far back from the dock along the coil axis
+    retries: int = 3  # as Nav2's docking server
+    marker_timeout_ms: float = 80.0
+    alignment: DockConfig = DockConfig()
+    min_current_a: float = 0.45
+    charge_settle_s: float = 0.5
+    charge_timeout_s: float = 3.0
+    timeouts: PhaseTimeouts = PhaseTimeouts()
+
+    def to_json(self) -> dict[str, Any]:
+        a = self.alignment
+        return {
+            "threshold": self.threshold,
+            "step_deg": self.step_deg,
+            "motion_error_deg": self.motion_error_deg,
+            "min_inliers": self.min_inliers,
+            "assumed_range_m": self.assumed_range_m,
+            "max_orbit_step_deg": self.max_orbit_step_deg,
+            "staging_m": self.staging_m,
+            "retries": self.retries,
+            "marker_timeout_ms": self.marker_timeout_ms,
+            "position_tol_mm": a.position_tol_m * 1000,
+            "heading_tol_deg": math.degrees(a.heading_tol_rad),
+            "max_moves": a.max_moves,
+            "min_current_a": self.min_current_a,
+            "charge_settle_s": self.charge_settle_s,
+            "charge_timeout_s": self.charge_timeout_s,
+            "timeouts_s": {p: self.timeouts.of(p) for p in PHASES},
+        }
+
+
+@dataclass(frozen=True)
+class Context:
+    """What the procedure knows before it starts: receiver types, the transmitter, settings."""
+
+    receivers: tuple[ReceiverType, ...]
+    view_angles_deg: tuple[float, ...]  # the bank's viewpoints
+    transmitter: Transmitter
+    config: ProcedureConfig = ProcedureConfig()
+
+    @property
+    def spacing_rad(self) -> float:
+        return 2 * math.pi / len(self.view_angles_deg)
+
+
+# -- observations: what the runner got for the last command --------------------------------
+@dataclass(frozen=True)
+class Sighting:
+    """An image scored against the bank (answer to ``Look("receiver")``)."""
+
+    t_ns: int
+    odometry: Pose2D
+    receiver: ReceiverSighting
+
+
+@dataclass(frozen=True)
+class MarkerSeen:
+    """An image searched for the marker (answer to ``Look("marker")``)."""
+
+    t_ns: int
+    odometry: Pose2D
+    marker: MarkerPose
+
+
+@dataclass(frozen=True)
+class Moved:
+    """A move was executed; the odometry after it (answer to ``Move``)."""
+
+    t_ns: int
+    odometry: Pose2D
+
+
+@dataclass(frozen=True)
+class ChargerRead:
+    """The charger's receiver current after switching and waiting (answer to ``Charge``)."""
+
+    t_ns: int
+    current_a: float
+
+
+Observation = Sighting | MarkerSeen | Moved | ChargerRead
+
+
+# -- commands: what the base, camera or charger should do next -------------------------------
+@dataclass(frozen=True)
+class Look:
+    """Take a picture and look for the receiver (``target = "receiver"``) or its marker."""
+
+    phase: str
+    reason: str
+    target: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"command": "look", "phase": self.phase, "target": self.target, "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Move:
+    """Run a rotate / go-straight / rotate plan."""
+
+    phase: str
+    reason: str
+    plan: MovePlan
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "command": "move",
+            "phase": self.phase,
+            "rotate1_deg": math.degrees(self.plan.rotate1_rad),
+            "straight_mm": self.plan.straight_m * 1000,
+            "rotate2_deg": math.degrees(self.plan.rotate2_rad),
+            "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
+class Charge:
+    """Switch the charger on or off, wait ``wait_s``, then read the current."""
+
+    phase: str
+    reason: str
+    enable: bool
+    wait_s: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "command": "charge",
+            "phase": self.phase,
+            "enable": self.enable,
+            "wait_s": self.wait_s,
+            "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
+class Finish:
+    """The procedure ended: ``code`` is ``docked`` or one of FAILURE_CODES."""
+
+    phase: str
+    code: str
+    message: str
+
+    @property
+    def docked(self) -> bool:
+        return self.code == DOCKED
+
+    def to_json(self) -> dict[str, Any]:
+        return {"command": "finish", "phase": self.phase, "code": self.code, "reason": self.message}
+
+
+Command = Look | Move | Charge | Finish
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The filter's estimate after an image: robot, viewpoint (bank index and continuous)."""
+
+    robot: str
+    view_index: int
+    view_deg: float
+    degree_of_belief: float
+    inliers: int
+    accepted: bool
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "robot": self.robot,
+            "view_index": self.view_index,
+            "view_deg": self.view_deg,
+            "degree_of_belief": self.degree_of_belief,
+            "inliers": self.inliers,
+            "accepted": self.accepted,
+        }
+
+
+@dataclass(frozen=True)
+class State:
+    """The procedure's progress (immutable: each step returns a new one)."""
+
+    context: Context = field(repr=False)
+    phase: str = IDENTIFY
+    phase_start_ns: int | None = None
+    posterior: np.ndarray | None = field(default=None, repr=False)
+    pending_views: int = 0  # orbit steps since the last fused image
+    orbited_rad: float = 0.0
+    receiver_xy: tuple[float, float] | None = None  # the receiver's centre in odom
+    estimate: Estimate | None = None
+    receiver_pose: Pose2D | None = None  # in odom, once accepted
+    route: tuple[Pose2D, ...] = ()  # waypoints to the staging pose, in odom
+    receiver: ReceiverType | None = None
+    search_step: int = 0
+    align: DockState | None = field(default=None, repr=False)
+    retries: int = 0
+    backing_off: bool = False
+    last_offset: Pose2D | None = None  # the docking pose in the robot frame, last measured
+    charge_start_ns: int | None = None
+    alignment_moves: int = 0
+
+
+def start(context: Context) -> tuple[State, Command]:
+    """The first state and command: look at the receiver."""
+    return State(context), Look(IDENTIFY, "first view of the receiver", "receiver")
+
+
+def step(state: State, obs: Observation) -> tuple[State, Command]:
+    """Take what the last command brought back; return the next state and command."""
+    if state.phase_start_ns is None:
+        state = replace(state, phase_start_ns=obs.t_ns)
+    limit_s = state.context.config.timeouts.of(state.phase)
+    if (obs.t_ns - state.phase_start_ns) / 1e9 > limit_s:  # type: ignore[operator]
+        return state, Finish(
+            state.phase, "timeout", f"phase {state.phase} took longer than {limit_s:g} s"
+        )
+    handler = _HANDLERS.get((state.phase, type(obs)))
+    if handler is None:
+        raise ValueError(f"observation {type(obs).__name__} does not answer phase {state.phase}")
+    return handler(state, obs)
+
+
+def stop_with(state: State, code: str, message: str) -> Finish:
+    """The final command when the runner stops the procedure (Ctrl-C, a device fault)."""
+    return Finish(state.phase, code, message)
+
+
+# -- identify ----------------------------------------------------------------------------
+def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
+    ctx, cfg = state.context, state.context.config
+    n_views = len(ctx.view_angles_deg)
+    lik = obs.receiver.likelihood
+    grid = GridFilter(
+        *lik.shape,
+        threshold=cfg.threshold,
+        kernel=motion_kernel(cfg.motion_error_deg, math.degrees(ctx.spacing_rad)),
+    )
+    if state.posterior is not None:
+        grid.posterior = state.posterior
+        grid.predict(state.pending_views)
+    est = grid.update(lik)
+    assert grid.posterior is not None
+    receiver = ctx.receivers[est.robot]
+    inliers = int(obs.receiver.inliers[est.robot, est.view])
+    view_rad = _continuous_view(obs.receiver.inliers[est.robot], est.view, ctx.spacing_rad)
+    accepted = est.accepted and inliers >= cfg.min_inliers
+    estimate = Estimate(
+        receiver.name, est.view, math.degrees(view_rad), est.degree_of_belief, inliers, accepted
+    )
+    xy = state.receiver_xy
+    if obs.receiver.centre_xy_m is not None and obs.receiver.best_inliers >= cfg.min_inliers:
+        xy = _to_odom(obs.odometry, obs.receiver.centre_xy_m)
+    elif xy is None:
+        ahead = ctx.transmitter.mount.x_m + cfg.assumed_range_m
+        xy = _to_odom(obs.odometry, (ahead, 0.0))
+    state = replace(
+        state, posterior=grid.posterior.copy(), pending_views=0, receiver_xy=xy, estimate=estimate
+    )
+    if accepted:
+        return _accept(state, obs.odometry, receiver, view_rad)
+    step_rad = math.radians(cfg.step_deg)
+    if state.orbited_rad + step_rad > 2 * math.pi + 1e-9:
+        return state, Finish(
+            IDENTIFY,
+            "recognition_failed",
+            f"no estimate accepted after a full turn around the receiver ({grid.steps} views); "
+            f"the best was {receiver.name} at {estimate.view_deg:.0f} deg with degree of belief "
+            f"{est.degree_of_belief:.2f} (threshold {cfg.threshold:g}) and {inliers} inliers "
+            f"(at least {cfg.min_inliers} needed)",
+        )
+    step_views = max(1, round(step_rad / ctx.spacing_rad))
+    state = replace(
+        state, orbited_rad=state.orbited_rad + step_rad, pending_views=step_views
+    )
+    why = (
+        f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
+        f"{est.degree_of_belief:.2f} < {cfg.threshold:g}"
+        if not est.accepted
+        else f"{estimate.robot} reached the threshold on only {inliers} inliers"
+    )
+    centre = _in_robot(obs.odometry, xy)
+    return state, Move(IDENTIFY, f"orbit {cfg.step_deg:g} deg: {why}", orbit_plan(centre, step_rad))
+
+
+def _identify_moved(state: State, obs: Moved) -> tuple[State, Command]:
+    return state, Look(IDENTIFY, "view from the next viewpoint", "receiver")
+
+
+def _continuous_view(inliers_row: np.ndarray, view: int, spacing_rad: float) -> float:
+    """The viewpoint (rad) between bank views: circular mean of the best view and neighbours.
+
+    Weighted by this image's inlier counts at the best view and its two neighbours, so a view
+    half way between two bank views lands between them.
+    """
+    n = len(inliers_row)
+    idx = [(view - 1) % n, view, (view + 1) % n]
+    weights = np.array([float(inliers_row[i]) for i in idx])
+    if weights.sum() <= 0:
+        return view * spacing_rad
+    offsets = np.array([-spacing_rad, 0.0, spacing_rad])
+    mean = math.atan2(float(weights @ np.sin(offsets)), float(weights @ np.cos(offsets)))
+    return (view * spacing_rad + mean) % (2 * math.pi)
+
+
+# -- go to the coil side -----------------------------------------------------------------------
+def _accept(
+    state: State, odometry: Pose2D, receiver: ReceiverType, view_rad: float
+) -> tuple[State, Command]:
+    ctx = state.context
+    assert state.receiver_xy is not None
+    camera_xy = _to_odom(odometry, (ctx.transmitter.mount.x_m, ctx.transmitter.mount.y_m))
+    pose = receiver_from_view(state.receiver_xy, camera_xy, view_rad)
+    staging = pose.compose(receiver.dock_pose(ctx.transmitter, ctx.config.staging_m))
+    route = _route(state.receiver_xy, odometry, staging, ctx.config.max_orbit_step_deg)
+    state = replace(
+        state,
+        phase=COIL_SIDE,
+        phase_start_ns=None,
+        receiver=receiver,
+        receiver_pose=pose,
+        route=route,
+    )
+    assert state.estimate is not None
+    return _next_waypoint(
+        state,
+        odometry,
+        f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg; "
+        f"coil side at {receiver.coil_view_deg:g} deg",
+    )
+
+
+def _route(
+    centre: tuple[float, float], odometry: Pose2D, staging: Pose2D, max_step_deg: float
+) -> tuple[Pose2D, ...]:
+    """Waypoints (odom) around the receiver at the current range, the shorter way, then staging."""
+    here = around_angle(centre, (odometry.x_m, odometry.y_m))
+    there = around_angle(centre, (staging.x_m, staging.y_m))
+    delta = wrap_angle(there - here)
+    n = math.ceil(abs(delta) / math.radians(max_step_deg) - 1e-9)
+    radius = math.hypot(odometry.x_m - centre[0], odometry.y_m - centre[1])
+    points = []
+    for k in range(1, n):  # the last step goes straight to the staging pose
+        a = here + delta * k / n
+        x, y = centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a)
+        points.append(Pose2D(x, y, math.atan2(centre[1] - y, centre[0] - x)))
+    return (*points, staging)
+
+
+def _next_waypoint(state: State, odometry: Pose2D, why: str) -> tuple[State, Command]:
+    if not state.route:
+        state = replace(state, phase=MARKER, phase_start_ns=None, search_step=0)
+        return state, Look(MARKER, "at the staging pose: find the marker", "marker")
+    target, rest = state.route[0], state.route[1:]
+    plan = plan_move(target.relative_to(odometry))
+    what = "to the staging pose" if not rest else f"around the receiver ({len(rest)} more)"
+    return replace(state, route=rest), Move(COIL_SIDE, f"{why}: {what}", plan)
+
+
+def _coil_side_moved(state: State, obs: Moved) -> tuple[State, Command]:
+    return _next_waypoint(state, obs.odometry, "on the way to the coil side")
+
+
+# -- acquire the marker --------------------------------------------------------------------
+def _marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
+    receiver = state.receiver
+    assert receiver is not None
+    if obs.marker.found:
+        align = DockState.from_reference(receiver.dock, state.context.config.alignment)
+        state = replace(state, phase=ALIGN, phase_start_ns=obs.t_ns, align=align)
+        return _align(state, obs)
+    timed_out = getattr(obs.marker, "timed_out", False)
+    if state.search_step >= len(SEARCH_MOVES):
+        cut = " (the last search was cut short by the detection time budget)" if timed_out else ""
+        return state, Finish(
+            MARKER,
+            "marker_not_found",
+            f"no {receiver.dock.marker} marker seen at the coil side of {receiver.name} after "
+            f"{len(SEARCH_MOVES)} search moves{cut}",
+        )
+    plan = SEARCH_MOVES[state.search_step]
+    state = replace(state, search_step=state.search_step + 1)
+    return state, Move(
+        MARKER, f"marker not in view: search move {state.search_step}/{len(SEARCH_MOVES)}", plan
+    )
+
+
+def _marker_moved(state: State, obs: Moved) -> tuple[State, Command]:
+    return state, Look(MARKER, "look for the marker again", "marker")
+
+
+# -- align ---------------------------------------------------------------------------------
+def _align(state: State, obs: MarkerSeen) -> tuple[State, Command]:
+    assert state.align is not None
+    align, cmd = align_step(state.align, obs.marker)
+    state = replace(state, align=align)
+    if isinstance(cmd, AlignDone):
+        state = replace(
+            state,
+            phase=CHARGE,
+            phase_start_ns=None,
+            last_offset=cmd.offset,
+            charge_start_ns=None,
+            backing_off=False,
+        )
+        return state, Charge(
+            CHARGE,
+            f"aligned: {_offset_text(cmd.offset)}; switch the charger on",
+            True,
+            state.context.config.charge_settle_s,
+        )
+    if isinstance(cmd, AlignFail):
+        return _retry(replace(state, last_offset=cmd.offset), obs.odometry, cmd.reason, "alignment_failed")
+    state = replace(state, last_offset=cmd.offset, alignment_moves=state.alignment_moves + 1)
+    return state, Move(ALIGN, f"offset {_offset_text(cmd.offset)}", cmd.plan)
+
+
+def _align_moved(state: State, obs: Moved) -> tuple[State, Command]:
+    return state, Look(ALIGN, "re-measure the marker", "marker")
+
+
+def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[State, Command]:
+    """Back off to staging and align again, or give up with ``code`` after the retries."""
+    cfg = state.context.config
+    if state.retries >= cfg.retries:
+        return state, Finish(state.phase, code, f"{reason} (after {state.retries} retries)")
+    receiver = state.receiver
+    assert receiver is not None
+    if state.last_offset is not None:
+        staging = state.last_offset.compose(Pose2D(-cfg.staging_m, 0.0, 0.0))
+        plan = plan_move(staging, allow_reverse=True)
+    else:
+        plan = BLIND_BACKOFF
+    state = replace(
+        state,
+        phase=ALIGN,
+        phase_start_ns=None,
+        retries=state.retries + 1,
+        align=DockState.from_reference(receiver.dock, cfg.alignment),
+        backing_off=False,
+    )
+    return state, Move(ALIGN, f"{reason}: back off to staging, retry {state.retries}/{cfg.retries}", plan)
+
+
+# -- charge --------------------------------------------------------------------------------
+def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
+    cfg = state.context.config
+    if state.backing_off:
+        return _retry(
+            state,
+            Pose2D(),
+            f"charging current {obs.current_a:.3f} A stayed below {cfg.min_current_a:g} A",
+            "charge_not_started",
+        )
+    started = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
+    state = replace(state, charge_start_ns=started)
+    if obs.current_a >= cfg.min_current_a:
+        return state, Finish(
+            CHARGE, DOCKED, f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A)"
+        )
+    if (obs.t_ns - started) / 1e9 < cfg.charge_timeout_s:
+        return state, Charge(
+            CHARGE, f"current {obs.current_a:.3f} A < {cfg.min_current_a:g} A: wait", True,
+            cfg.charge_settle_s,
+        )
+    return replace(state, backing_off=True), Charge(
+        CHARGE,
+        f"no charging current after {cfg.charge_timeout_s:g} s ({obs.current_a:.3f} A): "
+        "switch off and re-align",
+        False,
+        0.0,
+    )
+
+
+_HANDLERS: dict[tuple[str, type], Any] = {
+    (IDENTIFY, Sighting): _identify,
+    (IDENTIFY, Moved): _identify_moved,
+    (COIL_SIDE, Moved): _coil_side_moved,
+    (MARKER, MarkerSeen): _marker,
+    (MARKER, Moved): _marker_moved,
+    (ALIGN, MarkerSeen): _align,
+    (ALIGN, Moved): _align_moved,
+    (CHARGE, ChargerRead): _charge,
+}
+
+
+# -- helpers -------------------------------------------------------------------------------
+def _to_odom(odometry: Pose2D, xy: tuple[float, float]) -> tuple[float, float]:
+    p = odometry.compose(Pose2D(xy[0], xy[1], 0.0))
+    return p.x_m, p.y_m
+
+
+def _in_robot(odometry: Pose2D, xy: tuple[float, float]) -> tuple[float, float]:
+    p = Pose2D(xy[0], xy[1], 0.0).relative_to(odometry)
+    return p.x_m, p.y_m
+
+
+def _offset_text(offset: Pose2D | None) -> str:
+    if offset is None:
+        return "unknown"
+    return (
+        f"{offset.distance_m * 1000:.1f} mm, {math.degrees(offset.theta_rad):+.2f} deg from the dock"
+    )

@@ -1,0 +1,295 @@
+"""The simulated docking world: a receiver on the floor, the transmitter base, its camera, a charger.
+
+It plays the robot for the docking procedure behind the same interfaces as the hardware
+(``Base``, ``CameraSource``, the charger switch, a clock), so the runner cannot tell it from a
+real robot. Seeded and deterministic; time is simulated (moves take the time a slow base needs).
+
+- Receivers: renderer models (``RECEIVERS``): R1 and R2 are twins that look the same from their
+  right side, R3 is left-right symmetric, R4 and R5 are distinct; X1 is a robot that is in no
+  bank (for the unknown-receiver test). Each carries its marker on its coil side, centred over
+  its receiver coil.
+- The transmitter: a round base (Create 2 sized) with the camera on a mast behind its centre
+  (``MOUNT``), its coil ``TX_COIL_X_M`` ahead of its centre facing forward. Motion errors are
+  the simulated base's (``SimBase``: distance, turn and heading drift).
+- The charger: its receiver current follows the rig simulator's coil physics
+  (``tropha_cli.sim.rig.coils``) at the true coil misalignment (lateral, yaw, gap), so the
+  charge phase succeeds or fails for the physical reason.
+
+Pure computation apart from the renderer's caches: no files, no wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from tropha_cli.errors import CameraError
+from tropha_cli.geometry.docking import CameraMount
+from tropha_cli.geometry.transforms import Pose2D, compose, wrap_angle
+from tropha_cli.hw.camera_source import Frame
+from tropha_cli.sim.rig.coils import ChargerModel, CoilGeometry, CoilPair
+from tropha_cli.sim.world.base import SimBase
+from tropha_cli.sim.world.demo import twin_robot
+from tropha_cli.sim.world.render import Marker, RobotModel, Scene, render
+from tropha_cli.vision.camera import CameraModel
+
+# The transmitter's camera: 640 x 480, f 600 px, a little distortion (as the docking scene's).
+CAMERA = CameraModel.from_fov(640, 480, 600.0, dist_coeffs=(-0.12, 0.05, 0.0005, -0.0003, 0.0))
+# On a mast 0.10 m behind the base centre, 0.25 m up, looking 15 deg down: the receiver is in
+# view from 0.5 to 1.5 m, and at the dock the marker is seen about 25 deg from above, an oblique
+# view that pins its yaw down (README, docking: a face-on board hardly shows a small yaw).
+MOUNT = CameraMount(x_m=-0.10, y_m=0.0, z_m=0.25, pitch_rad=math.radians(15.0))
+TX_COIL_X_M = 0.18  # the transmitter coil's face, ahead of the base centre (a Create 2 is 0.17 m)
+COIL_GAP_M = 0.005  # coils face to face when docked (the rig's gap)
+BASE_RADIUS_M = 0.17
+# The marker: 5 x 4 inner corners (odd x even: no 180-degree flip), 15 mm squares, 90 x 75 mm.
+MARKER_SPEC = "chessboard:5x4:15"
+MARKER = Marker.chessboard(5, 4, 0.015)
+# Bank views: a small camera 1.2 m from the robot (the renderer's bank viewpoint convention).
+BANK_CAMERA = CameraModel.from_fov(320, 240, focal_px=330.0)
+BANK_ANGLES_DEG = tuple(range(0, 360, 45))
+BANK_DISTANCE_M = 1.2
+# Camera image noise and blur (the docking scene's: corners move about 0.1 px).
+BLUR_PX = 0.8
+NOISE_SIGMA = 2.0
+# Base speeds (slow near a receiver; README, docking): they set how long moves take.
+TURN_RATE_RAD_S = math.radians(45.0)
+DRIVE_SPEED_M_S = 0.15
+# The coil pair and charger of the rig simulator (rigs/sim.toml): two 10-turn flat coils,
+# 10..20 mm radius; no power below k = 0.05, the 0.5 A limit from k = 0.35.
+COILS = CoilPair(CoilGeometry(10, 0.010, 0.020), CoilGeometry(10, 0.010, 0.020), pivot_m=0.0)
+CHARGER = ChargerModel(
+    threshold_k=0.05, full_k=0.35, current_limit_a=0.5, voltage_v=4.2, noise_a=0.002
+)
+SIDES = {0: "right", 90: "front", 180: "left", 270: "back"}
+
+
+@dataclass(frozen=True)
+class ReceiverSpec:
+    """A receiver type of the world: its renderer model's seed and variant, and its coil side."""
+
+    name: str
+    seed: int
+    coil_view_deg: int
+    symmetric: bool = False
+    twin_of: str | None = None  # repainted copy of that robot, the same seen from the right
+    in_bank: bool = True
+
+
+RECEIVERS = (
+    ReceiverSpec("R1", 11, 90),
+    ReceiverSpec("R2", 12, 270, twin_of="R1"),
+    ReceiverSpec("R3", 13, 180, symmetric=True),
+    ReceiverSpec("R4", 14, 0),
+    ReceiverSpec("R5", 21, 90),
+    ReceiverSpec("X1", 31, 90, in_bank=False),
+)
+
+
+def receiver_spec(name: str) -> ReceiverSpec:
+    """The receiver type called ``name``; KeyError lists the known ones."""
+    for spec in RECEIVERS:
+        if spec.name == name:
+            return spec
+    raise KeyError(f"no receiver {name!r}; the world has {', '.join(s.name for s in RECEIVERS)}")
+
+
+@dataclass(frozen=True)
+class Receiver:
+    """A receiver's model (with its marker) and where its coil is, in its own frame."""
+
+    spec: ReceiverSpec
+    model: RobotModel  # with the marker
+    bare: RobotModel  # the same without the marker (a covered marker)
+    robot_T_marker: np.ndarray
+    coil_xy_m: tuple[float, float]
+
+    @property
+    def coil_normal(self) -> tuple[float, float]:
+        a = math.radians(self.spec.coil_view_deg)
+        return math.sin(a), -math.cos(a)
+
+
+@lru_cache(maxsize=16)
+def build_receiver(name: str) -> Receiver:
+    """The receiver ``name`` with its marker centred on its coil side (cached: models are big)."""
+    spec = receiver_spec(name)
+    if spec.twin_of is not None:
+        base = RobotModel.procedural(spec.twin_of, receiver_spec(spec.twin_of).seed)
+        bare = twin_robot(base, spec.name, spec.seed)
+    else:
+        bare = RobotModel.procedural(spec.name, spec.seed, symmetric=spec.symmetric)
+    side = SIDES[spec.coil_view_deg]
+    robot_T_marker = bare.board_pose(MARKER, side)
+    centre_marker = np.append(MARKER.object_points_m.mean(axis=0), 1.0)
+    centre = robot_T_marker @ centre_marker
+    model = bare.with_marker(MARKER, robot_T_marker)
+    return Receiver(spec, model, bare, robot_T_marker, (float(centre[0]), float(centre[1])))
+
+
+def dock_pose(receiver: Receiver, standoff_m: float = 0.0) -> Pose2D:
+    """The transmitter's docking pose in the receiver frame: coils face to face, COIL_GAP_M apart."""
+    nx, ny = receiver.coil_normal
+    d = TX_COIL_X_M + COIL_GAP_M + standoff_m
+    x, y = receiver.coil_xy_m
+    return Pose2D(x + d * nx, y + d * ny, math.atan2(-ny, -nx))
+
+
+@dataclass(frozen=True)
+class CoilMisalignment:
+    """The true offset of the transmitter coil from the receiver coil (m, rad)."""
+
+    lateral_m: float
+    yaw_rad: float
+    gap_m: float
+
+    def to_json(self) -> dict[str, float]:
+        return {
+            "lateral_mm": self.lateral_m * 1000,
+            "yaw_deg": math.degrees(self.yaw_rad),
+            "gap_mm": self.gap_m * 1000,
+        }
+
+
+@dataclass(frozen=True)
+class Faults:
+    """What can go wrong in the world (the fault tests)."""
+
+    marker_covered: bool = False
+    dead_charger: bool = False
+    push_after_align_m: float = 0.0  # the receiver slides sideways when the charger first starts
+    camera_dead: bool = False
+
+
+@dataclass
+class DockingWorld:
+    """One receiver, the transmitter and a charger on a floor; everything seeded.
+
+    receiver_pose: the receiver in the world. start: the transmitter's start pose (its odometry
+    starts at zero there: the odom frame is the start pose).
+    """
+
+    receiver: Receiver
+    receiver_pose: Pose2D
+    start: Pose2D
+    seed: int = 0
+    faults: Faults = Faults()
+    camera_model: CameraModel = CAMERA
+    mount: CameraMount = MOUNT
+    t_ns: int = 0
+    charging: bool = False
+    _base: SimBase = field(init=False, repr=False)
+    _frames: int = field(default=0, init=False)
+    _rng: np.random.Generator = field(init=False, repr=False)
+    _pushed: bool = field(default=False, init=False)
+
+    def __post_init__(self) -> None:
+        self._base = SimBase(pose=Pose2D(), seed=self.seed)
+        self._rng = np.random.default_rng([self.seed, 1])
+
+    # -- truth -------------------------------------------------------------------------------
+    @property
+    def transmitter_pose(self) -> Pose2D:
+        """The transmitter's true pose in the world."""
+        return self.start.compose(self._base.pose)
+
+    def coil_misalignment(self) -> CoilMisalignment:
+        """The true transmitter-coil offset in the receiver coil's frame."""
+        tx = self.transmitter_pose.compose(Pose2D(TX_COIL_X_M, 0.0, 0.0))
+        nx, ny = self.receiver.coil_normal
+        cx, cy = self.receiver.coil_xy_m
+        rx = self.receiver_pose.compose(Pose2D(cx, cy, math.atan2(ny, nx)))
+        rel = tx.relative_to(rx)  # x along the coil's outward normal, y along its face
+        return CoilMisalignment(rel.y_m, wrap_angle(rel.theta_rad - math.pi), rel.x_m)
+
+    def charging_current_a(self) -> float:
+        """The receiver current the charger delivers now (0 when off)."""
+        if not self.charging or self.faults.dead_charger:
+            return 0.0
+        m = self.coil_misalignment()
+        if m.gap_m <= 0.0 or m.gap_m > 0.1:
+            return 0.0  # coils touching through each other, or far apart: no coupling
+        k = COILS.coupling(m.lateral_m, m.gap_m, m.yaw_rad)
+        current, _, _ = CHARGER.current_a(k, True, float(self._rng.standard_normal()))
+        return current
+
+    def scene(self) -> Scene:
+        """The receiver on the floor, as the camera sees it."""
+        model = self.receiver.bare if self.faults.marker_covered else self.receiver.model
+        return Scene([(model, self.receiver_pose.to_transform())], background_seed=self.seed % 7)
+
+    # -- the Base protocol -------------------------------------------------------------------
+    def turn(self, angle_rad: float) -> None:
+        self._base.turn(angle_rad)
+        self.t_ns += int(abs(angle_rad) / TURN_RATE_RAD_S * 1e9)
+
+    def drive(self, distance_m: float) -> None:
+        self._base.drive(distance_m)
+        self.t_ns += int(abs(distance_m) / DRIVE_SPEED_M_S * 1e9)
+
+    def stop(self) -> None:
+        """Wheels stop (a simulated move is complete when it returns)."""
+
+    def odometry(self) -> Pose2D:
+        return self._base.odometry
+
+    # -- the CameraSource protocol -------------------------------------------------------------
+    def read(self) -> Frame:
+        """Render what the camera sees now."""
+        if self.faults.camera_dead:
+            raise CameraError("the simulated camera gives no frames (fault: camera_dead)")
+        world_T_camera = compose(self.transmitter_pose.to_transform(), self.mount.robot_T_camera())
+        self._frames += 1
+        image, _ = render(
+            self.scene(),
+            self.camera_model,
+            world_T_camera,
+            blur_px=BLUR_PX,
+            noise_sigma=NOISE_SIGMA,
+            seed=self.seed * 1000 + self._frames,
+        )
+        self.t_ns += 100_000_000  # exposure and transfer: 0.1 s
+        return Frame(image, self.t_ns)
+
+    # -- the charger switch --------------------------------------------------------------------
+    def enable(self) -> None:
+        if self.faults.push_after_align_m and not self._pushed:
+            # Someone bumps the receiver as the charger starts: it slides along its coil face.
+            self._pushed = True
+            nx, ny = self.receiver.coil_normal
+            shift = Pose2D(-ny * self.faults.push_after_align_m, nx * self.faults.push_after_align_m)
+            self.receiver_pose = self.receiver_pose.compose(shift)
+        self.charging = True
+
+    def disable(self) -> None:
+        self.charging = False
+
+    def current_a(self) -> float:
+        return self.charging_current_a()
+
+    # -- the clock -----------------------------------------------------------------------------
+    def now_ns(self) -> int:
+        return self.t_ns
+
+    def sleep(self, seconds: float) -> None:
+        self.t_ns += int(seconds * 1e9)
+
+
+def random_trial(
+    rng: np.random.Generator,
+    names: tuple[str, ...],
+    start_distance_m: tuple[float, float] = (0.5, 1.5),
+) -> tuple[str, Pose2D, Pose2D]:
+    """A random receiver type and pose, and a start facing it from 0.5-1.5 m at any bearing.
+
+    Returns (receiver name, receiver pose, transmitter start pose), world frame.
+    """
+    name = names[int(rng.integers(0, len(names)))]
+    receiver_pose = Pose2D(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
+    distance = float(rng.uniform(*start_distance_m))
+    bearing = float(rng.uniform(-math.pi, math.pi))
+    x, y = distance * math.cos(bearing), distance * math.sin(bearing)
+    return name, receiver_pose, Pose2D(x, y, math.atan2(-y, -x))

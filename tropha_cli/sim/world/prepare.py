@@ -1,0 +1,151 @@
+"""Prepare a simulated world folder the way a user prepares a real robot: calibrate, train, bank.
+
+``tropha sim prepare OUT/`` renders what a user would photograph and runs the user's commands
+on it, so the world rehearses the real workflow:
+
+1. chessboard views with the transmitter's camera -> ``tropha calibrate`` -> ``camera.yaml``;
+2. the camera mount as built -> ``mount.toml``;
+3. each receiver type seen from its docking pose -> ``tropha dock train`` -> ``refs/NAME.dock.toml``;
+4. each receiver from the bank viewpoints -> ``tropha bank build`` -> ``receivers.bank``
+   (``bank-src/robots.toml`` says where each coil is and how the views were taken);
+5. ``world.toml``: what the folder holds, for ``tropha dock --sim OUT/``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tropha_cli import __version__
+from tropha_cli.dock.mount_file import mount_to_table
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.sim.world import docking_world as world
+from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render, render_view
+
+WORLD_FORMAT = "tropha-sim-world"
+WORLD_VERSION = 1
+CALIB_BOARD = (9, 6, 0.025)  # inner corners, square (m): the calibration target
+CALIB_VIEWS = 20
+
+
+def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], None]) -> Path:
+    """Write the world folder ``out``; ``run`` runs one tropha command line, ``say`` narrates."""
+    out.mkdir(parents=True, exist_ok=True)
+    names = [s.name for s in world.RECEIVERS if s.in_bank]
+
+    say(f"1/4 calibrate: {CALIB_VIEWS} chessboard views with the transmitter's camera")
+    calib = _write_calibration_views(out / "calib")
+    cols, rows, square = CALIB_BOARD
+    camera_file = out / "camera.yaml"
+    run(
+        ["calibrate", *map(str, calib), "--cols", str(cols), "--rows", str(rows),
+         "--square-mm", f"{square * 1000:g}", "-o", str(camera_file)]
+    )  # fmt: skip
+
+    mount_file = out / "mount.toml"
+    table = mount_to_table(world.MOUNT)
+    lines = ["# The camera mount of the simulated transmitter, as built.", "[mount]"]
+    lines += [f"{k} = {v!r}" for k, v in table.items()]
+    mount_file.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+    say(f"2/4 train the dock reference of {len(names)} receiver types at their docking poses")
+    refs = {}
+    for name in names:
+        receiver = world.build_receiver(name)
+        image = world.DockingWorld(receiver, Pose2D(), world.dock_pose(receiver)).read().image
+        shot = out / "refs-src" / f"{name}_dock.png"
+        shot.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(shot), image)
+        ref = out / "refs" / f"{name}.dock.toml"
+        ref.parent.mkdir(parents=True, exist_ok=True)
+        run(
+            ["dock", "train", str(shot), "--camera-file", str(camera_file), "--marker",
+             world.MARKER_SPEC, "--mount", str(mount_file), "-o", str(ref)]
+        )  # fmt: skip
+        refs[name] = ref.relative_to(out).as_posix()
+
+    say(f"3/4 render the bank: {len(names)} types x {len(world.BANK_ANGLES_DEG)} viewpoints")
+    src = _write_bank_sources(out / "bank-src", names)
+    bank = out / "receivers.bank"
+    run(["bank", "build", str(src), "-o", str(bank)])
+
+    say("4/4 write world.toml")
+    lines = [
+        "# A simulated docking world made by 'tropha sim prepare'; run it with 'tropha dock --sim'.",
+        f'format = "{WORLD_FORMAT}"',
+        f"version = {WORLD_VERSION}",
+        f'tropha_version = "{__version__}"',
+        f'bank = "{bank.name}"',
+        f'camera_file = "{camera_file.name}"',
+        f'mount = "{mount_file.name}"',
+        "",
+        "[transmitter]",
+        f"coil_x_mm = {world.TX_COIL_X_M * 1000:g}",
+        f"gap_mm = {world.COIL_GAP_M * 1000:g}",
+        "",
+        "[refs]",
+        *(f'{name} = "{path}"' for name, path in refs.items()),
+    ]
+    path = out / "world.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _write_calibration_views(folder: Path) -> list[Path]:
+    """Chessboard views from seeded poses 0.3-0.5 m away, as a user waves a board at a camera."""
+    folder.mkdir(parents=True, exist_ok=True)
+    cols, rows, square = CALIB_BOARD
+    marker = Marker.chessboard(cols, rows, square)
+    target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
+    scene = Scene([(target, np.eye(4))], floor=False)
+    centre = marker.object_points_m.mean(axis=0)
+    rng = np.random.default_rng(0)
+    paths = []
+    for i in range(CALIB_VIEWS):
+        rot = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
+        aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
+        position = aim - rot @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
+        image, _ = render(
+            scene, world.CAMERA, pose_matrix(rot, position), blur_px=0.7, noise_sigma=4.0, seed=i
+        )
+        path = folder / f"board{i:02d}.png"
+        cv2.imwrite(str(path), image)
+        paths.append(path)
+    return paths
+
+
+def _write_bank_sources(folder: Path, names: list[str]) -> Path:
+    """Every receiver from every bank viewpoint as ``NAME/ANGLE.png``, plus robots.toml."""
+    folder.mkdir(parents=True, exist_ok=True)
+    cam = world.BANK_CAMERA
+    # The bank camera aims at 0.15 m above the floor from 0.25 m up (renderer convention).
+    slant_m = math.hypot(world.BANK_DISTANCE_M, 0.25 - 0.15)
+    lines = [
+        "# Receiver robots of the simulated world.",
+        "# coil_view_deg: the viewpoint that faces the coil; coil_xy_mm: the coil's centre in the",
+        "# robot frame; view_distance_m / view_focal_px: how the bank views were taken.",
+    ]
+    for name in names:
+        receiver = world.build_receiver(name)
+        (folder / name).mkdir(exist_ok=True)
+        for angle in world.BANK_ANGLES_DEG:
+            image, _ = render_view(
+                receiver.model, angle, cam, distance_m=world.BANK_DISTANCE_M, seed=angle
+            )
+            cv2.imwrite(str(folder / name / f"{angle}.png"), image)
+        x, y = receiver.coil_xy_m
+        lines += [
+            "",
+            f"[robot.{name}]",
+            f'label = "simulated receiver {name}"',
+            f"coil_view_deg = {receiver.spec.coil_view_deg}",
+            f"coil_xy_mm = [{x * 1000:.3f}, {y * 1000:.3f}]",
+            f"view_distance_m = {slant_m:.4f}",
+            f"view_focal_px = {float(cam.camera_matrix[0, 0]):g}",
+        ]
+    (folder / "robots.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return folder
