@@ -124,9 +124,9 @@ def _scale(h: np.ndarray, at: np.ndarray) -> float:
     return math.sqrt(abs(float(np.linalg.det(jac))))
 
 
-def sight_marker(
-    gray: np.ndarray, receiver: ReceiverType, timeout_ms: float
-) -> MarkerPose:
+def sight_marker(gray: np.ndarray, receiver: ReceiverType, timeout_ms: float) -> MarkerPose:
     """The receiver's marker in ``gray``, with the camera of its dock reference."""
     ref = receiver.dock
-    return estimate_marker_pose(gray, parse_marker_spec(ref.marker), ref.camera, timeout_ms=timeout_ms)
+    return estimate_marker_pose(
+        gray, parse_marker_spec(ref.marker), ref.camera, timeout_ms=timeout_ms
+    )

@@ -53,13 +53,15 @@ FAILURE_CODES = (
     "interrupted",
     "hardware_fault",
 )
-# The bounded marker search: small turns either way, then a step back to widen the view.
+# The bounded marker search: small turns either way, back to the start heading and a step
+# closer (the marker is small: beyond about 0.6 m its squares are too few pixels to find), then
+# wider turns. Net turn 0, so a failed search ends facing where it began.
 SEARCH_MOVES = (
-    MovePlan(math.radians(12.0), 0.0, 0.0),
-    MovePlan(math.radians(-24.0), 0.0, 0.0),
-    MovePlan(math.radians(12.0), -0.15, 0.0),
     MovePlan(math.radians(15.0), 0.0, 0.0),
     MovePlan(math.radians(-30.0), 0.0, 0.0),
+    MovePlan(math.radians(15.0), 0.10, 0.0),
+    MovePlan(math.radians(25.0), 0.0, 0.0),
+    MovePlan(math.radians(-50.0), 0.0, 0.0),
 )
 # Backing off when the marker was lost and no offset is known: straight back.
 BLIND_BACKOFF = MovePlan(0.0, -0.15, 0.0)
@@ -92,7 +94,13 @@ class ProcedureConfig:
     min_inliers: int = 12
     assumed_range_m: float = 1.0  # where the receiver is taken to be before any match places it
     max_orbit_step_deg: float = 45.0  # orbit steps on the way to the coil side
-    staging_m: float = 0.30  # staging pose: this far back from the dock along the coil axis
+    staging_m: float = 0.25  # staging pose: this far back from the dock along the coil axis
+    # At the staging pose the receiver is looked at again (its coil side is a bank view, so the
+    # viewpoint is known better there than from the first, oblique views) and the staging pose
+    # corrected, at most this many times, until it is within these distances.
+    refine_looks: int = 2
+    refine_tol_m: float = 0.03
+    refine_tol_deg: float = 3.0
     retries: int = 3  # as Nav2's docking server
     marker_timeout_ms: float = 80.0
     alignment: DockConfig = DockConfig()
@@ -111,6 +119,9 @@ class ProcedureConfig:
             "assumed_range_m": self.assumed_range_m,
             "max_orbit_step_deg": self.max_orbit_step_deg,
             "staging_m": self.staging_m,
+            "refine_looks": self.refine_looks,
+            "refine_tol_mm": self.refine_tol_m * 1000,
+            "refine_tol_deg": self.refine_tol_deg,
             "retries": self.retries,
             "marker_timeout_ms": self.marker_timeout_ms,
             "position_tol_mm": a.position_tol_m * 1000,
@@ -185,7 +196,12 @@ class Look:
     target: str
 
     def to_json(self) -> dict[str, Any]:
-        return {"command": "look", "phase": self.phase, "target": self.target, "reason": self.reason}
+        return {
+            "command": "look",
+            "phase": self.phase,
+            "target": self.target,
+            "reason": self.reason,
+        }
 
 
 @dataclass(frozen=True)
@@ -283,6 +299,7 @@ class State:
     route: tuple[Pose2D, ...] = ()  # waypoints to the staging pose, in odom
     receiver: ReceiverType | None = None
     search_step: int = 0
+    refinements: int = 0
     align: DockState | None = field(default=None, repr=False)
     retries: int = 0
     backing_off: bool = False
@@ -360,9 +377,7 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
             f"(at least {cfg.min_inliers} needed)",
         )
     step_views = max(1, round(step_rad / ctx.spacing_rad))
-    state = replace(
-        state, orbited_rad=state.orbited_rad + step_rad, pending_views=step_views
-    )
+    state = replace(state, orbited_rad=state.orbited_rad + step_rad, pending_views=step_views)
     why = (
         f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
         f"{est.degree_of_belief:.2f} < {cfg.threshold:g}"
@@ -439,8 +454,11 @@ def _route(
 
 def _next_waypoint(state: State, odometry: Pose2D, why: str) -> tuple[State, Command]:
     if not state.route:
-        state = replace(state, phase=MARKER, phase_start_ns=None, search_step=0)
-        return state, Look(MARKER, "at the staging pose: find the marker", "marker")
+        if state.refinements < state.context.config.refine_looks:
+            return state, Look(
+                COIL_SIDE, "at the staging pose: check the receiver's pose", "receiver"
+            )
+        return _to_marker(state)
     target, rest = state.route[0], state.route[1:]
     plan = plan_move(target.relative_to(odometry))
     what = "to the staging pose" if not rest else f"around the receiver ({len(rest)} more)"
@@ -449,6 +467,48 @@ def _next_waypoint(state: State, odometry: Pose2D, why: str) -> tuple[State, Com
 
 def _coil_side_moved(state: State, obs: Moved) -> tuple[State, Command]:
     return _next_waypoint(state, obs.odometry, "on the way to the coil side")
+
+
+def _coil_side_sighting(state: State, obs: Sighting) -> tuple[State, Command]:
+    """Correct the staging pose from a view of the coil side (a bank view: well known)."""
+    ctx, cfg = state.context, state.context.config
+    receiver = state.receiver
+    assert receiver is not None
+    state = replace(state, refinements=state.refinements + 1)
+    row = obs.receiver.inliers[receiver.index]
+    view = int(np.argmax(row))
+    centre = obs.receiver.centre_xy_m
+    if (
+        int(row[view]) < cfg.min_inliers
+        or centre is None
+        or obs.receiver.best != (receiver.index, view)
+    ):
+        return _to_marker(state)
+    view_rad = _continuous_view(row, view, ctx.spacing_rad)
+    xy = _to_odom(obs.odometry, centre)
+    camera_xy = _to_odom(obs.odometry, (ctx.transmitter.mount.x_m, ctx.transmitter.mount.y_m))
+    pose = receiver_from_view(xy, camera_xy, view_rad)
+    staging = pose.compose(receiver.dock_pose(ctx.transmitter, cfg.staging_m))
+    error = staging.relative_to(obs.odometry)
+    state = replace(state, receiver_xy=xy, receiver_pose=pose)
+    if (
+        error.distance_m <= cfg.refine_tol_m
+        and abs(math.degrees(error.theta_rad)) <= cfg.refine_tol_deg
+    ):
+        return _to_marker(state)
+    route = _route(xy, obs.odometry, staging, cfg.max_orbit_step_deg)
+    state = replace(state, route=route)
+    return _next_waypoint(
+        state,
+        obs.odometry,
+        f"seen from {math.degrees(view_rad):.0f} deg: staging pose "
+        f"{error.distance_m * 1000:.0f} mm, {math.degrees(error.theta_rad):+.1f} deg off",
+    )
+
+
+def _to_marker(state: State) -> tuple[State, Command]:
+    state = replace(state, phase=MARKER, phase_start_ns=None, search_step=0)
+    return state, Look(MARKER, "at the staging pose: find the marker", "marker")
 
 
 # -- acquire the marker --------------------------------------------------------------------
@@ -500,7 +560,9 @@ def _align(state: State, obs: MarkerSeen) -> tuple[State, Command]:
             state.context.config.charge_settle_s,
         )
     if isinstance(cmd, AlignFail):
-        return _retry(replace(state, last_offset=cmd.offset), obs.odometry, cmd.reason, "alignment_failed")
+        return _retry(
+            replace(state, last_offset=cmd.offset), obs.odometry, cmd.reason, "alignment_failed"
+        )
     state = replace(state, last_offset=cmd.offset, alignment_moves=state.alignment_moves + 1)
     return state, Move(ALIGN, f"offset {_offset_text(cmd.offset)}", cmd.plan)
 
@@ -529,7 +591,9 @@ def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[Stat
         align=DockState.from_reference(receiver.dock, cfg.alignment),
         backing_off=False,
     )
-    return state, Move(ALIGN, f"{reason}: back off to staging, retry {state.retries}/{cfg.retries}", plan)
+    return state, Move(
+        ALIGN, f"{reason}: back off to staging, retry {state.retries}/{cfg.retries}", plan
+    )
 
 
 # -- charge --------------------------------------------------------------------------------
@@ -550,7 +614,9 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
         )
     if (obs.t_ns - started) / 1e9 < cfg.charge_timeout_s:
         return state, Charge(
-            CHARGE, f"current {obs.current_a:.3f} A < {cfg.min_current_a:g} A: wait", True,
+            CHARGE,
+            f"current {obs.current_a:.3f} A < {cfg.min_current_a:g} A: wait",
+            True,
             cfg.charge_settle_s,
         )
     return replace(state, backing_off=True), Charge(
@@ -566,6 +632,7 @@ _HANDLERS: dict[tuple[str, type], Any] = {
     (IDENTIFY, Sighting): _identify,
     (IDENTIFY, Moved): _identify_moved,
     (COIL_SIDE, Moved): _coil_side_moved,
+    (COIL_SIDE, Sighting): _coil_side_sighting,
     (MARKER, MarkerSeen): _marker,
     (MARKER, Moved): _marker_moved,
     (ALIGN, MarkerSeen): _align,
@@ -588,6 +655,4 @@ def _in_robot(odometry: Pose2D, xy: tuple[float, float]) -> tuple[float, float]:
 def _offset_text(offset: Pose2D | None) -> str:
     if offset is None:
         return "unknown"
-    return (
-        f"{offset.distance_m * 1000:.1f} mm, {math.degrees(offset.theta_rad):+.2f} deg from the dock"
-    )
+    return f"{offset.distance_m * 1000:.1f} mm, {math.degrees(offset.theta_rad):+.2f} deg from the dock"

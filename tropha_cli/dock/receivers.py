@@ -97,9 +97,7 @@ def _receiver(index: int, robot: RobotInfo, ref: DockReference, bank_name: str) 
             "(coil_view_deg, coil_xy_mm = [x, y], view_distance_m, view_focal_px)",
         )
     xy = robot.extra["coil_xy_mm"]
-    if not (
-        isinstance(xy, list) and len(xy) == 2 and all(isinstance(v, int | float) for v in xy)
-    ):
+    if not (isinstance(xy, list) and len(xy) == 2 and all(isinstance(v, int | float) for v in xy)):
         raise DataError(
             f"robot {robot.name!r} of bank {bank_name}: coil_xy_mm must be [x, y] in mm",
             hint="for example coil_xy_mm = [0.0, -150.0] for a coil on the right side",

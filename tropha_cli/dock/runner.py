@@ -141,7 +141,9 @@ def run(
     ended = devices.clock.now_ns()
     if recorder is not None:
         recorder.command(ended, cmd, state)
-    return RunResult(cmd, state, counts["commands"], counts["moves"], counts["looks"], started, ended)
+    return RunResult(
+        cmd, state, counts["commands"], counts["moves"], counts["looks"], started, ended
+    )
 
 
 def _execute(
@@ -183,7 +185,10 @@ def _execute(
 
 def _safe_stop(devices: Devices) -> None:
     """Stop the wheels and switch the charger off; a failure of one must not skip the other."""
-    for what, action in (("stop the base", devices.base.stop), ("disable the charger", devices.charger.disable)):
+    for what, action in (
+        ("stop the base", devices.base.stop),
+        ("disable the charger", devices.charger.disable),
+    ):
         try:
             action()
         except Exception as err:  # noqa: BLE001 - the other must still run; the user is told

@@ -16,9 +16,7 @@ from tropha_cli.hw.camera_source import Frame
 class TraceRecorder:
     """Formats commands and observations as lines ``  12.3 s  align      ...``."""
 
-    def __init__(
-        self, emit: Callable[[str], None], truth: Callable[[], str] | None = None
-    ) -> None:
+    def __init__(self, emit: Callable[[str], None], truth: Callable[[], str] | None = None) -> None:
         self.emit = emit
         self.truth = truth  # the simulator's ground truth, appended to observations
         self._t0: int | None = None
@@ -62,14 +60,17 @@ class TraceRecorder:
         truth = f"   [true: {self.truth()}]" if self.truth is not None else ""
         if isinstance(obs, proc.Sighting):
             s = obs.receiver
-            self.emit(f"{t}  {state.phase:<9}  look  {s.n_features} features, best match "
-                      f"{s.best_inliers} inliers{truth}")
+            self.emit(
+                f"{t}  {state.phase:<9}  look  {s.n_features} features, best match "
+                f"{s.best_inliers} inliers{truth}"
+            )
         elif isinstance(obs, proc.MarkerSeen):
             m = obs.marker
             seen = (
                 f"marker at {float(m.translation_m[2]) * 1000:.0f} mm, {m.reprojection_px:.2f} px"
                 if m.found
-                else "no marker" + (" (detection ran out of time)" if getattr(m, "timed_out", False) else "")
+                else "no marker"
+                + (" (detection ran out of time)" if getattr(m, "timed_out", False) else "")
             )
             self.emit(f"{t}  {state.phase:<9}  look  {seen}{truth}")
         elif isinstance(obs, proc.ChargerRead):

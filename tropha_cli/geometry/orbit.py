@@ -57,4 +57,3 @@ def receiver_from_view(
 def around_angle(centre_xy: tuple[float, float], point_xy: tuple[float, float]) -> float:
     """The direction (rad) from a centre to a point: where the point stands around the centre."""
     return math.atan2(point_xy[1] - centre_xy[1], point_xy[0] - centre_xy[0])
-

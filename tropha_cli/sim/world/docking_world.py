@@ -45,9 +45,9 @@ MOUNT = CameraMount(x_m=-0.10, y_m=0.0, z_m=0.25, pitch_rad=math.radians(15.0))
 TX_COIL_X_M = 0.18  # the transmitter coil's face, ahead of the base centre (a Create 2 is 0.17 m)
 COIL_GAP_M = 0.005  # coils face to face when docked (the rig's gap)
 BASE_RADIUS_M = 0.17
-# The marker: 5 x 4 inner corners (odd x even: no 180-degree flip), 15 mm squares, 90 x 75 mm.
-MARKER_SPEC = "chessboard:5x4:15"
-MARKER = Marker.chessboard(5, 4, 0.015)
+# The marker: 5 x 4 inner corners (odd x even: no 180-degree flip), 20 mm squares, 120 x 100 mm.
+MARKER_SPEC = "chessboard:5x4:20"
+MARKER = Marker.chessboard(5, 4, 0.020)
 # Bank views: a small camera 1.2 m from the robot (the renderer's bank viewpoint convention).
 BANK_CAMERA = CameraModel.from_fov(320, 240, focal_px=330.0)
 BANK_ANGLES_DEG = tuple(range(0, 360, 45))
@@ -85,7 +85,7 @@ RECEIVERS = (
     ReceiverSpec("R3", 13, 180, symmetric=True),
     ReceiverSpec("R4", 14, 0),
     ReceiverSpec("R5", 21, 90),
-    ReceiverSpec("X1", 31, 90, in_bank=False),
+    ReceiverSpec("X1", 33, 90, in_bank=False),
 )
 
 
@@ -260,7 +260,9 @@ class DockingWorld:
             # Someone bumps the receiver as the charger starts: it slides along its coil face.
             self._pushed = True
             nx, ny = self.receiver.coil_normal
-            shift = Pose2D(-ny * self.faults.push_after_align_m, nx * self.faults.push_after_align_m)
+            shift = Pose2D(
+                -ny * self.faults.push_after_align_m, nx * self.faults.push_after_align_m
+            )
             self.receiver_pose = self.receiver_pose.compose(shift)
         self.charging = True
 

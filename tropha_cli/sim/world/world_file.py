@@ -67,7 +67,9 @@ def load_world(folder: Path) -> WorldFiles:
             raise DataError(f"{path}: {key} must name a file", hint="prepare the world again")
         p = folder / value
         if not p.is_file():
-            raise DataError(f"{path}: {key} = {value!r} does not exist", hint="prepare the world again")
+            raise DataError(
+                f"{path}: {key} = {value!r} does not exist", hint="prepare the world again"
+            )
         files[key] = (p, sha256_of(p))
         return p
 
@@ -77,12 +79,16 @@ def load_world(folder: Path) -> WorldFiles:
     refs_table = doc.get("refs", {})
     transmitter = doc.get("transmitter", {})
     if not isinstance(refs_table, dict) or not isinstance(transmitter, dict):
-        raise DataError(f"{path}: [refs] and [transmitter] must be tables", hint="prepare the world again")
+        raise DataError(
+            f"{path}: [refs] and [transmitter] must be tables", hint="prepare the world again"
+        )
     references = {}
     for name, rel in refs_table.items():
         p = folder / str(rel)
         if not p.is_file():
-            raise DataError(f"{path}: refs.{name} = {rel!r} does not exist", hint="prepare the world again")
+            raise DataError(
+                f"{path}: refs.{name} = {rel!r} does not exist", hint="prepare the world again"
+            )
         references[name] = load_reference(p)
         files[f"ref:{name}"] = (p, sha256_of(p))
     try:
@@ -90,6 +96,7 @@ def load_world(folder: Path) -> WorldFiles:
         gap_m = float(transmitter["gap_mm"]) / 1000
     except (KeyError, TypeError, ValueError) as err:
         raise DataError(
-            f"{path}: [transmitter] needs coil_x_mm and gap_mm ({err})", hint="prepare the world again"
+            f"{path}: [transmitter] needs coil_x_mm and gap_mm ({err})",
+            hint="prepare the world again",
         ) from None
     return WorldFiles(folder, bank, references, camera, mount, coil_x_m, gap_m, files)
