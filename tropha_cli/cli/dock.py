@@ -13,29 +13,116 @@ from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symme
 
 @click.group("dock", invoke_without_command=True)
 @click.option(
-    "--replay", type=click.Path(path_type=Path), help="(not available yet) Dock on a logged run."
+    "--sim",
+    "sim_world",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Dock in a simulated world folder (made by 'tropha sim prepare').",
+)
+@click.option(
+    "--replay",
+    "replay_logs",
+    type=click.Path(dir_okay=False, path_type=Path),
+    multiple=True,
+    help="(not available yet) Replay a logged run.",
 )
 @click.option("--live", is_flag=True, help="(not available yet) Dock with the real robot.")
+@click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
+@click.option(
+    "--trials",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="--sim: how many trials.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="--sim: seed of the trials.")
+@click.option(
+    "--start-distance",
+    default="0.5:1.5",
+    show_default=True,
+    help="--sim: MIN:MAX metres from the receiver's centre to the transmitter's at the start.",
+)
+@click.option(
+    "--fault",
+    "faults",
+    multiple=True,
+    type=click.Choice(["marker-covered", "dead-charger", "push-20mm", "camera-dead"]),
+    help="--sim: something that goes wrong in the world (repeatable).",
+)
+@click.option("--jobs", type=click.IntRange(min=1), help="--sim: processes (default: all cores).")
+@click.option(
+    "--tolerance-from",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="A 'tropha rig sweep' run of the coil pair: align to half its tolerance, charge at 90 % of its peak.",
+)
+@click.option(
+    "--threshold", type=float, help="Degree-of-belief threshold (default 1.8, the paper's)."
+)
+@click.option(
+    "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
+)
+@click.option(
+    "--plot",
+    "plot_png",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write a top-down picture of the run (PNG).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON for scripts.")
 @click.pass_context
-def dock(ctx: click.Context, replay: Path | None, live: bool) -> None:
-    """Coil alignment: the marker-based docking transform (paper Eq. 5) and the move plan.
+def dock(
+    ctx: click.Context,
+    sim_world: Path | None,
+    replay_logs: tuple[Path, ...],
+    live: bool,
+    robot: str | None,
+    trials: int,
+    seed: int,
+    start_distance: str,
+    faults: tuple[str, ...],
+    jobs: int | None,
+    tolerance_from: Path | None,
+    threshold: float | None,
+    retries: int | None,
+    plot_png: Path | None,
+    as_json: bool,
+) -> None:
+    """The docking procedure, and its parts: the marker's docking transform (Eq. 5).
 
     \b
+    The whole procedure (find the receiver, go to its coil side, align, charge):
+      tropha sim prepare out/world                 # a simulated world, once
+      tropha dock --sim out/world                  # one docking with its trace
+      tropha dock --sim out/world --trials 200 --json
+    \b
+    Its parts:
       tropha dock train IMAGE --camera-file camera.yaml --marker chessboard:7x6:20 \\
           --mount mount.toml -o dock_ref.toml     # at the docking position, once
       tropha dock offset IMAGE --ref dock_ref.toml  # where the docking pose is now
-
-    Called without a subcommand, 'tropha dock' will run the whole docking procedure
-    (--replay LOG or --live); that procedure is not available yet.
     """
     if ctx.invoked_subcommand is not None:
         return
+    from tropha_cli.cli.dock_run import run_sim
     from tropha_cli.errors import InputError
 
+    if sim_world is not None:
+        run_sim(
+            sim_world,
+            robot=robot,
+            trials=trials,
+            seed=seed,
+            start_distance=start_distance,
+            faults=faults,
+            jobs=jobs,
+            tolerance_from=tolerance_from,
+            threshold=threshold,
+            retries=retries,
+            plot_png=plot_png,
+            as_json=as_json,
+        )
+        return
     names = ", ".join(sorted(dock.list_commands(ctx)))
     raise InputError(
-        "the full docking procedure (tropha dock --replay LOG / --live) is not available yet",
-        hint=f"available now: tropha dock {{{names}}}; see 'tropha dock --help'",
+        "say where to dock: --sim WORLD (--replay LOG and --live are not available yet)",
+        hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
 
 

@@ -336,7 +336,6 @@ def stop_with(state: State, code: str, message: str) -> Finish:
 # -- identify ----------------------------------------------------------------------------
 def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     ctx, cfg = state.context, state.context.config
-    n_views = len(ctx.view_angles_deg)
     lik = obs.receiver.likelihood
     grid = GridFilter(
         *lik.shape,

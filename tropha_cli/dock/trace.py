@@ -21,6 +21,7 @@ class TraceRecorder:
         self.truth = truth  # the simulator's ground truth, appended to observations
         self._t0: int | None = None
         self._estimate: proc.Estimate | None = None
+        self.estimates: list[proc.Estimate] = []  # one per identify view, in order
 
     def _t(self, t_ns: int) -> str:
         if self._t0 is None:
@@ -32,6 +33,7 @@ class TraceRecorder:
         est = state.estimate
         if est is not None and est is not self._estimate:
             self._estimate = est
+            self.estimates.append(est)
             word = "accepted" if est.accepted else "not accepted"
             self.emit(
                 f"{t}  {proc.IDENTIFY:<9}  estimate {est.robot} at {est.view_deg:.0f} deg "

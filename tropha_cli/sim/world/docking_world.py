@@ -185,10 +185,13 @@ class DockingWorld:
     _frames: int = field(default=0, init=False)
     _rng: np.random.Generator = field(init=False, repr=False)
     _pushed: bool = field(default=False, init=False)
+    # The true path for pictures: (t_ns, "start" | "move" | "look", transmitter pose).
+    history: list[tuple[int, str, Pose2D]] = field(default_factory=list, init=False)
 
     def __post_init__(self) -> None:
         self._base = SimBase(pose=Pose2D(), seed=self.seed)
         self._rng = np.random.default_rng([self.seed, 1])
+        self.history.append((0, "start", self.start))
 
     # -- truth -------------------------------------------------------------------------------
     @property
@@ -225,10 +228,12 @@ class DockingWorld:
     def turn(self, angle_rad: float) -> None:
         self._base.turn(angle_rad)
         self.t_ns += int(abs(angle_rad) / TURN_RATE_RAD_S * 1e9)
+        self.history.append((self.t_ns, "move", self.transmitter_pose))
 
     def drive(self, distance_m: float) -> None:
         self._base.drive(distance_m)
         self.t_ns += int(abs(distance_m) / DRIVE_SPEED_M_S * 1e9)
+        self.history.append((self.t_ns, "move", self.transmitter_pose))
 
     def stop(self) -> None:
         """Wheels stop (a simulated move is complete when it returns)."""
@@ -252,6 +257,7 @@ class DockingWorld:
             seed=self.seed * 1000 + self._frames,
         )
         self.t_ns += 100_000_000  # exposure and transfer: 0.1 s
+        self.history.append((self.t_ns, "look", self.transmitter_pose))
         return Frame(image, self.t_ns)
 
     # -- the charger switch --------------------------------------------------------------------

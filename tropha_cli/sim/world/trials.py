@@ -8,7 +8,9 @@ misalignment is the TRUE one between the coils at the end, from the world.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,8 @@ from tropha_cli.dock import procedure as proc
 from tropha_cli.dock.runner import Devices, Perception, Recorder, run
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
+
+NO_FAULTS = world.Faults()
 
 
 @dataclass(frozen=True)
@@ -29,7 +33,7 @@ class TrialSpec:
     receiver: str
     receiver_pose: Pose2D
     start: Pose2D
-    faults: world.Faults = world.Faults()
+    faults: world.Faults = NO_FAULTS
 
     @property
     def start_distance_m(self) -> float:
@@ -86,7 +90,7 @@ def draw_trials(
     seed: int,
     names: tuple[str, ...],
     start_distance_m: tuple[float, float] = (0.5, 1.5),
-    faults: world.Faults = world.Faults(),
+    faults: world.Faults = NO_FAULTS,
 ) -> list[TrialSpec]:
     """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is)."""
     out = []
@@ -103,17 +107,23 @@ def run_trial(
     matcher: BankMatcher,
     recorder: Recorder | None = None,
     on_command: Any = None,
+    on_world: Callable[[world.DockingWorld], None] | None = None,
 ) -> tuple[TrialResult, world.DockingWorld]:
-    """Run one trial to its end; the result and the world as it was left."""
+    """Run one trial to its end; the result and the world as it was left.
+
+    on_world: called with the world before the run (for a trace that shows the truth).
+    """
     sim = world.DockingWorld(
         world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults
     )
+    if on_world is not None:
+        on_world(sim)
     devices = Devices(base=sim, camera=sim, charger=sim, clock=sim)
     perception = Perception(matcher, context.config.marker_timeout_ms)
     outcome = run(context, devices, perception, recorder, on_command=on_command)
     state = outcome.state
     accepted = state.receiver.name if state.receiver is not None else None
-    current = sim.charging_current_a() if outcome.finish.docked else 0.0
+    current = 0.0
     if outcome.finish.docked:
         # The runner switched the charger off on its way out; the current it had is the one
         # the procedure confirmed. Measure the coils as they are left.
@@ -167,3 +177,70 @@ def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
         "failures": failures,
         "wall_s": wall_s,
     }
+
+
+# -- many trials, in parallel --------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def load_trial_context(
+    folder: Path, config: proc.ProcedureConfig
+) -> tuple[proc.Context, BankMatcher]:
+    """The docking context and bank matcher of a world folder (loaded once per process)."""
+    from tropha_cli.dock.setup import make_context
+    from tropha_cli.sim.world.world_file import load_world
+
+    files = load_world(folder)
+    context = make_context(
+        files.bank,
+        str(files.files["bank"][0]),
+        files.references,
+        files.camera,
+        files.mount,
+        files.coil_x_m,
+        files.gap_m,
+        config,
+    )
+    return context, BankMatcher(files.bank)
+
+
+def _init_worker(folder: Path, config: proc.ProcedureConfig) -> None:
+    _WORKER["context"], _WORKER["matcher"] = load_trial_context(folder, config)
+
+
+def _run_in_worker(spec: TrialSpec) -> TrialResult:
+    result, _ = run_trial(spec, _WORKER["context"], _WORKER["matcher"])
+    return result
+
+
+def run_trials(
+    folder: Path,
+    specs: list[TrialSpec],
+    config: proc.ProcedureConfig,
+    jobs: int,
+    on_result: Any = None,
+) -> list[TrialResult]:
+    """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order."""
+    results: list[TrialResult | None] = [None] * len(specs)
+    if jobs <= 1 or len(specs) <= 1:
+        _init_worker(folder, config)
+        for spec in specs:
+            results[spec.index] = _run_in_worker(spec)
+            if on_result is not None:
+                on_result(results[spec.index])
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # fork would share the parent's OpenCV threads and state; spawn starts clean workers.
+        mp = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            jobs, mp_context=mp, initializer=_init_worker, initargs=(folder, config)
+        ) as pool:
+            futures = {pool.submit(_run_in_worker, spec): spec for spec in specs}
+            for future in as_completed(futures):
+                result = future.result()
+                results[result.spec.index] = result
+                if on_result is not None:
+                    on_result(result)
+    return [r for r in results if r is not None]

@@ -1,0 +1,195 @@
+"""``tropha dock --sim`` (and the coming ``--replay`` / ``--live``): options in, runs, results out.
+
+Kept apart from ``cli/dock.py`` (train / offset) so that the procedure's heavier imports load
+only when a procedure runs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import click
+
+from tropha_cli.cli.common import echo_json, progress_bar
+from tropha_cli.errors import InputError
+
+# The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
+# 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
+MIN_START_M, MAX_START_M = 0.4, 2.5
+
+
+def procedure_config(
+    threshold: float | None, retries: int | None, tolerance_from: Path | None
+):  # -> ProcedureConfig
+    """The procedure's settings from the command line's options."""
+    from dataclasses import replace
+
+    from tropha_cli.dock.procedure import ProcedureConfig
+    from tropha_cli.dock.rig_tolerance import tolerance_from_run
+
+    config = ProcedureConfig()
+    if threshold is not None:
+        if not threshold >= 1.0:
+            raise InputError(
+                f"--threshold {threshold:g} is below 1",
+                hint="a degree of belief is >= 1; the paper uses 1.8",
+            )
+        config = replace(config, threshold=threshold)
+    if retries is not None:
+        config = replace(config, retries=retries)
+    if tolerance_from is not None:
+        config = tolerance_from_run(tolerance_from).apply(config)
+    return config
+
+
+def _start_distance(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        lo, hi = (float(parts[0]), float(parts[1])) if len(parts) == 2 else (float(text),) * 2
+    except ValueError:
+        raise InputError(
+            f"--start-distance {text!r} is not MIN:MAX in metres",
+            hint="e.g. --start-distance 0.5:1.5",
+        ) from None
+    if not (MIN_START_M <= lo <= hi <= MAX_START_M):
+        raise InputError(
+            f"--start-distance {text!r}: the camera sees a whole receiver from "
+            f"{MIN_START_M:g} to {MAX_START_M:g} m",
+            hint=f"give MIN:MAX within {MIN_START_M:g}:{MAX_START_M:g}, MIN <= MAX",
+        )
+    return lo, hi
+
+
+def run_sim(
+    folder: Path,
+    *,
+    robot: str | None,
+    trials: int,
+    seed: int,
+    start_distance: str,
+    faults: tuple[str, ...],
+    jobs: int | None,
+    tolerance_from: Path | None,
+    threshold: float | None,
+    retries: int | None,
+    plot_png: Path | None,
+    as_json: bool,
+) -> None:
+    """Run docking trials in a simulated world and print the trace or the summary."""
+    from tropha_cli.sim.world import docking_world as world
+    from tropha_cli.sim.world import trials as sim_trials
+    from tropha_cli.sim.world.world_file import load_world
+
+    config = procedure_config(threshold, retries, tolerance_from)
+    distance = _start_distance(start_distance)
+    files = load_world(folder)  # checks the folder before any work
+    bank_names = tuple(r.name for r in files.bank.robots)
+    if robot is not None:
+        known = [s.name for s in world.RECEIVERS]
+        if robot not in known:
+            raise InputError(
+                f"--robot {robot!r} is not a receiver of the simulated world",
+                hint=f"choose from {', '.join(known)} (X1 is in no bank: recognition must fail)",
+            )
+        names: tuple[str, ...] = (robot,)
+    else:
+        names = bank_names
+    fault = world.Faults(
+        marker_covered="marker-covered" in faults,
+        dead_charger="dead-charger" in faults,
+        push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
+        camera_dead="camera-dead" in faults,
+    )
+    specs = sim_trials.draw_trials(trials, seed, names, distance, fault)
+    started = time.perf_counter()
+    if trials == 1:
+        results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png)]
+    else:
+        workers = jobs or os.cpu_count() or 1
+        with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
+            results = sim_trials.run_trials(
+                folder, specs, config, workers, on_result=lambda _r: bar.update(1)
+            )
+        if plot_png is not None:
+            from tropha_cli.dock.plots import write_trials_png
+
+            write_trials_png(results, config, plot_png)
+    summary = sim_trials.summarise(results, time.perf_counter() - started)
+    if as_json:
+        echo_json(
+            {
+                **summary,
+                "results": [r.to_json() for r in results] if trials > 1 else results[0].to_json(),
+            }
+        )
+    else:
+        _print_summary(summary, results)
+        if plot_png is not None:
+            click.echo(f"picture      {plot_png}")
+    if trials == 1 and not results[0].docked:
+        from tropha_cli.errors import ProcedureError
+
+        raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
+
+
+def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None):
+    from tropha_cli.dock.trace import TraceRecorder
+    from tropha_cli.sim.world import trials as sim_trials
+
+    context, matcher = sim_trials.load_trial_context(folder, config)
+    holder: dict = {}
+
+    def truth() -> str:
+        w = holder.get("world")
+        if w is None:
+            return ""
+        m = w.coil_misalignment()
+        return f"coils {m.lateral_m * 1000:+.1f} mm, {math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.0f} mm"
+
+    emit = (lambda _line: None) if quiet else click.echo
+    recorder = TraceRecorder(emit, truth)
+    if not quiet:
+        click.echo(
+            f"trial {spec.index} (seed {spec.seed}): receiver {spec.receiver}, start "
+            f"{spec.start_distance_m:.2f} m away"
+        )
+    result, sim = sim_trials.run_trial(
+        spec, context, matcher, recorder, on_world=lambda w: holder.__setitem__("world", w)
+    )
+    if plot_png is not None:
+        from tropha_cli.dock.plots import write_run_png
+
+        write_run_png(sim, result, plot_png, recorder.estimates)
+    return result
+
+
+def _print_summary(summary: dict, results: list) -> None:
+    n = summary["trials"]
+    ok = round(summary["success_rate"] * n)
+    click.echo(f"docked       {ok} of {n} ({summary['success_rate']:.1%})")
+    acc = summary["recognition_accuracy"]
+    click.echo(f"recognition  {'-' if acc is None else f'{acc:.1%}'} of accepted estimates right")
+    fm = summary["final_misalignment"]
+    if fm["lateral_mm_p95"] is not None:
+        label = "p95" if n > 1 else "   "
+        click.echo(
+            f"coils        {label} lateral {fm['lateral_mm_p95']:.2f} mm, yaw {fm['yaw_deg_p95']:.2f} deg, "
+            f"gap {fm['gap_mm_median']:.1f} mm (true, at the end)"
+        )
+        click.echo(f"current      {summary['charging_current_a_median']:.3f} A (median)")
+    click.echo(
+        f"moves        {summary['moves_median']:g} alignment moves, {summary['sim_time_s_median']:.0f} s "
+        f"simulated (medians); {summary['wall_s']:.1f} s wall"
+    )
+    if summary["failures"]:
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(summary["failures"].items()))
+        click.echo(f"failures     {fails}")
+        if n > 1:
+            for r in results:
+                if not r.docked:
+                    click.echo(f"  trial {r.spec.index} ({r.spec.receiver}): {r.code}: {r.message}")
+    elif n == 1:
+        click.echo(f"result       {results[0].code}: {results[0].message}")

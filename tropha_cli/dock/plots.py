@@ -1,0 +1,114 @@
+"""Pictures of docking runs: one run seen from above, and many runs' final coil offsets.
+
+matplotlib's object API (no global backend switch), written through ``atomic_write``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tropha_cli.atomic import atomic_write
+from tropha_cli.geometry.transforms import Pose2D
+
+
+def _figure(width_in: float, height_in: float) -> Any:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), dpi=100, layout="constrained")
+
+
+def _save(fig: Any, path: Path) -> Path:
+    with atomic_write(Path(path), "wb", what="picture") as handle:
+        fig.savefig(handle, format="png")
+    return Path(path)
+
+
+def _box(ax: Any, pose: Pose2D, length_m: float, width_m: float, **style: Any) -> None:
+    c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+    corners = np.array(
+        [[length_m / 2, width_m / 2], [-length_m / 2, width_m / 2], [-length_m / 2, -width_m / 2],
+         [length_m / 2, -width_m / 2], [length_m / 2, width_m / 2]]
+    )  # fmt: skip
+    rot = np.array([[c, -s], [s, c]])
+    pts = corners @ rot.T + [pose.x_m, pose.y_m]
+    ax.plot(pts[:, 0], pts[:, 1], **style)
+
+
+def write_run_png(
+    world: Any, result: Any, path: Path, estimates: Sequence[Any] = (), title: str = ""
+) -> Path:
+    """One simulated run from above: receiver and coil side, the path, views, the final offset."""
+    from tropha_cli.sim.world import docking_world as w
+
+    fig = _figure(7.5, 7.0)
+    ax = fig.add_subplot()
+    receiver = world.receiver
+    length, width, _ = receiver.model.size_m
+    _box(ax, world.receiver_pose, length, width, color="0.2", lw=2)
+    cx, cy = receiver.coil_xy_m
+    coil = world.receiver_pose.compose(Pose2D(cx, cy, 0.0))
+    nx, ny = receiver.coil_normal
+    n_world = Pose2D(0, 0, world.receiver_pose.theta_rad).compose(Pose2D(nx, ny, 0.0))
+    ax.annotate(
+        "coil side", (coil.x_m, coil.y_m), (coil.x_m + 0.25 * n_world.x_m, coil.y_m + 0.25 * n_world.y_m),
+        arrowprops={"arrowstyle": "<-", "color": "tab:red"}, color="tab:red", ha="center",
+    )  # fmt: skip
+    poses = [p for _, _, p in world.history]
+    xs, ys = [p.x_m for p in poses], [p.y_m for p in poses]
+    ax.plot(xs, ys, "-", color="tab:blue", lw=1, label="transmitter path (true)")
+    looks = [p for _, kind, p in world.history if kind == "look"]
+    ax.plot(
+        [p.x_m for p in looks], [p.y_m for p in looks], "o", color="tab:orange", ms=4, label="views"
+    )
+    for pose, est in zip(looks, estimates, strict=False):
+        ax.annotate(
+            f"{est.robot}/{est.view_deg:.0f}\u00b0 DoB {est.degree_of_belief:.1f}",
+            (pose.x_m, pose.y_m), fontsize=7, xytext=(4, 4), textcoords="offset points",
+        )  # fmt: skip
+    start = world.history[0][2]
+    ax.plot([start.x_m], [start.y_m], "s", color="tab:green", label="start")
+    end = world.transmitter_pose
+    _box(ax, end, 2 * w.BASE_RADIUS_M, 2 * w.BASE_RADIUS_M, color="tab:blue", lw=1, ls="--")
+    m = result.misalignment
+    ax.set_title(
+        title
+        or f"{result.spec.receiver}: {result.code}; coils {m.lateral_m * 1000:+.1f} mm, "
+        f"{math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.1f} mm, {result.current_a:.3f} A"
+    )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def write_trials_png(results: Sequence[Any], config: Any, path: Path) -> Path:
+    """Final true coil offsets of many runs against the alignment tolerance."""
+    fig = _figure(7.0, 5.0)
+    ax = fig.add_subplot()
+    docked = [r for r in results if r.docked]
+    lat = [r.misalignment.lateral_m * 1000 for r in docked]
+    yaw = [math.degrees(r.misalignment.yaw_rad) for r in docked]
+    ax.plot(lat, yaw, ".", color="tab:blue", label=f"docked ({len(docked)} of {len(results)})")
+    tol_mm = config.alignment.position_tol_m * 1000
+    tol_deg = math.degrees(config.alignment.heading_tol_rad)
+    from matplotlib.patches import Rectangle
+
+    ax.add_patch(
+        Rectangle(
+            (-tol_mm, -tol_deg), 2 * tol_mm, 2 * tol_deg, fill=False, ls="--", color="tab:red",
+            label=f"alignment tolerance {tol_mm:g} mm, {tol_deg:g} deg",
+        )
+    )  # fmt: skip
+    ax.set_xlabel("lateral coil offset (mm, true)")
+    ax.set_ylabel("yaw (deg, true)")
+    ax.set_title("final coil misalignment")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
