@@ -1,33 +1,25 @@
-"""Raw charger samples of a sweep as MCAP (JSON encoding, one message per sample).
+"""Raw charger samples of a sweep, one ``tropha_msgs/msg/ChargerSample`` per sample.
 
-Unchunked and flushed after every point, so that a killed process leaves a file whose records
-up to the last point can still be read (``read_samples`` stops quietly at a truncated end).
+Written with the project's one log writer (ROS 2 MCAP, CDR) and flushed after every point, so
+that a killed process leaves a file whose samples up to the last point can still be read.
+Files of earlier versions (JSON messages, unchunked) stay readable.
 """
 
 from __future__ import annotations
 
 import json
-import struct
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from tropha_cli.errors import DataError
+from tropha_cli.logs.mcap_log import LogReader, LogWriter
+from tropha_cli.logs.messages import CHARGER_SAMPLE, header
+
 TOPIC = "/rig/charger_samples"
-SCHEMA_NAME = "tropha.rig.ChargerSample"
-SCHEMA = {
-    "type": "object",
-    "properties": {
-        "point_index": {"type": "integer"},
-        "lateral_mm": {"type": "number"},
-        "yaw_deg": {"type": "number"},
-        "gap_mm": {"type": "number"},
-        "current_a": {"type": "number"},
-        "voltage_v": {"type": ["number", "null"]},
-        "status": {"type": ["integer", "null"]},
-        "counter": {"type": ["integer", "null"]},
-        "t_monotonic_ns": {"type": "integer"},
-    },
-}
+FRAME_ID = "rig"
+_MISSING = -1  # status and counter of a frame that carries none (CDR has no null)
 
 
 def samples_path(run_dir: Path, session: int) -> Path:
@@ -39,17 +31,9 @@ class SampleLog:
     """Writes raw samples to an MCAP file."""
 
     def __init__(self, path: Path) -> None:
-        from mcap.writer import CompressionType, Writer
-
         self.path = Path(path)
-        self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._stream, use_chunking=False, compression=CompressionType.NONE)
-        self._writer.start(profile="", library="tropha")
-        schema_id = self._writer.register_schema(
-            SCHEMA_NAME, "jsonschema", json.dumps(SCHEMA).encode()
-        )
-        self._channel = self._writer.register_channel(TOPIC, "json", schema_id)
-        self._sequence = 0
+        self._log = LogWriter(self.path, compression="zstd")
+        self._log.declare(TOPIC, CHARGER_SAMPLE)
 
     def __enter__(self) -> SampleLog:
         return self
@@ -66,42 +50,55 @@ class SampleLog:
     ) -> None:
         """One message per sample (``ChargerReading``), log time = wall clock ns; then flush."""
         for reading, t_ns in zip(samples, wall_ns, strict=True):
-            record = {
+            message = {
+                "header": header(t_ns, FRAME_ID),
                 "point_index": point_index,
                 "lateral_mm": pose["lateral_mm"],
                 "yaw_deg": pose["yaw_deg"],
                 "gap_mm": pose["gap_mm"],
                 "current_a": reading.current_a,
-                "voltage_v": reading.voltage_v,
-                "status": reading.status,
-                "counter": reading.counter,
+                "voltage_v": math.nan if reading.voltage_v is None else reading.voltage_v,
+                "status": _MISSING if reading.status is None else reading.status,
+                "counter": _MISSING if reading.counter is None else reading.counter,
                 "t_monotonic_ns": reading.t_ns,
             }
-            self._writer.add_message(
-                self._channel, log_time=t_ns, data=json.dumps(record).encode(), publish_time=t_ns,
-                sequence=self._sequence,
-            )  # fmt: skip
-            self._sequence += 1
-        self._stream.flush()
+            self._log.write(TOPIC, CHARGER_SAMPLE, message, t_ns)
+        self._log.flush()  # the point's samples reach the OS before its CSV row is written
 
     def close(self) -> None:
         """Write the summary and close the file."""
-        if not self._stream.closed:
-            self._writer.finish()
-            self._stream.close()
+        self._log.close()
 
 
 def read_samples(path: Path) -> Iterator[dict[str, Any]]:
-    """The samples of one file, also of one whose writer was killed (stops at the broken end)."""
-    from mcap.exceptions import McapError
-    from mcap.records import Message
-    from mcap.stream_reader import StreamReader
+    """The samples of one file, also of one whose writer was killed (stops at the broken end).
 
-    with open(path, "rb") as stream:
-        reader = StreamReader(stream, skip_magic=False)
-        try:
-            for record in reader.records:  # in file order, so a torn tail loses only itself
-                if isinstance(record, Message):
-                    yield json.loads(record.data)
-        except (McapError, EOFError, ValueError, struct.error):  # a record cut short by a kill
-            return
+    Raises DataError if the file is not MCAP or holds no charger samples.
+    """
+    with LogReader(path) as reader:
+        topics = {t.name: t for t in reader.topics()}
+        if not topics:
+            return  # killed before its first sample, or a session that measured nothing
+        if TOPIC not in topics:
+            raise DataError(
+                f"{path} holds no charger samples (no topic {TOPIC})",
+                hint="give a samples-NNN.mcap file of a 'tropha rig sweep' run folder",
+            )
+        legacy = topics[TOPIC].message_encoding == "json"  # written before the CDR schema
+        for item in reader.messages([TOPIC], decode=not legacy):
+            yield json.loads(item.message) if legacy else _sample(item.message)
+
+
+def _sample(msg: Any) -> dict[str, Any]:
+    voltage = float(msg.voltage_v)
+    return {
+        "point_index": int(msg.point_index),
+        "lateral_mm": float(msg.lateral_mm),
+        "yaw_deg": float(msg.yaw_deg),
+        "gap_mm": float(msg.gap_mm),
+        "current_a": float(msg.current_a),
+        "voltage_v": None if math.isnan(voltage) else voltage,
+        "status": None if msg.status == _MISSING else int(msg.status),
+        "counter": None if msg.counter == _MISSING else int(msg.counter),
+        "t_monotonic_ns": int(msg.t_monotonic_ns),
+    }

@@ -1,0 +1,646 @@
+"""The one ROS 2 MCAP writer and reader of tropha (ROS 2 profile, CDR messages, ros2msg schemas).
+
+``LogWriter`` writes chunked, compressed MCAP with the summary and indexes, so that Foxglove,
+``ros2 bag info`` and any MCAP reader open the file and can seek in it. A chunk is closed and
+flushed to the OS once it spans ``chunk_span_ns`` of log time (1 s by default), so a process
+killed with ``kill -9`` loses at most about that much of its run.
+
+``LogReader`` reads what real bags are: uncompressed (rosbag2's default), zstd or lz4 chunks;
+channels without messages; an empty profile with CDR channels; files without a summary, or
+truncated ones (read up to the damage, and ``damage`` says where). What it cannot decode (a
+``ros2idl`` schema, a message encoding other than CDR) is a DataError naming the topic, and a
+file that is not MCAP is a DataError naming the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import heapq
+import io
+import struct
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, BinaryIO, Literal, NamedTuple
+
+from tropha_cli import __version__
+from tropha_cli.errors import DataError
+from tropha_cli.logs.schemas import SCHEMAS
+
+Compression = Literal["zstd", "lz4", "none"]
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+CHUNK_SPAN_NS = 1_000_000_000  # at most about one second of a run is lost to a kill -9
+CHUNK_SIZE = 4 * 1024 * 1024  # bytes; the span closes chunks first at tropha's data rates
+LATCHED_TOPICS = ("/tf_static",)
+
+# rosbag2's offered_qos_profiles channel metadata (the YAML rosbag2 writes, rmw enum values:
+# reliability 1 = reliable; durability 1 = transient_local, 2 = volatile; history 3 = unknown,
+# as rosbag2 records offered profiles; liveliness 1 = automatic). `ros2 bag play` republishes a
+# transient_local topic latched, which /tf_static needs.
+_INFINITE = "    sec: 9223372036\n    nsec: 854775807"
+_QOS_YAML = (
+    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: {durability}\n"
+    f"  deadline:\n{_INFINITE}\n  lifespan:\n{_INFINITE}\n  liveliness: 1\n"
+    f"  liveliness_lease_duration:\n{_INFINITE}\n  avoid_ros_namespace_conventions: false"
+)
+TRANSIENT_LOCAL_QOS = _QOS_YAML.format(durability=1)
+VOLATILE_QOS = _QOS_YAML.format(durability=2)
+
+_HINT_NOT_MCAP = "give an MCAP file (a ROS 2 bag recorded with the mcap storage, or a tropha log)"
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One channel of a log: topic name, schema (message type) name, message count."""
+
+    name: str
+    type: str
+    count: int
+    message_encoding: str = "cdr"
+
+
+class LogMessage(NamedTuple):
+    """One message: topic, schema name, log and publish time (ns), the decoded message."""
+
+    topic: str
+    schema_name: str
+    log_time_ns: int
+    publish_time_ns: int
+    message: Any
+
+
+@dataclass(frozen=True)
+class LogAttachment:
+    """A file attached to the log (bank, dock reference, camera file, settings)."""
+
+    name: str
+    media_type: str
+    data: bytes
+    log_time_ns: int = 0
+    create_time_ns: int = 0
+
+
+class LogWriter:
+    """Writes one ROS 2 MCAP log; use as a context manager (the summary is written on exit).
+
+    Args:
+        path: the file to write (replaced if it exists).
+        metadata: written at once as the metadata record ``tropha``.
+        compression: chunk compression: ``zstd`` (default), ``lz4`` or ``none``.
+        chunk_span_ns: close a chunk once it spans this much log time (bounds a crash's loss).
+        chunk_size: close a chunk once it holds this many bytes (bounds memory).
+        latched_topics: topics recorded as transient_local (latched), as rosbag2 does.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        metadata: Mapping[str, str] | None = None,
+        compression: Compression = "zstd",
+        chunk_span_ns: int = CHUNK_SPAN_NS,
+        chunk_size: int = CHUNK_SIZE,
+        latched_topics: Iterable[str] = LATCHED_TOPICS,
+    ) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+        kinds["none"] = CompressionType.NONE
+        if compression not in kinds:
+            raise ValueError(f"compression must be zstd, lz4 or none, not {compression!r}")
+        self.path = Path(path)
+        try:
+            self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as err:
+            raise DataError(
+                f"cannot write the log {self.path}: {err.strerror or err}",
+                hint="choose a folder that exists and is writable",
+            ) from err
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=kinds[compression])
+        if not hasattr(self._writer, "flush"):  # pragma: no cover - mcap < 1.6
+            raise RuntimeError("tropha's logs need mcap >= 1.6 (Writer.flush)")
+        self._writer.start(profile="ros2", library=f"tropha {__version__}")
+        self._chunk_span_ns = int(chunk_span_ns)
+        self._latched = set(latched_topics)
+        self._schemas: dict[str, tuple[int, Any]] = {}  # name -> (schema id, encoder)
+        self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
+        self._sequence: dict[int, int] = {}
+        self._chunk_start_ns: int | None = None
+        self._closed = False
+        self._sync()  # the header is on disk at once: even an early kill leaves an MCAP file
+        if metadata:
+            self.add_metadata("tropha", metadata)
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def register_schema(self, name: str, text: str) -> None:
+        """Add a ``ros2msg`` schema for ``name`` beyond the built-in ones of ``SCHEMAS``."""
+        self._schema(name, text)
+
+    def declare(self, topic: str, schema_name: str) -> None:
+        """Add ``topic`` before its first message, so that the summary lists it even if empty."""
+        self._channel(topic, schema_name)
+
+    def write(
+        self,
+        topic: str,
+        schema_name: str,
+        message: Mapping[str, Any],
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Encode ``message`` (a dict of the type's fields) as CDR and add it to ``topic``."""
+        channel_id = self._channel(topic, schema_name)
+        encoder = self._schemas[schema_name][1]
+        try:
+            data = encoder(message)
+        except (TypeError, ValueError, KeyError, AttributeError, struct.error) as err:
+            raise ValueError(f"cannot encode a {schema_name} for {topic}: {err}") from err
+        log_time = int(log_time_ns)
+        publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
+        sequence = self._sequence[channel_id]
+        self._sequence[channel_id] = sequence + 1
+        self._writer.add_message(
+            channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence
+        )
+        self._after_message(log_time)
+
+    def attach(
+        self, name: str, data: bytes, media_type: str = "application/octet-stream",
+        *, log_time_ns: int = 0, create_time_ns: int = 0,
+    ) -> None:  # fmt: skip
+        """Attach a file (the run's bank, dock references, camera file, settings)."""
+        self._writer.add_attachment(
+            create_time=int(create_time_ns), log_time=int(log_time_ns), name=name,
+            media_type=media_type, data=bytes(data),
+        )  # fmt: skip
+        self._sync()
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Add a metadata record: string keys and values (e.g. the run's settings and hashes)."""
+        values = {str(k): str(v) for k, v in data.items()}
+        self._writer.add_metadata(name, values)
+        self._sync()
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand everything written so far to the OS."""
+        self._writer.flush()
+        self._chunk_start_ns = None
+        self._sync()
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer, and close the file."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._stream.close()
+
+    def _after_message(self, log_time: int) -> None:
+        if self._stream.tell() != self._written:
+            # The writer closed a full chunk by size: hand it to the OS now, start a new span.
+            self._chunk_start_ns = None
+            self._sync()
+            return
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = log_time
+        elif log_time - self._chunk_start_ns >= self._chunk_span_ns:
+            self.flush()
+
+    def _sync(self) -> None:
+        self._stream.flush()
+        self._written = self._stream.tell()
+
+    def _schema(self, name: str, text: str) -> tuple[int, Any]:
+        if name in self._schemas:
+            return self._schemas[name]
+        from mcap_ros2._dynamic import serialize_dynamic  # the encoder mcap_ros2.writer uses
+
+        encoders = serialize_dynamic(name, text)
+        if name not in encoders:
+            raise ValueError(f"the schema text of {name} does not define {name}")
+        schema_id = self._writer.register_schema(name, "ros2msg", text.encode())
+        self._schemas[name] = (schema_id, encoders[name])
+        return self._schemas[name]
+
+    def _channel(self, topic: str, schema_name: str) -> int:
+        known = self._channels.get(topic)
+        if known is not None:
+            if known[1] != schema_name:
+                raise ValueError(f"topic {topic} carries {known[1]}, not {schema_name}")
+            return known[0]
+        if schema_name not in self._schemas:
+            if schema_name not in SCHEMAS:
+                raise ValueError(
+                    f"no schema for {schema_name}: use one of {', '.join(SCHEMAS)} or "
+                    "register_schema() first"
+                )
+            self._schema(schema_name, SCHEMAS[schema_name])
+        qos = TRANSIENT_LOCAL_QOS if topic in self._latched else VOLATILE_QOS
+        channel_id = self._writer.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self._schemas[schema_name][0],
+            metadata={"offered_qos_profiles": qos},
+        )
+        self._channels[topic] = (channel_id, schema_name)
+        self._sequence[channel_id] = 0
+        return channel_id
+
+
+class LogReader:
+    """Reads a ROS 2 MCAP file: topics, messages in log-time order, attachments, metadata.
+
+    ``damage`` is None for an intact file, else where and how the file ends early (a kill, a
+    truncated copy); everything before the damage is read.
+    """
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        try:
+            self._stream: BinaryIO = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+        except OSError as err:
+            raise DataError(
+                f"cannot read the log {self.path}: {err.strerror or err}",
+                hint="check the path",
+            ) from err
+        try:
+            self._open()
+        except BaseException:
+            self._stream.close()
+            raise
+
+    def __enter__(self) -> LogReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._stream.close()
+
+    @property
+    def profile(self) -> str:
+        """The header's profile (``ros2`` for ROS 2 bags; may be empty)."""
+        return self._profile
+
+    @property
+    def library(self) -> str:
+        """The header's writer library."""
+        return self._library
+
+    @property
+    def indexed(self) -> bool:
+        """Whether the file has a summary with chunk indexes (seekable without a full scan)."""
+        return self._summary is not None
+
+    def topics(self) -> list[TopicInfo]:
+        """Every channel (also those without messages), by topic name."""
+        counts = self._counts()
+        out = []
+        for channel in self._channels.values():
+            schema = self._schemas.get(channel.schema_id)
+            out.append(
+                TopicInfo(
+                    channel.topic,
+                    schema.name if schema is not None else "",
+                    counts.get(channel.id, 0),
+                    channel.message_encoding,
+                )
+            )
+        return sorted(out, key=lambda t: t.name)
+
+    def time_range_ns(self) -> tuple[int, int] | None:
+        """The log times of the first and last message, or None without messages."""
+        stats = self._summary.statistics if self._summary is not None else None
+        if stats is not None and stats.message_count:
+            return stats.message_start_time, stats.message_end_time
+        times = [m.log_time for _c, m in self._raw_messages(None)]
+        return (min(times), max(times)) if times else None
+
+    def messages(
+        self, topics: Iterable[str] | None = None, *, decode: bool = True
+    ) -> Iterator[LogMessage]:
+        """The messages of ``topics`` (default: all) in log-time order, decoded.
+
+        With ``decode=False`` the message is the raw payload (bytes), whatever its encoding.
+        Raises DataError before the first message if a wanted topic cannot be decoded, or if
+        a named topic is not in the log.
+        """
+        wanted = None if topics is None else set(topics)
+        if wanted is not None:
+            known = {c.topic for c in self._channels.values()}
+            missing = sorted(wanted - known)
+            if missing:
+                raise DataError(
+                    f"{self.path} has no topic {', '.join(missing)}",
+                    hint=f"its topics: {', '.join(sorted(known)) or '(none)'}",
+                )
+        decoders: dict[int, Any] = {}
+        if decode:
+            for channel in self._channels.values():
+                if wanted is None or channel.topic in wanted:
+                    decoders[channel.id] = self._decoder(channel)
+        for channel, message in self._raw_messages(wanted):
+            schema = self._schemas.get(channel.schema_id)
+            name = schema.name if schema is not None else ""
+            payload: Any = message.data
+            if decode:
+                payload = self._decode(decoders[channel.id], channel, message)
+            yield LogMessage(channel.topic, name, message.log_time, message.publish_time, payload)
+
+    def attachments(self) -> list[LogAttachment]:
+        """The attached files, in file order."""
+        if self._summary is None:
+            return list(self._scan_attachments)
+        from mcap.exceptions import McapError
+
+        try:
+            found = list(self._seeking.iter_attachments())
+        except (McapError, EOFError, ValueError, struct.error) as err:
+            raise self._corrupt(err) from err
+        return [
+            LogAttachment(a.name, a.media_type, bytes(a.data), a.log_time, a.create_time)
+            for a in found
+        ]
+
+    def attachment(self, name: str) -> LogAttachment:
+        """The attachment called ``name``; DataError if the log has none by that name."""
+        found = self.attachments()
+        for item in found:
+            if item.name == name:
+                return item
+        names = ", ".join(a.name for a in found) or "(none)"
+        raise DataError(
+            f"{self.path} has no attachment {name!r}",
+            hint=f"its attachments: {names}; the log was written without it",
+        )
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """The metadata records by name (records of one name are merged, later ones win)."""
+        records = self._scan_metadata
+        if self._summary is not None:
+            from mcap.exceptions import McapError
+
+            try:
+                records = [(m.name, m.metadata) for m in self._seeking.iter_metadata()]
+            except (McapError, EOFError, ValueError, struct.error) as err:
+                raise self._corrupt(err) from err
+        out: dict[str, dict[str, str]] = {}
+        for name, values in records:
+            out.setdefault(name, {}).update(values)
+        return out
+
+    # -- opening ---------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        head = self._stream.read(len(MCAP_MAGIC))
+        if head != MCAP_MAGIC:
+            what = "is empty" if not head else "does not start with the MCAP magic"
+            raise DataError(f"{self.path} is not an MCAP file: it {what}", hint=_HINT_NOT_MCAP)
+        self.damage: str | None = None
+        self._profile = ""
+        self._library = ""
+        self._schemas: dict[int, Any] = {}
+        self._channels: dict[int, Any] = {}
+        self._scan_counts: dict[int, int] = {}
+        self._scan_messages: list[tuple[Any, Any]] = []
+        self._scan_attachments: list[LogAttachment] = []
+        self._scan_metadata: list[tuple[str, dict[str, str]]] = []
+        self._summary = self._read_summary()
+        if self._summary is None:
+            self._scan()
+            return
+        header = self._read_header()
+        self._profile, self._library = header.profile, header.library
+        self._schemas = dict(self._summary.schemas)
+        self._channels = dict(self._summary.channels)
+
+    def _read_header(self) -> Any:
+        from mcap.exceptions import McapError
+
+        try:
+            return self._seeking.get_header()
+        except (McapError, EOFError, ValueError, struct.error) as err:
+            raise self._corrupt(err) from err
+
+    def _read_summary(self) -> Any:
+        """The summary if the file has an intact one with chunk indexes, else None (scan)."""
+        from mcap.exceptions import McapError
+        from mcap.reader import SeekingReader
+
+        size = self._stream.seek(0, io.SEEK_END)
+        self._size = size
+        try:
+            self._stream.seek(size - len(MCAP_MAGIC))
+            if self._stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                return None
+            self._stream.seek(0)
+            self._seeking = SeekingReader(self._stream)
+            summary = self._seeking.get_summary()
+        except (McapError, EOFError, ValueError, OSError, struct.error, KeyError):
+            return None  # a damaged end: the scan reads what comes before it
+        if summary is None or not summary.chunk_indexes or not summary.channels:
+            return None  # unchunked, or no index or channels: only a scan finds the messages
+        for index in summary.chunk_indexes:
+            if index.chunk_start_offset + index.chunk_length > size:
+                return None
+        return summary
+
+    def _scan(self) -> None:
+        """Read the file record by record up to its end or its first damage."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.exceptions import McapError
+        from mcap.records import (
+            Attachment,
+            Channel,
+            Chunk,
+            Footer,
+            Header,
+            Message,
+            Metadata,
+            Schema,
+        )
+        from mcap.stream_reader import breakup_chunk
+
+        parsers: dict[int, Any] = {
+            0x01: Header,
+            0x02: Footer,
+            0x03: Schema,
+            0x04: Channel,
+            0x06: Chunk,
+        }
+        parsers.update({0x09: Attachment, 0x0C: Metadata})
+        stream = self._stream
+        offset = stream.seek(len(MCAP_MAGIC))
+        footer_seen = False
+        while True:
+            prefix = stream.read(9)
+            if not prefix:
+                break
+            if len(prefix) < 9:
+                self._damaged(offset, "truncated")
+                return
+            opcode, length = struct.unpack("<BQ", prefix)
+            if offset + 9 + length > self._size:
+                self._damaged(offset, "truncated")
+                return
+            body = stream.read(length)
+            try:
+                if opcode == 0x05:  # Message, outside chunks in an unchunked file
+                    records: list[Any] = [Message.read(ReadDataStream(io.BytesIO(body)), length)]
+                elif opcode in parsers:
+                    record = parsers[opcode].read(ReadDataStream(io.BytesIO(body)))
+                    records = breakup_chunk(record, True) if opcode == 0x06 else [record]
+                else:
+                    records = []  # indexes, statistics, summary offsets, unknown records
+            except (McapError, EOFError, ValueError, struct.error, KeyError, UnicodeError) as err:
+                self._damaged(offset, f"corrupt ({type(err).__name__})")
+                return
+            for record in records:
+                self._take(record)
+            if opcode == 0x02:
+                footer_seen = True
+                break
+            offset += 9 + length
+        if not footer_seen:
+            self._damaged(offset, "truncated")
+            self.damage = f"{self.damage} (no footer: the writer did not finish)"
+
+    def _take(self, record: Any) -> None:
+        from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+
+        if isinstance(record, Header):
+            self._profile, self._library = record.profile, record.library
+        elif isinstance(record, Schema):
+            self._schemas[record.id] = record
+        elif isinstance(record, Channel):
+            self._channels[record.id] = record
+        elif isinstance(record, Message):
+            if record.channel_id in self._channels:
+                self._scan_messages.append((self._channels[record.channel_id], record))
+                self._scan_counts[record.channel_id] = (
+                    self._scan_counts.get(record.channel_id, 0) + 1
+                )
+        elif isinstance(record, Attachment):
+            self._scan_attachments.append(
+                LogAttachment(
+                    record.name, record.media_type, bytes(record.data), record.log_time,
+                    record.create_time,
+                )
+            )  # fmt: skip
+        elif isinstance(record, Metadata):
+            self._scan_metadata.append((record.name, dict(record.metadata)))
+
+    def _damaged(self, offset: int, how: str) -> None:
+        count = len(self._scan_messages)
+        self.damage = f"{how} at byte {offset} after {count} message{'s' * (count != 1)}"
+
+    def _corrupt(self, err: BaseException) -> DataError:
+        return DataError(
+            f"{self.path} is damaged: {err}",
+            hint="the file was changed after it was written; a copy of the original may help",
+        )
+
+    # -- messages --------------------------------------------------------------------------
+
+    def _counts(self) -> dict[int, int]:
+        if self._summary is None:
+            return dict(self._scan_counts)
+        stats = self._summary.statistics
+        counts = dict(stats.channel_message_counts) if stats is not None else {}
+        # A channel without messages has no entry in the statistics (and some writers write
+        # none at all): count those from the chunks that hold them (none, for an empty one).
+        unknown = {c.topic for i, c in self._channels.items() if i not in counts}
+        if unknown:
+            for channel, _message in self._raw_messages(unknown):
+                counts[channel.id] = counts.get(channel.id, 0) + 1
+        return counts
+
+    def _raw_messages(self, topics: set[str] | None) -> Iterator[tuple[Any, Any]]:
+        if self._summary is None:
+            chosen = [
+                (m.log_time, i, c, m)
+                for i, (c, m) in enumerate(self._scan_messages)
+                if topics is None or c.topic in topics
+            ]
+            heapq.heapify(chosen)  # stable log-time order: file order breaks ties
+            while chosen:
+                _t, _i, channel, message = heapq.heappop(chosen)
+                yield channel, message
+            return
+        from mcap.exceptions import McapError
+
+        try:
+            for _schema, channel, message in self._seeking.iter_messages(
+                topics=None if topics is None else sorted(topics), log_time_order=True
+            ):
+                yield channel, message
+        except (McapError, EOFError, ValueError, struct.error) as err:
+            raise self._corrupt(err) from err
+
+    def _decoder(self, channel: Any) -> Any:
+        schema = self._schemas.get(channel.schema_id)
+        where = f"topic {channel.topic} in {self.path}"
+        if channel.message_encoding != "cdr":
+            raise DataError(
+                f"{where} has message encoding {channel.message_encoding!r}: tropha reads "
+                "ROS 2 CDR messages only",
+                hint="leave this topic out (choose the topics to read), or convert the bag to CDR",
+            )
+        if schema is None:
+            raise DataError(
+                f"{where} has no schema, so its CDR messages cannot be decoded",
+                hint="record the bag with a writer that stores message definitions",
+            )
+        if schema.encoding != "ros2msg":
+            raise DataError(
+                f"{where} has a {schema.encoding or 'missing'} schema for {schema.name}: tropha "
+                "decodes ros2msg (.msg) definitions only",
+                hint="leave this topic out, or record the bag with ros2msg schemas "
+                "(rosbag2's mcap storage writes .msg definitions by default)",
+            )
+        from mcap_ros2._dynamic import generate_dynamic  # the decoder mcap_ros2.decoder uses
+
+        text = schema.data.decode(errors="replace")
+        if any(line.strip() == "---" for line in text.splitlines()):
+            raise DataError(
+                f"{where} carries {schema.name}, whose schema is a service definition "
+                "(request --- response, as rosbag2 records service events): mcap-ros2-support "
+                "decodes message definitions only",
+                hint="leave this topic out (choose the topics to read)",
+            )
+        try:
+            # The vendored rosidl parser prints its complaints to stderr before raising.
+            with contextlib.redirect_stderr(io.StringIO()):
+                decoders = generate_dynamic(schema.name, text)
+        except Exception as err:  # noqa: BLE001 - the schema text comes from the file
+            raise DataError(
+                f"{where}: its schema for {schema.name} cannot be parsed ({err})",
+                hint="the message definition in the file is malformed",
+            ) from err
+        if schema.name not in decoders:
+            raise DataError(
+                f"{where}: its schema text does not define {schema.name}",
+                hint="the message definition in the file is malformed",
+            )
+        return decoders[schema.name]
+
+    def _decode(self, decoder: Any, channel: Any, message: Any) -> Any:
+        try:
+            return decoder(message.data)
+        except Exception as err:  # noqa: BLE001 - the payload comes from the file
+            raise DataError(
+                f"topic {channel.topic} in {self.path}: the message at log time "
+                f"{message.log_time} ns does not decode as its schema ({type(err).__name__}: "
+                f"{err})",
+                hint="the message is damaged, or its schema does not match what was written",
+            ) from err
