@@ -23,7 +23,7 @@ from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symme
     "replay_logs",
     type=click.Path(dir_okay=False, path_type=Path),
     multiple=True,
-    help="(not available yet) Replay a logged run.",
+    help="Replay logged runs (MCAP) through the procedure and compare every decision (repeatable).",
 )
 @click.option("--live", is_flag=True, help="(not available yet) Dock with the real robot.")
 @click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
@@ -40,6 +40,11 @@ from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symme
     default="0.5:1.5",
     show_default=True,
     help="--sim: MIN:MAX metres from the receiver's centre to the transmitter's at the start.",
+)
+@click.option(
+    "--start-view",
+    type=float,
+    help="--sim: start from this viewpoint of the receiver (degrees; 0 = its right side, 90 = front).",
 )
 @click.option(
     "--fault",
@@ -61,6 +66,32 @@ from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symme
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
 @click.option(
+    "--log",
+    "log_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--sim: write the run as a ROS 2 MCAP log.",
+)
+@click.option(
+    "--log-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="--sim: write each trial's MCAP log into this folder.",
+)
+@click.option(
+    "--check", is_flag=True, help="--replay: exit non-zero when a decision differs from the log."
+)
+@click.option(
+    "--bank",
+    "bank_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--replay: score with this bank instead of the logged one.",
+)
+@click.option(
+    "--ref",
+    "ref_items",
+    multiple=True,
+    help="--replay: ROBOT=FILE, a dock reference instead of the logged one (repeatable).",
+)
+@click.option(
     "--plot",
     "plot_png",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -77,11 +108,17 @@ def dock(
     trials: int,
     seed: int,
     start_distance: str,
+    start_view: float | None,
     faults: tuple[str, ...],
     jobs: int | None,
     tolerance_from: Path | None,
     threshold: float | None,
     retries: int | None,
+    log_file: Path | None,
+    log_dir: Path | None,
+    check: bool,
+    bank_file: Path | None,
+    ref_items: tuple[str, ...],
     plot_png: Path | None,
     as_json: bool,
 ) -> None:
@@ -100,7 +137,7 @@ def dock(
     """
     if ctx.invoked_subcommand is not None:
         return
-    from tropha_cli.cli.dock_run import run_sim
+    from tropha_cli.cli.dock_run import run_replay, run_sim
     from tropha_cli.errors import InputError
 
     if sim_world is not None:
@@ -117,11 +154,26 @@ def dock(
             retries=retries,
             plot_png=plot_png,
             as_json=as_json,
+            log=log_file,
+            log_dir=log_dir,
+            start_view=start_view,
+        )
+        return
+    if replay_logs:
+        run_replay(
+            replay_logs,
+            check=check,
+            bank=bank_file,
+            refs=ref_items,
+            threshold=threshold,
+            retries=retries,
+            tolerance_from=tolerance_from,
+            as_json=as_json,
         )
         return
     names = ", ".join(sorted(dock.list_commands(ctx)))
     raise InputError(
-        "say where to dock: --sim WORLD (--replay LOG and --live are not available yet)",
+        "say where to dock: --sim WORLD or --replay LOG.mcap (--live is not available yet)",
         hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
 

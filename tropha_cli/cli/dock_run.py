@@ -10,6 +10,7 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -77,6 +78,9 @@ def run_sim(
     retries: int | None,
     plot_png: Path | None,
     as_json: bool,
+    log: Path | None = None,
+    log_dir: Path | None = None,
+    start_view: float | None = None,
 ) -> None:
     """Run docking trials in a simulated world and print the trace or the summary."""
     from tropha_cli.sim.world import docking_world as world
@@ -103,15 +107,26 @@ def run_sim(
         push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
         camera_dead="camera-dead" in faults,
     )
-    specs = sim_trials.draw_trials(trials, seed, names, distance, fault)
+    if log is not None and trials > 1:
+        raise InputError("--log writes one run", hint="with --trials N give --log-dir DIR instead")
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    if start_view is not None and not 0.0 <= start_view < 360.0:
+        raise InputError(
+            f"--start-view {start_view:g} is not a viewpoint angle",
+            hint="degrees 0..360, counter-clockwise from the receiver's right side (90 = its front)",
+        )
+    specs = sim_trials.draw_trials(trials, seed, names, distance, fault, start_view)
     started = time.perf_counter()
     if trials == 1:
-        results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png)]
+        if log is None and log_dir is not None:
+            log = log_dir / "trial-0000.mcap"
+        results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png, log=log)]
     else:
         workers = jobs or os.cpu_count() or 1
         with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
             results = sim_trials.run_trials(
-                folder, specs, config, workers, on_result=lambda _r: bar.update(1)
+                folder, specs, config, workers, on_result=lambda _r: bar.update(1), log_dir=log_dir
             )
         if plot_png is not None:
             from tropha_cli.dock.plots import write_trials_png
@@ -135,11 +150,11 @@ def run_sim(
         raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
 
 
-def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None):
+def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
     from tropha_cli.dock.trace import TraceRecorder
     from tropha_cli.sim.world import trials as sim_trials
 
-    context, matcher = sim_trials.load_trial_context(folder, config)
+    context, matcher, inputs = sim_trials.load_trial_context(folder, config)
     holder: dict = {}
 
     def truth() -> str:
@@ -156,9 +171,17 @@ def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None):
             f"trial {spec.index} (seed {spec.seed}): receiver {spec.receiver}, start "
             f"{spec.start_distance_m:.2f} m away"
         )
-    result, sim = sim_trials.run_trial(
-        spec, context, matcher, recorder, on_world=lambda w: holder.__setitem__("world", w)
+    result, sim = sim_trials.logged_trial(
+        spec,
+        context,
+        matcher,
+        inputs,
+        log,
+        recorder,
+        on_world=lambda w: holder.__setitem__("world", w),
     )
+    if log is not None and not quiet:
+        click.echo(f"log          {log}")
     if plot_png is not None:
         from tropha_cli.dock.plots import write_run_png
 
@@ -193,3 +216,163 @@ def _print_summary(summary: dict, results: list) -> None:
                     click.echo(f"  trial {r.spec.index} ({r.spec.receiver}): {r.code}: {r.message}")
     elif n == 1:
         click.echo(f"result       {results[0].code}: {results[0].message}")
+
+
+def _parse_refs(items: tuple[str, ...]) -> dict[str, Path]:
+    out = {}
+    for item in items:
+        robot, sep, path = item.partition("=")
+        if not sep or not robot or not path:
+            raise InputError(
+                f"--ref {item!r} is not ROBOT=FILE", hint="e.g. --ref R1=refs/R1.dock.toml"
+            )
+        out[robot] = Path(path)
+    return out
+
+
+def replay_one(
+    log_path: Path,
+    *,
+    bank: Path | None,
+    refs: dict[str, Path],
+    threshold: float | None,
+    retries: int | None,
+    tolerance_from: Path | None,
+    emit=None,
+) -> dict:
+    """Replay one log; its report as a dict (for people and for --json)."""
+    from dataclasses import replace
+
+    from tropha_cli.bank.scoring import BankMatcher
+    from tropha_cli.dock.procedure import ProcedureConfig
+    from tropha_cli.dock.replay import replay
+    from tropha_cli.dock.rig_tolerance import tolerance_from_run
+    from tropha_cli.dock.runner import Perception
+    from tropha_cli.dock.setup import make_context
+    from tropha_cli.dock.trace import TraceRecorder
+    from tropha_cli.logs.dock_log import load_inputs, read_dock_log
+
+    started = time.perf_counter()
+    log = read_dock_log(log_path)
+    inputs = load_inputs(log, bank, refs)
+    config = ProcedureConfig.from_json(log.settings["procedure"])
+    overrides = []
+    if threshold is not None:
+        config = replace(config, threshold=threshold)
+        overrides.append(f"threshold {threshold:g}")
+    if retries is not None:
+        config = replace(config, retries=retries)
+        overrides.append(f"retries {retries}")
+    if tolerance_from is not None:
+        config = tolerance_from_run(tolerance_from).apply(config)
+        overrides.append(f"tolerance from {tolerance_from}")
+    context = make_context(
+        inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
+        inputs.coil_x_m, inputs.gap_m, config,
+    )  # fmt: skip
+    perception = Perception(BankMatcher(inputs.bank), config.marker_timeout_ms)
+    recorder = TraceRecorder(emit) if emit is not None else None
+    report = replay(log, context, perception, recorder)
+    wall = time.perf_counter() - started
+    span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
+    div = report.divergence
+    return {
+        "log": str(log_path),
+        "decisions": report.decisions,
+        "agreed": report.agreed,
+        "agrees": report.agrees and report.incomplete is None,
+        "divergence": None
+        if div is None
+        else {"index": div.index, "t_s": (div.t_ns - log.span_ns[0]) / 1e9, "phase": div.phase,
+              "logged": div.logged, "replayed": div.replayed, "text": div.describe()},
+        "incomplete": report.incomplete or log.damage,
+        "result": report.logged_result,
+        "changed_inputs": inputs.changed + overrides,
+        "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
+        "log_span_s": span_s,
+        "replay_s": wall,
+        "speed_x": span_s / wall if wall > 0 else None,
+        "decisions_per_s": report.decisions / wall if wall > 0 else None,
+    }  # fmt: skip
+
+
+def run_replay(
+    logs: tuple[Path, ...],
+    *,
+    check: bool,
+    bank: Path | None,
+    refs: tuple[str, ...],
+    threshold: float | None,
+    retries: int | None,
+    tolerance_from: Path | None,
+    as_json: bool,
+) -> None:
+    """Replay logs through the procedure; print the trace (one log) or a summary (several)."""
+    from tropha_cli.errors import DataError, ProcedureError
+
+    ref_paths = _parse_refs(refs)
+    for path in logs:
+        if not path.is_file():
+            raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
+    options: dict[str, Any] = dict(
+        bank=bank,
+        refs=ref_paths,
+        threshold=threshold,
+        retries=retries,
+        tolerance_from=tolerance_from,
+    )
+    started = time.perf_counter()
+    if len(logs) == 1:
+        emit = None if as_json else click.echo
+        reports = [replay_one(logs[0], emit=emit, **options)]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        workers = min(len(logs), os.cpu_count() or 1)
+        ctx = multiprocessing.get_context("spawn")
+        reports = []
+        with (
+            progress_bar(len(logs), f"replaying {len(logs)} logs") as bar,
+            ProcessPoolExecutor(workers, mp_context=ctx) as pool,
+        ):
+            futures = [pool.submit(_replay_quiet, p, options) for p in logs]
+            for f in futures:
+                reports.append(f.result())
+                bar.update(1)
+    agreed = sum(1 for r in reports if r["agrees"])
+    if as_json:
+        echo_json(
+            {
+                "logs": len(reports),
+                "agree": agreed,
+                "wall_s": time.perf_counter() - started,
+                "results": reports,
+            }
+        )
+    else:
+        for r in reports:
+            word = "agrees" if r["agrees"] else "DIFFERS"
+            click.echo(
+                f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged; "
+                f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
+            )
+            if r["divergence"] is not None:
+                click.echo(
+                    f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
+                )
+            if r["incomplete"]:
+                click.echo(f"  incomplete: {r['incomplete']}")
+            if r["changed_inputs"]:
+                click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
+        if len(reports) > 1:
+            click.echo(f"{agreed} of {len(reports)} logs agree")
+    if check and agreed < len(reports):
+        raise ProcedureError(
+            f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was logged",
+            hint="the first divergence of each is printed above",
+        )
+
+
+def _replay_quiet(path: Path, options: dict) -> dict:
+    return replay_one(path, **options)

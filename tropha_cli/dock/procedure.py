@@ -133,6 +133,35 @@ class ProcedureConfig:
             "timeouts_s": {p: self.timeouts.of(p) for p in PHASES},
         }
 
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> ProcedureConfig:
+        """The settings ``to_json`` wrote (a log's ``tropha.settings``); KeyError if incomplete."""
+        alignment = replace(
+            DockConfig(),
+            position_tol_m=float(data["position_tol_mm"]) / 1000,
+            heading_tol_rad=math.radians(float(data["heading_tol_deg"])),
+            max_moves=int(data["max_moves"]),
+        )
+        return cls(
+            threshold=float(data["threshold"]),
+            step_deg=float(data["step_deg"]),
+            motion_error_deg=float(data["motion_error_deg"]),
+            min_inliers=int(data["min_inliers"]),
+            assumed_range_m=float(data["assumed_range_m"]),
+            max_orbit_step_deg=float(data["max_orbit_step_deg"]),
+            staging_m=float(data["staging_m"]),
+            refine_looks=int(data["refine_looks"]),
+            refine_tol_m=float(data["refine_tol_mm"]) / 1000,
+            refine_tol_deg=float(data["refine_tol_deg"]),
+            retries=int(data["retries"]),
+            marker_timeout_ms=float(data["marker_timeout_ms"]),
+            alignment=alignment,
+            min_current_a=float(data["min_current_a"]),
+            charge_settle_s=float(data["charge_settle_s"]),
+            charge_timeout_s=float(data["charge_timeout_s"]),
+            timeouts=PhaseTimeouts(**{p: float(v) for p, v in data["timeouts_s"].items()}),
+        )
+
 
 @dataclass(frozen=True)
 class Context:

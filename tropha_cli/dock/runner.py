@@ -14,8 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import numpy as np
-
 from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock import procedure as proc
@@ -195,6 +193,20 @@ def _safe_stop(devices: Devices) -> None:
             log.error("could not %s: %s", what, err)
 
 
-def gray_of(image: np.ndarray) -> np.ndarray:
-    """The grey image perception uses (for recorders that store what was seen)."""
-    return to_gray8(image)
+class Recorders:
+    """Several recorders as one (a log writer and a trace printer)."""
+
+    def __init__(self, *recorders: Recorder | None) -> None:
+        self.recorders = [r for r in recorders if r is not None]
+
+    def command(self, t_ns: int, cmd: proc.Command, state: proc.State) -> None:
+        for r in self.recorders:
+            r.command(t_ns, cmd, state)
+
+    def frame(self, frame: Frame, target: str) -> None:
+        for r in self.recorders:
+            r.frame(frame, target)
+
+    def observation(self, obs: proc.Observation, state: proc.State) -> None:
+        for r in self.recorders:
+            r.observation(obs, state)

@@ -5,7 +5,7 @@ It plays the robot for the docking procedure behind the same interfaces as the h
 real robot. Seeded and deterministic; time is simulated (moves take the time a slow base needs).
 
 - Receivers: renderer models (``RECEIVERS``): R1 and R2 are twins that look the same from their
-  right side, R3 is left-right symmetric, R4 and R5 are distinct; X1 is a robot that is in no
+  right side, R3 is left-right symmetric, R4 is distinct (four types, as the paper's bank); X1 is a robot that is in no
   bank (for the unknown-receiver test). Each carries its marker on its coil side, centred over
   its receiver coil.
 - The transmitter: a round base (Create 2 sized) with the camera on a mast behind its centre
@@ -84,7 +84,6 @@ RECEIVERS = (
     ReceiverSpec("R2", 12, 270, twin_of="R1"),
     ReceiverSpec("R3", 13, 180, symmetric=True),
     ReceiverSpec("R4", 14, 0),
-    ReceiverSpec("R5", 21, 90),
     ReceiverSpec("X1", 33, 90, in_bank=False),
 )
 
@@ -290,14 +289,19 @@ def random_trial(
     rng: np.random.Generator,
     names: tuple[str, ...],
     start_distance_m: tuple[float, float] = (0.5, 1.5),
+    start_view_deg: float | None = None,
 ) -> tuple[str, Pose2D, Pose2D]:
     """A random receiver type and pose, and a start facing it from 0.5-1.5 m at any bearing.
 
+    start_view_deg: start from this viewpoint of the receiver instead of a random bearing.
     Returns (receiver name, receiver pose, transmitter start pose), world frame.
     """
     name = names[int(rng.integers(0, len(names)))]
     receiver_pose = Pose2D(0.0, 0.0, float(rng.uniform(-math.pi, math.pi)))
     distance = float(rng.uniform(*start_distance_m))
     bearing = float(rng.uniform(-math.pi, math.pi))
+    if start_view_deg is not None:
+        # Viewpoint a stands at (sin a, -cos a) in the receiver's frame (the bank's convention).
+        bearing = receiver_pose.theta_rad + math.radians(start_view_deg) - math.pi / 2
     x, y = distance * math.cos(bearing), distance * math.sin(bearing)
     return name, receiver_pose, Pose2D(x, y, math.atan2(-y, -x))

@@ -91,12 +91,15 @@ def draw_trials(
     names: tuple[str, ...],
     start_distance_m: tuple[float, float] = (0.5, 1.5),
     faults: world.Faults = NO_FAULTS,
+    start_view_deg: float | None = None,
 ) -> list[TrialSpec]:
     """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is)."""
     out = []
     for i in range(count):
         rng = np.random.default_rng([seed, i])
-        name, receiver_pose, start = world.random_trial(rng, names, start_distance_m)
+        name, receiver_pose, start = world.random_trial(
+            rng, names, start_distance_m, start_view_deg
+        )
         out.append(TrialSpec(i, seed * 100_003 + i, name, receiver_pose, start, faults))
     return out
 
@@ -185,8 +188,8 @@ _WORKER: dict[str, Any] = {}
 
 def load_trial_context(
     folder: Path, config: proc.ProcedureConfig
-) -> tuple[proc.Context, BankMatcher]:
-    """The docking context and bank matcher of a world folder (loaded once per process)."""
+) -> tuple[proc.Context, BankMatcher, dict[str, tuple[Path, str]]]:
+    """The docking context, bank matcher and input files of a world (loaded once per process)."""
     from tropha_cli.dock.setup import make_context
     from tropha_cli.sim.world.world_file import load_world
 
@@ -201,15 +204,68 @@ def load_trial_context(
         files.gap_m,
         config,
     )
-    return context, BankMatcher(files.bank)
+    return context, BankMatcher(files.bank), files.files
 
 
-def _init_worker(folder: Path, config: proc.ProcedureConfig) -> None:
-    _WORKER["context"], _WORKER["matcher"] = load_trial_context(folder, config)
+def logged_trial(
+    spec: TrialSpec,
+    context: proc.Context,
+    matcher: BankMatcher,
+    inputs: dict[str, tuple[Path, str]],
+    log_path: Path | None,
+    recorder: Recorder | None = None,
+    on_world: Callable[[world.DockingWorld], None] | None = None,
+) -> tuple[TrialResult, world.DockingWorld]:
+    """``run_trial``, writing the run to ``log_path`` (MCAP) when one is given."""
+    if log_path is None:
+        return run_trial(spec, context, matcher, recorder, on_world=on_world)
+    from tropha_cli.dock.runner import Recorders
+    from tropha_cli.logs.dock_log import DockLogRecorder, write_inputs
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    holder: dict[str, world.DockingWorld] = {}
+
+    def keep(w: world.DockingWorld) -> None:
+        holder["world"] = w
+        if on_world is not None:
+            on_world(w)
+
+    def truth() -> tuple[Pose2D, Pose2D]:
+        w = holder["world"]
+        return w.transmitter_pose, w.receiver_pose
+
+    settings = {
+        "procedure": context.config.to_json(),
+        "transmitter": {
+            "coil_x_m": context.transmitter.coil_x_m,
+            "gap_m": context.transmitter.gap_m,
+        },
+    }
+    run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver}
+    with LogWriter(log_path) as writer:
+        write_inputs(writer, inputs, settings, run_info)
+        log = DockLogRecorder(writer, context.transmitter.camera, context.transmitter.mount, truth)
+        return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
+
+
+def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
+    _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"] = load_trial_context(folder, config)
+    _WORKER["log_dir"] = log_dir
+
+
+def _init_pool_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core: OpenCV's own threads would only contend
+    _init_worker(folder, config, log_dir)
 
 
 def _run_in_worker(spec: TrialSpec) -> TrialResult:
-    result, _ = run_trial(spec, _WORKER["context"], _WORKER["matcher"])
+    log_dir = _WORKER["log_dir"]
+    log_path = None if log_dir is None else Path(log_dir) / f"trial-{spec.index:04d}.mcap"
+    result, _ = logged_trial(
+        spec, _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"], log_path
+    )
     return result
 
 
@@ -219,11 +275,12 @@ def run_trials(
     config: proc.ProcedureConfig,
     jobs: int,
     on_result: Any = None,
+    log_dir: Path | None = None,
 ) -> list[TrialResult]:
     """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order."""
     results: list[TrialResult | None] = [None] * len(specs)
     if jobs <= 1 or len(specs) <= 1:
-        _init_worker(folder, config)
+        _init_worker(folder, config, log_dir)
         for spec in specs:
             results[spec.index] = _run_in_worker(spec)
             if on_result is not None:
@@ -235,7 +292,7 @@ def run_trials(
         # fork would share the parent's OpenCV threads and state; spawn starts clean workers.
         mp = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(
-            jobs, mp_context=mp, initializer=_init_worker, initargs=(folder, config)
+            jobs, mp_context=mp, initializer=_init_pool_worker, initargs=(folder, config, log_dir)
         ) as pool:
             futures = {pool.submit(_run_in_worker, spec): spec for spec in specs}
             for future in as_completed(futures):

@@ -1,0 +1,345 @@
+"""Docking runs as ROS 2 MCAP logs: what the procedure saw, did and decided, and its inputs.
+
+Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.runner``) through the one
+``LogWriter``; read back by ``read_dock_log`` for ``tropha dock --replay``. Topics:
+
+| topic | type | what |
+| --- | --- | --- |
+| /camera/image/compressed | sensor_msgs/msg/CompressedImage | every image the procedure used, grey PNG (lossless: exactly what perception saw) |
+| /camera/camera_info | sensor_msgs/msg/CameraInfo | the camera file's model, with each image |
+| /odom | nav_msgs/msg/Odometry | the base's odometry at each observation |
+| /tf | tf2_msgs/msg/TFMessage | odom -> base_link at each observation |
+| /tf_static | tf2_msgs/msg/TFMessage | base_link -> camera_link -> camera_optical_frame (latched) |
+| /charger/state | sensor_msgs/msg/BatteryState | each charger reading of the charge phase |
+| /tropha/dock/event | tropha_msgs/msg/DockEvent | every command (with its reason), observation and estimate |
+| /sim/truth/transmitter, /sim/truth/receiver | geometry_msgs/msg/PoseStamped | simulated runs: true poses |
+
+Attachments hold the run's inputs (bank, dock references, camera file, mount file), and the
+metadata record ``tropha.inputs`` their SHA-256; ``tropha.settings`` holds the procedure's
+settings as JSON, ``tropha.run`` what was run (mode, seed, receiver).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tropha_cli.dock import procedure as proc
+from tropha_cli.errors import DataError
+from tropha_cli.geometry.docking import CameraMount
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.hw.camera_source import Frame
+from tropha_cli.logs import messages
+from tropha_cli.logs.mcap_log import LogReader, LogWriter
+from tropha_cli.vision.camera import CameraModel
+
+IMAGE_TOPIC = "/camera/image/compressed"
+CAMERA_INFO_TOPIC = "/camera/camera_info"
+ODOM_TOPIC = "/odom"
+TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"
+CHARGER_TOPIC = "/charger/state"
+EVENT_TOPIC = "/tropha/dock/event"
+TRUTH_TX_TOPIC = "/sim/truth/transmitter"
+TRUTH_RX_TOPIC = "/sim/truth/receiver"
+CAMERA_FRAME = "camera_optical_frame"
+
+
+class DockLogRecorder:
+    """Writes a run to an open ``LogWriter`` as it happens (a runner ``Recorder``)."""
+
+    def __init__(
+        self,
+        writer: LogWriter,
+        camera: CameraModel,
+        mount: CameraMount,
+        truth: Any = None,
+    ) -> None:
+        self.writer = writer
+        self.camera = camera
+        self.truth = truth  # callable() -> (transmitter pose, receiver pose) in the world, or None
+        self._step = 0
+        self._static_written = False
+        self._mount = mount
+        for topic, schema in (
+            (IMAGE_TOPIC, "sensor_msgs/msg/CompressedImage"),
+            (CAMERA_INFO_TOPIC, "sensor_msgs/msg/CameraInfo"),
+            (ODOM_TOPIC, "nav_msgs/msg/Odometry"),
+            (TF_TOPIC, "tf2_msgs/msg/TFMessage"),
+            (TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage"),
+            (CHARGER_TOPIC, "sensor_msgs/msg/BatteryState"),
+            (EVENT_TOPIC, "tropha_msgs/msg/DockEvent"),
+        ):
+            writer.declare(topic, schema)
+
+    def _static(self, t_ns: int) -> None:
+        if self._static_written:
+            return
+        self._static_written = True
+        body = self._mount.robot_T_body()
+        optical = np.linalg.inv(body) @ self._mount.robot_T_camera()
+        transforms = [
+            messages.transform_stamped(body, t_ns, "base_link", "camera_link"),
+            messages.transform_stamped(optical, t_ns, "camera_link", CAMERA_FRAME),
+        ]
+        self.writer.write(
+            TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", messages.tf_message(transforms), t_ns
+        )
+
+    def _event(
+        self, t_ns: int, phase: str, kind: str, detail: Mapping[str, Any], **fields: Any
+    ) -> None:
+        self._step += 1
+        msg = messages.dock_event(t_ns, phase, kind, step=self._step, detail=detail, **fields)
+        self.writer.write(EVENT_TOPIC, "tropha_msgs/msg/DockEvent", msg, t_ns)
+
+    def command(self, t_ns: int, cmd: proc.Command, state: proc.State) -> None:
+        self._static(t_ns)
+        est = state.estimate
+        payload = cmd.to_json()
+        fields: dict[str, Any] = {
+            "command": payload["command"],
+            "reason": payload.get("reason", ""),
+        }
+        if isinstance(cmd, proc.Move):
+            fields.update(
+                rotate1_deg=payload["rotate1_deg"],
+                straight_mm=payload["straight_mm"],
+                rotate2_deg=payload["rotate2_deg"],
+            )
+        if isinstance(cmd, proc.Finish) and not cmd.docked:
+            fields["failure_code"] = cmd.code
+        if est is not None:
+            fields.update(
+                robot_type=est.robot,
+                viewpoint_deg=est.view_deg,
+                degree_of_belief=est.degree_of_belief,
+                accepted=est.accepted,
+            )
+        if state.last_offset is not None:
+            o = state.last_offset
+            fields["offset_mm_deg"] = (o.x_m * 1000, o.y_m * 1000, math.degrees(o.theta_rad))
+        kind = "result" if isinstance(cmd, proc.Finish) else "command"
+        self._event(t_ns, cmd.phase, kind, payload, **fields)
+        if self.truth is not None:
+            tx, rx = self.truth()
+            self.writer.write(
+                TRUTH_TX_TOPIC,
+                "geometry_msgs/msg/PoseStamped",
+                messages.pose_stamped(tx, t_ns),
+                t_ns,
+            )
+            self.writer.write(
+                TRUTH_RX_TOPIC,
+                "geometry_msgs/msg/PoseStamped",
+                messages.pose_stamped(rx, t_ns),
+                t_ns,
+            )
+
+    def frame(self, frame: Frame, target: str) -> None:
+        from tropha_cli.bank.features import to_gray8
+
+        t = frame.t_ns
+        self._static(t)
+        image = messages.compressed_image(to_gray8(frame.image), t, CAMERA_FRAME)
+        self.writer.write(IMAGE_TOPIC, "sensor_msgs/msg/CompressedImage", image, t)
+        info = messages.camera_info(self.camera, t, CAMERA_FRAME)
+        self.writer.write(CAMERA_INFO_TOPIC, "sensor_msgs/msg/CameraInfo", info, t)
+
+    def observation(self, obs: proc.Observation, state: proc.State) -> None:
+        t = obs.t_ns
+        detail = observation_to_json(obs)
+        if isinstance(obs, proc.ChargerRead):
+            msg = messages.battery_state(t, obs.current_a, charging=obs.current_a > 0)
+            self.writer.write(CHARGER_TOPIC, "sensor_msgs/msg/BatteryState", msg, t)
+        else:
+            odom = obs.odometry
+            self.writer.write(ODOM_TOPIC, "nav_msgs/msg/Odometry", messages.odometry(odom, t), t)
+            tf = messages.transform_stamped(odom.to_transform(), t, "odom", "base_link")
+            self.writer.write(TF_TOPIC, "tf2_msgs/msg/TFMessage", messages.tf_message([tf]), t)
+        self._event(t, state.phase, "observation", detail)
+
+
+def observation_to_json(obs: proc.Observation) -> dict[str, Any]:
+    """What replay needs to rebuild an observation (images are found by their stamp)."""
+    out: dict[str, Any] = {"observation": type(obs).__name__, "t_ns": obs.t_ns}
+    if isinstance(obs, proc.ChargerRead):
+        out["current_a"] = obs.current_a
+    else:
+        p = obs.odometry
+        out["odometry"] = [p.x_m, p.y_m, p.theta_rad]
+    if isinstance(obs, proc.Sighting | proc.MarkerSeen):
+        out["image_t_ns"] = obs.t_ns
+    return out
+
+
+def write_inputs(
+    writer: LogWriter,
+    inputs: Mapping[str, tuple[Path, str]],
+    settings: Mapping[str, Any],
+    run: Mapping[str, Any],
+) -> None:
+    """Attach the run's input files and record their hashes, the settings and the run."""
+    hashes = {}
+    for role, (path, sha) in inputs.items():
+        writer.attach(f"{role}:{Path(path).name}", Path(path).read_bytes())
+        hashes[role] = f"{sha} {Path(path).name}"
+    writer.add_metadata("tropha.inputs", hashes)
+    writer.add_metadata("tropha.settings", {"json": json.dumps(settings, sort_keys=True)})
+    writer.add_metadata("tropha.run", {k: str(v) for k, v in run.items()})
+
+
+# -- reading -------------------------------------------------------------------------------
+@dataclass
+class LoggedStep:
+    """One command of a logged run and the observation that answered it (None for the last)."""
+
+    command: dict[str, Any]
+    observation: dict[str, Any] | None = None
+    image: np.ndarray | None = None
+
+
+@dataclass
+class DockLog:
+    """A tropha docking log, read back."""
+
+    path: Path
+    steps: list[LoggedStep]
+    inputs: dict[str, tuple[str, bytes]]  # role -> (file name, bytes)
+    input_hashes: dict[str, str]
+    settings: dict[str, Any]
+    run: dict[str, str]
+    span_ns: tuple[int, int]
+    damage: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def read_dock_log(path: Path) -> DockLog:
+    """Read a docking log written by tropha; DataError naming the file when it is not one."""
+    with LogReader(path) as reader:
+        meta = reader.metadata()
+        if "tropha.settings" not in meta:
+            topics = ", ".join(t.name for t in reader.topics()) or "(none)"
+            raise DataError(
+                f"{path} is not a tropha docking log (no tropha.settings metadata; topics: {topics})",
+                hint="replay a foreign ROS 2 bag's images with --bank and --image-topic",
+            )
+        inputs = {}
+        for a in reader.attachments():
+            role, _, name = a.name.rpartition(":")
+            inputs[role] = (name, a.data)
+        images: dict[int, np.ndarray] = {}
+        steps: list[LoggedStep] = []
+        for m in reader.messages([EVENT_TOPIC, IMAGE_TOPIC]):
+            if m.topic == IMAGE_TOPIC:
+                images[messages.stamp_ns(m.message.header)] = messages.decode_compressed_image(
+                    m.message
+                )
+                continue
+            detail = json.loads(m.message.detail) if m.message.detail else {}
+            if m.message.kind in ("command", "result"):
+                steps.append(LoggedStep(detail))
+            elif m.message.kind == "observation" and steps:
+                steps[-1].observation = detail
+                if "image_t_ns" in detail:
+                    steps[-1].image = images.pop(int(detail["image_t_ns"]), None)
+        span = reader.time_range_ns() or (0, 0)
+        damage = getattr(reader, "damage", None)
+    return DockLog(
+        Path(path),
+        steps,
+        inputs,
+        {k: v for k, v in meta.get("tropha.inputs", {}).items()},
+        json.loads(meta["tropha.settings"]["json"]),
+        dict(meta.get("tropha.run", {})),
+        span,
+        damage,
+    )
+
+
+def odometry_of(detail: Mapping[str, Any]) -> Pose2D:
+    """The odometry pose an observation's detail recorded."""
+    x, y, theta = detail["odometry"]
+    return Pose2D(float(x), float(y), float(theta))
+
+
+@dataclass
+class LogInputs:
+    """The inputs of a logged run, loaded (each may be overridden on the command line)."""
+
+    bank: Any
+    bank_name: str
+    references: dict[str, Any]
+    camera: CameraModel
+    mount: CameraMount
+    coil_x_m: float
+    gap_m: float
+    changed: list[str]  # which inputs differ from what the run used (hash or override)
+
+
+def load_inputs(
+    log: DockLog,
+    bank_path: Path | None = None,
+    ref_paths: Mapping[str, Path] | None = None,
+) -> LogInputs:
+    """Load the run's inputs from the log's attachments, or from the files that override them."""
+    import tempfile
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    from tropha_cli.bank.store import load_bank
+    from tropha_cli.dock.files import load_reference
+    from tropha_cli.dock.mount_file import parse_mount
+    from tropha_cli.dock.reference import parse_reference
+    from tropha_cli.sim.world.world_file import sha256_of
+    from tropha_cli.vision.camera_file import parse_camera_text
+
+    def attached(role: str) -> tuple[str, bytes]:
+        if role not in log.inputs:
+            raise DataError(
+                f"{log.path} does not hold the run's {role} (attachments: "
+                f"{', '.join(sorted(log.inputs)) or 'none'})",
+                hint=f"give it on the command line (--{role.split(':')[0]} FILE)",
+            )
+        return log.inputs[role]
+
+    changed: list[str] = []
+    if bank_path is not None:
+        bank = load_bank(bank_path)
+        bank_name = str(bank_path)
+        logged = log.input_hashes.get("bank", "").split(" ")[0]
+        if sha256_of(bank_path) != logged:
+            changed.append(f"bank {bank_path}")
+    else:
+        name, data = attached("bank")
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / (name or "bank.bank")
+            path.write_bytes(data)
+            bank = load_bank(path)
+        bank_name = f"{log.path} (attached {name})"
+    refs: dict[str, Any] = {}
+    for role, (name, data) in log.inputs.items():
+        if role.startswith("ref:"):
+            robot = role[4:]
+            refs[robot] = parse_reference(tomllib.loads(data.decode("utf-8")), f"{log.path}:{name}")
+    for robot, path in (ref_paths or {}).items():
+        refs[robot] = load_reference(path)
+        changed.append(f"dock reference of {robot} {path}")
+    _, camera_text = attached("camera_file")
+    camera = parse_camera_text(camera_text.decode("utf-8"), f"{log.path}:camera_file")
+    _, mount_text = attached("mount")
+    mount = parse_mount(tomllib.loads(mount_text.decode("utf-8")), f"{log.path}:mount")
+    tx = log.settings.get("transmitter", {})
+    return LogInputs(
+        bank, bank_name, refs, camera, mount, float(tx["coil_x_m"]), float(tx["gap_m"]), changed
+    )
