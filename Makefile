@@ -19,7 +19,7 @@ $(TEST_STAMP): $(STAMP)
 	touch $@
 
 demo: $(STAMP)
-	$(BIN)/python -m tropha_cli.sim.world.demo out/demo
+	$(BIN)/python -m tropha_cli.sim.world.demo out/demo out/demo/demo.mcap
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check tropha_cli tests benchmarks

@@ -28,6 +28,7 @@ LOWE_RATIO = 0.7  # Lowe's ratio test, as in the paper's FLANN matching
 MIN_MATCHES = 4  # a homography needs four correspondences
 FLANN_INDEX_KDTREE = 1
 FLANN_INDEX_LSH = 6
+FLANN_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,9 @@ class BankMatcher:
         """Build the FLANN index over all bank descriptors (done lazily by :meth:`score`)."""
         if self._index is None:
             descriptors = np.concatenate([e.features.descriptors for e in self.bank.entries])
+            # FLANN's randomised KD-trees draw from OpenCV's global RNG: seed it, so that one
+            # bank always gives the same index (a replay must reproduce every score).
+            cv2.setRNGSeed(FLANN_SEED)
             self._index = cv2.flann_Index(descriptors, _flann_params(self._binary))
 
     def score(self, query: Features) -> Scores:

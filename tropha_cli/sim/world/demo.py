@@ -1,10 +1,11 @@
-"""The built-in demo data: a synthetic bank of receiver robots and an ambiguous query sequence.
+"""The demo: the paper end to end in the simulated world, and the synthetic bank data it uses.
 
-``python -m tropha_cli.sim.world.demo OUT`` (run by ``make demo``) renders the bank sources and a
-sequence of views, then builds the bank and tracks the sequence with the ``tropha`` commands, so
-the demo exercises exactly what a user runs. Robots R1 and R2 are twins: the same body, and the
-same right side, but different panels elsewhere - from the right (viewpoint 0) one cannot tell
-them apart, which is the ambiguity the grid filter resolves by moving around the receiver.
+``python -m tropha_cli.sim.world.demo OUT LOG`` (run by ``make demo``) prepares a world with the
+user's commands (``tropha sim prepare``), docks from a start where the single view is ambiguous
+(``tropha dock --sim``), writes the run's MCAP log and replays it with ``--check``. Robots R1 and
+R2 are twins: the same body, and the same right side, but different panels elsewhere - from the
+right (viewpoint 0) one cannot tell them apart, which is the ambiguity the grid filter resolves
+by moving around the receiver. ``demo_robots`` and the bank writers serve the bank's tests.
 """
 
 from __future__ import annotations
@@ -101,25 +102,38 @@ def write_sequence(
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Render the demo data under OUT, build its bank and track the ambiguous sequence."""
+    """The paper end to end in the simulated world: prepare, dock from an ambiguous view, replay."""
     from tropha_cli.cli import main as tropha
 
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0] if args else "out/demo")
-    robots = demo_robots()
+    log = Path(args[1] if len(args) > 1 else out / "demo.mcap")
+    world = out / "world"
+    print(f"$ tropha sim prepare {world}")
+    _run(tropha, ["sim", "prepare", str(world)])
     print(
-        f"Rendering the demo bank ({len(robots)} robots x {len(BANK_ANGLES_DEG)} viewpoints) under {out}"
+        "\nThe receiver is R1, first seen from its right side (viewpoint 0), where its twin R2 "
+        "looks the same:\nthe first view cannot tell them apart, one orbit step can."
     )
-    src = write_bank_sources(out / "bank-src", robots)
-    sequence = write_sequence(out / "sequence", robots[0], start_deg=0.0, step_deg=45.0, count=3)
-    bank_file = out / "demo.bank"
-    print(f"\n$ tropha bank build {src} -o {bank_file}")
-    _run(tropha, ["bank", "build", str(src), "-o", str(bank_file)])
-    print(
-        "\nThe true robot is R1, first seen from its right side (0 deg), where R2 looks the same."
-    )
-    print(f"$ tropha bank track {bank_file} {' '.join(map(str, sequence))}")
-    _run(tropha, ["bank", "track", str(bank_file), *map(str, sequence)])
+    dock = [
+        "dock",
+        "--sim",
+        str(world),
+        *DEMO_TRIAL,
+        "--log",
+        str(log),
+        "--plot",
+        str(out / "run.png"),
+    ]
+    print(f"$ tropha {' '.join(dock)}")
+    _run(tropha, dock)
+    print(f"\n$ tropha dock --replay {log} --check")
+    _run(tropha, ["dock", "--replay", str(log), "--check"])
+
+
+# The demo's trial: R1 from its right side, 1 m away; seed 1 is one whose first view picks the
+# twin R2 (README, demo).
+DEMO_TRIAL = ["--robot", "R1", "--start-view", "0", "--start-distance", "1.0:1.0", "--seed", "1"]
 
 
 def _run(tropha, args: list[str]) -> None:
