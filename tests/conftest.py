@@ -53,3 +53,13 @@ def demo_bank_file(demo_bank_src: Path, tmp_path_factory: pytest.TempPathFactory
     )
     assert result.exit_code == 0, result.output
     return out
+
+
+@pytest.fixture(scope="session")
+def sim_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A simulated docking world prepared by ``tropha sim prepare`` (once per session)."""
+    from tropha_cli.cli import tropha
+
+    out = tmp_path_factory.mktemp("sim") / "world"
+    tropha.main(args=["sim", "prepare", str(out)], prog_name="tropha", standalone_mode=False)
+    return out

@@ -62,6 +62,7 @@ SEARCH_MOVES = (
     MovePlan(math.radians(15.0), 0.10, 0.0),
     MovePlan(math.radians(25.0), 0.0, 0.0),
     MovePlan(math.radians(-50.0), 0.0, 0.0),
+    MovePlan(math.radians(25.0), 0.0, 0.0),
 )
 # Backing off when the marker was lost and no offset is known: straight back.
 BLIND_BACKOFF = MovePlan(0.0, -0.15, 0.0)
@@ -93,6 +94,10 @@ class ProcedureConfig:
     # can give one state 8 inliers and the rest 1.
     min_inliers: int = 12
     assumed_range_m: float = 1.0  # where the receiver is taken to be before any match places it
+    # A bank match that puts the receiver outside this range is a bad match (a receiver that is
+    # not in the bank can give 12 inliers and a homography that says 17 m): its place is ignored.
+    min_range_m: float = 0.25
+    max_range_m: float = 3.0
     max_orbit_step_deg: float = 45.0  # orbit steps on the way to the coil side
     staging_m: float = 0.25  # staging pose: this far back from the dock along the coil axis
     # At the staging pose the receiver is looked at again (its coil side is a bank view, so the
@@ -117,6 +122,8 @@ class ProcedureConfig:
             "motion_error_deg": self.motion_error_deg,
             "min_inliers": self.min_inliers,
             "assumed_range_m": self.assumed_range_m,
+            "min_range_m": self.min_range_m,
+            "max_range_m": self.max_range_m,
             "max_orbit_step_deg": self.max_orbit_step_deg,
             "staging_m": self.staging_m,
             "refine_looks": self.refine_looks,
@@ -135,31 +142,46 @@ class ProcedureConfig:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> ProcedureConfig:
-        """The settings ``to_json`` wrote (a log's ``tropha.settings``); KeyError if incomplete."""
+        """The settings ``to_json`` wrote (a log's ``tropha.settings``).
+
+        A setting the log does not have (an older tropha wrote it) takes today's default.
+        """
+        d = cls()
+        a = d.alignment
+
+        def get(key: str, default: float) -> float:
+            return float(data.get(key, default))
+
         alignment = replace(
-            DockConfig(),
-            position_tol_m=float(data["position_tol_mm"]) / 1000,
-            heading_tol_rad=math.radians(float(data["heading_tol_deg"])),
-            max_moves=int(data["max_moves"]),
+            a,
+            position_tol_m=get("position_tol_mm", a.position_tol_m * 1000) / 1000,
+            heading_tol_rad=math.radians(get("heading_tol_deg", math.degrees(a.heading_tol_rad))),
+            max_moves=int(get("max_moves", a.max_moves)),
+        )
+        timeouts = {p: d.timeouts.of(p) for p in PHASES}
+        timeouts.update(
+            {p: float(v) for p, v in data.get("timeouts_s", {}).items() if p in timeouts}
         )
         return cls(
-            threshold=float(data["threshold"]),
-            step_deg=float(data["step_deg"]),
-            motion_error_deg=float(data["motion_error_deg"]),
-            min_inliers=int(data["min_inliers"]),
-            assumed_range_m=float(data["assumed_range_m"]),
-            max_orbit_step_deg=float(data["max_orbit_step_deg"]),
-            staging_m=float(data["staging_m"]),
-            refine_looks=int(data["refine_looks"]),
-            refine_tol_m=float(data["refine_tol_mm"]) / 1000,
-            refine_tol_deg=float(data["refine_tol_deg"]),
-            retries=int(data["retries"]),
-            marker_timeout_ms=float(data["marker_timeout_ms"]),
+            threshold=get("threshold", d.threshold),
+            step_deg=get("step_deg", d.step_deg),
+            motion_error_deg=get("motion_error_deg", d.motion_error_deg),
+            min_inliers=int(get("min_inliers", d.min_inliers)),
+            assumed_range_m=get("assumed_range_m", d.assumed_range_m),
+            min_range_m=get("min_range_m", d.min_range_m),
+            max_range_m=get("max_range_m", d.max_range_m),
+            max_orbit_step_deg=get("max_orbit_step_deg", d.max_orbit_step_deg),
+            staging_m=get("staging_m", d.staging_m),
+            refine_looks=int(get("refine_looks", d.refine_looks)),
+            refine_tol_m=get("refine_tol_mm", d.refine_tol_m * 1000) / 1000,
+            refine_tol_deg=get("refine_tol_deg", d.refine_tol_deg),
+            retries=int(get("retries", d.retries)),
+            marker_timeout_ms=get("marker_timeout_ms", d.marker_timeout_ms),
             alignment=alignment,
-            min_current_a=float(data["min_current_a"]),
-            charge_settle_s=float(data["charge_settle_s"]),
-            charge_timeout_s=float(data["charge_timeout_s"]),
-            timeouts=PhaseTimeouts(**{p: float(v) for p, v in data["timeouts_s"].items()}),
+            min_current_a=get("min_current_a", d.min_current_a),
+            charge_settle_s=get("charge_settle_s", d.charge_settle_s),
+            charge_timeout_s=get("charge_timeout_s", d.charge_timeout_s),
+            timeouts=PhaseTimeouts(**timeouts),
         )
 
 
@@ -384,7 +406,8 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         receiver.name, est.view, math.degrees(view_rad), est.degree_of_belief, inliers, accepted
     )
     xy = state.receiver_xy
-    if obs.receiver.centre_xy_m is not None and obs.receiver.best_inliers >= cfg.min_inliers:
+    if _plausible(obs.receiver, cfg):
+        assert obs.receiver.centre_xy_m is not None
         xy = _to_odom(obs.odometry, obs.receiver.centre_xy_m)
     elif xy is None:
         ahead = ctx.transmitter.mount.x_m + cfg.assumed_range_m
@@ -414,6 +437,13 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     )
     centre = _in_robot(obs.odometry, xy)
     return state, Move(IDENTIFY, f"orbit {cfg.step_deg:g} deg: {why}", orbit_plan(centre, step_rad))
+
+
+def _plausible(sighting: ReceiverSighting, cfg: ProcedureConfig) -> bool:
+    """Whether a sighting places the receiver credibly: enough inliers, a sane range."""
+    if sighting.centre_xy_m is None or sighting.best_inliers < cfg.min_inliers:
+        return False
+    return cfg.min_range_m <= math.hypot(*sighting.centre_xy_m) <= cfg.max_range_m
 
 
 def _identify_moved(state: State, obs: Moved) -> tuple[State, Command]:

@@ -180,20 +180,39 @@ def observation_to_json(obs: proc.Observation) -> dict[str, Any]:
     return out
 
 
+# Inputs larger than this are attached when the run ends, not at its start: a run killed on the
+# way leaves a log whose first chunks hold images and decisions, not megabytes of bank (replay
+# then asks for the bank by the hash the log recorded).
+LATE_ATTACHMENT_BYTES = 256 * 1024
+
+
 def write_inputs(
     writer: LogWriter,
     inputs: Mapping[str, tuple[Path, str]],
     settings: Mapping[str, Any],
     run: Mapping[str, Any],
-) -> None:
-    """Attach the run's input files and record their hashes, the settings and the run."""
-    hashes = {}
-    for role, (path, sha) in inputs.items():
-        writer.attach(f"{role}:{Path(path).name}", Path(path).read_bytes())
-        hashes[role] = f"{sha} {Path(path).name}"
+) -> list[tuple[str, Path]]:
+    """Record the run's inputs (hashes), settings and run; attach the small input files now.
+
+    Returns the large inputs, to attach with ``attach_late`` when the run ends.
+    """
+    hashes = {role: f"{sha} {Path(path).name}" for role, (path, sha) in inputs.items()}
     writer.add_metadata("tropha.inputs", hashes)
     writer.add_metadata("tropha.settings", {"json": json.dumps(settings, sort_keys=True)})
     writer.add_metadata("tropha.run", {k: str(v) for k, v in run.items()})
+    late = []
+    for role, (path, _) in inputs.items():
+        if Path(path).stat().st_size > LATE_ATTACHMENT_BYTES:
+            late.append((role, Path(path)))
+        else:
+            writer.attach(f"{role}:{Path(path).name}", Path(path).read_bytes())
+    return late
+
+
+def attach_late(writer: LogWriter, late: list[tuple[str, Path]]) -> None:
+    """Attach the large inputs ``write_inputs`` left for the end of the run."""
+    for role, path in late:
+        writer.attach(f"{role}:{path.name}", path.read_bytes())
 
 
 # -- reading -------------------------------------------------------------------------------
@@ -306,10 +325,16 @@ def load_inputs(
 
     def attached(role: str) -> tuple[str, bytes]:
         if role not in log.inputs:
+            recorded = log.input_hashes.get(role, "")
+            what = (
+                f" (the run used {recorded.split(' ', 1)[-1]}, SHA-256 {recorded.split(' ')[0]})"
+                if recorded
+                else ""
+            )
             raise DataError(
-                f"{log.path} does not hold the run's {role} (attachments: "
-                f"{', '.join(sorted(log.inputs)) or 'none'})",
-                hint=f"give it on the command line (--{role.split(':')[0]} FILE)",
+                f"{log.path} does not hold the run's {role}{what}: the run ended before it was "
+                "attached, or the log is cut short",
+                hint=f"give it on the command line (--{role.split(':')[0].replace('_', '-')} FILE)",
             )
         return log.inputs[role]
 

@@ -180,6 +180,7 @@ class DockingWorld:
     mount: CameraMount = MOUNT
     t_ns: int = 0
     charging: bool = False
+    stops: int = 0
     _base: SimBase = field(init=False, repr=False)
     _frames: int = field(default=0, init=False)
     _rng: np.random.Generator = field(init=False, repr=False)
@@ -235,7 +236,8 @@ class DockingWorld:
         self.history.append((self.t_ns, "move", self.transmitter_pose))
 
     def stop(self) -> None:
-        """Wheels stop (a simulated move is complete when it returns)."""
+        """Wheels stop (a simulated move is complete when it returns); counted for the tests."""
+        self.stops += 1
 
     def odometry(self) -> Pose2D:
         return self._base.odometry

@@ -220,7 +220,7 @@ def logged_trial(
     if log_path is None:
         return run_trial(spec, context, matcher, recorder, on_world=on_world)
     from tropha_cli.dock.runner import Recorders
-    from tropha_cli.logs.dock_log import DockLogRecorder, write_inputs
+    from tropha_cli.logs.dock_log import DockLogRecorder, attach_late, write_inputs
     from tropha_cli.logs.mcap_log import LogWriter
 
     holder: dict[str, world.DockingWorld] = {}
@@ -243,9 +243,12 @@ def logged_trial(
     }
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver}
     with LogWriter(log_path) as writer:
-        write_inputs(writer, inputs, settings, run_info)
+        late = write_inputs(writer, inputs, settings, run_info)
         log = DockLogRecorder(writer, context.transmitter.camera, context.transmitter.mount, truth)
-        return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
+        try:
+            return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
+        finally:
+            attach_late(writer, late)
 
 
 def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:

@@ -1,0 +1,135 @@
+"""The whole docking procedure in the simulated world: docking, each fault, Ctrl-C in each phase.
+
+Every fault ends with the base stopped, the charger off and a log that reads back.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from tropha_cli.dock import procedure as proc
+from tropha_cli.logs.dock_log import read_dock_log
+from tropha_cli.sim.world import docking_world as world
+from tropha_cli.sim.world import trials as sim_trials
+
+
+@pytest.fixture(scope="module")
+def loaded(sim_world: Path):
+    return sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+
+
+def _run(loaded, spec: sim_trials.TrialSpec, log: Path | None = None, on_command=None):
+    context, matcher, inputs = loaded
+    if on_command is None:
+        return sim_trials.logged_trial(spec, context, matcher, inputs, log)
+    return sim_trials.run_trial(spec, context, matcher, on_command=on_command)
+
+
+def _spec(
+    receiver: str = "R1", seed: int = 2, faults: world.Faults = sim_trials.NO_FAULTS, view=None
+):
+    return sim_trials.draw_trials(1, seed, (receiver,), (0.9, 1.1), faults, view)[0]
+
+
+def _assert_safe(sim: world.DockingWorld) -> None:
+    assert sim.stops >= 1, "the base was not stopped"
+    assert not sim.charging, "the charger was left on"
+
+
+def test_seeded_trials_dock_within_the_figures(loaded) -> None:
+    specs = sim_trials.draw_trials(6, 7, ("R1", "R2", "R3", "R4"))
+    for spec in specs:
+        result, sim = _run(loaded, spec)
+        assert result.docked, (spec, result.code, result.message)
+        assert result.accepted_robot == spec.receiver
+        m = result.misalignment
+        assert abs(m.lateral_m) <= 0.003 and abs(math.degrees(m.yaw_rad)) <= 1.5
+        assert result.current_a >= 0.9 * world.CHARGER.current_limit_a
+        _assert_safe(sim)
+
+
+def test_the_same_seed_gives_the_same_trace(loaded) -> None:
+    from tropha_cli.dock.trace import TraceRecorder
+
+    traces = []
+    for _ in range(2):
+        lines: list[str] = []
+        context, matcher, _ = loaded
+        sim_trials.run_trial(_spec(seed=4), context, matcher, TraceRecorder(lines.append))
+        traces.append(lines)
+    assert traces[0] == traces[1] and len(traces[0]) > 5
+
+
+def test_a_covered_marker_is_marker_not_found_after_a_bounded_search(
+    loaded, tmp_path: Path
+) -> None:
+    log = tmp_path / "covered.mcap"
+    result, sim = _run(loaded, _spec(faults=world.Faults(marker_covered=True)), log)
+    assert result.code == "marker_not_found"
+    assert result.looks <= 12
+    _assert_safe(sim)
+    assert read_dock_log(log).steps[-1].command["code"] == "marker_not_found"
+
+
+def test_a_receiver_not_in_the_bank_fails_recognition_without_false_acceptance(
+    loaded, tmp_path: Path
+) -> None:
+    log = tmp_path / "unknown.mcap"
+    result, sim = _run(loaded, _spec("X1", seed=3), log)
+    assert result.code == "recognition_failed", result.message
+    assert result.accepted_robot is None
+    _assert_safe(sim)
+    assert read_dock_log(log).steps[-1].command["code"] == "recognition_failed"
+
+
+def test_a_charger_that_never_delivers_is_charge_not_started_after_the_retries(
+    loaded, tmp_path: Path
+) -> None:
+    log = tmp_path / "dead.mcap"
+    result, sim = _run(loaded, _spec(faults=world.Faults(dead_charger=True)), log)
+    assert result.code == "charge_not_started", result.message
+    assert f"after {proc.ProcedureConfig().retries} retries" in result.message
+    _assert_safe(sim)
+    assert len(read_dock_log(log).steps) > 10
+
+
+def test_a_receiver_pushed_after_alignment_is_caught_by_the_charge_check(loaded) -> None:
+    result, sim = _run(loaded, _spec(faults=world.Faults(push_after_align_m=0.020)))
+    assert result.docked, result.message
+    assert sim._pushed
+    m = result.misalignment
+    assert abs(m.lateral_m) <= 0.003  # re-aligned after the push, not left 20 mm off
+
+
+def test_a_camera_that_gives_nothing_is_a_hardware_fault(loaded, tmp_path: Path) -> None:
+    log = tmp_path / "nocam.mcap"
+    result, sim = _run(loaded, _spec(faults=world.Faults(camera_dead=True)), log)
+    assert result.code == "hardware_fault" and "camera" in result.message
+    _assert_safe(sim)
+    assert read_dock_log(log).steps[-1].command["code"] == "hardware_fault"
+
+
+@pytest.mark.parametrize("phase", list(proc.PHASES))
+def test_ctrl_c_in_every_phase_is_interrupted_with_everything_safe(loaded, phase: str) -> None:
+    def interrupt(cmd: proc.Command) -> None:
+        if cmd.phase == phase:
+            raise KeyboardInterrupt
+
+    result, sim = _run(loaded, _spec(), on_command=interrupt)
+    assert result.code == "interrupted", (phase, result.code, result.message)
+    assert phase in result.message
+    _assert_safe(sim)
+
+
+def test_ctrl_c_while_charging_switches_the_charger_off(loaded, monkeypatch) -> None:
+    def interrupted_read(self: world.DockingWorld) -> float:
+        assert self.charging  # the charger is on when Ctrl-C comes
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(world.DockingWorld, "current_a", interrupted_read)
+    result, sim = _run(loaded, _spec())
+    assert result.code == "interrupted" and proc.CHARGE in result.message
+    _assert_safe(sim)

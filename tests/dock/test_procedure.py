@@ -1,0 +1,174 @@
+"""The docking procedure's state machine, stepped with hand-made observations (no images)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.perception import ReceiverSighting
+from tropha_cli.dock.receivers import ReceiverType, Transmitter
+from tropha_cli.dock.reference import DockReference
+from tropha_cli.geometry.docking import CameraMount
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.vision.camera import CameraModel
+from tropha_cli.vision.marker import MarkerPose
+
+CAMERA = CameraModel.from_fov(640, 480, 600.0)
+MOUNT = CameraMount(x_m=-0.1, z_m=0.25)
+N_VIEWS = 8
+ORIGIN = Pose2D()
+
+
+def _context(**config: object) -> proc.Context:
+    ref = DockReference(np.eye(4), "chessboard:5x4:20", MOUNT, CAMERA)
+    receivers = tuple(
+        ReceiverType(name, i, 90.0, (0.15, 0.0), 1.2, 330.0, ref)
+        for i, name in enumerate(["A", "B"])
+    )
+    return proc.Context(
+        receivers,
+        tuple(float(a) for a in range(0, 360, 45)),
+        Transmitter(CAMERA, MOUNT, 0.18, 0.005),
+        replace(proc.ProcedureConfig(), **config),  # type: ignore[arg-type]
+    )
+
+
+def _sighting(
+    t_s: float, inliers: np.ndarray, centre=(1.0, 0.0), odometry=ORIGIN
+) -> proc.Sighting:
+    lik = inliers.astype(float) + 1.0
+    return proc.Sighting(int(t_s * 1e9), odometry, ReceiverSighting(lik, inliers, 500, centre))
+
+
+def _flat(value: int) -> np.ndarray:
+    return np.full((2, N_VIEWS), value)
+
+
+def _peaked(robot: int, view: int, value: int, rest: int = 2) -> np.ndarray:
+    out = _flat(rest)
+    out[robot, view] = value
+    return out
+
+
+def test_a_flat_view_orbits_and_a_full_turn_fails_recognition() -> None:
+    state, cmd = proc.start(_context())
+    assert isinstance(cmd, proc.Look) and cmd.target == "receiver"
+    moves = 0
+    t = 0.0
+    while True:
+        state, cmd = proc.step(state, _sighting(t, _flat(5)))
+        if isinstance(cmd, proc.Finish):
+            break
+        assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
+        moves += 1
+        t += 10
+        state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        assert isinstance(cmd, proc.Look)
+    assert cmd.code == "recognition_failed"
+    assert moves == 8  # 8 x 45 deg: a full turn, then the ninth view ends it
+    assert "full turn" in cmd.message
+
+
+def test_a_high_degree_of_belief_on_few_inliers_is_not_accepted() -> None:
+    # One state with 8 inliers and the rest with 0: DoB 9, but too little evidence.
+    state, _ = proc.start(_context(min_inliers=12))
+    state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 8, rest=0)))
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
+    assert state.estimate is not None and not state.estimate.accepted
+    assert "only 8 inliers" in cmd.reason
+
+
+def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:
+    state, _ = proc.start(_context())
+    # Robot A seen from viewpoint 0 (its right side); its coil is at 90: a quarter turn round.
+    state, cmd = proc.step(state, _sighting(0, _peaked(0, 0, 60)))
+    assert state.estimate is not None and state.estimate.accepted and state.estimate.robot == "A"
+    assert state.phase == proc.COIL_SIDE and isinstance(cmd, proc.Move)
+    staging = state.route[-1] if state.route else None
+    # Two waypoints in all (90 deg in steps of at most 45), the last being the staging pose.
+    assert len(state.route) == 1 and staging is not None
+
+
+def test_marker_search_is_bounded_and_ends_in_marker_not_found() -> None:
+    ctx = _context(refine_looks=0)
+    state, _ = proc.start(ctx)
+    state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 60)))
+    t = 1.0
+    while isinstance(cmd, proc.Move):
+        state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        t += 1
+    assert isinstance(cmd, proc.Look) and cmd.target == "marker"
+    looks = 0
+    while isinstance(cmd, proc.Look):
+        looks += 1
+        state, cmd = proc.step(
+            state, proc.MarkerSeen(int(t * 1e9), Pose2D(), MarkerPose(found=False))
+        )
+        if isinstance(cmd, proc.Move):
+            state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        t += 1
+    assert isinstance(cmd, proc.Finish) and cmd.code == "marker_not_found"
+    assert looks == len(proc.SEARCH_MOVES) + 1
+    # The search turns back to where it began.
+    assert sum(m.rotate1_rad for m in proc.SEARCH_MOVES) == pytest.approx(0.0)
+
+
+def _charge_state() -> proc.State:
+    ctx = _context()
+    state = proc.State(ctx, phase=proc.CHARGE, receiver=ctx.receivers[0], last_offset=Pose2D())
+    return state
+
+
+def test_charging_current_confirms_docking() -> None:
+    state, cmd = proc.step(_charge_state(), proc.ChargerRead(0, 0.49))
+    assert isinstance(cmd, proc.Finish) and cmd.docked
+
+
+def test_no_current_backs_off_and_retries_then_fails_charge_not_started() -> None:
+    state = _charge_state()
+    retries = 0
+    t = 0.0
+    cmd: proc.Command = proc.Charge(proc.CHARGE, "", True, 0.5)
+    for _ in range(200):
+        if isinstance(cmd, proc.Charge):
+            state, cmd = proc.step(state, proc.ChargerRead(int(t * 1e9), 0.0))
+        elif isinstance(cmd, proc.Move):
+            if cmd.phase == proc.ALIGN and "retry" in cmd.reason:
+                retries += 1
+            state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        elif isinstance(cmd, proc.Look):
+            # The alignment finds the coils in place at once: charging is tried again.
+            marker = MarkerPose(found=True, camera_T_marker=np.eye(4), reprojection_px=0.1)
+            state, cmd = proc.step(state, proc.MarkerSeen(int(t * 1e9), Pose2D(), marker))
+        else:
+            break
+        t += 0.5
+    assert isinstance(cmd, proc.Finish) and cmd.code == "charge_not_started"
+    assert retries == proc.ProcedureConfig().retries
+
+
+def test_a_phase_that_takes_too_long_times_out() -> None:
+    state, _ = proc.start(_context())
+    state, cmd = proc.step(state, _sighting(0, _flat(5)))
+    limit = proc.ProcedureConfig().timeouts.identify
+    state, cmd = proc.step(state, proc.Moved(int((limit + 1) * 1e9), Pose2D()))
+    assert isinstance(cmd, proc.Finish) and cmd.code == "timeout" and cmd.phase == proc.IDENTIFY
+
+
+def test_settings_survive_their_json() -> None:
+    config = replace(proc.ProcedureConfig(), threshold=2.5, retries=1, min_current_a=0.3)
+    assert proc.ProcedureConfig.from_json(config.to_json()) == config
+
+
+def test_commands_carry_their_phase_and_reason() -> None:
+    state, cmd = proc.start(_context())
+    state, cmd = proc.step(state, _sighting(0, _flat(5)))
+    data = cmd.to_json()
+    assert (
+        data["phase"] == proc.IDENTIFY and data["command"] == "move" and "orbit" in data["reason"]
+    )
+    assert math.isfinite(data["rotate1_deg"])

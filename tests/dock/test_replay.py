@@ -1,0 +1,101 @@
+"""Replaying docking logs: tropha's own logs agree decision by decision; changes are caught."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tropha_cli.cli import main
+from tropha_cli.dock import procedure as proc
+from tropha_cli.logs.dock_log import read_dock_log
+from tropha_cli.logs.mcap_log import LogReader
+from tropha_cli.sim.world import trials as sim_trials
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def logged_run(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    log = tmp_path_factory.mktemp("logs") / "run.mcap"
+    spec = sim_trials.draw_trials(1, 11, ("R2",), (1.0, 1.2))[0]
+    result, _ = sim_trials.logged_trial(spec, context, matcher, inputs, log)
+    assert result.docked
+    return log
+
+
+def _main(args: list[str], capsys) -> tuple[int, str]:
+    """Run the real entry point (its error handling and exit codes); (code, stdout + stderr)."""
+    capsys.readouterr()
+    try:
+        main(args)
+        code = 0
+    except SystemExit as done:
+        code = int(done.code or 0)
+    out = capsys.readouterr()
+    return code, out.out + out.err
+
+
+def _replay(capsys, *args: str) -> dict:
+    code, out = _main(["dock", "--replay", *args, "--json"], capsys)
+    assert code == 0, out
+    return json.loads(out)
+
+
+def test_a_tropha_log_replays_to_the_same_decisions(logged_run: Path, capsys) -> None:
+    report = _replay(capsys, str(logged_run))["results"][0]
+    assert report["agrees"] and report["decisions"] == report["agreed"] > 8
+    assert report["result"]["code"] == "docked"
+    assert report["changed_inputs"] == []
+
+
+def test_the_log_has_standard_ros2_topics_and_the_runs_inputs(logged_run: Path) -> None:
+    with LogReader(logged_run) as reader:
+        types = {t.name: t.type for t in reader.topics()}
+        names = {a.name.split(":")[0] for a in reader.attachments()}
+    assert types["/camera/image/compressed"] == "sensor_msgs/msg/CompressedImage"
+    assert types["/camera/camera_info"] == "sensor_msgs/msg/CameraInfo"
+    assert types["/odom"] == "nav_msgs/msg/Odometry"
+    assert types["/tf_static"] == "tf2_msgs/msg/TFMessage"
+    assert types["/charger/state"] == "sensor_msgs/msg/BatteryState"
+    assert types["/tropha/dock/event"] == "tropha_msgs/msg/DockEvent"
+    assert {"bank", "camera_file", "mount", "ref"} <= names
+
+
+def test_a_changed_setting_is_reported_where_it_first_changes_a_decision(
+    logged_run: Path, capsys
+) -> None:
+    args = ["dock", "--replay", str(logged_run), "--threshold", "1000", "--check"]
+    code, out = _main(args, capsys)
+    assert code == 5
+    assert "first divergence" in out and "threshold 1000" in out
+
+
+def test_a_truncated_log_replays_up_to_its_damage(
+    logged_run: Path, sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    data = logged_run.read_bytes()
+    cut.write_bytes(data[: len(data) // 3])  # the bank is attached at the end: cut off
+    log = read_dock_log(cut)
+    assert 0 < len(log.steps) < len(read_dock_log(logged_run).steps)
+    code, out = _main(["dock", "--replay", str(cut)], capsys)
+    assert code == 3 and "--bank" in out and "SHA-256" in out  # names what is missing
+    bank = sim_world / "receivers.bank"
+    report = _replay(capsys, str(cut), "--bank", str(bank))["results"][0]
+    assert not report["agrees"] and report["incomplete"]
+    assert report["agreed"] == report["decisions"]  # what is there agrees
+
+
+def test_the_shipped_demo_log_replays_with_check(capsys) -> None:
+    report = _replay(capsys, str(ROOT / "logs" / "demo.mcap"), "--check")["results"][0]
+    assert report["agrees"] and report["result"]["code"] == "docked"
+
+
+def test_a_file_that_is_not_a_docking_log_is_named(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("not mcap")
+    code, out = _main(["dock", "--replay", str(bad)], capsys)
+    assert code == 3 and str(bad) in out
