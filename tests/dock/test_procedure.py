@@ -37,9 +37,7 @@ def _context(**config: object) -> proc.Context:
     )
 
 
-def _sighting(
-    t_s: float, inliers: np.ndarray, centre=(1.0, 0.0), odometry=ORIGIN
-) -> proc.Sighting:
+def _sighting(t_s: float, inliers: np.ndarray, centre=(1.0, 0.0), odometry=ORIGIN) -> proc.Sighting:
     lik = inliers.astype(float) + 1.0
     return proc.Sighting(int(t_s * 1e9), odometry, ReceiverSighting(lik, inliers, 500, centre))
 

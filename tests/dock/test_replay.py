@@ -99,3 +99,64 @@ def test_a_file_that_is_not_a_docking_log_is_named(tmp_path: Path, capsys) -> No
     bad.write_text("not mcap")
     code, out = _main(["dock", "--replay", str(bad)], capsys)
     assert code == 3 and str(bad) in out
+
+
+@pytest.fixture(scope="module")
+def foreign_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A bag as another recorder writes it: raw images on its own topics, sim-time stamps."""
+    import math
+
+    from tropha_cli.geometry.transforms import Pose2D
+    from tropha_cli.logs import messages
+    from tropha_cli.logs.mcap_log import LogWriter
+    from tropha_cli.sim.world import docking_world as world
+
+    path = tmp_path_factory.mktemp("bags") / "foreign.mcap"
+    receiver = world.build_receiver("R3")
+    with LogWriter(path, compression="none") as writer:
+        for i, angle in enumerate((0, 45, 90)):
+            a = math.radians(angle)
+            x, y = math.sin(a), -math.cos(a)
+            frame = world.DockingWorld(receiver, Pose2D(), Pose2D(x, y, math.atan2(-y, -x))).read()
+            t_log, t_sim = 1_700_000_000 * 10**9 + i * 10**9, 5 * 10**9 + i * 10**8
+            image = messages.raw_image(frame.image, t_sim, "front_camera")
+            writer.write("/front/image_raw", "sensor_msgs/msg/Image", image, t_log)
+            info = messages.camera_info(world.CAMERA, t_sim, "front_camera")
+            writer.write("/front/camera_info", "sensor_msgs/msg/CameraInfo", info, t_log)
+    return path
+
+
+def test_a_foreign_bag_gets_the_procedures_perception(
+    foreign_bag: Path, sim_world: Path, capsys
+) -> None:
+    bank = str(sim_world / "receivers.bank")
+    report = _replay(capsys, str(foreign_bag), "--bank", bank)
+    assert report["foreign"] and report["images"] == 3
+    assert report["image_topic"] == "/front/image_raw"
+    assert [e["robot"] for e in report["estimates"]] == ["R3", "R3", "R3"]
+    assert [e["view_deg"] for e in report["estimates"]] == [0.0, 45.0, 90.0]
+    assert "another clock" in report["clock"]  # sim-time stamps, wall-time log
+
+
+def test_a_foreign_bag_without_bank_or_topic_is_a_clear_error(
+    foreign_bag: Path, sim_world: Path, capsys
+) -> None:
+    code, out = _main(["dock", "--replay", str(foreign_bag)], capsys)
+    assert code == 3 and "--bank" in out
+    bank = str(sim_world / "receivers.bank")
+    code, out = _main(
+        ["dock", "--replay", str(foreign_bag), "--bank", bank, "--image-topic", "/cam"], capsys
+    )
+    assert code == 3 and "/front/image_raw" in out  # lists the topics that are there
+
+
+@pytest.mark.realdata
+def test_a_real_rosbag2_bag_without_images_lists_its_topics(
+    real_data: Path, sim_world: Path, capsys
+) -> None:
+    bag = next((real_data / "mcap" / "rosbag2").rglob("cdr_test_0.mcap"))
+    code, out = _main(
+        ["dock", "--replay", str(bag), "--bank", str(sim_world / "receivers.bank")], capsys
+    )
+    assert code == 3 and "no sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image topic" in out
+    assert "/test_topic" in out

@@ -92,6 +92,16 @@ from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symme
     help="--replay: ROBOT=FILE, a dock reference instead of the logged one (repeatable).",
 )
 @click.option(
+    "--image-topic", help="--replay of a foreign bag: its image topic (default: the first)."
+)
+@click.option("--camera-info-topic", help="--replay of a foreign bag: its CameraInfo topic.")
+@click.option("--odom-topic", help="--replay of a foreign bag: its Odometry topic.")
+@click.option(
+    "--camera-file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--replay of a foreign bag without CameraInfo: the camera file of its images.",
+)
+@click.option(
     "--plot",
     "plot_png",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -119,6 +129,10 @@ def dock(
     check: bool,
     bank_file: Path | None,
     ref_items: tuple[str, ...],
+    image_topic: str | None,
+    camera_info_topic: str | None,
+    odom_topic: str | None,
+    camera_file: Path | None,
     plot_png: Path | None,
     as_json: bool,
 ) -> None:
@@ -169,6 +183,12 @@ def dock(
             retries=retries,
             tolerance_from=tolerance_from,
             as_json=as_json,
+            foreign={
+                "camera_file": camera_file,
+                "image_topic": image_topic,
+                "camera_info_topic": camera_info_topic,
+                "odom_topic": odom_topic,
+            },
         )
         return
     names = ", ".join(sorted(dock.list_commands(ctx)))

@@ -20,6 +20,8 @@ from tropha_cli.errors import InputError
 # The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
 # 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
 MIN_START_M, MAX_START_M = 0.4, 2.5
+# A logged image is not a live frame: the marker search may take as long as for an image file.
+IMAGE_FILE_TIMEOUT_MS = 2000.0
 
 
 def procedure_config(
@@ -306,14 +308,30 @@ def run_replay(
     retries: int | None,
     tolerance_from: Path | None,
     as_json: bool,
+    foreign: dict[str, Any] | None = None,
 ) -> None:
-    """Replay logs through the procedure; print the trace (one log) or a summary (several)."""
+    """Replay logs through the procedure; print the trace (one log) or a summary (several).
+
+    foreign: for bags that tropha did not write: camera_file, image_topic, camera_info_topic,
+    odom_topic (their perception runs, with ``bank``).
+    """
     from tropha_cli.errors import DataError, ProcedureError
+    from tropha_cli.logs.dock_log import is_dock_log
 
     ref_paths = _parse_refs(refs)
     for path in logs:
         if not path.is_file():
             raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
+    if len(logs) == 1 and not is_dock_log(logs[0]):
+        report = perceive_bag(
+            logs[0], bank_path=bank, refs=ref_paths, emit=None if as_json else click.echo,
+            **(foreign or {}),
+        )  # fmt: skip
+        if as_json:
+            echo_json(report)
+        else:
+            click.echo(f"{report['images']} images of {report['image_topic']}; {report['clock']}")
+        return
     options: dict[str, Any] = dict(
         bank=bank,
         refs=ref_paths,
@@ -376,3 +394,99 @@ def run_replay(
 
 def _replay_quiet(path: Path, options: dict) -> dict:
     return replay_one(path, **options)
+
+
+def perceive_bag(
+    path: Path,
+    *,
+    bank_path: Path | None,
+    camera_file: Path | None,
+    refs: dict[str, Path],
+    image_topic: str | None,
+    camera_info_topic: str | None,
+    odom_topic: str | None,
+    emit,
+) -> dict:
+    """Run the procedure's perception on a foreign bag's images; print and return the estimates."""
+    from tropha_cli.bank.features import to_gray8
+    from tropha_cli.bank.scoring import BankMatcher
+    from tropha_cli.bank.store import load_bank
+    from tropha_cli.dock.files import load_reference
+    from tropha_cli.dock.perception import sight_marker, sight_receiver
+    from tropha_cli.dock.receivers import Transmitter, receiver_types
+    from tropha_cli.errors import DataError
+    from tropha_cli.geometry.docking import CameraMount
+    from tropha_cli.logs import foreign
+    from tropha_cli.vision.camera_file import load_camera_file
+
+    if bank_path is None:
+        raise DataError(
+            f"{path} is not a tropha docking log: replaying a foreign bag needs --bank",
+            hint="give --bank BANK (and --camera-file if the bag has no CameraInfo) to run the "
+            "procedure's perception on its images",
+        )
+    bank = load_bank(bank_path)
+    references = {name: load_reference(p) for name, p in refs.items()}
+    started = time.perf_counter()
+    with foreign.open_bag(path) as reader:
+        streams = foreign.choose_topics(reader, image_topic, camera_info_topic, odom_topic)
+        camera = (
+            load_camera_file(camera_file) if camera_file else foreign.camera_of(reader, streams)
+        )
+        if camera is None:
+            raise DataError(
+                f"{path} has no CameraInfo topic and no --camera-file was given",
+                hint="give the camera file the images were taken with (--camera-file camera.yaml)",
+            )
+        matcher = BankMatcher(bank)
+        # Receiver places need the bank's docking keys; without them, only the estimates print.
+        try:
+            kinds = receiver_types(bank, references, str(bank_path)) if references else None
+        except DataError:
+            kinds = None
+        transmitter = Transmitter(camera, CameraMount(), 0.0, 0.0)
+        rows = []
+        first = None
+        for item in foreign.images(reader, streams):
+            first = first or item
+            scores = matcher.score_image(item.image)
+            inliers = scores.inliers
+            flat = int(inliers.argmax())
+            r, v = divmod(flat, inliers.shape[1])
+            row = {
+                "t_s": (item.log_time_ns - first.log_time_ns) / 1e9,
+                "robot": bank.robots[r].name,
+                "view_deg": bank.angles_deg[v],
+                "inliers": int(inliers[r, v]),
+                "features": scores.n_features,
+            }
+            if item.odometry is not None:
+                row["odometry"] = [item.odometry.x_m, item.odometry.y_m, item.odometry.theta_rad]
+            if kinds is not None:
+                sighting = sight_receiver(item.image, matcher, kinds, transmitter)
+                row["centre_xy_m"] = sighting.centre_xy_m
+                marker = sight_marker(to_gray8(item.image), kinds[r], IMAGE_FILE_TIMEOUT_MS)
+                row["marker_found"] = marker.found
+            rows.append(row)
+            if emit is not None:
+                emit(
+                    f"{row['t_s']:7.2f} s  {row['robot']} at {row['view_deg']:g} deg, "
+                    f"{row['inliers']} inliers ({row['features']} features)"
+                    + (
+                        f", marker {'found' if row.get('marker_found') else 'not found'}"
+                        if "marker_found" in row
+                        else ""
+                    )
+                )
+    return {
+        "log": str(path),
+        "foreign": True,
+        "image_topic": streams.image_topic,
+        "camera_info_topic": streams.camera_info_topic,
+        "odom_topic": streams.odom_topic,
+        "images": len(rows),
+        "clock": foreign.clock_note(first) if first else "no images",
+        "estimates": rows,
+        "replay_s": time.perf_counter() - started,
+        "agrees": True,
+    }

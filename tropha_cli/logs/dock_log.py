@@ -240,6 +240,12 @@ class DockLog:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def is_dock_log(path: Path) -> bool:
+    """Whether ``path`` is a docking log tropha wrote (DataError when it is not MCAP at all)."""
+    with LogReader(path) as reader:
+        return "tropha.settings" in reader.metadata()
+
+
 def read_dock_log(path: Path) -> DockLog:
     """Read a docking log written by tropha; DataError naming the file when it is not one."""
     with LogReader(path) as reader:
