@@ -11,7 +11,28 @@ from tropha_cli.cli.common import echo_json
 from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symmetric
 
 
-@click.group("dock", invoke_without_command=True)
+class DockGroup(click.Group):
+    """``tropha dock``: ``--replay a.mcap b.mcap ...`` takes every log that follows it."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        out: list[str] = []
+        i = 0
+        while i < len(args):
+            if args[i] != "--replay":
+                out.append(args[i])
+                i += 1
+                continue
+            i += 1
+            logs = []
+            while i < len(args) and not args[i].startswith("-"):
+                logs.append(args[i])
+                i += 1
+            # click's own "--replay requires an argument" when none follows
+            out += [item for log in logs for item in ("--replay", log)] or ["--replay"]
+        return super().parse_args(ctx, out)
+
+
+@click.group("dock", cls=DockGroup, invoke_without_command=True)
 @click.option(
     "--sim",
     "sim_world",

@@ -1,0 +1,113 @@
+"""``tropha sim prepare`` and ``tropha dock --sim``: results for people and scripts, bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tropha_cli.cli import main
+
+
+def _main(args: list[str], capsys) -> tuple[int, str, str]:
+    capsys.readouterr()
+    try:
+        main(args)
+        code = 0
+    except SystemExit as done:
+        code = int(done.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_prepare_writes_a_world_with_the_users_files(sim_world: Path) -> None:
+    for name in (
+        "world.toml",
+        "camera.yaml",
+        "mount.toml",
+        "receivers.bank",
+        "bank-src/robots.toml",
+    ):
+        assert (sim_world / name).is_file(), name
+    assert sorted(p.name for p in (sim_world / "refs").iterdir()) == [
+        "R1.dock.toml", "R2.dock.toml", "R3.dock.toml", "R4.dock.toml"
+    ]  # fmt: skip
+
+
+def test_one_trial_prints_a_trace_and_json_has_the_summary(sim_world: Path, capsys) -> None:
+    code, out, _ = _main(["dock", "--sim", str(sim_world), "--seed", "3"], capsys)
+    assert code == 0
+    assert "identify" in out and "estimate" in out and "DOCKED" in out and "[true:" in out
+    code, out, _ = _main(["dock", "--sim", str(sim_world), "--seed", "3", "--json"], capsys)
+    data = json.loads(out)
+    for key in ("trials", "success_rate", "recognition_accuracy", "final_misalignment",
+                "charging_current_a_median", "moves_median", "sim_time_s_median", "failures", "wall_s"):  # fmt: skip
+        assert key in data, key
+    assert data["trials"] == 1 and data["success_rate"] == 1.0
+    assert set(data["final_misalignment"]) >= {"lateral_mm_p95", "yaw_deg_p95", "gap_mm_median"}
+
+
+def test_several_trials_on_two_processes(sim_world: Path, capsys, tmp_path: Path) -> None:
+    args = ["dock", "--sim", str(sim_world), "--trials", "3", "--jobs", "2", "--json",
+            "--log-dir", str(tmp_path / "logs"), "--plot", str(tmp_path / "trials.png")]  # fmt: skip
+    code, out, _ = _main(args, capsys)
+    data = json.loads(out)
+    assert code == 0 and data["trials"] == 3 and len(data["results"]) == 3
+    assert sorted(p.name for p in (tmp_path / "logs").iterdir()) == [
+        "trial-0000.mcap", "trial-0001.mcap", "trial-0002.mcap"
+    ]  # fmt: skip
+    assert (tmp_path / "trials.png").stat().st_size > 10_000
+    # Several logs replay in parallel, with a summary.
+    logs = [str(p) for p in sorted((tmp_path / "logs").iterdir())]
+    code, out, _ = _main(["dock", "--replay", *logs, "--check", "--json"], capsys)
+    assert code == 0 and json.loads(out)["agree"] == 3
+
+
+def test_a_failed_docking_is_exit_code_5(sim_world: Path, capsys) -> None:
+    code, out, err = _main(["dock", "--sim", str(sim_world), "--fault", "marker-covered"], capsys)
+    assert code == 5 and "marker_not_found" in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--robot", "R9"], "--robot 'R9'"),
+        (["--start-distance", "0.1:1"], "--start-distance"),
+        (["--start-distance", "far"], "MIN:MAX"),
+        (["--start-view", "400"], "--start-view"),
+        (["--threshold", "0.5"], "--threshold"),
+    ],
+)
+def test_bad_options_are_named(sim_world: Path, capsys, args: list[str], message: str) -> None:
+    code, _, err = _main(["dock", "--sim", str(sim_world), *args], capsys)
+    assert code == 2 and message in err and "Hint:" in err
+
+
+def test_a_world_of_another_version_or_no_world(sim_world: Path, tmp_path: Path, capsys) -> None:
+    code, _, err = _main(["dock", "--sim", str(tmp_path)], capsys)
+    assert code == 3 and "tropha sim prepare" in err
+    other = tmp_path / "old"
+    shutil.copytree(sim_world, other)
+    text = (other / "world.toml").read_text().replace("version = 1", "version = 99")
+    (other / "world.toml").write_text(text)
+    code, _, err = _main(["dock", "--sim", str(other)], capsys)
+    assert code == 3 and "version 99" in err
+
+
+def test_a_bank_whose_robots_lack_docking_keys_is_refused(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    other = tmp_path / "w"
+    shutil.copytree(sim_world, other)
+    robots = other / "bank-src" / "robots.toml"
+    robots.write_text(
+        "\n".join(x for x in robots.read_text().splitlines() if not x.startswith("coil_xy_mm"))
+    )
+    code, _, _ = _main(
+        ["bank", "build", str(other / "bank-src"), "-o", str(other / "receivers.bank")], capsys
+    )
+    assert code == 0
+    code, _, err = _main(["dock", "--sim", str(other)], capsys)
+    assert code == 3 and "coil_xy_mm" in err and "robots.toml" in err
