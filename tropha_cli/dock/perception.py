@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
@@ -23,6 +24,11 @@ from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, parse_mar
 
 # A homography whose scale is outside this range is a bad match, not a receiver 100x nearer.
 MIN_SCALE, MAX_SCALE = 0.1, 10.0
+# Images wider than this are halved (area interpolation) before the bank match: feature
+# extraction costs grow with the pixels, the bank's views are 320 px wide, and a receiver 0.5-1.5
+# m away still fills enough of a 320-px image (on the simulated world: success and recognition
+# as at full size, about 3x faster). The marker is found at full resolution.
+MATCH_MAX_WIDTH_PX = 400
 
 
 @dataclass(frozen=True)
@@ -59,21 +65,37 @@ def sight_receiver(
     transmitter: Transmitter,
 ) -> ReceiverSighting:
     """Score ``image`` against the bank and locate the best match's receiver."""
-    scores = matcher.score_image(image)
-    return sighting_from_scores(scores, matcher.bank, receivers, transmitter)
+    # Grey first, as the log keeps it: a replay of the logged grey image must see these pixels.
+    gray = to_gray8(image)
+    factor = 1.0
+    while gray.shape[1] * factor > MATCH_MAX_WIDTH_PX:
+        factor /= 2
+    small = gray
+    if factor < 1.0:
+        size = (round(gray.shape[1] * factor), round(gray.shape[0] * factor))
+        small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    scores = matcher.score_image(small)
+    return sighting_from_scores(scores, matcher.bank, receivers, transmitter, factor)
 
 
 def sighting_from_scores(
-    scores: Scores, bank: Bank, receivers: list[ReceiverType], transmitter: Transmitter
+    scores: Scores,
+    bank: Bank,
+    receivers: list[ReceiverType],
+    transmitter: Transmitter,
+    factor: float = 1.0,
 ) -> ReceiverSighting:
-    """The sighting of one image from its bank scores (see ``sight_receiver``)."""
+    """The sighting of one image from its bank scores (see ``sight_receiver``).
+
+    factor: the scale of the scored image against the camera's (0.5: scored at half size).
+    """
     likelihood = likelihood_from_similarity(scores.similarity)
     inliers = np.asarray(scores.inliers)
     centre = None
     if inliers.size and inliers.max() > 0:
         r, v = divmod(int(np.argmax(inliers)), inliers.shape[1])
         centre = _receiver_centre(
-            scores.homographies[r, v], bank.image_size, receivers[r], transmitter
+            scores.homographies[r, v], bank.image_size, receivers[r], transmitter, factor
         )
     return ReceiverSighting(likelihood, inliers, scores.n_features, centre)
 
@@ -83,6 +105,7 @@ def _receiver_centre(
     bank_size: tuple[int, int],
     receiver: ReceiverType,
     transmitter: Transmitter,
+    factor: float = 1.0,
 ) -> tuple[float, float] | None:
     """The receiver centre in the robot frame from the best match's homography, or None."""
     if not np.all(np.isfinite(query_to_bank)):
@@ -96,8 +119,10 @@ def _receiver_centre(
     q = bank_to_query @ centre_bank
     if abs(q[2]) < 1e-12:
         return None
-    centre_query = q[:2] / q[2]
-    scale = _scale(query_to_bank, centre_query)  # bank pixels per query pixel
+    centre_scored = q[:2] / q[2]
+    # Bank pixels per camera pixel (the scored image's pixels are 1 / factor camera pixels).
+    scale = _scale(query_to_bank, centre_scored) * factor
+    centre_query = centre_scored / factor
     if not MIN_SCALE <= scale <= MAX_SCALE:
         return None
     camera = transmitter.camera

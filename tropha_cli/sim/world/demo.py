@@ -131,9 +131,9 @@ def main(argv: list[str] | None = None) -> None:
     _run(tropha, ["dock", "--replay", str(log), "--check"])
 
 
-# The demo's trial: R1 from its right side, 1 m away; seed 1 is one whose first view picks the
+# The demo's trial: R1 from its right side, 1 m away; seed 2 is one whose first view picks the
 # twin R2 (README, demo).
-DEMO_TRIAL = ["--robot", "R1", "--start-view", "0", "--start-distance", "1.0:1.0", "--seed", "1"]
+DEMO_TRIAL = ["--robot", "R1", "--start-view", "0", "--start-distance", "1.0:1.0", "--seed", "2"]
 
 
 def _run(tropha, args: list[str]) -> None:
