@@ -56,6 +56,10 @@ def test_sweep_then_report(tmp_path: Path) -> None:
     assert results.header["controller"] == "Grbl 1.1h ['$' for help]"
     assert len(results.header["dbc_sha256"]) == 64 and results.header["tropha_version"]
     assert all(r["samples"] == 3 and r["lost_frames"] == 0 for r in results.rows)
+    assert results.header["stage_steps_per_unit"] == "$100=400.000 $101=8.889 $102=400.000"
+    # yaw +-30 is machine Y -120 / -60: steps -1066.68 / -533.34 -> -1067 / -533 of 8.889 per degree
+    reached = {r["yaw_deg"]: r["reached_yaw_deg"] for r in results.rows}
+    assert reached[-30.0] == pytest.approx(-30.036) and reached[30.0] == pytest.approx(30.038)
     from mcap.reader import make_reader
 
     window = {int(r["index"]): (r["t_start_ns"], r["t_end_ns"]) for r in results.rows}
@@ -86,14 +90,14 @@ def test_status_home_move_monitor() -> None:
     )
     assert status["charger"]["current_a"] == 0.0 and status["charger"]["period_ms"] == 10.0
     code, out = run("rig", "home", "--rig", SIM)
-    assert code == 0 and "homed" in out and "parked at lateral 0 mm  yaw 0 deg  gap 5 mm" in out
+    # yaw 0 is machine Y -90 = step -800.01 of 8.889 per degree: -800 = -89.99887, printed -89.999
+    assert code == 0 and "homed" in out and "parked at lateral 0 mm  yaw 0.001 deg  gap 5 mm" in out
     code, out = run("rig", "move", "--rig", SIM, "--lateral", "5", "--yaw", "10", "--json")
     assert code == 0, out
-    assert json.loads(out)["stage"] == {
-        "state": "Idle",
-        "lateral_mm": 5.0,
-        "yaw_deg": 10.0,
-        "gap_mm": 5.0,
+    # yaw 10: Y -80 = step -711.12 -> -711 = -79.98650, printed -79.987: 10.013 reached
+    assert json.loads(out) == {
+        "stage": {"state": "Idle", "lateral_mm": 5.0, "yaw_deg": 10.013, "gap_mm": 5.0},
+        "target": {"lateral_mm": 5.0, "yaw_deg": 10.0},
     }
     code, out = run(
         "rig", "monitor", "--rig", SIM, "--duration", "0.3", "--rate", "20", "--enable", "--json"

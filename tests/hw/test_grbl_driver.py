@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import re
 import threading
 import time
@@ -13,6 +14,7 @@ import pytest
 
 from tropha_cli.errors import InputError, StageError
 from tropha_cli.hw.grbl import GrblStage, classify, move_line, open_stage, parse_status
+from tropha_cli.hw.grbl_protocol import ALARM_MEANINGS, ERROR_MEANINGS, GrblAlarm, GrblError
 from tropha_cli.rig.profile import load_profile
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.rig.grbl import GrblSettings, GrblSim
@@ -95,6 +97,7 @@ def test_parse_status_optional_fields() -> None:
     assert classify(">G54G20:ok") == ("push", ">G54G20:ok")  # startup line: not a stream "ok"
 
 
+@pytest.mark.realdata
 def test_real_status_reports_parse(real_data: Path) -> None:
     text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
     reports = re.findall(r"<[A-Z][a-z]+[^<>\s]*>", text)
@@ -107,6 +110,19 @@ def test_real_status_reports_parse(real_data: Path) -> None:
     assert any(parse_status(r).feed is None for r in reports)  # the malformed "FS:,0" case
 
 
+@pytest.mark.realdata
+def test_error_and_alarm_tables_match_grbl_s_own_code_tables(real_data: Path) -> None:
+    csv_dir = real_data / "grbl" / "gnea-grbl" / "doc" / "csv"
+    for name, table, enum in (
+        ("error_codes_en_US.csv", ERROR_MEANINGS, GrblError),
+        ("alarm_codes_en_US.csv", ALARM_MEANINGS, GrblAlarm),
+    ):
+        with open(csv_dir / name, newline="") as handle:
+            codes = {int(row[0]) for row in list(csv.reader(handle))[1:] if row}
+        assert codes == set(table) == {int(code) for code in enum}, name
+
+
+@pytest.mark.realdata
 def test_connect_against_a_real_transcript(real_data: Path) -> None:
     text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
     banner = re.search(r"^Grbl 1\.1f \['\$' for help\]$", text, re.M)
@@ -196,6 +212,70 @@ def test_error_with_grblhal_text_line_names_the_code() -> None:
     port.assert_done()
 
 
+# A real Grbl 1.1h's $$ for a rig like rigs/sim.toml: lead screws on X and Z, and a direct-drive
+# rotary table on Y (3200 microsteps per turn = 8.889 steps per degree).
+ROTARY_SETTINGS = ["$10=1", "$13=0", "$20=0", "$22=1", "$100=400.000", "$101=8.889", "$102=400.000"]
+
+
+def rotary_stage(
+    *move: tuple[bytes, bytes], settings: list[str] = ROTARY_SETTINGS
+) -> tuple[GrblStage, ScriptedPort]:
+    """A driver connected over a scripted port (parked at yaw 0), then the move's exchanges."""
+    port = ScriptedPort([
+        (b"\x18", crlf("", "Grbl 1.1h ['$' for help]")),
+        (b"$$\n", crlf(*settings, "ok")),
+        (b"?", crlf("<Idle|MPos:-50.000,-89.999,-40.000|FS:0,0>")),
+        *move,
+    ])  # fmt: skip
+    stage = GrblStage(port, replace(STAGE, status_poll_hz=1.0), name="/dev/ttyACM0")
+    stage.connect()
+    return stage, port
+
+
+def yaw_move(reported_y: str) -> tuple[tuple[bytes, bytes], ...]:
+    """A move to yaw 5 (machine Y -85) and the status report Grbl gives after it."""
+    line = move_line(STAGE.axes, {"yaw_deg": 5.0})
+    return (
+        (f"{line}\n".encode(), crlf("ok")),
+        (b"G4 P0.001\n", crlf("ok")),
+        (b"?", crlf(f"<Idle|MPos:-50.000,{reported_y},-40.000|FS:0,0>")),
+    )
+
+
+def test_a_rotary_axis_stopping_on_its_nearest_whole_step_has_arrived(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    # Grbl plans Y-85 to lround(-85 x 8.889) = lround(-755.565) = -756 steps = -85.0489 degrees
+    # and reports "-85.049": yaw 4.951, 0.049 degrees short of 5 (one step is 0.1125 degrees)
+    caplog.set_level("DEBUG", logger="tropha_cli.hw.grbl")
+    stage, port = rotary_stage(*yaw_move("-85.049"))
+    reached = stage.move_to({"yaw_deg": 5.0})
+    assert stage.steps_per_unit == {"X": 400.0, "Y": 8.889, "Z": 400.0}
+    port.assert_done()
+    assert reached == pytest.approx({"lateral_mm": 0.0, "yaw_deg": 4.951, "gap_mm": 5.0}, abs=1e-9)
+    assert any(
+        "within one step" in r.getMessage() and "4.951" in r.getMessage() for r in caplog.records
+    )
+    assert any("whole steps of 0.1125 deg ($101=8.889)" in r.getMessage() for r in caplog.records)
+
+
+def test_an_arrival_more_than_one_step_off_is_refused_naming_the_step() -> None:
+    stage, port = rotary_stage(*yaw_move("-85.120"))  # 0.12 degrees short: more than 0.1125
+    with pytest.raises(StageError, match=r"stopped at yaw_deg = 4.88, not 5, more than one motor step "
+                       r"\(0.1125 deg, \$101=8.889\) away") as err:  # fmt: skip
+        stage.move_to({"yaw_deg": 5.0})
+    assert "lost steps" in (err.value.hint or "")
+    port.assert_done()
+
+
+def test_without_steps_per_unit_the_arrival_is_checked_to_the_report_resolution() -> None:
+    settings = [s for s in ROTARY_SETTINGS if not s.startswith("$101=")]
+    stage, _ = rotary_stage(*yaw_move("-85.049"), settings=settings)
+    assert "Y" not in stage.steps_per_unit
+    with pytest.raises(StageError, match=r"not 5, and the controller did not report \$101"):
+        stage.move_to({"yaw_deg": 5.0})
+
+
 class BufferedPort(ScriptedPort):
     """A controller double that holds streamed lines in a 127-byte RX buffer, one ``ok`` per read."""
 
@@ -241,9 +321,22 @@ def test_home_then_move_waits_until_idle_at_target(sim_stage) -> None:
         stage.move_to({"lateral_mm": 0.0})
     stage.home()
     reached = stage.move_to({"lateral_mm": 12.5, "yaw_deg": -20.0, "gap_mm": 8.0})
-    assert reached == {"lateral_mm": 12.5, "yaw_deg": -20.0, "gap_mm": 8.0}
+    # Y (yaw) has 8.889 steps/deg: -110 deg is step -977.79, so -978 = -110.0236, printed -110.024
+    assert reached == pytest.approx(
+        {"lateral_mm": 12.5, "yaw_deg": -20.024, "gap_mm": 8.0}, abs=1e-9
+    )
     assert sim.grbl.state == "Idle"  # the driver returned only once motion was over
-    assert sim.grbl.position == pytest.approx([-37.5, -110.0, -37.0], abs=1e-9)
+    assert sim.grbl.position == pytest.approx([-37.5, -978 / 8.889, -37.0], abs=1e-5)
+
+
+def test_a_move_to_yaw_5_on_the_simulator_stops_on_a_whole_step_and_is_accepted(sim_stage) -> None:
+    sim, stage = sim_stage
+    stage.unlock()
+    reached = stage.move_to({"lateral_mm": 0.0, "yaw_deg": 5.0})
+    # the simulator's $101 = 8.889: Y-85 -> lround(-755.565) = -756 steps -> -85.0489 -> "-85.049"
+    assert sim.grbl.position[1] == pytest.approx(-756 / 8.889, abs=1e-5)
+    assert reached["yaw_deg"] == pytest.approx(4.951, abs=1e-9) and sim.grbl.state == "Idle"
+    assert stage.step_size("yaw_deg") == pytest.approx(1 / 8.889)
 
 
 def test_work_position_reports_with_offset() -> None:
@@ -251,9 +344,9 @@ def test_work_position_reports_with_offset() -> None:
     cfg = replace(STAGE, homing=False)
     with PtyServer(grbl, time_scale=50) as server, open_stage(cfg, server.path) as stage:
         assert stage.status().wpos is not None
-        assert stage.move_to({"lateral_mm": 1.0, "yaw_deg": 2.0, "gap_mm": 3.0}) == pytest.approx(
-            {"lateral_mm": 1.0, "yaw_deg": 2.0, "gap_mm": 3.0}
-        )
+        reached = stage.move_to({"lateral_mm": 1.0, "yaw_deg": 2.0, "gap_mm": 3.0})
+    # yaw 2 is machine Y -88 = step -782.23 -> -782 = -87.974; WPos -91.974 + WCO 4
+    assert reached == pytest.approx({"lateral_mm": 1.0, "yaw_deg": 2.026, "gap_mm": 3.0}, abs=1e-9)
 
 
 def test_error_and_alarm_mid_move(sim_stage) -> None:

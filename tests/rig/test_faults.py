@@ -49,6 +49,14 @@ def rows(tmp_path: Path) -> int:
     return len(read_results(tmp_path).rows)
 
 
+def rows_on_disk(results: Path) -> int:
+    """Data rows written so far (lines after the column header row), while a sweep runs."""
+    if not results.exists():
+        return 0
+    lines = [line for line in results.read_text().splitlines() if not line.startswith("#")]
+    return max(len(lines) - 1, 0)
+
+
 class Recorder:
     """Doubles of stage, charger, results writer and sample log that log their calls in order."""
 
@@ -177,7 +185,7 @@ def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) 
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline:
-            if results.exists() and results.read_text().count("\n") >= 20 + 6:  # header + >= 5 rows
+            if rows_on_disk(results) >= 6:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "the sweep ended before it could be killed"
@@ -213,9 +221,7 @@ def test_ctrl_c_on_the_command_line_exits_130_and_keeps_results(tmp_path: Path) 
     )
     results = run / "results.csv"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (
-        results.exists() and results.read_text().count("\n") >= 23
-    ):
+    while time.monotonic() < deadline and rows_on_disk(results) < 4:
         time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)

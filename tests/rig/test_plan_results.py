@@ -7,10 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tropha_cli.errors import InputError
+from tropha_cli.errors import DataError, InputError
 from tropha_cli.rig.plan import check_plan, point_key, remaining, serpentine, travel
 from tropha_cli.rig.profile import load_profile
-from tropha_cli.rig.results import COLUMNS, ResultsWriter, grid_text, read_results
+from tropha_cli.rig.results import (
+    COLUMNS,
+    REACHED_COLUMNS,
+    ResultsWriter,
+    grid_text,
+    read_results,
+)
 from tropha_cli.rig.session import open_rig
 from tropha_cli.rig.sweep import run_sweep
 from tropha_cli.rig.tolerance import analyse, line_tolerance, to_grid
@@ -45,7 +51,8 @@ def test_plan_outside_soft_limits_is_refused_whole() -> None:
 
 
 def row(i: int, pose: dict[str, float], session: int = 1) -> dict[str, float]:
-    return {"index": i, **pose, "current_a_mean": 0.1 * i, "current_a_std": 0.0, "current_a_min": 0.0,
+    reached = {f"reached_{dof}": value + 0.001 for dof, value in pose.items()}
+    return {"index": i, **pose, **reached, "current_a_mean": 0.1 * i, "current_a_std": 0.0, "current_a_min": 0.0,
             "current_a_max": 0.0, "voltage_v_mean": 4.2, "status": 1, "samples": 3, "lost_frames": 0,
             "t_start_ns": 1, "t_end_ns": 2, "session": session}  # fmt: skip
 
@@ -80,6 +87,43 @@ def test_results_round_trip_and_resume_after_a_torn_row(tmp_path: Path) -> None:
     )
     text = (tmp_path / "results.csv").read_text()
     assert ",".join(COLUMNS) in text and "lateral_mm" in COLUMNS and "current_a_mean" in COLUMNS
+    assert results.rows[4]["yaw_deg"] == 5.0 and results.rows[4]["reached_yaw_deg"] == 5.001
+
+
+def older_results(
+    tmp_path: Path, columns: list[str]
+) -> tuple[dict[str, str], list[dict[str, float]]]:
+    """A results file as an older tropha wrote it: its own column row, two points measured."""
+    header = {"grid": grid_text([0.0, 1.0, 2.0], [0.0], [5.0]), "samples": "3"}
+    rows = [row(i, p) for i, p in enumerate(serpentine([0.0, 1.0, 2.0], [0.0], [5.0]))]
+    lines = [
+        "# tropha rig sweep results",
+        *(f"# {k}: {v}" for k, v in header.items()),
+        ",".join(columns),
+    ]
+    lines += [",".join(f"{r.get(c, 7.0):g}" for c in columns) for r in rows[:2]]
+    (tmp_path / "results.csv").write_text("\n".join(lines) + "\n")
+    return header, rows
+
+
+def test_an_older_file_without_reached_columns_reads_and_resumes_in_its_own_columns(
+    tmp_path: Path,
+) -> None:
+    old_columns = [c for c in COLUMNS if c not in REACHED_COLUMNS]
+    header, rows = older_results(tmp_path, old_columns)
+    assert read_results(tmp_path).columns == tuple(old_columns)  # 'rig report' reads it
+    with ResultsWriter(tmp_path, header, resume=True, now_iso="t1") as w:
+        assert w.lacks_reached and len(w.done) == 2
+        w.append({**rows[2], "session": w.session})
+    again = read_results(tmp_path)
+    assert [r["index"] for r in again.rows] == [0, 1, 2] and again.columns == tuple(old_columns)
+    assert "reached_yaw_deg" not in again.rows[2]  # written in the file's columns: CSV stays whole
+
+
+def test_a_file_with_columns_this_version_does_not_know_is_not_resumed(tmp_path: Path) -> None:
+    header, _ = older_results(tmp_path, [*COLUMNS, "coil_temperature_c"])
+    with pytest.raises(DataError, match="'coil_temperature_c', which this tropha does not write"):
+        ResultsWriter(tmp_path, header, resume=True, now_iso="t1")
 
 
 def plateau_rows(
@@ -161,3 +205,8 @@ def test_a_sweep_on_the_simulator_measures_what_the_physics_says(tmp_path: Path)
     for r in rows:  # noise 2 mA (1 sigma) per sample, 1 mA steps in the DBC, 5 samples
         assert r["current_a_mean"] == pytest.approx(expected[point_key(r)], abs=0.005), r
     assert max(expected.values()) - min(expected.values()) > 0.3  # plateau and fall-off both seen
+    # commanded and reached: yaw on 8.889 steps/deg (origin -90) stops on the nearest step:
+    # -20 -> step -977.79 -> -978 -> -20.024; 0 -> -800.01 -> -800 -> 0.001; 25 -> -577.785 -> -578
+    reached = {r["yaw_deg"]: r["reached_yaw_deg"] for r in rows}
+    assert reached == pytest.approx({-20.0: -20.024, 0.0: 0.001, 25.0: 24.976}, abs=1e-9)
+    assert all(r["reached_lateral_mm"] == r["lateral_mm"] for r in rows)  # 400 steps/mm: exact

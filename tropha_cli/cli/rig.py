@@ -163,6 +163,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             "overrides": "; ".join(profile.overrides) or "none",  # --set, --stage-port ...
             "rig_name": profile.name,
             "controller": stage.banner or "unknown",
+            "stage_steps_per_unit": stage.steps_per_unit_text(),  # arrivals are on whole steps
             "stage_port": rig_.stage_port,
             "charger": rig_.charger_where,
             "dbc": str(profile.charger.dbc),
@@ -182,6 +183,9 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             if before.get("overrides", header["overrides"]) != header["overrides"]:
                 click.echo(f"warning: this run started with the overrides {before['overrides']!r}, "
                            f"now {header['overrides']!r}", err=True)  # fmt: skip
+            if writer.lacks_reached:
+                click.echo(f"warning: {writer.path} predates the reached_* columns; the resumed points "
+                           "record the commanded pose only", err=True)  # fmt: skip
             todo = remaining(points, writer.done)
             skipped = len(points) - len(todo)
             with SampleLog(samples_path(run_dir, writer.session)) as sample_log:
@@ -337,8 +341,8 @@ def move(
             rig_.stage.unlock()
         pose = rig_.stage.move_to(target)
         state = rig_.stage.state
-    if as_json:
-        echo_json({"stage": {"state": state, **pose}})
+    if as_json:  # where the stage reports it is (on whole motor steps) and what was asked for
+        echo_json({"stage": {"state": state, **pose}, "target": target})
     else:
         click.echo("at " + _pose_text(pose))
 

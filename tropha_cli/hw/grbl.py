@@ -19,14 +19,23 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from tropha_cli.errors import InputError, StageError
+from tropha_cli.hw.grbl_protocol import (
+    AXES,
+    RT_HOLD,
+    RT_RESET,
+    RT_STATUS,
+    RX_USABLE_BYTES,
+    GrblError,
+    Setting,
+    describe_alarm,
+    describe_error,
+    step_rounded,
+)
 from tropha_cli.hw.serial_port import open_serial
 from tropha_cli.rig.profile import AxisMap, Pose, StageConfig, check_pose
 
 log = logging.getLogger(__name__)
 
-RX_BUFFER_BYTES = 128  # Grbl's serial RX buffer (interface.md, character-counting protocol)
-RX_USABLE_BYTES = RX_BUFFER_BYTES - 1  # a ring buffer: it "stores up to 127 characters" (ibid.)
-RT_STATUS, RT_HOLD, RT_RESUME, RT_RESET = b"?", b"!", b"~", b"\x18"  # commands.md
 SYNC_LINE = (
     "G4 P0.001"  # a dwell: its "ok" comes once all motion is done (interface.md, Synchronization)
 )
@@ -35,63 +44,13 @@ WCO_REFRESH_MAX = 30  # WCO comes every 10-30 reports, and first after a reset (
 # The welcome line: "Grbl 1.1h ['$' for help]", and forks' variants of it
 # ("GrblHAL 1.1f ['$' or '$HELP' for help]", "Grbl 3.4 [FluidNC v3.4.2 (wifi) '$' for help]").
 _BANNER_VERSION = re.compile(r"^\S+ (\d+)\.(\d+)")
-POSITION_TOLERANCE = 0.002  # controller units; reports carry 3 decimals
-
-# Meanings of error:N and ALARM:N (Grbl 1.1 doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
-ERROR_MEANINGS: dict[int, str] = {
-    1: "expected a command letter",
-    2: "bad number format",
-    3: "'$' command not recognised",
-    4: "negative value where a positive one is expected",
-    5: "homing is not enabled in the settings ($22)",
-    6: "step pulse below 3 us",
-    7: "EEPROM read failed, defaults restored",
-    8: "'$' command needs the machine idle",
-    9: "G-code locked out during alarm or jog",
-    10: "soft limits need homing enabled",
-    11: "line too long",
-    12: "step rate above 30 kHz",
-    13: "safety door open",
-    14: "build info or startup line too long",
-    15: "jog target beyond machine travel",
-    16: "invalid jog command",
-    17: "laser mode needs PWM output",
-    20: "unsupported or invalid G-code",
-    21: "two commands of one modal group in a block",
-    22: "feed rate undefined",
-    23: "command needs an integer value",
-    24: "two commands need the axis words",
-    25: "repeated word in a block",
-    26: "no axis words for a command that needs them",
-    27: "line number out of range",
-    28: "missing P or L value",
-    29: "G59.x work systems not supported",
-    30: "G53 needs G0 or G1",
-    31: "axis words but no command uses them",
-    32: "arc without in-plane axis words",
-    33: "invalid motion target",
-    34: "invalid arc radius",
-    35: "arc without in-plane offset words",
-    36: "unused value words",
-    37: "G43.1 offset on the wrong axis",
-    38: "tool number too large",
-}
-ALARM_MEANINGS: dict[int, str] = {
-    1: "hard limit triggered; position likely lost, re-home",
-    2: "soft limit: target beyond machine travel; position kept",
-    3: "reset while in motion; position likely lost, re-home",
-    4: "probe not in the expected initial state",
-    5: "probe did not contact within travel",
-    6: "homing reset during the cycle",
-    7: "safety door opened while homing",
-    8: "homing pull-off failed to clear the limit switch",
-    9: "homing could not find the limit switch",
-    10: "homing: second dual-axis switch not found",
-}
-_ERROR_HINTS = {
-    9: "the stage is alarm-locked: run 'tropha rig home' (or unlock with $X if it has no switches)",
-    8: "wait until the stage is idle",
-    22: "the rig profile needs a feed rate ([stage] feed_per_min)",
+# Reports carry 3 decimals (4 in inches): a position is known to half of 0.001 mm, and the
+# 3-decimal target and the 3-decimal $100..$102 add as much again.
+REPORT_SLACK = 0.002  # controller units
+_ERROR_HINTS: dict[int, str] = {
+    GrblError.SYSTEM_GC_LOCK: "the stage is alarm-locked: run 'tropha rig home' (or unlock with $X if it has no switches)",
+    GrblError.IDLE_ERROR: "wait until the stage is idle",
+    GrblError.GCODE_UNDEFINED_FEED_RATE: "the rig profile needs a feed rate ([stage] feed_per_min)",
 }
 
 
@@ -211,14 +170,9 @@ def _code(text: str) -> int:
         return -1
 
 
-def describe_error(code: int) -> str:
-    """``error:9 (G-code locked out during alarm or jog)``."""
-    return f"error:{code} ({ERROR_MEANINGS.get(code, 'unknown error code')})"
-
-
-def describe_alarm(code: int) -> str:
-    """``ALARM:1 (hard limit triggered; ...)``."""
-    return f"ALARM:{code} ({ALARM_MEANINGS.get(code, 'unknown alarm code')})"
+def machine_word(axis: AxisMap, value: float) -> float:
+    """The machine coordinate sent for a dof value: 3 decimals, as in the G-code block."""
+    return float(f"{axis.to_machine(value):.3f}")
 
 
 def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
@@ -230,7 +184,7 @@ def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
     feeds = []
     for dof, value in pose.items():
         axis = axes[dof]
-        words.append(f"{axis.axis}{axis.to_machine(value):.3f}")
+        words.append(f"{axis.axis}{machine_word(axis, value):.3f}")
         feeds.append(axis.feed_per_min)
     words.sort()
     return f"G21 G53 G1 {' '.join(words)} F{min(feeds):.0f}"
@@ -248,6 +202,7 @@ class GrblStage:
         self.last_status: StatusReport | None = None
         self.messages: list[str] = []
         self.settings: dict[int, str] = {}
+        self.steps_per_unit: dict[str, float] = {}  # axis letter -> $100..$102, read at connect
         self._wco: tuple[float, ...] | None = None  # last WCO reported since the last reset
         self._pending: deque[str] = deque()
         self._buffer = bytearray()
@@ -364,7 +319,8 @@ class GrblStage:
             # print a second banner; it is up now, so ask again once.
             self._command("$$", timeout_s=2.0)
         self._query_status()
-        if self.settings.get(20) == "1":
+        self._read_steps_per_unit()
+        if self.settings.get(Setting.SOFT_LIMITS) == "1":
             self._check_travel()
 
     def _await_banner(self, timeout_s: float) -> None:
@@ -396,10 +352,45 @@ class GrblStage:
                 hint="is it a GRBL 1.1 controller, at the baud rate in the profile ([stage] baud)?",
             )
 
+    def _read_steps_per_unit(self) -> None:
+        """Note $100..$102 of the moved axes: a stepper stops on whole steps, not on the target."""
+        self.steps_per_unit = {}
+        for axis in self.config.axes.values():
+            number = Setting.STEPS_PER_UNIT.of_axis(axis.axis)
+            try:
+                value = float(self.settings.get(number, ""))
+            except ValueError:
+                value = 0.0
+            if value > 0:
+                self.steps_per_unit[axis.axis] = value
+                log.info(
+                    "%s on %s moves in whole steps of %.4g %s ($%d=%s); an arrival within one "
+                    "step of the target is accepted", axis.dof, axis.axis,
+                    1 / value / abs(axis.scale), axis.unit(), number, self.settings[number],
+                )  # fmt: skip
+            else:
+                log.warning(
+                    "GRBL on %s reported no $%d (steps per unit of %s): arrivals of %s are "
+                    "checked to %g controller units only", self.name, number, axis.axis,
+                    axis.dof, REPORT_SLACK,
+                )  # fmt: skip
+
+    def steps_per_unit_text(self) -> str:
+        """The controller's ``$100``..``$102`` as it printed them, for a results header."""
+        numbers = [Setting.STEPS_PER_UNIT.of_axis(a) for a in AXES]
+        return (
+            " ".join(f"${n}={self.settings[n]}" for n in numbers if n in self.settings) or "unknown"
+        )
+
+    def step_size(self, dof: str) -> float | None:
+        """One motor step of a dof's axis in dof units (mm, degrees), if the controller said."""
+        axis = self.config.axes[dof]
+        per_unit = self.steps_per_unit.get(axis.axis)
+        return 1 / per_unit / abs(axis.scale) if per_unit else None
+
     def _check_travel(self) -> None:
         for axis in self.config.axes.values():
-            idx = "XYZ".index(axis.axis)
-            travel = float(self.settings.get(130 + idx, "0") or 0)
+            travel = float(self.settings.get(Setting.MAX_TRAVEL.of_axis(axis.axis), "0") or 0)
             ends = sorted((axis.to_machine(axis.min), axis.to_machine(axis.max)))
             if travel and (ends[0] < -travel - 1e-6 or ends[1] > 1e-6):
                 log.warning(
@@ -408,12 +399,18 @@ class GrblStage:
                 )  # fmt: skip
 
     def _pose_of(self, report: StatusReport) -> Pose:
+        return self._pose_at(self._machine_of(report))
+
+    def _machine_of(self, report: StatusReport) -> tuple[float, ...]:
+        """Machine position of a report, polling for a WCO first if the report cannot give it."""
         if report.mpos is None and report.wco is None and self._wco is None:
             report = self._report_with_wco()
-        machine = self._machine_position(report)
+        return self._machine_position(report)
+
+    def _pose_at(self, machine: tuple[float, ...]) -> Pose:
         pose: Pose = dict(self.config.fixed)
         for dof, axis in self.config.axes.items():
-            pose[dof] = round(axis.from_machine(machine["XYZ".index(axis.axis)]), 6)
+            pose[dof] = round(axis.from_machine(machine[AXES.index(axis.axis)]), 6)
         return pose
 
     def _report_with_wco(self) -> StatusReport:
@@ -437,7 +434,7 @@ class GrblStage:
             machine = tuple(w + o for w, o in zip(report.wpos, self._wco, strict=False))
         else:
             raise StageError(f"status report from {self.name} has no position: {report.raw}")
-        if self.settings.get(13) == "1":  # $13 report inches: positions and WCO in inches
+        if self.settings.get(Setting.REPORT_INCHES) == "1":  # positions and WCO in inches
             machine = tuple(v * MM_PER_INCH for v in machine)
         return machine
 
@@ -447,14 +444,39 @@ class GrblStage:
         report = self._query_status()
         if report.state != "Idle":
             raise StageError(f"GRBL on {self.name} is {report.state} after {line!r}, not Idle")
-        reached = self._pose_of(report)
+        machine = self._machine_of(report)
+        reached = self._pose_at(machine)
         for dof, target in pose.items():
-            axis = self.config.axes[dof]
-            if abs(reached[dof] - target) * abs(axis.scale) > POSITION_TOLERANCE:
-                raise StageError(
-                    f"stage on {self.name} stopped at {dof} = {reached[dof]:g}, not {target:g} ({line!r})"
-                )
+            self._check_arrival(dof, target, machine[AXES.index(self.config.axes[dof].axis)], line)
         return reached
+
+    def _check_arrival(self, dof: str, target: float, machine: float, line: str) -> None:
+        """Accept a stop within one motor step of the target: Grbl plans to whole steps."""
+        axis = self.config.axes[dof]
+        sent = machine_word(axis, target)
+        off = abs(machine - sent)
+        if off <= REPORT_SLACK:
+            return
+        value = axis.from_machine(machine)
+        number = Setting.STEPS_PER_UNIT.of_axis(axis.axis)
+        per_unit = self.steps_per_unit.get(axis.axis)
+        if per_unit is None:
+            why = f"and the controller did not report ${number} (its steps per unit)"
+        elif off <= 1 / per_unit + REPORT_SLACK:
+            log.debug(
+                "%s arrived at %.6g for %g, %.3g %s off: within one step (Grbl stops on the "
+                "nearest whole step, here %.6g)", dof, value, target, off / abs(axis.scale),
+                axis.unit(), axis.from_machine(step_rounded(sent, per_unit)),
+            )  # fmt: skip
+            return
+        else:
+            step = 1 / per_unit / abs(axis.scale)
+            why = f"more than one motor step ({step:.4g} {axis.unit()}, ${number}={self.settings[number]}) away"
+        raise StageError(
+            f"stage on {self.name} stopped at {dof} = {value:g}, not {target:g}, {why} ({line!r})",
+            hint="check for lost steps or a stalled axis, and that [stage.axes] origin and scale "
+            "match the controller's units; then 'tropha rig status'",
+        )
 
     def _command(self, line: str, timeout_s: float) -> None:
         self._stream([line], timeout_s=timeout_s, what=line)

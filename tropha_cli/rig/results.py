@@ -3,7 +3,10 @@
 The CSV opens with ``# key: value`` comment lines (rig profile and its hash, the controller's
 banner, the DBC and its hash, tropha's version, the start time, the grid), then one header row
 of column names with units, then one row per measured point. A resumed run appends a
-``# resumed:`` line and carries on. Raw samples go to ``samples-<session>.mcap`` (see
+``# resumed:`` line and carries on. ``lateral_mm``, ``yaw_deg`` and ``gap_mm`` are the grid point
+as commanded (they identify the point); ``reached_*`` are where the stage reported it stopped,
+which on a stepper is the nearest whole motor step. Files from before the ``reached_*`` columns
+are read, and resumed in their own columns. Raw samples go to ``samples-<session>.mcap`` (see
 ``tropha_cli.logs.rig_samples``). Flushing after every row means a killed process loses nothing
 it had measured (the operating system holds the data); a power cut may lose the last rows.
 """
@@ -23,12 +26,14 @@ from tropha_cli.errors import DataError, InputError
 from tropha_cli.rig.plan import point_key
 
 RESULTS_NAME = "results.csv"
+REACHED_COLUMNS = ("reached_lateral_mm", "reached_yaw_deg", "reached_gap_mm")
 COLUMNS = (
-    "index", "lateral_mm", "yaw_deg", "gap_mm",
+    "index", "lateral_mm", "yaw_deg", "gap_mm", *REACHED_COLUMNS,
     "current_a_mean", "current_a_std", "current_a_min", "current_a_max",
     "voltage_v_mean", "status", "samples", "lost_frames",
     "t_start_ns", "t_end_ns", "session",
 )  # fmt: skip
+REQUIRED_COLUMNS = tuple(c for c in COLUMNS if c not in REACHED_COLUMNS)  # older files lack those
 HEADER_KEYS_MUST_MATCH = ("grid", "samples")  # a resume must measure the same thing
 
 
@@ -38,6 +43,7 @@ class Results:
 
     header: dict[str, str]
     rows: list[dict[str, float]] = field(default_factory=list)
+    columns: tuple[str, ...] = COLUMNS  # as in the file's column header row
 
     def column(self, name: str) -> list[float]:
         """One column as a list."""
@@ -91,7 +97,8 @@ def parse_results(text: str, source: Path) -> Results:
             f"{source} has no column header row", hint="is it a results.csv of 'tropha rig sweep'?"
         )
     reader = csv.DictReader(io.StringIO("\n".join(data_lines)))
-    missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+    columns = tuple(reader.fieldnames or ())
+    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
         raise DataError(
             f"{source} lacks the column {missing[0]!r}",
@@ -105,7 +112,7 @@ def parse_results(text: str, source: Path) -> Results:
             raise DataError(
                 f"{source}: data row {number} is incomplete or not numeric: {row}"
             ) from None
-    return Results(header, rows)
+    return Results(header, rows, columns)
 
 
 def read_results(run_dir: Path) -> Results:
@@ -114,7 +121,8 @@ def read_results(run_dir: Path) -> Results:
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise InputError(
+        # a missing file, not a bad option: the folder may be a run that never measured a point
+        raise DataError(
             f"no {RESULTS_NAME} in {run_dir}", hint="pass the -o folder of 'tropha rig sweep'"
         ) from None
     return parse_results(text, path)
@@ -131,6 +139,7 @@ class ResultsWriter:
         self.done: set[tuple[float, float, float]] = set()
         self.session = 1
         self.previous_header: dict[str, str] = {}  # of the run being resumed
+        self.columns: tuple[str, ...] = COLUMNS  # a resumed file keeps its own
         try:
             self.run_dir.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -152,7 +161,7 @@ class ResultsWriter:
             self._file.write("# tropha rig sweep results\n")
             for key, value in header.items():
                 self._file.write(f"# {key}: {value}\n")
-            self._file.write(",".join(COLUMNS) + "\n")
+            self._file.write(",".join(self.columns) + "\n")
             self._file.flush()
 
     def __enter__(self) -> ResultsWriter:
@@ -171,6 +180,13 @@ class ResultsWriter:
             raw = raw[:cut]
         old = parse_results(raw.decode(), self.path)
         self.previous_header = old.header
+        unknown = [c for c in old.columns if c not in COLUMNS]
+        if unknown:
+            raise DataError(
+                f"--resume: {self.path} has the column {unknown[0]!r}, which this tropha does not write",
+                hint="resume it with the tropha version that started it, or start a new -o folder",
+            )
+        self.columns = old.columns
         for key in HEADER_KEYS_MUST_MATCH:
             if old.header.get(key) != header.get(key):
                 raise InputError(
@@ -186,13 +202,15 @@ class ResultsWriter:
 
     def append(self, row: Mapping[str, Any]) -> None:
         """Write one point and flush it to the operating system."""
-        values = []
-        for name in COLUMNS:
-            value = row["session"] if name == "session" else row[name]
-            values.append(_fmt(value))
+        values = [_fmt(row[name]) for name in self.columns]
         self._file.write(",".join(values) + "\n")
         self._file.flush()
         self.done.add(point_key(row))  # type: ignore[arg-type]
+
+    @property
+    def lacks_reached(self) -> bool:
+        """Whether the file predates the ``reached_*`` columns (a resumed older run)."""
+        return not set(REACHED_COLUMNS) <= set(self.columns)
 
     def close(self) -> None:
         """Close the file (everything is flushed already)."""

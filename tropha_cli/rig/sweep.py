@@ -12,6 +12,7 @@ Per point the raw samples are written before the CSV row: the row declares the p
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -71,7 +72,7 @@ def run_sweep(
         charger.enable()
         for index, pose in plan:
             t0 = time.perf_counter()
-            stage.move_to(pose)
+            reached = stage.move_to(pose)  # on a stepper: the nearest whole step to the target
             t1 = time.perf_counter()
             if settle_s > 0:
                 time.sleep(settle_s)
@@ -80,7 +81,7 @@ def run_sweep(
             readings = charger.sample(samples, time.time())
             end_ns = time.time_ns()
             t3 = time.perf_counter()
-            row = _row(index, pose, readings, start_ns, end_ns, writer.session)
+            row = _row(index, pose, reached, readings, start_ns, end_ns, writer.session)
             if sample_log is not None:
                 # Raw samples first: the CSV row is what declares a point done (resume reads
                 # only the CSV), so a kill in between costs a re-measurement, never raw data.
@@ -118,7 +119,13 @@ def run_sweep(
 
 
 def _row(
-    index: int, pose: Pose, readings: Sequence[Any], start_ns: int, end_ns: int, session: int
+    index: int,
+    pose: Pose,
+    reached: Pose,
+    readings: Sequence[Any],
+    start_ns: int,
+    end_ns: int,
+    session: int,
 ) -> dict[str, Any]:
     currents = [r.current_a for r in readings]
     volts = [r.voltage_v for r in readings if r.voltage_v is not None]
@@ -132,6 +139,11 @@ def _row(
         "lateral_mm": pose["lateral_mm"],
         "yaw_deg": pose["yaw_deg"],
         "gap_mm": pose["gap_mm"],
+        # where the stage said it stopped; NaN for a dof it neither moves nor knows
+        **{
+            f"reached_{dof}": reached.get(dof, math.nan)
+            for dof in ("lateral_mm", "yaw_deg", "gap_mm")
+        },
         **summarise(currents),
         "voltage_v_mean": sum(volts) / len(volts) if volts else float("nan"),
         "status": max(set(states), key=states.count) if states else -1,

@@ -7,7 +7,8 @@ import math
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.sim.rig.grbl import BANNER, RX_BUFFER_BYTES, GrblSettings, GrblSim
+from tropha_cli.hw.grbl_protocol import RX_BUFFER_BYTES, lround, target_steps
+from tropha_cli.sim.rig.grbl import BANNER, GrblSettings, GrblSim
 
 
 def lines(data: bytes) -> list[str]:
@@ -149,9 +150,13 @@ def test_homing_cycle_and_settings() -> None:
     assert lines(sim.feed(b"$H\n")) == []  # ok only once homed
     assert lines(sim.feed(b"?")) == []  # no status while homing
     _, out = run_until_idle(sim)
-    assert out == ["ok"] and sim.position == pytest.approx([-2.0, -2.0, -2.0])
+    # pulled off by lround(-2 mm x steps/mm): X, Z -800 of 400; Y -17.778 -> -18 of 8.889
+    assert out == ["ok"] and sim.position == pytest.approx([-2.0, -18 / 8.889, -2.0], abs=1e-6)
     printout = lines(sim.feed(b"$$\n"))
     assert "$22=1" in printout and "$27=2.000" in printout and printout[-1] == "ok"
+    assert ["$100=400.000", "$101=8.889", "$102=400.000"] == [
+        line for line in printout if line.startswith("$10") and len(line.split("=")[0]) == 4
+    ]
     assert lines(sim.feed(b"$H\n$22=0\n$H\n")) == []  # lines wait while homing
     _, out = run_until_idle(sim)
     out += lines(sim.advance(0.0))
@@ -174,3 +179,48 @@ def test_check_mode_parses_without_moving_and_resets_on_exit() -> None:
     sim.advance(1.0)
     assert sim.position == [0.0, 0.0, 0.0]
     assert lines(sim.feed(b"$C\n")) == ["[MSG:Disabled]", "ok", BANNER] and sim.state == "Idle"
+
+
+def status(sim: GrblSim) -> str:
+    return lines(sim.feed(b"?"))[0]
+
+
+def test_targets_are_planned_to_whole_steps_as_the_firmware_does() -> None:
+    sim = idle_sim()  # $101 = 8.889 steps per degree: a direct-drive rotary on Y
+    sim.feed(b"G53 G0 Y-85\n")
+    run_until_idle(sim)
+    # lround(-85 x 8.889) = lround(-755.565) = -756 steps = -85.04893 degrees
+    assert sim.position[1] == pytest.approx(-85.04893, abs=1e-5)
+    assert status(sim).startswith("<Idle|MPos:0.000,-85.049,0.000|")
+    assert lines(sim.feed(b"$101=17.778\n")) == ["ok"]  # Grbl keeps counting steps: -756 of 17.778
+    assert status(sim).startswith("<Idle|MPos:0.000,-42.524,0.000|")
+
+
+def test_half_a_step_rounds_away_from_zero_and_less_than_a_step_does_not_move() -> None:
+    sim = idle_sim()
+    assert lines(sim.feed(b"$100=2\n")) == ["ok"]  # 2 steps per mm: is step -0.5 exactly
+    sim.feed(b"G53 G0 X-0.25\n")
+    run_until_idle(sim)
+    assert round(-0.5) == 0 and lround(-0.5) == -1  # C's lround, not Python's round
+    assert sim.position[0] == -0.5
+    assert lines(sim.feed(b"G53 G0 X-0.4\n")) == ["ok"]  # step -0.8 -> -1: where it is already
+    assert sim.state == "Idle" and sim.position[0] == -0.5  # an empty block plans nothing
+    assert target_steps(-0.0001, 400.0) == 0
+
+
+def test_relative_moves_add_up_on_the_parser_position_not_on_the_rounded_steps() -> None:
+    sim = idle_sim()
+    for _ in range(5):  # -0.05 deg each is 0.44 of a step: alone it would never move
+        sim.feed(b"G91 G0 Y-0.05\n")
+        run_until_idle(sim)
+    # the parser is at -0.25 degrees = step -2.22 -> -2 = -0.225 (gc_state.position is a float)
+    assert sim.position[1] == pytest.approx(-2 / 8.889, abs=1e-6)
+
+
+def test_steps_per_unit_settings_are_checked_like_the_firmware() -> None:
+    sim = idle_sim()
+    assert lines(sim.feed(b"$101=-1\n")) == ["error:4"]  # negative value
+    # 1000 steps/mm at $110 = 3000 mm/min is 50 kHz, above Grbl's 30 kHz step rate
+    assert lines(sim.feed(b"$100=1000\n")) == ["error:12"]
+    assert lines(sim.feed(b"$100=abc\n")) == ["error:2"]
+    assert sim.settings.steps_per_mm == (400.0, 8.889, 400.0)

@@ -5,6 +5,9 @@ A pty adapter (``tropha_cli.sim.pty``) serves it to the real serial driver. Beha
 Grbl v1.1h interface documents (``doc/markdown/interface.md``, ``commands.md``):
 ``ok``/``error:N`` per line, realtime ``?`` ``!`` ``~`` 0x18, ``ALARM:N``, soft limits in
 machine coordinates (0 .. -max travel, as after homing), the 128-byte RX buffer, 16 planner blocks.
+Positions are whole motor steps (``$100``..``$102``): every target is rounded to the nearest step
+as the firmware's planner does (``tropha_cli.hw.grbl_protocol.target_steps``), a move stops
+there, and reports print that step's position as ``printFloat`` does.
 """
 
 from __future__ import annotations
@@ -13,19 +16,40 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from tropha_cli.hw.grbl_protocol import (
+    AXES,
+    COORD_DECIMALS_MM,
+    CRITICAL_ALARMS,
+    LINE_BUFFER_CHARS,
+    PLANNER_BLOCKS,
+    RT_HOLD,
+    RT_RESET,
+    RT_RESUME,
+    RT_STATUS,
+    RX_BUFFER_BYTES,
+    SETTING_DECIMALS,
+    GrblAlarm,
+    GrblError,
+    Setting,
+    alarm_line,
+    error_line,
+    float32,
+    format_float,
+    steps_to_position,
+    target_steps,
+)
+
 VERSION = "1.1h"
 BANNER = f"Grbl {VERSION} ['$' for help]"
-RX_BUFFER_BYTES = 128  # serial RX buffer (interface.md, character-counting protocol)
-PLANNER_BLOCKS = 16  # look-ahead planner buffer (interface.md)
-MAX_LINE_CHARS = 80  # LINE_BUFFER_SIZE in Grbl's config; longer lines give error:11
-AXES = "XYZ"
+MAX_STEP_RATE_HZ = 30_000  # config.h: $100 x $110 above it is error:12
+# A small rig like rigs/sim.toml's: lead screws of 8 mm per turn with 3200 microsteps per turn
+# on X (lateral) and Z (gap), and a direct-drive rotary table on Y (yaw, degrees as Grbl's
+# "mm") with 3200 microsteps per turn = 8.889 steps per degree, as a user would type it.
+DEFAULT_STEPS_PER_UNIT = (400.0, 8.889, 400.0)
 
 # Status report refresh counts (interface.md, "Work Coordinate Offset" / "Override Values").
 WCO_REFRESH_BUSY, WCO_REFRESH_IDLE = 10, 30
 OV_REFRESH_BUSY, OV_REFRESH_IDLE = 10, 20
-
-# Realtime command bytes (commands.md).
-RT_STATUS, RT_HOLD, RT_RESUME, RT_RESET = b"?"[0], b"!"[0], b"~"[0], 0x18
 
 
 @dataclass
@@ -37,6 +61,7 @@ class GrblSettings:
     homing: bool = True  # $22 (boot in Alarm until $H or $X)
     homing_pulloff_mm: float = 1.0  # $27
     homing_seek_mm_min: float = 500.0  # $25
+    steps_per_mm: tuple[float, float, float] = DEFAULT_STEPS_PER_UNIT  # $100..$102
     max_rate_mm_min: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)  # $110..$112
     accel_mm_s2: tuple[float, float, float] = (500.0, 500.0, 500.0)  # $120..$122
     max_travel_mm: tuple[float, float, float] = (100.0, 200.0, 50.0)  # $130..$132
@@ -44,28 +69,33 @@ class GrblSettings:
 
     def as_lines(self) -> list[str]:
         """The ``$$`` printout, one ``$x=val`` per line (settings.md numbering)."""
+
+        def num(value: float) -> str:
+            return format_float(value, SETTING_DECIMALS)
+
         rows: list[tuple[int, str]] = [
             (0, "10"),
             (1, "25"),
-            (10, str(self.status_mask)),
+            (Setting.STATUS_REPORT_MASK, str(self.status_mask)),
             (11, "0.010"),
             (12, "0.002"),
-            (13, "0"),
-            (20, str(int(self.soft_limits))),
-            (21, "0"),
-            (22, str(int(self.homing))),
+            (Setting.REPORT_INCHES, "0"),
+            (Setting.SOFT_LIMITS, str(int(self.soft_limits))),
+            (Setting.HARD_LIMITS, "0"),
+            (Setting.HOMING, str(int(self.homing))),
             (23, "0"),
             (24, "25.000"),
-            (25, f"{self.homing_seek_mm_min:.3f}"),
+            (Setting.HOMING_SEEK_RATE, num(self.homing_seek_mm_min)),
             (26, "250"),
-            (27, f"{self.homing_pulloff_mm:.3f}"),
+            (Setting.HOMING_PULLOFF, num(self.homing_pulloff_mm)),
         ]
         for base, values in (
-            (110, self.max_rate_mm_min),
-            (120, self.accel_mm_s2),
-            (130, self.max_travel_mm),
+            (Setting.STEPS_PER_UNIT, self.steps_per_mm),
+            (Setting.MAX_RATE, self.max_rate_mm_min),
+            (Setting.ACCELERATION, self.accel_mm_s2),
+            (Setting.MAX_TRAVEL, self.max_travel_mm),
         ):
-            rows += [(base + i, f"{v:.3f}") for i, v in enumerate(values)]
+            rows += [(base + i, num(v)) for i, v in enumerate(values)]
         return [f"${k}={v}" for k, v in rows]
 
 
@@ -112,9 +142,11 @@ class _Profile:
 
 @dataclass
 class _Block:
-    """One planned straight motion in machine coordinates."""
+    """One planned straight motion in machine coordinates, between whole steps."""
 
-    start: tuple[float, float, float]
+    start_steps: tuple[int, int, int]
+    target_steps: tuple[int, int, int]
+    start: tuple[float, float, float]  # mm, the positions of those steps
     target: tuple[float, float, float]
     feed_mm_min: float
     homing: bool = False
@@ -136,6 +168,8 @@ class GrblSim:
     position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # machine, mm
 
     def __post_init__(self) -> None:
+        self.position[:] = self._positions(self._steps_of(self.position))  # Grbl counts steps
+        self._gc_position = list(self.position)  # the parser's position: targets as given
         self.now_s = 0.0
         self.moving_s = 0.0  # machine time spent in completed motion (benchmarks subtract it)
         self._rx = bytearray()
@@ -158,13 +192,13 @@ class GrblSim:
     def feed(self, data: bytes) -> bytes:
         """Take bytes from the host (realtime bytes act at once, others fill the RX buffer)."""
         for byte in data:
-            if byte == RT_STATUS:
+            if byte == RT_STATUS[0]:
                 self._status_pending = True
-            elif byte == RT_HOLD:
+            elif byte == RT_HOLD[0]:
                 self._feed_hold()
-            elif byte == RT_RESUME:
+            elif byte == RT_RESUME[0]:
                 self._resume()
-            elif byte == RT_RESET:
+            elif byte == RT_RESET[0]:
                 self._soft_reset()
             elif byte >= 0x80:
                 pass  # override commands: accepted, overrides stay at 100 %
@@ -193,8 +227,8 @@ class GrblSim:
     def _throw_alarm(self, code: int) -> None:
         self._stop_motion_now()
         self._state = "Alarm"
-        self._critical = code in (1, 2)
-        self._out.append(f"ALARM:{code}")
+        self._critical = code in CRITICAL_ALARMS
+        self._out.append(alarm_line(code))
         if self._critical:
             self._out.append("[MSG:Reset to continue]")
 
@@ -243,8 +277,8 @@ class GrblSim:
         busy = self._state not in ("Idle", "Alarm")
         if self.settings.status_mask & 1:
             pos = "MPos:" + _fmt3(self.position)
-        else:
-            pos = "WPos:" + _fmt3(self.work_position)
+        else:  # WPos = MPos - WCO, in the firmware's single precision (report.c)
+            pos = "WPos:" + _fmt3([float32(v) for v in self.work_position])
         fields = [self._state, pos]
         if self.settings.status_mask & 2:
             planner_free = PLANNER_BLOCKS - 1 - len(self._planner)
@@ -287,10 +321,10 @@ class GrblSim:
         line = _strip(raw)
         if self._forced_error is not None:
             code, self._forced_error = self._forced_error, None
-            self._out.append(f"error:{code}")
+            self._out.append(error_line(code))
             return
-        if len(line) > MAX_LINE_CHARS:
-            self._out.append("error:11")
+        if len(line) > LINE_BUFFER_CHARS:
+            self._out.append(error_line(GrblError.OVERFLOW))
             return
         if not line:
             self._out.append("ok")  # empty line: valid, answered, for syncing (interface.md)
@@ -299,22 +333,23 @@ class GrblSim:
             self._system_command(line)
             return
         if self._state == "Alarm":
-            self._out.append("error:9")
+            self._out.append(error_line(GrblError.SYSTEM_GC_LOCK))
             return
         result = self._gcode(line)
         if result is None:
             return  # an alarm was thrown, or a dwell answers when it ends
-        self._out.append("ok" if result == 0 else f"error:{result}")
+        self._out.append(_response(result))
 
     def _system_command(self, line: str) -> None:
         idle_like = self._state in ("Idle", "Alarm")
+        not_idle = error_line(GrblError.IDLE_ERROR)
         if line == "$":
             self._out.append(
                 "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]"
             )
         elif line == "$$":
             if not idle_like:
-                self._out.append("error:8")
+                self._out.append(not_idle)
                 return
             self._out.extend(self.settings.as_lines())
         elif line == "$G":
@@ -333,10 +368,10 @@ class GrblSim:
                 self._state = "Idle"
         elif line == "$H":
             if not self.settings.homing:
-                self._out.append("error:5")
+                self._out.append(error_line(GrblError.SETTING_DISABLED))
                 return
             if not idle_like:
-                self._out.append("error:8")
+                self._out.append(not_idle)
                 return
             self._start_homing()
             return  # "ok" when the cycle completes
@@ -346,50 +381,65 @@ class GrblSim:
                 self._soft_reset()
                 return
             if self._state != "Idle":
-                self._out.append("error:8")
+                self._out.append(not_idle)
                 return
             self._check_mode = True
             self._state = "Check"
             self._out.append("[MSG:Enabled]")
         elif line.startswith("$J="):
             if self._state not in ("Idle", "Jog"):
-                self._out.append("error:9" if self._state == "Alarm" else "error:8")
+                locked = self._state == "Alarm"
+                self._out.append(error_line(GrblError.SYSTEM_GC_LOCK) if locked else not_idle)
                 return
             code = self._gcode(line[3:], jog=True)
-            self._out.append("ok" if code == 0 else f"error:{code}")
+            self._out.append(_response(code or 0))
             return
         elif "=" in line and line[1:].split("=")[0].isdigit():
             if not idle_like:
-                self._out.append("error:8")
+                self._out.append(not_idle)
                 return
-            self._out.append("ok" if self._set_setting(line) else "error:3")
+            self._out.append(_response(self._set_setting(line)))
             return
         else:
-            self._out.append("error:3")
+            self._out.append(error_line(GrblError.INVALID_STATEMENT))
             return
         self._out.append("ok")
 
-    def _set_setting(self, line: str) -> bool:
-        key, _, value = line[1:].partition("=")
+    def _set_setting(self, line: str) -> int:
+        """Store ``$N=value``; returns 0 or the error code (settings.c, settings_store_global_setting)."""
+        key, _, text = line[1:].partition("=")
         try:
-            num, val = int(key), float(value)
+            num, val = int(key), float32(float(text))
         except ValueError:
-            return False
+            return GrblError.BAD_NUMBER_FORMAT
+        if val < 0:
+            return GrblError.NEGATIVE_VALUE
         s = self.settings
-        if num == 10:
+        axis = num % 10
+        if num == Setting.STATUS_REPORT_MASK:
             s.status_mask = int(val)
-        elif num == 20:
+        elif num == Setting.SOFT_LIMITS:
             s.soft_limits = bool(val)
-        elif num == 22:
+        elif num == Setting.HOMING:
             s.homing = bool(val)
-        elif num == 27:
+        elif num == Setting.HOMING_PULLOFF:
             s.homing_pulloff_mm = val
-        elif 110 <= num <= 112 or 120 <= num <= 122 or 130 <= num <= 132:
-            name = {11: "max_rate_mm_min", 12: "accel_mm_s2", 13: "max_travel_mm"}[num // 10]
-            values = list(getattr(s, name))
-            values[num % 10] = val
-            setattr(s, name, tuple(values))
-        return True
+        elif Setting.STEPS_PER_UNIT <= num <= Setting.STEPS_PER_UNIT + 2:
+            if val == 0 or val * s.max_rate_mm_min[axis] > MAX_STEP_RATE_HZ * 60:
+                # Grbl takes a zero (and divides by it later); the simulator refuses it
+                return GrblError.MAX_STEP_RATE_EXCEEDED if val else GrblError.NEGATIVE_VALUE
+            steps = self._steps_of(self.position)  # the firmware counts steps: they stay
+            s.steps_per_mm = _with(s.steps_per_mm, axis, val)
+            self.position[:] = self._positions(steps)
+        elif Setting.MAX_RATE <= num <= Setting.MAX_RATE + 2:
+            if val * s.steps_per_mm[axis] > MAX_STEP_RATE_HZ * 60:
+                return GrblError.MAX_STEP_RATE_EXCEEDED
+            s.max_rate_mm_min = _with(s.max_rate_mm_min, axis, val)
+        elif Setting.ACCELERATION <= num <= Setting.ACCELERATION + 2:
+            s.accel_mm_s2 = _with(s.accel_mm_s2, axis, val)
+        elif Setting.MAX_TRAVEL <= num <= Setting.MAX_TRAVEL + 2:
+            s.max_travel_mm = _with(s.max_travel_mm, axis, val)
+        return 0
 
     def _gcode(self, line: str, jog: bool = False) -> int | None:
         """Parse and plan one block; returns 0, an error code, or None when an alarm was thrown."""
@@ -404,12 +454,12 @@ class GrblSim:
         for letter, value in words:
             if letter in AXES or letter in "FP":
                 if letter in seen:
-                    return 25
+                    return GrblError.GCODE_WORD_REPEATED
                 seen.add(letter)
             if letter == "G":
                 if value in (0, 1):
                     if jog:
-                        return 16
+                        return GrblError.INVALID_JOG_COMMAND
                     m["motion"] = int(value)
                 elif value == 4:
                     dwell = True
@@ -422,10 +472,10 @@ class GrblSim:
                 elif value in (17, 54, 94):
                     pass
                 else:
-                    return 20
+                    return GrblError.GCODE_UNSUPPORTED_COMMAND
             elif letter == "M":
                 if value not in (3, 4, 5, 7, 8, 9) or jog:
-                    return 20
+                    return GrblError.GCODE_UNSUPPORTED_COMMAND
             elif letter in AXES:
                 axes[letter] = value
             elif letter == "F":
@@ -435,40 +485,43 @@ class GrblSim:
             elif letter == "S" or letter == "N":
                 pass
             else:
-                return 20
+                return GrblError.GCODE_UNSUPPORTED_COMMAND
         if jog and ("F" not in seen or not axes):
-            return 16
+            return GrblError.INVALID_JOG_COMMAND
         if dwell:
             p_s = dict(words).get("P")
             if p_s is None:
-                return 28
+                return GrblError.GCODE_VALUE_WORD_MISSING
             if p_s < 0:
-                return 4
+                return GrblError.NEGATIVE_VALUE
             self._modal = m
-            last = self._planner[-1].target if self._planner else self._pos3()
-            self._planner.append(_Block(last, last, 0.0, dwell_s=p_s))
+            here = self._plan_steps()
+            self._planner.append(self._block(here, here, 0.0, dwell_s=p_s))
             self._run_planner()
             return None  # the planner prints "ok" when the dwell ends
         if not axes:
             self._modal = m
             return 0
         if m["motion"] == 1 and m["feed_mm_min"] <= 0 and not jog:
-            return 22
+            return GrblError.GCODE_UNDEFINED_FEED_RATE
         scale = 25.4 if m["inches"] else 1.0
-        start = self._planner[-1].target if self._planner else self._pos3()
+        start = self._gc_position  # relative moves add to the parser's position, not the steps'
         wco = (0.0, 0.0, 0.0) if machine_coords else self.settings.work_offset_mm
         target = list(start)
         for i, axis in enumerate(AXES):
             if axis in axes:
                 value = axes[axis] * scale
-                target[i] = value + wco[i] if m["absolute"] or machine_coords else start[i] + value
+                absolute = m["absolute"] or machine_coords
+                target[i] = float32(value + wco[i] if absolute else start[i] + value)
+        # soft limits and travel are checked on the target as given, before step rounding
         if self.settings.soft_limits and not self._within_travel(target):
             if jog:
-                return 15
+                return GrblError.TRAVEL_EXCEEDED
             self._modal = m
             self._soft_limit_alarm()
             return None
         self._modal = m
+        self._gc_position = target
         if self._check_mode:
             return 0
         if jog:
@@ -477,14 +530,53 @@ class GrblSim:
             feed = math.inf
         else:
             feed = m["feed_mm_min"]
-        self._planner.append(_Block(start, (target[0], target[1], target[2]), feed))
+        here, goal = self._plan_steps(), self._steps_of(target)
+        if goal == here:
+            return 0  # under one step: planner.c drops the empty block, nothing moves
+        self._planner.append(self._block(here, goal, feed))
         if self._state == "Idle":
             self._state = "Jog" if jog else "Run"
         self._start_block()
         return 0
 
-    def _pos3(self) -> tuple[float, float, float]:
-        return (self.position[0], self.position[1], self.position[2])
+    def _steps_of(self, machine_mm: list[float] | tuple[float, ...]) -> tuple[int, int, int]:
+        """The whole steps a machine position is planned to (planner.c), per axis."""
+        spm = self.settings.steps_per_mm
+        return (
+            target_steps(machine_mm[0], spm[0]),
+            target_steps(machine_mm[1], spm[1]),
+            target_steps(machine_mm[2], spm[2]),
+        )
+
+    def _positions(self, steps: tuple[int, int, int]) -> list[float]:
+        """Machine positions (mm) of step counts, as the firmware converts them."""
+        return [
+            steps_to_position(n, spm)
+            for n, spm in zip(steps, self.settings.steps_per_mm, strict=True)
+        ]
+
+    def _plan_steps(self) -> tuple[int, int, int]:
+        """Where the planner's last block ends (pl.position), or the steppers are if it is empty."""
+        return self._planner[-1].target_steps if self._planner else self._steps_of(self.position)
+
+    def _block(
+        self,
+        start: tuple[int, int, int],
+        target: tuple[int, int, int],
+        feed: float,
+        homing: bool = False,
+        dwell_s: float | None = None,
+    ) -> _Block:
+        a, b = self._positions(start), self._positions(target)
+        return _Block(
+            start,
+            target,
+            (a[0], a[1], a[2]),
+            (b[0], b[1], b[2]),
+            feed,
+            homing=homing,
+            dwell_s=dwell_s,
+        )
 
     def _within_travel(self, target: list[float]) -> bool:
         return all(-t <= p <= 0.0 for p, t in zip(target, self.settings.max_travel_mm, strict=True))
@@ -493,14 +585,16 @@ class GrblSim:
         self._stop_motion_now()
         self._state = "Alarm"
         self._critical = True
-        self._out.append("ALARM:2")
+        self._out.append(alarm_line(GrblAlarm.SOFT_LIMIT))
         self._out.append("[MSG:Reset to continue]")
 
     def _start_homing(self) -> None:
         self._state = "Home"
-        off = -self.settings.homing_pulloff_mm  # each axis ends pulled off its switch ($27)
-        target = (off, off, off)
-        block = _Block(self._pos3(), target, self.settings.homing_seek_mm_min, homing=True)
+        # each axis ends pulled off its switch: lround(-$27 * steps per mm) (limits.c)
+        off = -self.settings.homing_pulloff_mm
+        target = self._steps_of([off, off, off])
+        here = self._steps_of(self.position)
+        block = self._block(here, target, self.settings.homing_seek_mm_min, homing=True)
         self._planner.append(block)
         self._start_block()
 
@@ -563,19 +657,25 @@ class GrblSim:
                 self._state = "Hold:0"
                 return
             self._planner.popleft()
+            self.position[:] = block.target  # the block's last step, whatever the float sums say
             self.moving_s += profile.t_end_s - profile.t0_s
             if block.homing:
                 self._state = "Idle"
                 self._wco_count = 0
+                self._gc_position = list(self.position)  # gc_sync_position after homing
                 self._out.append("ok")
         if self._state in ("Run", "Jog"):
             self._state = "Idle"
 
     def _place(self, block: _Block, s_mm: float) -> None:
+        """Put the steppers ``s_mm`` along the block, on the last whole step they made."""
         length = block.length_mm
         f = 1.0 if length == 0 else min(s_mm / length, 1.0)
-        for i in range(3):
-            self.position[i] = block.start[i] + f * (block.target[i] - block.start[i])
+        done = tuple(
+            a + int(f * (b - a))  # toward the start: a step is made or not
+            for a, b in zip(block.start_steps, block.target_steps, strict=True)
+        )
+        self.position[:] = self._positions((done[0], done[1], done[2]))
 
     def _feed_hold(self) -> None:
         if self._state == "Idle":
@@ -592,6 +692,7 @@ class GrblSim:
         s, v = block.profile.at(self.now_s)
         if self._state == "Jog":
             self._planner.clear()  # a hold cancels a jog and flushes the remaining jog motions
+            self._gc_position = list(self.position)  # gc_sync_position after a jog cancel
             self._hold = False
             self._state = "Idle"
             return
@@ -613,6 +714,7 @@ class GrblSim:
         self._planner.clear()
         self._rx.clear()
         self._hold = False
+        self._gc_position = list(self.position)  # the parser starts again where the steps are
 
     def _soft_reset(self) -> None:
         # A reset after a completed hold keeps the position; during motion it may lose steps.
@@ -627,13 +729,30 @@ class GrblSim:
         self._ov_count = 1
         self._modal = {"motion": 0, "absolute": True, "inches": False, "feed_mm_min": 0.0}
         if moving:  # homing cycle reset: ALARM:6; else reset while in motion: position may be lost
-            self._out.append("ALARM:6" if self._state == "Home" else "ALARM:3")
+            homing = self._state == "Home"
+            self._out.append(
+                alarm_line(GrblAlarm.HOMING_FAIL_RESET if homing else GrblAlarm.ABORT_CYCLE)
+            )
         self._state = "Alarm" if (moving or alarm_before) else "Idle"
         self._boot_messages()
 
 
 def _fmt3(values: tuple[float, ...] | list[float]) -> str:
-    return ",".join(f"{v:.3f}" for v in values)
+    return ",".join(format_float(v, COORD_DECIMALS_MM) for v in values)
+
+
+def _response(code: int) -> str:
+    """``ok`` for 0, else the error line."""
+    return "ok" if code == 0 else error_line(code)
+
+
+def _with(
+    values: tuple[float, float, float], index: int, value: float
+) -> tuple[float, float, float]:
+    """A copy of a per-axis triple with one axis changed."""
+    out = [values[0], values[1], values[2]]
+    out[index] = value
+    return (out[0], out[1], out[2])
 
 
 def _line_end(buffer: bytearray) -> int:
@@ -665,14 +784,14 @@ def _words(line: str) -> tuple[list[tuple[str, float]], int]:
     while i < len(line):
         letter = line[i]
         if not letter.isalpha():
-            return [], 1
+            return [], GrblError.EXPECTED_COMMAND_LETTER
         j = i + 1
         while j < len(line) and (line[j].isdigit() or line[j] in ".-+"):
             j += 1
         try:
             value = float(line[i + 1 : j])
         except ValueError:
-            return [], 2
+            return [], GrblError.BAD_NUMBER_FORMAT
         words.append((letter, value))
         i = j
     return words, 0
