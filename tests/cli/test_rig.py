@@ -193,3 +193,101 @@ def test_command_line_overrides_are_recorded(
     capsys.readouterr()
     main([*sweep, "--resume"])
     assert "started with the overrides 'stage.settle_ms=0', now 'none'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message", "hint"),
+    [
+        (
+            "--yaw",
+            "5:-5:1",
+            "the step 1 has the wrong sign to go down from 5 to -5",
+            "--yaw 5:-5:-1",
+        ),
+        (
+            "--lateral",
+            "0:10:3",
+            "the stop 10 is not on the grid of step 3 from 0",
+            "0:9:3 or 0:12:3",
+        ),
+        ("--lateral", "0,0,1", "lists 0 twice; each value is measured once", "--lateral 0,1"),
+        ("--yaw", "0:10:0", "has step 0", "0:10:1"),
+    ],
+)
+def test_bad_ranges_are_refused_naming_the_problem(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    option: str,
+    value: str,
+    message: str,
+    hint: str,
+) -> None:
+    run_dir = tmp_path / "r"
+    code, err = fail(capsys, "rig", "sweep", "--rig", SIM, option, value, "-o", str(run_dir))
+    assert code == 2 and f"{option} {value!r}" in err and message in err, err
+    assert hint in err.split("Hint:")[1] and "Traceback" not in err
+    assert not run_dir.exists()  # refused before anything was opened
+
+
+def test_a_range_on_its_grid_keeps_both_ends() -> None:
+    from tropha_cli.cli.common import parse_range
+
+    assert parse_range("5:-5:-2.5", "--yaw") == [5.0, 2.5, 0.0, -2.5, -5.0]
+    assert parse_range("0:1:0.1", "--lateral")[-1] == 1.0  # 10 steps of 0.1, despite the floats
+    assert parse_range("10,0,5", "--lateral") == [10.0, 0.0, 5.0]  # a list keeps its order
+
+
+# Exit codes as the README promises them: 2 bad option or value, 3 bad or missing file, 4 device.
+
+
+def test_report_of_a_run_folder_without_results_is_a_missing_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "run"
+    empty.mkdir()
+    code, err = fail(capsys, "rig", "report", str(empty))
+    assert code == 3 and f"no results.csv in {empty}" in err and "Hint:" in err
+    code, err = fail(capsys, "rig", "report", str(tmp_path / "never-made"))
+    assert code == 3 and "no results.csv in" in err
+
+
+def test_report_of_a_bad_or_pointless_results_file_is_a_file_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tropha_cli.rig.results import COLUMNS
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "results.csv").write_text(
+        "# tropha rig sweep results\n" + ",".join(COLUMNS[1:]) + "\n"
+    )
+    code, err = fail(capsys, "rig", "report", str(run_dir))
+    assert code == 3 and "lacks the column 'index'" in err
+    (run_dir / "results.csv").write_text("# tropha rig sweep results\n" + ",".join(COLUMNS) + "\n")
+    code, err = fail(capsys, "rig", "report", str(run_dir))  # a header and no measured point
+    assert code == 3 and str(run_dir / "results.csv") in err and "Traceback" not in err
+
+
+def test_a_dbc_without_the_profile_s_message_is_a_file_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dbc = tmp_path / "renamed.dbc"
+    dbc.write_text(
+        (ROOT / "rigs" / "tropha_charger.dbc").read_text().replace("CHG_Status", "CHG_State_")
+    )
+    # a real bus (python-can's virtual one, nobody on it): the driver reads the DBC it is given
+    code, err = fail(
+        capsys, "rig", "status", "--rig", SIM, "--dbc", str(dbc), "--can-channel", "nobody"
+    )
+    assert code == 3 and "has no message 'CHG_Status'" in err and "renamed.dbc" in err
+
+
+def test_resume_with_another_grid_is_a_bad_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = str(tmp_path / "r")
+    assert run("rig", "sweep", "--rig", SIM, "--lateral", "0,1", "-o", run_dir)[0] == 0
+    code, err = fail(
+        capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0,2", "-o", run_dir, "--resume"
+    )
+    assert code == 2 and "--resume:" in err and "measured with grid" in err

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +31,17 @@ PROFILE = load_profile(SIM)
 LAT, YAW, GAP = [-4.0, -2.0, 0.0, 2.0, 4.0], [0.0, 10.0], [5.0]
 
 
-def sweep_with_fault(
-    tmp_path: Path, fault: Callable[[Any, int], None]
-) -> tuple[BaseException, Any]:
+@dataclass
+class Aftermath:
+    """How a sweep with a fault ended: the error, and the simulated rig's state right after it."""
+
+    error: TrophaError
+    enabled_after: bool  # the charger node's own state (it obeys the last command it received)
+    pose_after: dict[str, float]  # where the simulated stage is
+    state_after: str  # the simulated controller's state
+
+
+def sweep_with_fault(tmp_path: Path, fault: Callable[[Any, int], None]) -> Aftermath:
     """Run a small sweep on the simulator; ``fault(rig, done)`` is called after each point."""
     points = serpentine(LAT, YAW, GAP)
     with open_rig(PROFILE) as rig:
@@ -41,8 +50,13 @@ def sweep_with_fault(
             with pytest.raises(TrophaError) as err:
                 run_sweep(rig.stage, rig.charger, list(enumerate(points)), writer, None, 2, 0.0,
                           park=PROFILE.stage.park, progress=lambda done, total, row: fault(rig, done))  # fmt: skip
-        enabled_after = rig.sim.node.enabled
-    return err.value, enabled_after
+        # the disable command crosses a bus to the node's thread: give it a moment to arrive
+        deadline = time.monotonic() + 1.0
+        while rig.sim.node.enabled and time.monotonic() < deadline:
+            time.sleep(0.005)
+        with rig.sim.grbl_server.lock:
+            after = Aftermath(err.value, rig.sim.node.enabled, rig.sim.pose(), rig.sim.grbl.state)
+    return after
 
 
 def rows(tmp_path: Path) -> int:
@@ -116,8 +130,9 @@ def test_serial_port_vanishing(tmp_path: Path) -> None:
         if done == 3:
             rig.sim.grbl_server.vanish()
 
-    err, enabled = sweep_with_fault(tmp_path, unplug)
-    assert isinstance(err, StageError)
+    after = sweep_with_fault(tmp_path, unplug)
+    err, enabled = after.error, after.enabled_after
+    assert isinstance(err, StageError) and err.exit_code == 4  # a device error (README)
     assert (
         "vanished" in err.message
         and "stage state: unknown" in err.message
@@ -132,8 +147,11 @@ def test_alarm_mid_move(tmp_path: Path) -> None:
             with rig.sim.grbl_server.lock:
                 rig.sim.grbl.arm_alarm(1)
 
-    err, enabled = sweep_with_fault(tmp_path, hard_limit)
-    assert isinstance(err, StageError) and "ALARM:1 (hard limit" in err.message
+    after = sweep_with_fault(tmp_path, hard_limit)
+    err, enabled = after.error, after.enabled_after
+    assert (
+        isinstance(err, StageError) and "ALARM:1 (hard limit" in err.message and err.exit_code == 4
+    )
     assert "stage state: Alarm" in err.message and rows(tmp_path) == 2 and not enabled
 
 
@@ -143,7 +161,8 @@ def test_error_mid_move(tmp_path: Path) -> None:
             with rig.sim.grbl_server.lock:
                 rig.sim.grbl.inject_error(9)
 
-    err, enabled = sweep_with_fault(tmp_path, error)
+    after = sweep_with_fault(tmp_path, error)
+    err, enabled = after.error, after.enabled_after
     assert (
         isinstance(err, StageError)
         and "error:9 (G-code locked out during alarm or jog)" in err.message
@@ -152,27 +171,39 @@ def test_error_mid_move(tmp_path: Path) -> None:
 
 
 def test_can_silence(tmp_path: Path) -> None:
+    seen: dict[str, bool] = {}
+
     def silence(rig: Any, done: int) -> None:
         if done == 2:
-            rig.sim.node.silent = True
+            seen["enabled_before"] = rig.sim.node.enabled
+            rig.sim.node.silent = True  # stops sending; it still obeys commands it receives
 
-    err, _ = sweep_with_fault(tmp_path, silence)
+    after = sweep_with_fault(tmp_path, silence)
+    err = after.error
     assert isinstance(err, ChargerError) and "CHG_Status" in err.message and "10 ms" in err.message
+    assert err.exit_code == 4
     assert "stage state: Idle" in err.message and rows(tmp_path) == 2
+    # charging was on while measuring, and the sweep's stop turned it off at the node
+    assert seen["enabled_before"] and not after.enabled_after
 
 
 def test_ctrl_c_stops_disables_parks_and_keeps_results(tmp_path: Path) -> None:
     seen: dict[str, Any] = {}
 
     def interrupt(rig: Any, done: int) -> None:
-        seen["rig"] = rig
-        if done == 3:
+        if done == 4:  # at the 4th point, lateral 2 mm: away from the park pose (lateral 0)
+            seen["pose"] = rig.sim.pose()
             raise KeyboardInterrupt
 
-    err, enabled = sweep_with_fault(tmp_path, interrupt)
+    after = sweep_with_fault(tmp_path, interrupt)
+    err = after.error
     assert isinstance(err, Interrupted) and err.exit_code == 130
     assert "stage state: Idle" in err.message and "--resume" in (err.hint or "")
-    assert rows(tmp_path) == 3 and not enabled
+    assert rows(tmp_path) == 4 and not after.enabled_after
+    assert seen["pose"]["lateral_mm"] == pytest.approx(2.0)
+    # parked: [stage.park] of rigs/sim.toml, on whole steps (yaw 0 = step -800 of 8.889/deg)
+    park = {"lateral_mm": 0.0, "yaw_deg": 90 - 800 / 8.889, "gap_mm": 5.0}
+    assert after.pose_after == pytest.approx(park, abs=1e-5) and after.state_after == "Idle"
 
 
 def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) -> None:

@@ -15,6 +15,9 @@ from tropha_cli.errors import InputError
 # More values than this is a typo in the step (0:360:0.0001), not a plan: refuse it before the
 # list fills the memory.
 MAX_RANGE_VALUES = 100_000
+SAME_VALUE_DECIMALS = (
+    6  # list values equal to 1e-6 are one point (tropha_cli.rig.plan.KEY_DECIMALS)
+)
 
 
 def echo_json(obj: Any) -> None:
@@ -35,31 +38,82 @@ def parse_range(text: str, option: str) -> list[float]:
 
     ``-20:20:1`` -> 41 values -20 .. 20; ``-30:30:5`` -> 13 values; ``5`` -> [5].
     Angle options wrap with :func:`parse_angles` so that ``0:360:45`` gives 0 .. 315.
+
+    Decisions: a stop that is not on the grid of the step (``0:10:3``) is refused, with the
+    nearest stops that are, rather than silently left out or added: "both ends included" would
+    otherwise be false for the end the user wrote. A step that walks away from the stop
+    (``5:-5:1``) is refused naming the sign. A list that names a value twice (``0,0,1``) is
+    refused rather than deduplicated: a grid point is measured once, and a repeat is more likely
+    a typo than a wish (values equal to 1e-6 are one point, as a sweep's resume keys them).
     """
+    usage = (
+        f"write start:stop:step (both ends included), e.g. {option} 0:360:45, "
+        "or a list like 0,90,180"
+    )
     try:
         if ":" in text:
             parts = [float(p) for p in text.split(":")]
             if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
                 raise ValueError
-            start, stop, step = parts
-            if step == 0 or (stop - start) / step < 0:
-                raise ValueError
-            count = int(math.floor((stop - start) / step + 1e-9)) + 1
-            if count > MAX_RANGE_VALUES:
-                raise InputError(
-                    f"{option} {text!r} has {count} values (at most {MAX_RANGE_VALUES})",
-                    hint="use a larger step",
-                )
-            return [round(start + i * step, 9) for i in range(count)]
+            return _grid(text, option, *parts)
         values = [float(p) for p in text.split(",") if p.strip()]
         if not values or not all(math.isfinite(v) for v in values):
             raise ValueError
-        return values
     except ValueError:
+        raise InputError(f"{option} {text!r} is not a range", hint=usage) from None
+    first: dict[float, float] = {}  # key -> the value that first gave it
+    for v in values:
+        key = round(v, SAME_VALUE_DECIMALS)
+        if key in first:
+            same = (
+                f"{v:g} twice"
+                if v == first[key]
+                else f"{first[key]:g} and {v:g} (one point to 1e-6)"
+            )
+            raise InputError(
+                f"{option} {text!r} lists {same}; each value is measured once",
+                hint=f"drop the repeat: {option} {','.join(f'{u:g}' for u in _unique(values))}",
+            )
+        first[key] = v
+    return values
+
+
+def _grid(text: str, option: str, start: float, stop: float, step: float) -> list[float]:
+    """The values of ``start:stop:step``, refusing a zero or wrong-way step and an off-grid stop."""
+    if step == 0:
+        raise InputError(f"{option} {text!r} has step 0", hint="give a step, e.g. 0:10:1")
+    if stop != start and (stop - start) / step < 0:
+        direction = "down" if stop < start else "up"
         raise InputError(
-            f"{option} {text!r} is not a range",
-            hint=f"write start:stop:step (both ends included), e.g. {option} 0:360:45, or a list like 0,90,180",
-        ) from None
+            f"{option} {text!r}: the step {step:g} has the wrong sign to go {direction} from "
+            f"{start:g} to {stop:g}",
+            hint=f"use {option} {start:g}:{stop:g}:{-step:g}",
+        )
+    steps = (stop - start) / step
+    whole = round(steps)
+    if abs(steps - whole) > 1e-9 * max(1.0, abs(steps)):
+        below = round(start + math.floor(steps) * step, 9)
+        above = round(start + math.ceil(steps) * step, 9)
+        raise InputError(
+            f"{option} {text!r}: the stop {stop:g} is not on the grid of step {step:g} from {start:g}",
+            hint=f"both ends are included: use {option} {start:g}:{below:g}:{step:g} "
+            f"or {start:g}:{above:g}:{step:g}",
+        )
+    count = whole + 1
+    if count > MAX_RANGE_VALUES:
+        raise InputError(
+            f"{option} {text!r} has {count} values (at most {MAX_RANGE_VALUES})",
+            hint="use a larger step",
+        )
+    return [round(start + i * step, 9) for i in range(count)]
+
+
+def _unique(values: list[float]) -> list[float]:
+    """The values without repeats (equal to 1e-6), in their order."""
+    out: dict[float, float] = {}
+    for v in values:
+        out.setdefault(round(v, SAME_VALUE_DECIMALS), v)
+    return list(out.values())
 
 
 def parse_angles(text: str, option: str) -> list[float]:
