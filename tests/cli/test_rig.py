@@ -76,8 +76,13 @@ def test_sweep_then_report(tmp_path: Path) -> None:
     assert rep["points"] == 45 and 0.4 < rep["peak_current_a"] <= 0.55
     assert 4.0 <= rep["lateral_tolerance_mm"] <= 16.0
     assert Path(rep["png"]).stat().st_size > 10_000
+    # yaw -15 is step -933.345 -> -933 = -14.961: the farthest of the grid's yaws from its step
+    assert rep["reached_max_offset"] == pytest.approx(
+        {"lateral_mm": 0.0, "yaw_deg": 0.039, "gap_mm": 0.0}
+    )
     code, out = run("rig", "report", str(run_dir))
     assert code == 0 and "lateral" in out and "paper needs 10 mm" in out
+    assert "to within lateral 0 mm, yaw 0.039 deg, gap 0 mm (whole motor steps)" in out
 
 
 def test_status_home_move_monitor() -> None:

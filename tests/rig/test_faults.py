@@ -221,7 +221,8 @@ def test_kill_9_mid_sweep_then_resume_measures_every_point_once(tmp_path: Path) 
             time.sleep(0.02)
         assert proc.poll() is None, "the sweep ended before it could be killed"
     finally:
-        os.kill(proc.pid, signal.SIGKILL)
+        if proc.poll() is None:  # else the assertion above says why it ended
+            os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     before = len(read_results(run).rows)
     assert 5 <= before < 39

@@ -15,6 +15,7 @@ from tropha_cli.rig.results import (
     REACHED_COLUMNS,
     ResultsWriter,
     grid_text,
+    reached_offsets,
     read_results,
 )
 from tropha_cli.rig.session import open_rig
@@ -112,6 +113,7 @@ def test_an_older_file_without_reached_columns_reads_and_resumes_in_its_own_colu
     old_columns = [c for c in COLUMNS if c not in REACHED_COLUMNS]
     header, rows = older_results(tmp_path, old_columns)
     assert read_results(tmp_path).columns == tuple(old_columns)  # 'rig report' reads it
+    assert reached_offsets(read_results(tmp_path)) is None  # and says it cannot tell
     with ResultsWriter(tmp_path, header, resume=True, now_iso="t1") as w:
         assert w.lacks_reached and len(w.done) == 2
         w.append({**rows[2], "session": w.session})

@@ -415,7 +415,7 @@ def report(
     """
     from tropha_cli.errors import DataError
     from tropha_cli.rig.plots import write_report_png
-    from tropha_cli.rig.results import iter_points, read_results
+    from tropha_cli.rig.results import iter_points, reached_offsets, read_results
     from tropha_cli.rig.tolerance import analyse, to_grid
 
     results = read_results(run_dir)
@@ -429,7 +429,9 @@ def report(
         ) from None
     title = f"{results.header.get('rig_name', '')} ({results.header.get('started', '')})".strip()
     png = write_report_png(grid, tol, out_png or run_dir / "report.png", title=title)
-    out = {**tol.as_dict(), "png": str(png), "results": str(run_dir / "results.csv")}
+    offsets = reached_offsets(results)  # None: a file from before the reached_* columns
+    out = {**tol.as_dict(), "reached_max_offset": offsets, "png": str(png),
+           "results": str(run_dir / "results.csv")}  # fmt: skip
     if as_json:
         echo_json(out)
         return
@@ -448,6 +450,10 @@ def report(
     click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")
     if tol.edge_limited:
         click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
+    if offsets:
+        units = {"lateral_mm": "mm", "yaw_deg": "deg", "gap_mm": "mm"}
+        worst = ", ".join(f"{d.split('_')[0]} {v:g} {units[d]}" for d, v in offsets.items())
+        click.echo(f"stage reached  the grid points to within {worst} (whole motor steps)")
     click.echo(f"figure         {png}")
 
 

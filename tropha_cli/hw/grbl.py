@@ -44,8 +44,9 @@ WCO_REFRESH_MAX = 30  # WCO comes every 10-30 reports, and first after a reset (
 # The welcome line: "Grbl 1.1h ['$' for help]", and forks' variants of it
 # ("GrblHAL 1.1f ['$' or '$HELP' for help]", "Grbl 3.4 [FluidNC v3.4.2 (wifi) '$' for help]").
 _BANNER_VERSION = re.compile(r"^\S+ (\d+)\.(\d+)")
-# Reports carry 3 decimals (4 in inches): a position is known to half of 0.001 mm, and the
-# 3-decimal target and the 3-decimal $100..$102 add as much again.
+# Reports carry 3 decimals (interface.md; 4 in inches) and targets go out with 3: each rounds by
+# up to 0.0005 units. An arrival is "at the target" within this, and "within one step" within one
+# step (1 / $100..$102) plus this: Grbl stops on the nearest whole step, at most half a step off.
 REPORT_SLACK = 0.002  # controller units
 _ERROR_HINTS: dict[int, str] = {
     GrblError.SYSTEM_GC_LOCK: "the stage is alarm-locked: run 'tropha rig home' (or unlock with $X if it has no switches)",
@@ -76,7 +77,7 @@ class Stage(Protocol):
     state: str  # the controller's state as last seen: Idle, Run, Alarm, ... or unknown
 
     def move_to(self, pose: Mapping[str, float]) -> Pose:
-        """Move, wait until arrived, return the reached pose."""
+        """Move, wait until arrived, return the reached pose (on a stepper: the nearest step)."""
         ...
 
     def stop(self) -> str:

@@ -230,6 +230,23 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+def reached_offsets(results: Results) -> dict[str, float] | None:
+    """Largest |reached - commanded| per dof over the rows; None for a file without ``reached_*``.
+
+    On a stepper this is at most half a motor step (Grbl rounds to the nearest step); a dof the
+    stage does not report (NaN) is left out.
+    """
+    if not set(REACHED_COLUMNS) <= set(results.columns):
+        return None
+    out: dict[str, float] = {}
+    for column in REACHED_COLUMNS:
+        dof = column.removeprefix("reached_")
+        offsets = [abs(r[column] - r[dof]) for r in results.rows if not math.isnan(r[column])]
+        if offsets:
+            out[dof] = round(max(offsets), 6)
+    return out
+
+
 def iter_points(results: Results) -> Iterator[tuple[float, float, float, float]]:
     """(lateral_mm, yaw_deg, gap_mm, current_a_mean) per row."""
     for row in results.rows:
