@@ -296,3 +296,37 @@ def test_resume_with_another_grid_is_a_bad_option(
         capsys, "rig", "sweep", "--rig", SIM, "--lateral", "0,2", "-o", run_dir, "--resume"
     )
     assert code == 2 and "--resume:" in err and "measured with grid" in err
+
+
+def test_resuming_a_run_from_before_the_reached_columns_warns_and_completes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tropha_cli.rig.results import REACHED_COLUMNS
+
+    run_dir = tmp_path / "r"
+    sweep = [
+        "rig",
+        "sweep",
+        "--rig",
+        SIM,
+        "--lateral",
+        "0,1,2",
+        "--settle-ms",
+        "0",
+        "-o",
+        str(run_dir),
+    ]
+    main(sweep)
+    path = run_dir / "results.csv"
+    lines = path.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    names = lines[at].split(",")
+    keep = [i for i, name in enumerate(names) if name not in REACHED_COLUMNS]
+    old = [",".join(line.split(",")[i] for i in keep) for line in lines[at : at + 2]]  # 1 point
+    path.write_text("\n".join([*lines[:at], *old]) + "\n")  # as an older tropha wrote it
+    capsys.readouterr()
+    main([*sweep, "--resume"])
+    assert "predates the reached_* columns" in capsys.readouterr().err
+    results = read_results(run_dir)
+    assert sorted(r["lateral_mm"] for r in results.rows) == [0.0, 1.0, 2.0]
+    assert not set(REACHED_COLUMNS) & set(results.columns)  # one layout in the whole file

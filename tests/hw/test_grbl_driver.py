@@ -14,7 +14,13 @@ import pytest
 
 from tropha_cli.errors import InputError, StageError
 from tropha_cli.hw.grbl import GrblStage, classify, move_line, open_stage, parse_status
-from tropha_cli.hw.grbl_protocol import ALARM_MEANINGS, ERROR_MEANINGS, GrblAlarm, GrblError
+from tropha_cli.hw.grbl_protocol import (
+    ALARM_MEANINGS,
+    ERROR_MEANINGS,
+    GrblAlarm,
+    GrblError,
+    format_float,
+)
 from tropha_cli.rig.profile import load_profile
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.rig.grbl import GrblSettings, GrblSim
@@ -108,6 +114,14 @@ def test_real_status_reports_parse(real_data: Path) -> None:
         assert r.state in ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")
         assert r.mpos is not None and len(r.mpos) == 3
     assert any(parse_status(r).feed is None for r in reports)  # the malformed "FS:,0" case
+
+
+def test_numbers_print_as_grbl_prints_them() -> None:
+    # printFloat: scale, add 0.5, truncate; a negative that rounds to zero keeps its sign
+    assert [format_float(v, 3) for v in (-85.04893, 8.889, 250.0, -0.0004, 0.0)] == [
+        "-85.049", "8.889", "250.000", "-0.000", "0.000",
+    ]  # fmt: skip
+    assert format_float(1.96850, 4) == "1.9685"  # inches ($13=1)
 
 
 @pytest.mark.realdata

@@ -92,6 +92,7 @@ def test_feed_hold_decelerates_then_resume_finishes() -> None:
     sim.advance(0.2)
     assert sim.state == "Hold:0"
     held = sim.position[0]
+    assert held * 400 == pytest.approx(round(held * 400), abs=1e-3)  # a stepper halts on a step
     sim.advance(1.0)
     assert sim.position[0] == held  # stays put while held
     sim.feed(b"~")
