@@ -330,3 +330,33 @@ def test_resuming_a_run_from_before_the_reached_columns_warns_and_completes(
     results = read_results(run_dir)
     assert sorted(r["lateral_mm"] for r in results.rows) == [0.0, 1.0, 2.0]
     assert not set(REACHED_COLUMNS) & set(results.columns)  # one layout in the whole file
+
+
+@pytest.mark.parametrize(
+    ("args", "ready", "message"),
+    [
+        (
+            ["monitor", "--rig", SIM, "--enable"],
+            "status",
+            "Error: interrupted: monitor stopped; charging disabled",
+        ),
+        (["sim"], "Ctrl-C to stop.", "Error: interrupted: simulator stopped"),
+    ],
+)
+def test_ctrl_c_ends_a_rig_command_with_exit_130(args: list[str], ready: str, message: str) -> None:
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "tropha_cli", "rig", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        for _ in range(50):  # it runs until interrupted: wait for its first output
+            if ready in proc.stdout.readline():
+                break
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and message in err and "Traceback" not in err, err

@@ -385,7 +385,7 @@ def monitor(profile: Any, duration: float | None, rate: float, enable: bool, as_
                                f"status {reading.status}  frames {stats['frames']}  lost {stats['lost_frames']}")  # fmt: skip
                 time.sleep(1.0 / rate)
         except KeyboardInterrupt:
-            raise Interrupted("monitor stopped; charging disabled") from None
+            raise Interrupted("interrupted: monitor stopped; charging disabled") from None
 
 
 @rig.command()
@@ -490,4 +490,4 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
         except KeyboardInterrupt:
             pass
     if duration is None:
-        raise Interrupted("simulator stopped")
+        raise Interrupted("interrupted: simulator stopped")
