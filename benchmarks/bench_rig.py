@@ -109,15 +109,17 @@ def keep_up(transport: str, seconds: float) -> dict[str, float]:
             "frames_per_s": round(sent / elapsed, 1), "node_dropped_after_stalls": dropped}  # fmt: skip
 
 
-def full_sweep() -> dict[str, float]:
+def full_sweep() -> dict[str, object]:
     """The 41 x 13 sweep through the CLI, then the report figure."""
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "tropha_cli", "rig", "sweep", "--rig", str(ROOT / "rigs" / "sim.toml"),
                "--lateral", "-20:20:1", "--yaw", "-30:30:5", "--settle-ms", "0", "-o", str(run)]  # fmt: skip
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        if done.returncode != 0:  # say why (say, a stale charger on a loaded machine)
+            raise SystemExit(f"the sweep failed (exit {done.returncode}): {done.stderr[-600:]}")
         png = ROOT / "docs" / "rig_report.png"
         subprocess.run([sys.executable, "-m", "tropha_cli", "rig", "report", str(run), "-o", str(png)],
                        check=True, cwd=ROOT, capture_output=True)  # fmt: skip
@@ -129,7 +131,8 @@ def full_sweep() -> dict[str, float]:
     sampling_floor = 41 * 13 * 5 * FRAME_PERIOD_S  # 5 samples per point
     return {"points": 41 * 13, "wall_s": round(wall, 2), "baseline_sampling_s": sampling_floor,
             "ratio_to_baseline": round(wall / sampling_floor, 2), "peak_current_a": rep["peak_current_a"],
-            "lateral_tolerance_mm": rep["lateral_tolerance_mm"], "yaw_tolerance_deg": rep["yaw_tolerance_deg"]}  # fmt: skip
+            "lateral_tolerance_mm": rep["lateral_tolerance_mm"], "yaw_tolerance_deg": rep["yaw_tolerance_deg"],
+            "reached_max_offset": rep["reached_max_offset"]}  # fmt: skip
 
 
 def main() -> int:
