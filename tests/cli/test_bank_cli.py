@@ -261,22 +261,6 @@ def test_verbose_logs_and_debug_shows_the_traceback(demo_bank_file: Path, tmp_pa
     assert debug.returncode != 0 and "Traceback" in debug.stderr and "DataError" in debug.stderr
 
 
-def test_the_demo_settles_on_the_twin_after_a_wrong_first_view(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """What ``make demo`` runs and the README shows: step 1 is R2 or unsure, then R1 is accepted."""
-    from tropha_cli.sim.world.demo import main as demo
-
-    demo([str(tmp_path / "demo")])
-    out = capsys.readouterr().out
-    rows = [line.split() for line in out.splitlines() if line[:4].strip() in {"1", "2", "3"}]
-    assert len(rows) == 3, out
-    first = rows[0]  # step, robot, '/', view, 'deg', DoB, accepted, image
-    assert first[1] != "R1" or first[6] == "no", "the first view alone must not settle the twins"
-    assert "Accepted at step" in out and "R1 seen from" in out, out
-    assert (tmp_path / "demo" / "demo.bank").is_file()
-
-
 def test_an_unwritable_csv_is_an_error_naming_it(
     capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,

@@ -111,3 +111,20 @@ def test_a_bank_whose_robots_lack_docking_keys_is_refused(
     assert code == 0
     code, _, err = _main(["dock", "--sim", str(other)], capsys)
     assert code == 3 and "coil_xy_mm" in err and "robots.toml" in err
+
+
+def test_the_demo_docks_after_a_wrong_first_view_and_its_log_replays(
+    tmp_path: Path, capsys
+) -> None:
+    """What ``make demo`` runs and the README shows."""
+    from tropha_cli.sim.world.demo import main as demo
+
+    log = tmp_path / "demo.mcap"
+    demo([str(tmp_path / "demo"), str(log)])
+    out = capsys.readouterr().out
+    estimates = [line for line in out.splitlines() if " estimate " in line]
+    first, second = estimates[0], estimates[1]
+    assert "not accepted" in first, "the first view alone must not settle the twins"
+    assert "R1 at" in second and ": accepted" in second
+    assert "DOCKED" in out and "agrees" in out and log.is_file()
+    assert (tmp_path / "demo" / "run.png").is_file()
