@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tropha_cli.dock.step import Command, DockConfig, DockState, Done, Move, step
+from tropha_cli.dock.alignment_step import Command, DockConfig, DockState, Done, Move, step
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world.base import SimBase
 from tropha_cli.sim.world.dock_scene import (

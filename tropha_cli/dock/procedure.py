@@ -13,7 +13,7 @@ Phases:
   orbit the shorter way round to a staging pose in front of its coil side.
 - ``marker``: look for the marker; if it is not seen, a bounded search of small turns and a step
   back, then ``marker_not_found``.
-- ``align``: the alignment step (``tropha_cli.dock.step``: Eq. 5, rotate / go-straight /
+- ``align``: the alignment step (``tropha_cli.dock.alignment_step``: Eq. 5, rotate / go-straight /
   rotate, re-measure); on failure back off to staging and retry, up to ``retries``.
 - ``charge``: enable the charger; the current must reach ``min_current_a`` within
   ``charge_timeout_s``, else disable, back off and re-align (a retry), then
@@ -31,10 +31,10 @@ import numpy as np
 
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.dock.step import DockConfig, DockState
-from tropha_cli.dock.step import Done as AlignDone
-from tropha_cli.dock.step import Fail as AlignFail
-from tropha_cli.dock.step import step as align_step
+from tropha_cli.dock.alignment_step import DockConfig, DockState
+from tropha_cli.dock.alignment_step import Done as AlignDone
+from tropha_cli.dock.alignment_step import Fail as AlignFail
+from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter, motion_kernel
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view

@@ -1,9 +1,10 @@
-"""One iteration of coil alignment as a pure step function: measure, decide, command a move.
+"""The alignment step: one iteration of coil alignment, a pure step function.
 
 ``step(state, observation) -> (state, command)``: the observation is the marker pose in the
 latest image; the command is a rotate / go-straight / rotate move, ``Done`` once the measured
-offset is within tolerance, or ``Fail``. Live docking, replay and the simulated base all drive
-this same function (STYLE.md, "Boundaries").
+offset is within tolerance, or ``Fail``. It is the ``align`` phase of the docking procedure
+(``tropha_cli.dock.procedure``), which the simulated world, replays and a live robot all run;
+``correction_plan`` is also the plan ``tropha dock offset`` prints (docs/design.md, "Motion").
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tropha_cli.dock.step import (
+from tropha_cli.dock.alignment_step import (
     DockConfig,
     DockState,
     Done,
