@@ -2,7 +2,7 @@
 
 State i = (robot r, viewpoint v), flattened row-major: i = r * n_views + v. Viewpoint angle 0 is
 the camera looking at the robot's right side; angles grow counter-clockwise seen from above, so
-90 is the robot's front (DESIGN.md, "Image bank").
+90 is the robot's front (docs/design.md, "Image bank").
 """
 
 from __future__ import annotations

@@ -72,7 +72,7 @@ class Scores:
 def likelihood_from_similarity(similarity: np.ndarray, *, floor: float = 1.0) -> np.ndarray:
     """Map similarity scores (inlier counts) to a likelihood ``similarity + floor``.
 
-    The floor keeps every state alive, so one bad frame cannot zero it forever (DESIGN.md).
+    The floor keeps every state alive, so one bad frame cannot zero it forever (docs/design.md, "Similarity score").
     Tempering (a power < 1) or a larger floor moved the COIL-100 tracking accuracy by < 0.5 %.
     """
     if floor <= 0:

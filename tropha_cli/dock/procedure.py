@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from tropha_cli.dock.perception import ReceiverSighting
-from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.dock.alignment_step import DockConfig, DockState
 from tropha_cli.dock.alignment_step import Done as AlignDone
 from tropha_cli.dock.alignment_step import Fail as AlignFail
 from tropha_cli.dock.alignment_step import step as align_step
+from tropha_cli.dock.perception import ReceiverSighting
+from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter, motion_kernel
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view

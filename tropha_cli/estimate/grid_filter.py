@@ -1,6 +1,6 @@
 """The grid Bayesian filter over (robot type, viewpoint) and its degree of belief.
 
-Paper section 3.2.2, with the equations its text lost (DESIGN.md, after Arulampalam et al. 2002):
+Paper section 3.2.2, with the equations its text lost (docs/design.md, "Grid filter", after Arulampalam et al. 2002):
 
 - initial:    w_0|0 = normalised likelihood of the first image against each state;
 - prediction: after moving ``s`` viewpoint steps around the receiver, each robot type's ring of

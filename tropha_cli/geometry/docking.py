@@ -1,6 +1,6 @@
 """The docking transform of the paper (section 3.3, Eq. 5) and the camera mount it needs.
 
-Frames (DESIGN.md, "Coil alignment"): CA the camera at the docking position, CB the camera now,
+Frames (docs/design.md, "Coil alignment"): CA the camera at the docking position, CB the camera now,
 RA the robot at the docking position, RB the robot now, M the marker.
 
     CB_T_CA = CB_T_M inv(CA_T_M)

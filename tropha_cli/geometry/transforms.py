@@ -1,6 +1,6 @@
 """Rigid transforms as 4x4 homogeneous matrices, elementary rotations and planar poses.
 
-Naming follows DESIGN.md: ``a_T_b`` maps coordinates in frame b to frame a, so
+Naming follows docs/design.md ("Frames and conventions"): ``a_T_b`` maps coordinates in frame b to frame a, so
 ``a_T_c = a_T_b @ b_T_c``. Angles are radians and lengths metres here; the CLI converts.
 """
 

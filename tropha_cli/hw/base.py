@@ -1,6 +1,6 @@
 """The transmitter base as the docking procedure sees it: turn in place, drive straight, odometry.
 
-A narrow protocol (STYLE.md, "Transports and simulators"): the simulated world's base
+A narrow protocol: the simulated world's base
 (``tropha_cli.sim.world.base.SimBase``) and the Create 2 driver implement it, so the procedure's
 runner drives either without knowing which. Distances in metres, angles in radians,
 counter-clockwise seen from above (REP 103).

@@ -265,7 +265,7 @@ def _orient_chessboard(
 
     The corner detector may return the grid in either of its two 180-degree orders; a board
     with odd cols + rows has a dark outer square at one end of its diagonal and a light one at
-    the other, which fixes the order (DESIGN.md, "Coil alignment").
+    the other, which fixes the order (docs/design.md, "Coil alignment").
     """
     grid = detection.corners_px.reshape(spec.rows, spec.cols, 2)
 

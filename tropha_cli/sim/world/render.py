@@ -52,7 +52,7 @@ UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-1
 # The undistorted canvas may extend at most this many image sizes beyond each image border
 # (strong barrel distortion pulls far-out pixels into the corners).
 MAX_CANVAS_MARGIN = 1.0
-# Bank viewpoint convention (DESIGN.md): camera height and aim point on the robot.
+# Bank viewpoint convention (docs/design.md, "Frames and conventions"): camera height and aim point on the robot.
 VIEW_HEIGHT_M = 0.25
 VIEW_TARGET_HEIGHT_M = 0.15
 VIEW_DISTANCE_M = 1.2

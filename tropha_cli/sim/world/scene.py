@@ -2,7 +2,7 @@
 
 Pure computation. A :class:`Face` is a convex planar polygon with a texture; every solid of the
 simulator (boxes, cylinders approximated by quads, marker boards, the floor) is a list of faces.
-Frames: ``a_T_b`` maps coordinates in frame b to frame a (DESIGN.md).
+Frames: ``a_T_b`` maps coordinates in frame b to frame a (docs/design.md, "Frames and conventions").
 """
 
 from __future__ import annotations
@@ -144,7 +144,7 @@ class Marker:
             )
         if (cols_inner + rows_inner) % 2 == 0:
             # Even x even or odd x odd boards look the same rotated by 180 degrees: the detector
-            # may then report either end first (DESIGN.md, coil alignment).
+            # may then report either end first (docs/design.md, "Coil alignment").
             raise ValueError(
                 f"a {cols_inner} x {rows_inner} board is ambiguous under 180-degree rotation; "
                 "use odd x even inner corners (e.g. 7 x 6)"
