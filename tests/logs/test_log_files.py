@@ -302,3 +302,35 @@ def test_image_payload_of_a_log_is_what_was_written(tmp_path: Path) -> None:
     with LogReader(path) as reader:
         (item,) = list(reader.messages())
         assert np.array_equal(m.decode_compressed_image(item.message), image)
+
+
+def test_a_corrupt_chunk_in_an_indexed_file_is_a_data_error(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    write_run(path, 3.0)
+    _header, summary = summary_of(path)
+    chunk = summary.chunk_indexes[1]
+    data = bytearray(path.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF  # zstd data, summary intact
+    path.write_bytes(bytes(data))
+    with LogReader(path) as reader:
+        assert reader.indexed
+        with pytest.raises(DataError, match=f"{path} is damaged") as err:
+            list(reader.messages())
+        assert err.value.hint
+
+
+def test_a_write_that_fails_is_a_data_error_naming_the_log(tmp_path: Path) -> None:
+    full = Path("/dev/full")  # Linux: every write fails with ENOSPC
+    if not full.exists():
+        pytest.skip("no /dev/full here")
+    with pytest.raises(DataError, match=f"cannot write the log {full}") as err:
+        LogWriter(full)
+    assert "free space" in (err.value.hint or "")
+
+
+def test_writing_to_a_closed_log_is_refused(tmp_path: Path) -> None:
+    log = LogWriter(tmp_path / "x.mcap")
+    log.close()
+    log.close()  # twice is fine
+    with pytest.raises(ValueError, match="is closed"):
+        log.write("/cmd_vel", m.TWIST, m.twist(), 0)

@@ -120,7 +120,6 @@ class LogWriter:
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=kinds[compression])
         if not hasattr(self._writer, "flush"):  # pragma: no cover - mcap < 1.6
             raise RuntimeError("tropha's logs need mcap >= 1.6 (Writer.flush)")
-        self._writer.start(profile="ros2", library=f"tropha {__version__}")
         self._chunk_span_ns = int(chunk_span_ns)
         self._latched = set(latched_topics)
         self._schemas: dict[str, tuple[int, Any]] = {}  # name -> (schema id, encoder)
@@ -128,7 +127,9 @@ class LogWriter:
         self._sequence: dict[int, int] = {}
         self._chunk_start_ns: int | None = None
         self._closed = False
-        self._sync()  # the header is on disk at once: even an early kill leaves an MCAP file
+        with self._io():
+            self._writer.start(profile="ros2", library=f"tropha {__version__}")
+            self._sync()  # the header is on disk at once: even an early kill leaves an MCAP file
         if metadata:
             self.add_metadata("tropha", metadata)
 
@@ -165,33 +166,38 @@ class LogWriter:
         publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
         sequence = self._sequence[channel_id]
         self._sequence[channel_id] = sequence + 1
-        self._writer.add_message(
-            channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence
-        )
-        self._after_message(log_time)
+        with self._io():
+            self._writer.add_message(
+                channel_id, log_time=log_time, data=data, publish_time=publish_time,
+                sequence=sequence,
+            )  # fmt: skip
+            self._after_message(log_time)
 
     def attach(
         self, name: str, data: bytes, media_type: str = "application/octet-stream",
         *, log_time_ns: int = 0, create_time_ns: int = 0,
     ) -> None:  # fmt: skip
         """Attach a file (the run's bank, dock references, camera file, settings)."""
-        self._writer.add_attachment(
-            create_time=int(create_time_ns), log_time=int(log_time_ns), name=name,
-            media_type=media_type, data=bytes(data),
-        )  # fmt: skip
-        self._sync()
+        with self._io():
+            self._writer.add_attachment(
+                create_time=int(create_time_ns), log_time=int(log_time_ns), name=name,
+                media_type=media_type, data=bytes(data),
+            )  # fmt: skip
+            self._sync()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Add a metadata record: string keys and values (e.g. the run's settings and hashes)."""
         values = {str(k): str(v) for k, v in data.items()}
-        self._writer.add_metadata(name, values)
-        self._sync()
+        with self._io():
+            self._writer.add_metadata(name, values)
+            self._sync()
 
     def flush(self) -> None:
         """Close the chunk in progress and hand everything written so far to the OS."""
-        self._writer.flush()
-        self._chunk_start_ns = None
-        self._sync()
+        with self._io():
+            self._writer.flush()
+            self._chunk_start_ns = None
+            self._sync()
 
     def close(self) -> None:
         """Write the last chunk, the summary and the footer, and close the file."""
@@ -199,9 +205,23 @@ class LogWriter:
             return
         self._closed = True
         try:
-            self._writer.finish()
+            with self._io():
+                self._writer.finish()
         finally:
             self._stream.close()
+
+    @contextlib.contextmanager
+    def _io(self) -> Iterator[None]:
+        """Turn a failed write (disk full, file gone) into an error naming the log."""
+        if self._stream.closed:
+            raise ValueError(f"the log {self.path} is closed")
+        try:
+            yield
+        except OSError as err:
+            raise DataError(
+                f"cannot write the log {self.path}: {err.strerror or err}",
+                hint="free space on the disk, or write the log to another folder",
+            ) from err
 
     def _after_message(self, log_time: int) -> None:
         if self._stream.tell() != self._written:
@@ -361,11 +381,10 @@ class LogReader:
         """The attached files, in file order."""
         if self._summary is None:
             return list(self._scan_attachments)
-        from mcap.exceptions import McapError
 
         try:
             found = list(self._seeking.iter_attachments())
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
             raise self._corrupt(err) from err
         return [
             LogAttachment(a.name, a.media_type, bytes(a.data), a.log_time, a.create_time)
@@ -388,11 +407,9 @@ class LogReader:
         """The metadata records by name (records of one name are merged, later ones win)."""
         records = self._scan_metadata
         if self._summary is not None:
-            from mcap.exceptions import McapError
-
             try:
                 records = [(m.name, m.metadata) for m in self._seeking.iter_metadata()]
-            except (McapError, EOFError, ValueError, struct.error) as err:
+            except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
                 raise self._corrupt(err) from err
         out: dict[str, dict[str, str]] = {}
         for name, values in records:
@@ -425,16 +442,14 @@ class LogReader:
         self._channels = dict(self._summary.channels)
 
     def _read_header(self) -> Any:
-        from mcap.exceptions import McapError
 
         try:
             return self._seeking.get_header()
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
             raise self._corrupt(err) from err
 
     def _read_summary(self) -> Any:
         """The summary if the file has an intact one with chunk indexes, else None (scan)."""
-        from mcap.exceptions import McapError
         from mcap.reader import SeekingReader
 
         size = self._stream.seek(0, io.SEEK_END)
@@ -444,9 +459,9 @@ class LogReader:
             if self._stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return None
             self._stream.seek(0)
-            self._seeking = SeekingReader(self._stream)
+            self._seeking = SeekingReader(self._stream, validate_crcs=True)
             summary = self._seeking.get_summary()
-        except (McapError, EOFError, ValueError, OSError, struct.error, KeyError):
+        except Exception:  # anything the file's bytes make mcap raise
             return None  # a damaged end: the scan reads what comes before it
         if summary is None or not summary.chunk_indexes or not summary.channels:
             return None  # unchunked, or no index or channels: only a scan finds the messages
@@ -458,7 +473,6 @@ class LogReader:
     def _scan(self) -> None:
         """Read the file record by record up to its end or its first damage."""
         from mcap.data_stream import ReadDataStream
-        from mcap.exceptions import McapError
         from mcap.records import (
             Attachment,
             Channel,
@@ -502,7 +516,7 @@ class LogReader:
                     records = breakup_chunk(record, True) if opcode == 0x06 else [record]
                 else:
                     records = []  # indexes, statistics, summary offsets, unknown records
-            except (McapError, EOFError, ValueError, struct.error, KeyError, UnicodeError) as err:
+            except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
                 self._damaged(offset, f"corrupt ({type(err).__name__})")
                 return
             for record in records:
@@ -577,14 +591,13 @@ class LogReader:
                 _t, _i, channel, message = heapq.heappop(chosen)
                 yield channel, message
             return
-        from mcap.exceptions import McapError
 
         try:
             for _schema, channel, message in self._seeking.iter_messages(
                 topics=None if topics is None else sorted(topics), log_time_order=True
             ):
                 yield channel, message
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
             raise self._corrupt(err) from err
 
     def _decoder(self, channel: Any) -> Any:
@@ -622,7 +635,7 @@ class LogReader:
             # The vendored rosidl parser prints its complaints to stderr before raising.
             with contextlib.redirect_stderr(io.StringIO()):
                 decoders = generate_dynamic(schema.name, text)
-        except Exception as err:  # noqa: BLE001 - the schema text comes from the file
+        except Exception as err:  # the schema text comes from the file: any parser error
             raise DataError(
                 f"{where}: its schema for {schema.name} cannot be parsed ({err})",
                 hint="the message definition in the file is malformed",
@@ -637,7 +650,7 @@ class LogReader:
     def _decode(self, decoder: Any, channel: Any, message: Any) -> Any:
         try:
             return decoder(message.data)
-        except Exception as err:  # noqa: BLE001 - the payload comes from the file
+        except Exception as err:  # the payload comes from the file: any decoder error
             raise DataError(
                 f"topic {channel.topic} in {self.path}: the message at log time "
                 f"{message.log_time} ns does not decode as its schema ({type(err).__name__}: "
