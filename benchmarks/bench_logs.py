@@ -44,7 +44,7 @@ from tropha_cli.sim.world.dock_scene import (  # noqa: E402
 )
 
 NS = 1_000_000_000
-IMAGE_TOPIC = "/camera/image_raw/compressed"
+IMAGE_TOPIC = "/camera/image/compressed"
 
 
 def grey_frames(count: int) -> list[np.ndarray]:
@@ -118,7 +118,7 @@ def write_minute(path: Path, frames: list[np.ndarray], seconds: int, compression
             log.write("/odom", m.ODOMETRY, m.odometry(pose, t, linear_m_s=0.1), t)
             log.write("/tf", m.TF_MESSAGE, m.tf_message([m.transform_stamped(pose.to_transform(), t, "odom", "base_link")]), t)  # fmt: skip
             log.write("/cmd_vel", m.TWIST, m.twist(0.1, 0.0), t)
-            log.write("/sim/ground_truth", m.POSE_STAMPED, m.pose_stamped(pose, t), t)
+            log.write("/sim/truth/transmitter", m.POSE_STAMPED, m.pose_stamped(pose, t), t)
             count += 4
             if i % 2 == 0:
                 log.write("/charger/state", m.BATTERY_STATE, m.battery_state(t, 0.5, 5.0), t)
@@ -130,7 +130,7 @@ def write_minute(path: Path, frames: list[np.ndarray], seconds: int, compression
                 count += 2
             if i % 20 == 0:
                 event = m.dock_event(t, "identify", "estimate", step=i, robot_type="R2", viewpoint_deg=135.0, degree_of_belief=1.2, detail={"scores": list(range(32))})  # fmt: skip
-                log.write("/dock/events", m.DOCK_EVENT, event, t)
+                log.write("/tropha/dock/event", m.DOCK_EVENT, event, t)
                 count += 1
     return count
 
@@ -222,8 +222,35 @@ def main() -> int:
         "reader": reader,
         "reader_scan": scan,
     }
+    demo = demo_log(ROOT / "logs" / "demo.mcap")
+    if demo:
+        result["demo_log"] = demo
+        print(
+            f"logs/demo.mcap: {demo['mb']:.1f} MB for {demo['span_s']:.0f} s of run "
+            f"({demo['images']} frames): {demo['attachments_mb']:.1f} MB attached inputs, "
+            f"messages {demo['messages_mb_per_minute']:.1f} MB per minute"
+        )
     print(f"wrote {write_results('logs', result)}")
     return 0
+
+
+def demo_log(path: Path) -> dict[str, Any] | None:
+    """Size of the shipped demo log: attached inputs, and messages per minute of its run."""
+    if not path.exists():
+        return None
+    with LogReader(path) as log:
+        attached = sum(len(a.data) for a in log.attachments())
+        span = log.time_range_ns() or (0, 1)
+        images = sum(t.count for t in log.topics() if t.type == m.COMPRESSED_IMAGE)
+    span_s = max((span[1] - span[0]) / NS, 1e-9)
+    size = path.stat().st_size
+    return {
+        "mb": size / 1e6,
+        "span_s": span_s,
+        "images": images,
+        "attachments_mb": attached / 1e6,
+        "messages_mb_per_minute": (size - attached) / 1e6 * 60 / span_s,
+    }
 
 
 def _chunk_offsets(path: Path) -> list[int]:

@@ -506,6 +506,10 @@ class LogReader:
             opcode, length = struct.unpack("<BQ", prefix)
             if offset + 9 + length > self._size:
                 self._damaged(offset, "truncated")
+                self.damage = (
+                    f"{self.damage} (its {_record_name(opcode)} record has "
+                    f"{self._size - offset - 9} of {length} bytes)"
+                )
                 return
             body = stream.read(length)
             try:
@@ -518,6 +522,7 @@ class LogReader:
                     records = []  # indexes, statistics, summary offsets, unknown records
             except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
                 self._damaged(offset, f"corrupt ({type(err).__name__})")
+                self.damage = f"{self.damage} (its {_record_name(opcode)} record: {err})"
                 return
             for record in records:
                 self._take(record)
@@ -657,3 +662,13 @@ class LogReader:
                 f"{err})",
                 hint="the message is damaged, or its schema does not match what was written",
             ) from err
+
+
+def _record_name(opcode: int) -> str:
+    """The MCAP record kind of ``opcode`` (``chunk``, ``attachment`` ...), for messages."""
+    from mcap.opcode import Opcode
+
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"unknown (opcode {opcode:#04x})"
