@@ -334,3 +334,22 @@ def test_writing_to_a_closed_log_is_refused(tmp_path: Path) -> None:
     log.close()  # twice is fine
     with pytest.raises(ValueError, match="is closed"):
         log.write("/cmd_vel", m.TWIST, m.twist(), 0)
+
+
+def test_a_scanned_file_comes_in_log_time_order_across_overlapping_chunks(tmp_path: Path) -> None:
+    path = tmp_path / "jumbled.mcap"
+    times = [int(t) for t in np.random.default_rng(4).permutation(200) * 1000]
+    with LogWriter(path, chunk_size=300) as log:  # many small chunks whose times overlap
+        for t in times:
+            log.write("/cmd_vel", m.TWIST, m.twist(t / 1e6), t)
+    _header, summary = summary_of(path)
+    assert len(summary.chunk_indexes) > 20
+    end = max(c.chunk_start_offset + c.chunk_length for c in summary.chunk_indexes)
+    scanned = tmp_path / "jumbled-nosummary.mcap"
+    scanned.write_bytes(path.read_bytes()[:end])  # the chunks, without indexes or summary
+    for name in (path, scanned):
+        with LogReader(name) as reader:
+            got = [(x.log_time_ns, x.message.linear.x) for x in reader.messages()]
+            assert reader.indexed == (name == path)
+            assert reader.time_range_ns() == (0, 199_000)
+        assert got == [(t, t / 1e6) for t in sorted(times)]

@@ -343,6 +343,8 @@ class LogReader:
         stats = self._summary.statistics if self._summary is not None else None
         if stats is not None and stats.message_count:
             return stats.message_start_time, stats.message_end_time
+        if self._summary is None:
+            return self._scan_times
         times = [m.log_time for _c, m in self._raw_messages(None)]
         return (min(times), max(times)) if times else None
 
@@ -380,7 +382,11 @@ class LogReader:
     def attachments(self) -> list[LogAttachment]:
         """The attached files, in file order."""
         if self._summary is None:
-            return list(self._scan_attachments)
+            found = [self._reread(span)[0] for span in self._scan_attachments]
+            return [
+                LogAttachment(a.name, a.media_type, bytes(a.data), a.log_time, a.create_time)
+                for a in found
+            ]
 
         try:
             found = list(self._seeking.iter_attachments())
@@ -429,8 +435,12 @@ class LogReader:
         self._schemas: dict[int, Any] = {}
         self._channels: dict[int, Any] = {}
         self._scan_counts: dict[int, int] = {}
-        self._scan_messages: list[tuple[Any, Any]] = []
-        self._scan_attachments: list[LogAttachment] = []
+        self._scan_total = 0
+        self._scan_times: tuple[int, int] | None = None
+        # Where the scan found messages (chunks, or messages outside chunks) and attachments:
+        # read again on demand, so that a large file without summary is not held in memory.
+        self._scan_spans: list[_Span] = []
+        self._scan_attachments: list[_Span] = []
         self._scan_metadata: list[tuple[str, dict[str, str]]] = []
         self._summary = self._read_summary()
         if self._summary is None:
@@ -524,8 +534,14 @@ class LogReader:
                 self._damaged(offset, f"corrupt ({type(err).__name__})")
                 self.damage = f"{self.damage} (its {_record_name(opcode)} record: {err})"
                 return
+            before = self._scan_total
             for record in records:
                 self._take(record)
+            if opcode in (0x05, 0x06) and self._scan_total > before:
+                times = [r.log_time for r in records if isinstance(r, Message)]
+                self._scan_spans.append(_Span(min(times), max(times), offset, length))
+            elif opcode == 0x09:
+                self._scan_attachments.append(_Span(0, 0, offset, length))
             if opcode == 0x02:
                 footer_seen = True
                 break
@@ -535,7 +551,7 @@ class LogReader:
             self.damage = f"{self.damage} (no footer: the writer did not finish)"
 
     def _take(self, record: Any) -> None:
-        from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+        from mcap.records import Channel, Header, Message, Metadata, Schema
 
         if isinstance(record, Header):
             self._profile, self._library = record.profile, record.library
@@ -545,22 +561,18 @@ class LogReader:
             self._channels[record.id] = record
         elif isinstance(record, Message):
             if record.channel_id in self._channels:
-                self._scan_messages.append((self._channels[record.channel_id], record))
                 self._scan_counts[record.channel_id] = (
                     self._scan_counts.get(record.channel_id, 0) + 1
                 )
-        elif isinstance(record, Attachment):
-            self._scan_attachments.append(
-                LogAttachment(
-                    record.name, record.media_type, bytes(record.data), record.log_time,
-                    record.create_time,
-                )
-            )  # fmt: skip
+                self._scan_total += 1
+                t = record.log_time
+                low, high = self._scan_times or (t, t)
+                self._scan_times = (min(low, t), max(high, t))
         elif isinstance(record, Metadata):
             self._scan_metadata.append((record.name, dict(record.metadata)))
 
     def _damaged(self, offset: int, how: str) -> None:
-        count = len(self._scan_messages)
+        count = self._scan_total
         self.damage = f"{how} at byte {offset} after {count} message{'s' * (count != 1)}"
 
     def _corrupt(self, err: BaseException) -> DataError:
@@ -586,15 +598,7 @@ class LogReader:
 
     def _raw_messages(self, topics: set[str] | None) -> Iterator[tuple[Any, Any]]:
         if self._summary is None:
-            chosen = [
-                (m.log_time, i, c, m)
-                for i, (c, m) in enumerate(self._scan_messages)
-                if topics is None or c.topic in topics
-            ]
-            heapq.heapify(chosen)  # stable log-time order: file order breaks ties
-            while chosen:
-                _t, _i, channel, message = heapq.heappop(chosen)
-                yield channel, message
+            yield from self._scanned_messages(topics)
             return
 
         try:
@@ -603,6 +607,49 @@ class LogReader:
             ):
                 yield channel, message
         except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
+            raise self._corrupt(err) from err
+
+    def _scanned_messages(self, topics: set[str] | None) -> Iterator[tuple[Any, Any]]:
+        """The scanned file's messages in log-time order, holding only overlapping chunks.
+
+        A message not loaded yet is no earlier than its chunk's first message, so the earliest
+        loaded one can go as soon as every chunk starting before it is loaded.
+        """
+        from mcap.records import Message
+
+        spans = sorted(self._scan_spans, key=lambda span: span.start_ns)  # stable: file order
+        heap: list[tuple[int, int, Any, Any]] = []
+        order = 0  # file order breaks ties, and keeps the records out of the comparison
+        i = 0
+        while i < len(spans) or heap:
+            while i < len(spans) and (not heap or spans[i].start_ns <= heap[0][0]):
+                for record in self._reread(spans[i]):
+                    channel = self._channels.get(getattr(record, "channel_id", -1))
+                    if isinstance(record, Message) and channel is not None:
+                        if topics is None or channel.topic in topics:
+                            heapq.heappush(heap, (record.log_time, order, channel, record))
+                            order += 1
+                i += 1
+            if heap:
+                _t, _order, channel, message = heapq.heappop(heap)
+                yield channel, message
+
+    def _reread(self, span: _Span) -> list[Any]:
+        """The records of a record the scan found: a chunk's records, or the record itself."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Attachment, Chunk, Message
+        from mcap.stream_reader import breakup_chunk
+
+        try:
+            self._stream.seek(span.offset)
+            data = self._stream.read(9 + span.length)
+            body = ReadDataStream(io.BytesIO(data[9:]))
+            if data[0] == 0x06:
+                return breakup_chunk(Chunk.read(body), True)
+            if data[0] == 0x05:
+                return [Message.read(body, span.length)]
+            return [Attachment.read(body)]
+        except Exception as err:  # the file changed since it was opened
             raise self._corrupt(err) from err
 
     def _decoder(self, channel: Any) -> Any:
@@ -662,6 +709,16 @@ class LogReader:
                 f"{err})",
                 hint="the message is damaged, or its schema does not match what was written",
             ) from err
+
+
+@dataclass(frozen=True)
+class _Span:
+    """A record the scan found: log times of its messages, its offset and body length."""
+
+    start_ns: int
+    end_ns: int
+    offset: int
+    length: int
 
 
 def _record_name(opcode: int) -> str:
