@@ -151,3 +151,23 @@ def test_a_truncated_real_bag_reads_up_to_the_damage(bags: Path, tmp_path: Path)
         offset = int(re.match(r"truncated at byte (\d+) after (\d+) messages", reader.damage)[1])
         assert 8 <= offset <= len(data) // 2
     assert len(got) <= 7
+
+
+def test_bag_folders_list_their_split_files_in_order(bags: Path, tmp_path: Path) -> None:
+    from tropha_cli.logs import bag_files
+
+    wbag = bags / "rosbag2_py/test/resources/mcap/wbag"
+    assert [p.name for p in bag_files(wbag)] == [f"wbag_{i}.mcap" for i in range(5)]
+    split = bags / "rosbag2_py/test/resources/mcap/reindex_test_bags/multiple_files"
+    assert not (split / "metadata.yaml").exists()  # by the files' numbers then
+    assert [p.name for p in bag_files(split)] == [f"multiple_files_{i}.mcap" for i in range(3)]
+    single = bags / TALKER
+    assert bag_files(single) == [single]
+    (tmp_path / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  relative_file_paths:\n  - gone_0.mcap\n"
+    )
+    with pytest.raises(DataError, match="gone_0.mcap"):
+        bag_files(tmp_path)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DataError, match="without MCAP files"):
+        bag_files(tmp_path / "empty")

@@ -5,6 +5,13 @@ builds the message dicts from tropha's values and reads them back, ``rig_samples
 raw samples file on top of them.
 """
 
-from tropha_cli.logs.mcap_log import LogAttachment, LogMessage, LogReader, LogWriter, TopicInfo
+from tropha_cli.logs.mcap_log import (
+    LogAttachment,
+    LogMessage,
+    LogReader,
+    LogWriter,
+    TopicInfo,
+    bag_files,
+)
 
-__all__ = ["LogAttachment", "LogMessage", "LogReader", "LogWriter", "TopicInfo"]
+__all__ = ["LogAttachment", "LogMessage", "LogReader", "LogWriter", "TopicInfo", "bag_files"]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import heapq
 import io
+import re
 import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -273,6 +274,57 @@ class LogWriter:
         self._channels[topic] = (channel_id, schema_name)
         self._sequence[channel_id] = 0
         return channel_id
+
+
+def bag_files(path: Path | str) -> list[Path]:
+    """The MCAP files of a log: the file itself, or a rosbag2 bag folder's files in order.
+
+    A bag folder's order is its ``metadata.yaml``'s ``relative_file_paths`` (rosbag2 splits a
+    recording into ``NAME_0.mcap``, ``NAME_1.mcap`` ...); without one, the ``*.mcap`` files
+    sorted by their trailing number.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        return [path]
+    metadata = path / "metadata.yaml"
+    if metadata.is_file():
+        names = _relative_file_paths(metadata.read_text(encoding="utf-8", errors="replace"))
+        files = [path / name for name in names if name.endswith(".mcap")]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise DataError(
+                f"the bag {path} lists files that are not there: {', '.join(missing)}",
+                hint="copy the whole bag folder, or give the files that are there one by one",
+            )
+        if files:
+            return files
+    files = sorted(path.glob("*.mcap"), key=_split_index)
+    if not files:
+        raise DataError(
+            f"{path} is a folder without MCAP files",
+            hint="give an .mcap file, or a rosbag2 bag folder recorded with the mcap storage",
+        )
+    return files
+
+
+def _relative_file_paths(text: str) -> list[str]:
+    """The ``relative_file_paths`` list of a rosbag2 metadata.yaml (no YAML library needed)."""
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if line.strip() == "relative_file_paths:":
+            names = []
+            for item in lines[i + 1 :]:
+                match = re.match(r"^\s*- (.+?)\s*$", item)
+                if match is None:
+                    break
+                names.append(match[1].strip("'\""))
+            return names
+    return []
+
+
+def _split_index(path: Path) -> tuple[str, int]:
+    match = re.match(r"^(.*?)(\d+)$", path.stem)
+    return (match[1], int(match[2])) if match else (path.stem, -1)
 
 
 class LogReader:
