@@ -157,9 +157,11 @@ def test_a_file_that_is_not_mcap_is_an_error_naming_it(
     assert str(path) in str(err.value) and err.value.hint
 
 
-def test_a_missing_file_is_a_data_error(tmp_path: Path) -> None:
+def test_a_missing_file_or_a_folder_is_a_data_error(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="cannot read the log"):
         LogReader(tmp_path / "nothing.mcap")
+    with pytest.raises(DataError, match="is a folder, not an MCAP file"):
+        LogReader(tmp_path)
 
 
 def test_a_truncated_copy_reads_up_to_the_damage(tmp_path: Path) -> None:
@@ -235,7 +237,8 @@ def foreign_log(path: Path, *, profile: str = "ros2", summary: bool = True, **kw
         sid = writer.register_schema("std_msgs/msg/String", "ros2msg", STRING_SCHEMA.encode())
         cid = writer.register_channel("/chatter", "cdr", sid)
         idl = writer.register_schema("pkg/msg/Idl", "ros2idl", b"module pkg { struct Idl {}; };")
-        writer.register_channel("/idl_topic", "cdr", idl)
+        idl_channel = writer.register_channel("/idl_topic", "cdr", idl)
+        writer.register_channel("/idl_silent", "cdr", idl)  # no messages: decodes as nothing
         from mcap_ros2._dynamic import serialize_dynamic
 
         encode = serialize_dynamic("std_msgs/msg/String", STRING_SCHEMA)["std_msgs/msg/String"]
@@ -243,6 +246,7 @@ def foreign_log(path: Path, *, profile: str = "ros2", summary: bool = True, **kw
             writer.add_message(
                 cid, log_time=100 + i, data=encode({"data": f"hi {i}"}), publish_time=0
             )
+        writer.add_message(idl_channel, log_time=200, data=b"\x00\x01\x00\x00", publish_time=0)
         writer.finish()
 
 
@@ -256,7 +260,8 @@ def test_a_file_without_summary_is_stream_read(tmp_path: Path) -> None:
         assert [x.message.data for x in reader.messages(["/chatter"])] == [
             f"hi {i}" for i in range(5)
         ]
-        assert {t.name: t.count for t in reader.topics()} == {"/chatter": 5, "/idl_topic": 0}
+        counts = {t.name: t.count for t in reader.topics()}
+        assert counts == {"/chatter": 5, "/idl_topic": 1, "/idl_silent": 0}
 
 
 def test_an_empty_profile_with_cdr_channels_decodes(tmp_path: Path) -> None:
@@ -275,8 +280,9 @@ def test_a_ros2idl_schema_is_an_error_naming_the_topic(tmp_path: Path) -> None:
             list(reader.messages())
         assert err.value.hint and "leave this topic out" in err.value.hint
         assert len(list(reader.messages(["/chatter"]))) == 5  # the rest still reads
+        assert list(reader.messages(["/idl_silent"])) == []  # nothing to decode: no error
         raw = list(reader.messages(["/idl_topic"], decode=False))
-        assert raw == []
+        assert [x.message for x in raw] == [b"\x00\x01\x00\x00"]
 
 
 def test_a_damaged_message_is_an_error_naming_topic_and_time(tmp_path: Path) -> None:

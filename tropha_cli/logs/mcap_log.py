@@ -336,6 +336,12 @@ class LogReader:
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
+        if self.path.is_dir():
+            raise DataError(
+                f"{self.path} is a folder, not an MCAP file",
+                hint="give one of its .mcap files; a rosbag2 bag folder's files are read one "
+                "after another",
+            )
         try:
             self._stream: BinaryIO = open(self.path, "rb")  # noqa: SIM115 - closed in close()
         except OSError as err:
@@ -420,8 +426,10 @@ class LogReader:
                 )
         decoders: dict[int, Any] = {}
         if decode:
+            counts = self._counts()
             for channel in self._channels.values():
-                if wanted is None or channel.topic in wanted:
+                # A channel without messages needs no decoder, whatever its encoding.
+                if (wanted is None or channel.topic in wanted) and counts.get(channel.id):
                     decoders[channel.id] = self._decoder(channel)
         for channel, message in self._raw_messages(wanted):
             schema = self._schemas.get(channel.schema_id)
