@@ -60,14 +60,14 @@ def test_sweep_then_report(tmp_path: Path) -> None:
     # yaw +-30 is machine Y -120 / -60: steps -1066.68 / -533.34 -> -1067 / -533 of 8.889 per degree
     reached = {r["yaw_deg"]: r["reached_yaw_deg"] for r in results.rows}
     assert reached[-30.0] == pytest.approx(-30.036) and reached[30.0] == pytest.approx(30.038)
-    from mcap.reader import make_reader
+    from tropha_cli.logs import LogReader
 
     window = {int(r["index"]): (r["t_start_ns"], r["t_end_ns"]) for r in results.rows}
-    with open(run_dir / "samples-001.mcap", "rb") as stream:
-        raw = [(json.loads(m.data), m.log_time) for _, _, m in make_reader(stream).iter_messages()]
+    with LogReader(run_dir / "samples-001.mcap") as log:
+        raw = [(x.message.point_index, x.log_time_ns) for x in log.messages()]
     assert len(raw) == 3 * 45
-    for sample, log_time in raw:  # each raw sample was sent while its point was being sampled
-        start, end = window[sample["point_index"]]
+    for point_index, log_time in raw:  # each raw sample was sent while its point was being sampled
+        start, end = window[point_index]
         assert start - 1000 <= log_time <= end + 1000  # 1 us: ns times read back as floats
     code, out = run("rig", "report", str(run_dir), "--json")
     assert code == 0, out
