@@ -20,6 +20,7 @@ from tropha_cli.errors import TrophaError
 # name -> "module:attribute"; one line per command group.
 SUBCOMMANDS: dict[str, str] = {
     "bank": "tropha_cli.cli.bank:bank",
+    "base": "tropha_cli.cli.base:base",
     "calibrate": "tropha_cli.cli.calibrate:calibrate",
     "marker": "tropha_cli.cli.marker:marker",
     "dock": "tropha_cli.cli.dock:dock",

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from tropha_cli.cli.common import echo_json
-from tropha_cli.errors import DataError, DeviceError, InputError
+from tropha_cli.errors import DataError, InputError
 
 if TYPE_CHECKING:
     import numpy as np
@@ -273,40 +273,15 @@ def _frames(video: Path | None, camera_index: int | None) -> Generator[np.ndarra
     """Grey frames of a video file or a live camera, released when the caller stops."""
     import cv2
 
-    if video is not None:
-        if not video.is_file():
-            raise DataError(f"video {video} does not exist", hint="check the file name")
-        capture = cv2.VideoCapture(str(video))
-        if not capture.isOpened():
-            raise DataError(
-                f"video {video} cannot be opened",
-                hint="give a video file OpenCV can decode (MP4, AVI, MKV)",
-            )
-        limit = None
-    else:
-        assert camera_index is not None  # the command checked that one source was given
-        capture = cv2.VideoCapture(camera_index)
-        if not capture.isOpened():
-            raise DeviceError(
-                f"camera {camera_index} cannot be opened",
-                hint="check the index (0 is the first camera) and that no other program uses it",
-            )
-        limit = MAX_CAMERA_FRAMES
-    try:
-        count = 0
-        while limit is None or count < limit:
-            ok, frame = capture.read()
-            if not ok:
-                if video is None:
-                    raise DeviceError(
-                        f"camera {camera_index} stopped delivering frames",
-                        hint="check the cable and the camera",
-                    )
-                return
-            count += 1
-            yield cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
-    finally:
-        capture.release()
+    from tropha_cli.hw.camera import Cv2Camera
+
+    source = video if video is not None else camera_index
+    assert source is not None  # the command checked that one source was given
+    with Cv2Camera(source) as camera:
+        limit = None if video is not None else MAX_CAMERA_FRAMES
+        for frame in camera.frames(limit):
+            image = frame.image
+            yield cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
 
 
 def _views_from_stream(

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from tropha_cli.errors import BaseError, DataError, DeviceError, InputError
+from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
 from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.serial_port import open_serial
@@ -146,7 +147,9 @@ def load_base_config(path: Path, settings: Sequence[str] = ()) -> BaseConfig:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"profile {path} not found", hint="pass --profile rigs/base-sim.toml") from None
+        raise InputError(
+            f"profile {path} not found", hint="pass --profile rigs/base-sim.toml"
+        ) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise DataError(f"profile {path} is not valid TOML: {err}") from err
     for item in settings:
@@ -365,6 +368,13 @@ class Create2Base:
         sign = 1.0 if distance_m > 0 else -1.0
         self._move("drive", sign, abs(distance_m), self.config.speed_mm_s / 1000.0)
 
+    def execute(self, plan: MovePlan) -> Pose2D:
+        """Run a rotate / go-straight / rotate plan; return the pose the odometry believes in."""
+        self.turn(plan.rotate1_rad)
+        self.drive(plan.straight_m)
+        self.turn(plan.rotate2_rad)
+        return self.odometry()
+
     # -- moves -------------------------------------------------------------------------------------
 
     def _move(self, kind: str, sign: float, target_m: float, cruise: float) -> None:
@@ -388,8 +398,7 @@ class Create2Base:
         try:
             while True:
                 with self._cond:
-                    self._cond.wait_for(lambda: self._seq != seq or self._fault is not None, 0.05)
-                    seq = self._seq
+                    seq = self._newer_frame(seq, 0.05)
                     dr = self._odometry.right_m - start_r
                     dl = self._odometry.left_m - start_l
                 self._raise_fault()
@@ -431,12 +440,16 @@ class Create2Base:
         deadline = time.monotonic() + 1.0
         while still < SETTLE_FRAMES and time.monotonic() < deadline:
             with self._cond:
-                self._cond.wait_for(lambda: self._seq != seq or self._fault is not None, 0.05)
-                seq = self._seq
+                seq = self._newer_frame(seq, 0.05)
                 counts = (self._odometry.left_m, self._odometry.right_m)
             self._raise_fault()
             still = still + 1 if counts == last else 0
             last = counts
+
+    def _newer_frame(self, seq: int, timeout_s: float) -> int:
+        """Wait (holding ``_cond``) for a frame after number ``seq`` or a fault; the newest number."""
+        self._cond.wait_for(lambda: self._seq != seq or self._fault is not None, timeout_s)
+        return self._seq
 
     @property
     def _wanted_mode(self) -> int:

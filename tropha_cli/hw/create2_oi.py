@@ -193,7 +193,7 @@ def _fit(packet_id: int, value: int) -> int:
 def decode_values(ids: Sequence[int], data: bytes) -> dict[int, int]:
     """The values of a Query List reply (the inverse of :func:`encode_values`)."""
     fmt = ">" + "".join(_value_format(i) for i in ids)
-    return dict(zip(ids, struct.unpack(fmt, data)))
+    return dict(zip(ids, struct.unpack(fmt, data), strict=True))
 
 
 class StreamParser:
@@ -248,7 +248,7 @@ class StreamParser:
                 self.corrupt += 1
                 pos = start + 1
                 continue
-            frames.append(dict(zip(ids, fields[3:-1:2])))
+            frames.append(dict(zip(ids, fields[3:-1:2], strict=True)))
             pos = start + length
         del buf[:pos]
         self.accepted += len(frames)
@@ -283,6 +283,16 @@ class WheelGeometry:
         return self.wheel_base_mm / 1000.0
 
 
+def diff_drive_step(
+    x_m: float, y_m: float, heading_rad: float, left_m: float, right_m: float, base_m: float
+) -> tuple[float, float, float]:
+    """The pose after the wheels travelled ``left_m`` / ``right_m`` (midpoint rule)."""
+    ds = (left_m + right_m) / 2.0
+    dtheta = (right_m - left_m) / base_m
+    mid = heading_rad + dtheta / 2.0
+    return x_m + ds * math.cos(mid), y_m + ds * math.sin(mid), heading_rad + dtheta
+
+
 class EncoderOdometry:
     """Dead reckoning from the two encoder counters (midpoint rule per update).
 
@@ -308,12 +318,9 @@ class EncoderOdometry:
         self._last = (left_counts, right_counts)
         self.left_m += dl
         self.right_m += dr
-        ds = (dl + dr) / 2.0
-        dtheta = (dr - dl) / self.geometry.wheel_base_m
-        mid = self.heading_rad + dtheta / 2.0
-        self.x_m += ds * math.cos(mid)
-        self.y_m += ds * math.sin(mid)
-        self.heading_rad += dtheta
+        self.x_m, self.y_m, self.heading_rad = diff_drive_step(
+            self.x_m, self.y_m, self.heading_rad, dl, dr, self.geometry.wheel_base_m
+        )
 
 
 @dataclass(frozen=True)
@@ -364,5 +371,5 @@ class SensorState:
     @property
     def cliff(self) -> str | None:
         """The cliff sensors that see a cliff, comma-separated, or None."""
-        names = [CLIFF_NAMES[p] for p, on in zip(CLIFF_PACKETS, self.cliffs) if on]
+        names = [CLIFF_NAMES[p] for p, on in zip(CLIFF_PACKETS, self.cliffs, strict=True) if on]
         return ", ".join(names) or None

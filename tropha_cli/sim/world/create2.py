@@ -117,6 +117,7 @@ class Create2Sim:
         self._out = bytearray()
         self.frames_sent = 0
         self.drives: deque[DriveRecord] = deque(maxlen=100_000)
+        self.commands: deque[bytes] = deque(maxlen=100_000)  # every command heard, whole
         self.fault_streamed_s: float | None = None  # when a frame first carried an injected fault
         self._fault_pending = False
         self.mode_drops: list[tuple[float, str]] = []  # (when, why) the robot left Safe by itself
@@ -297,6 +298,7 @@ class Create2Sim:
             self._execute(command)
 
     def _execute(self, cmd: bytes) -> None:
+        self.commands.append(cmd)
         op = cmd[0]
         if self.mode == oi.MODE_OFF and op not in (oi.START, oi.RESET):
             return  # in Off only Start is heard (p.7)
@@ -320,8 +322,8 @@ class Create2Sim:
             if cmd[1] in oi.PACKETS:
                 self._out += oi.encode_values([cmd[1]], self.values())
         elif op == oi.QUERY_LIST:
-            ids = [i for i in cmd[2:] if i in oi.PACKETS]
-            self._out += oi.encode_values(ids, self.values())
+            asked = [i for i in cmd[2:] if i in oi.PACKETS]
+            self._out += oi.encode_values(asked, self.values())
         elif op == oi.STREAM:
             ids = tuple(i for i in cmd[2:] if i in oi.PACKETS)
             self.stream_ids = ids
@@ -367,7 +369,10 @@ class Create2Sim:
         right, left = self.requested
         forward = right + left > 0
         moving = right != 0 or left != 0
-        tight = self.radius_mm not in (-32768, oi.RADIUS_STRAIGHT) and abs(self.radius_mm) < TIGHT_TURN_MM
+        tight = (
+            self.radius_mm not in (-32768, oi.RADIUS_STRAIGHT)
+            and abs(self.radius_mm) < TIGHT_TURN_MM
+        )
         spinning = moving and right * left < 0
         why = None
         if self.bumps_drops & (oi.DROP_LEFT | oi.DROP_RIGHT):
@@ -397,12 +402,9 @@ class Create2Sim:
             slip = self.slip[i] + float(self._rng.normal(0.0, self.slip_noise))
             travel.append(wheel_mm * (1.0 - min(max(slip, 0.0), 0.5)) / 1000.0)
         dr, dl = travel
-        ds = (dr + dl) / 2
-        dtheta = (dr - dl) / self.geometry.wheel_base_m
-        mid = self.theta_rad + dtheta / 2
-        self.x_m += ds * math.cos(mid)
-        self.y_m += ds * math.sin(mid)
-        self.theta_rad += dtheta
+        self.x_m, self.y_m, self.theta_rad = oi.diff_drive_step(
+            self.x_m, self.y_m, self.theta_rad, dl, dr, self.geometry.wheel_base_m
+        )
 
 
 def _sides(side: str, left_bit: int, right_bit: int) -> int:
