@@ -540,19 +540,31 @@ class Create2Base:
                     and self._commanded != (0, 0)
                     and now - self._last_command_t > self.config.deadman_s
                 )
-                if halt is not None:
-                    self._fault = halt
-                    self._active = False
-                if frames or halt is not None:
+                if frames:
                     self._cond.notify_all()
             if halt is not None:
-                log.warning("stopping the Create 2 on %s: %s", self.name, halt)
-                self._safe_command(0, 0)
+                self._halt(halt)
             elif deadman:
                 self.deadman_stops += 1
                 log.warning("no command for %.2f s: stopping the Create 2 on %s",
                             self.config.deadman_s, self.name)  # fmt: skip
                 self._safe_command(0, 0)
+
+    def _halt(self, reason: str) -> None:
+        """Stop the wheels first, then tell the move why (so its error follows the stop)."""
+        log.warning("stopping the Create 2 on %s: %s", self.name, reason)
+        with self._write_lock:  # no motion command can slip in between fault and stop
+            with self._lock:
+                self._fault = reason
+                self._active = False
+                self._commanded = (0, 0)
+                self._last_command_t = time.monotonic()
+            try:
+                self._send(oi.drive_direct(0, 0))
+            except BaseError as err:
+                log.error("could not stop the Create 2 on %s: %s", self.name, err)
+        with self._cond:
+            self._cond.notify_all()
 
     def _port_lost(self, err: BaseException) -> None:
         with self._cond:

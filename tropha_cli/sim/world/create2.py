@@ -315,8 +315,10 @@ class Create2Sim:
         elif op == oi.SEEK_DOCK:
             self._set_mode(oi.MODE_PASSIVE)
         elif op in (oi.DRIVE, oi.DRIVE_DIRECT):
+            a, b = (int.from_bytes(cmd[i : i + 2], "big", signed=True) for i in (1, 3))
+            if op == oi.DRIVE_DIRECT and a == b == 0:
+                self.drives.append(DriveRecord(self.t_s, 0, 0))  # a stop, heard in any mode
             if self.mode in (oi.MODE_SAFE, oi.MODE_FULL):
-                a, b = (int.from_bytes(cmd[i : i + 2], "big", signed=True) for i in (1, 3))
                 self._drive(a, b) if op == oi.DRIVE else self._wheels(a, b, oi.RADIUS_STRAIGHT)
         elif op == oi.SENSORS:
             if cmd[1] in oi.PACKETS:
@@ -353,7 +355,8 @@ class Create2Sim:
         clamp = oi.clamp_speed
         self.requested = (clamp(right), clamp(left))
         self.radius_mm = radius
-        self.drives.append(DriveRecord(self.t_s, *self.requested))
+        if self.requested != (0, 0):
+            self.drives.append(DriveRecord(self.t_s, *self.requested))
 
     def _reset(self) -> None:
         self._set_mode(oi.MODE_OFF)
