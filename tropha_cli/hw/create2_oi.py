@@ -213,7 +213,6 @@ class StreamParser:
         # Header, N, then (id, value) pairs, then the checksum: unpacked in one call.
         fmt = ">BB" + "".join("B" + _value_format(i) for i in ids) + "B"
         self._struct = struct.Struct(fmt)
-        self._id_slots = tuple(range(2, 2 + 2 * len(ids), 2))
         self._buffer = bytearray()
         self.accepted = 0
         self.corrupt = 0
@@ -244,7 +243,7 @@ class StreamParser:
                 pos = start + 1
                 continue
             fields = self._struct.unpack_from(buf, start)
-            if any(fields[k] != ids[n] for n, k in enumerate(self._id_slots)):
+            if fields[2:-1:2] != ids:
                 self.corrupt += 1
                 pos = start + 1
                 continue
