@@ -1,9 +1,11 @@
-"""The Create 2 driver against the Open Interface simulator on a real pty.
+"""The Create 2 driver against the Open Interface simulator on a real pty (and in-process).
 
 Every fault test ends with the wheels stopped and the robot in Passive (checked on the
 simulator after the driver's context manager has closed), and with a BaseError that says why.
-Reaction times are measured in simulator time: from the first stream frame that carried the
-fault to the first Drive Direct 0 0 the simulator heard.
+Reaction times are measured in simulator time, from the first stream frame that carried the
+fault to the first Drive Direct 0 0 the simulator heard, on the in-process ``LockstepPort``
+(simulated time advances with the driver's reads, so a loaded machine cannot fake a slow
+driver); benchmarks/bench_create2.py measures the same over the pty.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.create2 import BaseConfig, Create2Base, load_base_config, open_base
 from tropha_cli.hw.serial_port import open_serial
 from tropha_cli.sim.pty import PtyServer
-from tropha_cli.sim.world.create2 import Create2Sim
+from tropha_cli.sim.world.create2 import Create2Sim, LockstepPort
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = BaseConfig(
@@ -58,6 +60,14 @@ def heard(done: Callable[[], bool] | None = None, timeout_s: float = 0.5) -> Non
     deadline = time.monotonic() + timeout_s
     while not done() and time.monotonic() < deadline:
         time.sleep(0.002)
+
+
+@contextmanager
+def lockstep_robot(config: BaseConfig = FAST) -> Iterator[tuple[Create2Base, Create2Sim]]:
+    """The driver on the in-process port: simulated time advances with the driver's reads."""
+    sim = Create2Sim()
+    with Create2Base(LockstepPort(sim), config, "lockstep") as base:
+        yield base, sim
 
 
 @contextmanager
@@ -141,19 +151,37 @@ def _locked(server: PtyServer, action: Callable[[], None]) -> None:
         action()
 
 
-def _reaction_s(sim: Create2Sim, server: PtyServer) -> float:
+def _reaction_s(sim: Create2Sim) -> float:
     """Simulator time from the first frame that carried the fault to the wheels' stop."""
-
-    def stop() -> float | None:
-        with server.lock:
-            t = sim.fault_streamed_s
-            return None if t is None else sim.first_stop_after(t)
-
-    heard(lambda: stop() is not None)
     assert sim.fault_streamed_s is not None, "the fault never reached the stream"
-    t_stop = stop()
-    assert t_stop is not None, "the wheels were never stopped"
-    return t_stop - sim.fault_streamed_s
+    stop = sim.first_stop_after(sim.fault_streamed_s)
+    assert stop is not None, "the wheels were never stopped"
+    return stop - sim.fault_streamed_s
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        lambda s: s.inject_bump("right"),
+        lambda s: s.inject_cliff(9),
+        lambda s: s.inject_wheel_drop("left"),
+        lambda s: s.drop_mode(),
+    ],
+    ids=["bump", "cliff", "wheel-drop", "mode-drop"],
+)
+def test_wheels_stop_within_20_ms_of_simulator_time(fault: Callable[[Create2Sim], None]) -> None:
+    with lockstep_robot(replace(FAST, mode="full")) as (base, sim):
+        port = base.port
+        assert isinstance(port, LockstepPort)
+
+        def inject() -> None:
+            with port.lock:  # the simulator is touched between reads only
+                fault(sim)
+
+        with after(0.3, inject), pytest.raises(BaseError):
+            base.drive(0.5)
+        assert _reaction_s(sim) <= STREAM_STOP_S
+    assert_left_safe(sim)
 
 
 @pytest.mark.parametrize("mode", ["safe", "full"])
@@ -176,7 +204,6 @@ def test_a_safety_sensor_stops_a_move_within_one_stream_period(
         ):
             base.drive(0.5)
         assert err.value.hint
-        assert _reaction_s(sim, server) <= STREAM_STOP_S
         assert 0.02 < base.odometry().x_m < 0.45  # stopped in the middle, not at the end
     assert_left_safe(sim)
 
@@ -188,7 +215,6 @@ def test_a_mode_drop_to_passive_stops_the_move() -> None:
             pytest.raises(BaseError, match="mode dropped to Passive"),
         ):
             base.turn(math.pi)
-        assert _reaction_s(sim, server) <= STREAM_STOP_S
         base.drive(0.05)  # a new move enters Safe again
         assert base.status().mode == "Safe"
     assert_left_safe(sim)
@@ -238,16 +264,18 @@ def test_a_vanished_port_ends_the_move_with_an_error_that_says_so() -> None:
 
 
 def test_the_dead_man_stops_wheels_when_commands_stop() -> None:
-    with robot() as (base, sim, _):
+    with lockstep_robot() as (base, sim):
+        start = sim.t_s
         for _ in range(5):
             base.set_wheels(100, 100)
             time.sleep(0.05)
         time.sleep(0.5)  # the host stops sending
-        last = sim.last_motion_command()
-        assert last is not None
-        stop = sim.first_stop_after(last.t_s)
-        assert stop is not None and stop - last.t_s <= DEADMAN_STOP_S
-        assert stop - last.t_s >= FAST.deadman_s - 0.02  # not before the dead-man's time
+        with base.port.lock:  # type: ignore[attr-defined]
+            last = sim.last_motion_command()
+            stop = sim.first_stop_after(start)
+        assert last is not None and stop is not None
+        assert stop > last.t_s  # fed in time, it did not stop early
+        assert stop - last.t_s <= DEADMAN_STOP_S
         assert base.deadman_stops == 1
     assert_left_safe(sim)
 

@@ -11,12 +11,16 @@ travel minus a seeded slip, so odometry drifts from the truth as on the floor. L
 robot it has no command timeout: a Drive lasts until replaced.
 
 Faults for tests: bumps, wheel drops, cliffs, a corrupted stream byte, silence, a mode drop.
+Two adapters serve the core: ``tropha_cli.sim.pty.PtyServer`` (a real pty, real time) and
+:class:`LockstepPort` below (in-process, simulated time driven by the reader).
 Page numbers "p.N" refer to the Create 2 Open Interface Specification (2016-08-10).
 """
 
 from __future__ import annotations
 
 import math
+import threading
+import time
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -422,3 +426,52 @@ def frames_of(sim: Create2Sim, ids: Sequence[int], seconds: float) -> list[dict[
     parser = oi.StreamParser(ids)
     sim.feed(oi.stream(ids))
     return parser.feed(sim.advance(seconds))
+
+
+class LockstepPort:
+    """An in-process serial double wired to a simulator core; reads are what let time pass.
+
+    Each read that finds nothing waiting advances the core by ``step_s`` of simulated time
+    (and sleeps as long, so the host's clocks still run), so the simulated time between a
+    frame and the driver's answer to it counts the driver's reads, not the host's scheduling:
+    reaction times measured this way do not depend on the machine's load.
+    """
+
+    def __init__(self, device: Create2Sim, step_s: float = 0.001) -> None:
+        self.device = device
+        self.step_s = step_s
+        self.timeout: float | None = step_s
+        self.lock = threading.Lock()  # held while the core runs; take it to touch the core
+        self._out = bytearray()
+        self.is_open = True
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes the simulator sent that were not read yet."""
+        return len(self._out)
+
+    def write(self, data: bytes) -> int:
+        """Feed the simulator at its current time."""
+        with self.lock:
+            self._out += self.device.feed(bytes(data))
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        """Up to ``size`` bytes; when none is waiting, one step of simulated time first."""
+        with self.lock:
+            if not self._out:
+                self._out += self.device.advance(self.step_s)
+            out = bytes(self._out[:size])
+            del self._out[:size]
+        if not out:
+            time.sleep(self.step_s)
+        return out
+
+    def reset_input_buffer(self) -> None:
+        """Drop what was not read."""
+        with self.lock:
+            self._out.clear()
+
+    def close(self) -> None:
+        """Nothing to release; kept for the serial interface."""
+        self.is_open = False
