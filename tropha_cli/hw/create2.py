@@ -493,7 +493,7 @@ class Create2Base:
 
     def _error(self, reason: str) -> BaseError:
         hints = {
-            "bump": "clear the obstacle, or back off with 'tropha base drive -- -50'",
+            "bump": "clear the obstacle, or back off: 'tropha base drive --profile P -- -50'",
             "cliff": "move the robot away from the edge by hand (or back off straight)",
             "wheel": "put the robot down on the floor",
             "its mode": "a cliff, wheel drop or charger made the robot leave Safe; check it, then retry",
