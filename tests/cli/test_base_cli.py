@@ -13,7 +13,8 @@ from tropha_cli.cli import main, tropha
 
 PROFILE = str(Path(__file__).resolve().parents[2] / "rigs" / "base-sim.toml")
 FAST = ["--set", "base.speed_mm_s=300", "--set", "base.turn_speed_mm_s=300",
-        "--set", "base.accel_mm_s2=1500", "--set", "base.sim.slip_frac=0"]  # fmt: skip
+        "--set", "base.accel_mm_s2=1500", "--set", "base.sim.slip_frac=0",
+        "--set", "base.sim.time_scale=3"]  # fmt: skip
 
 
 def invoke(command: str, *args: str) -> dict:

@@ -63,10 +63,12 @@ def heard(done: Callable[[], bool] | None = None, timeout_s: float = 0.5) -> Non
 
 
 @contextmanager
-def lockstep_robot(config: BaseConfig = FAST) -> Iterator[tuple[Create2Base, Create2Sim]]:
+def lockstep_robot(
+    config: BaseConfig = FAST, time_scale: float = 1.0, **sim_kwargs: object
+) -> Iterator[tuple[Create2Base, Create2Sim]]:
     """The driver on the in-process port: simulated time advances with the driver's reads."""
-    sim = Create2Sim()
-    with Create2Base(LockstepPort(sim), config, "lockstep") as base:
+    sim = Create2Sim(**sim_kwargs)  # type: ignore[arg-type]
+    with Create2Base(LockstepPort(sim, time_scale=time_scale), config, "lockstep") as base:
         yield base, sim
 
 
@@ -116,7 +118,8 @@ def test_a_wifi_unit_reporting_the_mode_one_too_high_is_read_right() -> None:
 
 
 def test_moves_reach_their_targets_on_the_encoders() -> None:
-    with robot(slip_frac=0.0) as (base, sim, _):
+    # Simulated time 4x faster than real: the moves close on encoder counts, not on the clock.
+    with lockstep_robot(time_scale=4.0, slip_frac=0.0) as (base, sim):
         base.drive(0.3)
         pose = base.odometry()
         assert pose.x_m == pytest.approx(0.3, abs=0.003) and abs(pose.y_m) < 0.002

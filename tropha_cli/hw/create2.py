@@ -31,20 +31,19 @@ from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
 from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.rig.profile import SIM_URL  # "sim://", as in rig profiles: serve the simulator
 
 log = logging.getLogger(__name__)
 
-SIM_URL = "sim://"  # as in rig profiles: serve the built-in simulator on a pty
 DEADMAN_S = 0.2  # create_robot stops the wheels after 0.2 s without a command (create2_oi.md)
 SILENCE_S = 0.100  # issue 8: a stream silent this long stops the base
-CONNECT_TIMEOUT_S = 1.0
+CONNECT_TIMEOUT_S = 1.0  # a frame is due every 15 ms: a second without one means no stream
 BANNER_QUIET_S = 0.15  # the banner is over when the robot has been quiet this long
 BANNER_MAX_S = 8.0  # a Reset banner takes a few seconds on a real robot
 STOP_LAG_S = 0.025  # stream age + the firmware's ramp-down: stop this early
 SETTLE_FRAMES = 3  # frames with unchanged encoders that mean "stopped"
 HEADING_GAIN = 4.0  # (m/s) of wheel-speed difference per m of wheel-travel mismatch
 MIN_WHEEL_MM_S = 29  # the wheel controller resolves steps of about 28.5 mm/s (p.13)
-KEEP_ALIVE_S = 0.05  # a move re-sends its command at least this often (the dead-man is 0.2 s)
 _FIRMWARE_MARK = "release-"  # r3_robot/tags/release-3.2.6:4975 CLEAN
 _HINT_PROFILE = "see the README, section 'The base (Create 2)', or rigs/base-sim.toml"
 
@@ -139,9 +138,7 @@ def load_base_config(path: Path, settings: Sequence[str] = ()) -> BaseConfig:
 
     ``settings`` are ``--set base.field=value`` overrides.
     """
-    import tomllib
-
-    from tropha_cli.rig.profile import _Table, apply_setting
+    from tropha_cli.rig.profile import _Table, apply_setting, tomllib
 
     path = Path(path)
     try:
@@ -247,7 +244,7 @@ class Create2Base:
     def connect(self) -> None:
         """Wake the robot (Start, optional Reset + banner), enter Safe / Full, start the stream."""
         self._write(oi.pause_resume(False))  # a stream a killed session left running
-        time.sleep(0.03)
+        time.sleep(2 * oi.STREAM_PERIOD_S)  # let a frame already on the wire arrive, then drop it
         self._drain_input()
         if self.config.reset_on_connect:
             self._write(bytes([oi.RESET]))
@@ -391,7 +388,7 @@ class Create2Base:
             self._active = True
             self._backing_off = backwards
             self._fault = None
-        timeout = cfg.move_timeout_s + target_m / max(v_app, 1e-3) * 2
+        timeout = cfg.move_timeout_s + 2 * target_m / cruise  # a stall, not a long move
         deadline = time.monotonic() + timeout
         v = 0.0
         last_t = time.monotonic()

@@ -432,14 +432,15 @@ class LockstepPort:
     """An in-process serial double wired to a simulator core; reads are what let time pass.
 
     Each read that finds nothing waiting advances the core by ``step_s`` of simulated time
-    (and sleeps as long, so the host's clocks still run), so the simulated time between a
-    frame and the driver's answer to it counts the driver's reads, not the host's scheduling:
-    reaction times measured this way do not depend on the machine's load.
+    (and sleeps ``step_s / time_scale``, so the host's clocks still run), so the simulated time
+    between a frame and the driver's answer to it counts the driver's reads, not the host's
+    scheduling: reaction times measured this way do not depend on the machine's load.
     """
 
-    def __init__(self, device: Create2Sim, step_s: float = 0.001) -> None:
+    def __init__(self, device: Create2Sim, step_s: float = 0.001, time_scale: float = 1.0) -> None:
         self.device = device
         self.step_s = step_s
+        self.sleep_s = step_s / time_scale
         self.timeout: float | None = step_s
         self.lock = threading.Lock()  # held while the core runs; take it to touch the core
         self._out = bytearray()
@@ -464,7 +465,7 @@ class LockstepPort:
             out = bytes(self._out[:size])
             del self._out[:size]
         if not out:
-            time.sleep(self.step_s)
+            time.sleep(self.sleep_s)
         return out
 
     def reset_input_buffer(self) -> None:
