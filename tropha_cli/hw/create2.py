@@ -38,8 +38,10 @@ log = logging.getLogger(__name__)
 DEADMAN_S = 0.2  # create_robot stops the wheels after 0.2 s without a command (create2_oi.md)
 SILENCE_S = 0.100  # issue 8: a stream silent this long stops the base
 CONNECT_TIMEOUT_S = 1.0  # a frame is due every 15 ms: a second without one means no stream
-BANNER_QUIET_S = 0.15  # the banner is over when the robot has been quiet this long
+BANNER_QUIET_S = 0.15  # after Start: the robot has said all it had to say when quiet this long
+RESET_QUIET_S = 1.0  # after Reset the robot pauses between the bootloader and firmware lines
 BANNER_MAX_S = 8.0  # a Reset banner takes a few seconds on a real robot
+BANNER_LAST = b"battery-current-zero"  # the banner's last line on 600-series firmware
 STOP_LAG_S = 0.025  # stream age + the firmware's ramp-down: stop this early
 SETTLE_FRAMES = 3  # frames with unchanged encoders that mean "stopped"
 HEADING_GAIN = 4.0  # (m/s) of wheel-speed difference per m of wheel-travel mismatch
@@ -248,10 +250,10 @@ class Create2Base:
         self._drain_input()
         if self.config.reset_on_connect:
             self._write(bytes([oi.RESET]))
-            self._read_banner(BANNER_MAX_S)
+            self._read_banner(RESET_QUIET_S, BANNER_MAX_S)
         self._write(bytes([oi.START]))
         if not self.config.reset_on_connect:
-            self._read_banner(BANNER_QUIET_S)  # a robot just powered on may still be talking
+            self._read_banner(BANNER_QUIET_S, BANNER_QUIET_S)  # one just powered on may talk
         reported = self._query_mode()
         if reported not in (oi.MODE_PASSIVE, oi.MODE_PASSIVE + 1):
             raise BaseError(
@@ -625,8 +627,11 @@ class Create2Base:
             self._port_lost(err)
             raise self._error(self._lost or "the port vanished") from err
 
-    def _read_raw(self, quiet_s: float, limit_s: float, want: int | None = None) -> bytes:
-        """Bytes until ``want`` arrived, or nothing came for ``quiet_s``, or ``limit_s`` passed."""
+    def _read_raw(
+        self, quiet_s: float, limit_s: float, want: int | None = None, last_line: bytes = b""
+    ) -> bytes:
+        """Bytes until ``want`` arrived, a whole line starting ``last_line`` came, nothing came
+        for ``quiet_s``, or ``limit_s`` passed."""
         out = bytearray()
         start = last = time.monotonic()
         while True:
@@ -641,12 +646,14 @@ class Create2Base:
                 last = now
             if want is not None and len(out) >= want:
                 return bytes(out)
+            if last_line and last_line in out and out.endswith(b"\n"):
+                return bytes(out)
             if now - last > quiet_s or now - start > limit_s:
                 return bytes(out)
 
-    def _read_banner(self, limit_s: float) -> None:
+    def _read_banner(self, quiet_s: float, limit_s: float) -> None:
         """Keep the text lines a Reset or power-on prints; the firmware line is optional."""
-        raw = self._read_raw(BANNER_QUIET_S, limit_s)
+        raw = self._read_raw(quiet_s, limit_s, last_line=BANNER_LAST)
         lines = [ln.strip() for ln in raw.decode("ascii", "replace").splitlines() if ln.strip()]
         self.banner += lines
         for line in lines:

@@ -95,14 +95,21 @@ def test_slip_is_seeded_and_moves_the_truth_away_from_the_encoders() -> None:
     assert poses[0] == poses[1] and poses[0] != poses[2]
 
 
-def test_reset_prints_the_banner_and_goes_off() -> None:
-    text = started().feed(bytes([oi.RESET])).decode()
-    assert "r3_robot/tags/release-3.2.6" in text and "bl-start" in text
-    short = started(firmware_line=False).feed(bytes([oi.RESET])).decode()
-    assert "bl-start" in short and "release" not in short
+def test_reset_prints_the_banner_pausing_deaf_while_it_boots_then_off() -> None:
     sim = started()
-    sim.feed(bytes([oi.RESET]))
+    text = sim.feed(bytes([oi.RESET])).decode()
+    assert text.startswith("bl-start") and "release" not in text
+    assert sim.feed(bytes([oi.START])) == b"" and sim.mode == oi.MODE_OFF  # deaf while booting
+    rest = sim.advance(0.5).decode()
+    assert "r3_robot/tags/release-3.2.6" in rest and rest.rstrip().endswith(
+        "battery-current-zero 252"
+    )
     assert sim.mode == oi.MODE_OFF and not sim.streaming
+    sim.feed(bytes([oi.START]))
+    assert sim.mode == oi.MODE_PASSIVE
+    short = started(firmware_line=False)
+    text = (short.feed(bytes([oi.RESET])) + short.advance(0.5)).decode()
+    assert "bl-start" in text and "release" not in text and "battery-current-zero" in text
 
 
 def test_a_command_cut_short_waits_for_its_bytes() -> None:

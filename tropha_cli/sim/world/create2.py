@@ -59,6 +59,9 @@ FIRMWARE_LINES = (
     "flash info crc passed: 1",
     "battery-current-zero 252",
 )
+BOOT_PAUSE_S = (
+    0.4  # after Reset: bootloader lines at once, the rest after this pause; deaf meanwhile
+)
 # Data bytes after each opcode the simulator hears; n-prefixed lists are handled apart.
 _DATA_BYTES = {oi.START: 0, oi.BAUD: 1, oi.SAFE: 0, oi.FULL: 0, oi.STOP: 0, oi.RESET: 0,
                oi.SEEK_DOCK: 0, oi.DRIVE: 4, oi.DRIVE_DIRECT: 4, oi.SENSORS: 1,
@@ -125,6 +128,8 @@ class Create2Sim:
         self.fault_streamed_s: float | None = None  # when a frame first carried an injected fault
         self._fault_pending = False
         self.mode_drops: list[tuple[float, str]] = []  # (when, why) the robot left Safe by itself
+        self._booting_until_s = -1.0
+        self._banner_rest = b""
 
     # -- the ByteDevice interface --------------------------------------------------------------
 
@@ -143,6 +148,9 @@ class Create2Sim:
                 step = min(step, max(0.0, self._next_frame_s - self.t_s))
             self._integrate(step)
             self.t_s += step
+            if self._banner_rest and self.t_s >= self._booting_until_s:
+                self._out += self._banner_rest
+                self._banner_rest = b""
             if self.streaming and self.t_s >= self._next_frame_s - 1e-12:
                 self._emit_frame()
                 self._next_frame_s += oi.STREAM_PERIOD_S
@@ -304,6 +312,8 @@ class Create2Sim:
     def _execute(self, cmd: bytes) -> None:
         self.commands.append(cmd)
         op = cmd[0]
+        if self.t_s < self._booting_until_s:
+            return  # still booting after a Reset: deaf
         if self.mode == oi.MODE_OFF and op not in (oi.START, oi.RESET):
             return  # in Off only Start is heard (p.7)
         if op == oi.START:
@@ -366,8 +376,10 @@ class Create2Sim:
         self._set_mode(oi.MODE_OFF)
         self.stream_ids = ()
         self.counts = [0.0, 0.0]
-        lines = BOOT_LINES + (FIRMWARE_LINES if self.firmware_line else FIRMWARE_LINES[-1:])
-        self._out += "".join(f"{line}\r\n" for line in lines).encode("ascii")
+        rest = FIRMWARE_LINES if self.firmware_line else FIRMWARE_LINES[-1:]
+        self._out += "".join(f"{line}\r\n" for line in BOOT_LINES).encode("ascii")
+        self._banner_rest = "".join(f"{line}\r\n" for line in rest).encode("ascii")
+        self._booting_until_s = self.t_s + BOOT_PAUSE_S
 
     def _safe_mode_checks(self) -> None:
         """Safe mode's own protections (p.7): stop the motors and fall back to Passive."""
