@@ -118,6 +118,7 @@ def test_sources_that_do_not_open(tmp_path: Path) -> None:
 
 def test_source_names() -> None:
     assert parse_source("0") == 0 and parse_source(2) == 2
+    assert parse_source(Path("0")) == "0"  # a file named 0 stays a file
     assert parse_source("rtsp://cam/1") == "rtsp://cam/1"
     assert describe(0) == "camera 0" and describe("rtsp://cam/1").startswith("stream")
     assert describe("a.mp4") == "video a.mp4"

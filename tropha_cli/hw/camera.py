@@ -36,9 +36,9 @@ class Capture(Protocol):
 
 
 def parse_source(text: str | int | Path) -> int | str:
-    """``"0"`` -> device 0; anything else a video file path or a stream URL (``rtsp://``...)."""
-    if isinstance(text, int):
-        return text
+    """``"0"`` -> device 0; anything else (and any ``Path``) a video file or a stream URL."""
+    if isinstance(text, int | Path):
+        return text if isinstance(text, int) else str(text)
     value = str(text).strip()
     return int(value) if value.isdigit() else value
 
