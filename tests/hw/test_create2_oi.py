@@ -1,7 +1,8 @@
 """The Open Interface core: command bytes, frames, the stream parser, encoder odometry.
 
-Checked against the spec's own examples (create2_oi.md: Drive p.13, Stream p.22) and against
-the constants it gives (0.444565 mm per count, 415 counts for 90 deg, 2249 counts for 1 m).
+Checked against the OI spec's own examples (Drive p.13, Stream p.22) and against
+figures computed from its constants (0.444565 mm per count, 415 counts for 90 deg, 2249
+counts for 1 m).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ driver's own thread. That thread also keeps the safety rules: on a bump, a wheel
 a mode drop to Passive, 100 ms of silence or a vanished port it stops the wheels at once (within
 the stream period that carried the news) and the running move ends in a ``BaseError`` saying
 why; and it is the dead-man: wheels commanded to move stop when no command came for 0.2 s
-(the OI itself has no command timeout, p.8). Moves turn in place or drive straight, closed on
+(the OI itself has no command timeout). Moves turn in place or drive straight, closed on
 the encoder counts (Drive Direct, right wheel first), with an acceleration limit and a slow
 final approach. Leaving the context manager stops the wheels, then puts the robot in Passive,
 where it can charge and sleep again.
@@ -35,7 +35,7 @@ from tropha_cli.rig.profile import SIM_URL  # "sim://", as in rig profiles: serv
 
 log = logging.getLogger(__name__)
 
-DEADMAN_S = 0.2  # create_robot stops the wheels after 0.2 s without a command (create2_oi.md)
+DEADMAN_S = 0.2  # as the ROS create_robot driver: drive(0, 0) after 0.2 s without a command
 SILENCE_S = 0.100  # issue 8: a stream silent this long stops the base
 CONNECT_TIMEOUT_S = 1.0  # a frame is due every 15 ms: a second without one means no stream
 BANNER_QUIET_S = 0.15  # after Start: the robot has said all it had to say when quiet this long
@@ -97,7 +97,7 @@ def parse_base_table(t: Any) -> BaseConfig:
     if baud not in oi.BAUD_CODES:
         raise DataError(
             f"{t.source}: field 'base.baud' is {baud}; the OI speaks {sorted(oi.BAUD_CODES)}",
-            hint="115200 is the default; 19200 after the BRC pulses or holding Clean (p.4)",
+            hint="115200 is the default; 19200 after the BRC pulses or holding Clean (OI spec, Baud)",
         )
     speeds = {k: t.positive(k, getattr(BaseConfig, k)) for k in (
         "speed_mm_s", "turn_speed_mm_s", "approach_speed_mm_s")}  # fmt: skip
@@ -669,7 +669,7 @@ class Create2Base:
             raise BaseError(
                 f"no answer from a Create 2 on {self.name}",
                 hint="check the cable and that the robot is on (press Clean); [base] baud is "
-                f"{self.config.baud}: 19200 after the BRC pulses or holding Clean (p.4)",
+                f"{self.config.baud}: 19200 after the BRC pulses or holding Clean (OI spec, Baud)",
             )
         return raw[-1]
 

@@ -13,7 +13,7 @@ import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-# Opcodes (p.9-20).
+# Opcodes (OI spec, "Open Interface Command Reference").
 RESET = 7
 START = 128
 BAUD = 129
@@ -28,7 +28,7 @@ STREAM = 148
 PAUSE_RESUME = 150
 STOP = 173
 
-# OI modes as packet 35 reports them (p.7, p.30).
+# OI modes as packet 35 reports them (p.7).
 MODE_OFF, MODE_PASSIVE, MODE_SAFE, MODE_FULL = 0, 1, 2, 3
 MODE_NAMES = {MODE_OFF: "Off", MODE_PASSIVE: "Passive", MODE_SAFE: "Safe", MODE_FULL: "Full"}
 
@@ -50,7 +50,7 @@ WHEEL_BASE_MM = 235.0
 COUNTS_PER_REV = 508.8
 ENCODER_MODULO = 65536  # packets 43/44 are unsigned 16-bit and wrap (p.31)
 
-# Sensor packets: id -> (size in bytes, signed) (p.23-32). 32 and 33 are 1 and 2 bytes of
+# Sensor packets: id -> (size in bytes, signed) (OI spec, "Sensor Packets"). 32 and 33 are 1 and 2 bytes of
 # "unused" data; peers that guessed otherwise (pycreate2) lose sync on groups containing them.
 PACKETS: dict[int, tuple[int, bool]] = {
     7: (1, False), 8: (1, False), 9: (1, False), 10: (1, False), 11: (1, False), 12: (1, False),
@@ -71,11 +71,16 @@ DOCKING_PACKETS: tuple[int, ...] = (
     7, 9, 10, 11, 12, 21, 22, 23, 24, 25, 26, 34, 35, 41, 42, 43, 44, 45, 58,
 )  # fmt: skip
 
-BUMP_RIGHT, BUMP_LEFT, DROP_RIGHT, DROP_LEFT = 0x01, 0x02, 0x04, 0x08  # packet 7 (p.23)
-CLIFF_PACKETS = (9, 10, 11, 12)  # left, front left, front right, right (p.24)
+BUMP_RIGHT, BUMP_LEFT, DROP_RIGHT, DROP_LEFT = (
+    0x01,
+    0x02,
+    0x04,
+    0x08,
+)  # packet 7 (OI spec, "Bumps and Wheel Drops")
+CLIFF_PACKETS = (9, 10, 11, 12)  # left, front left, front right, right
 CLIFF_NAMES = {9: "left", 10: "front left", 11: "front right", 12: "right"}
 CHARGING_STATES = {0: "not charging", 1: "reconditioning", 2: "full", 3: "trickle",
-                   4: "waiting", 5: "fault"}  # fmt: skip  # packet 21 (p.25)
+                   4: "waiting", 5: "fault"}  # fmt: skip  # packet 21
 
 
 def _int16(value: int) -> bytes:
@@ -124,19 +129,19 @@ def stream(ids: Sequence[int]) -> bytes:
 
 
 def query_list(ids: Sequence[int]) -> bytes:
-    """Query List (149): one reply with the packets' data, in the order asked (p.20)."""
+    """Query List (149): one reply with the packets' data, in the order asked."""
     _check_ids(ids)
     return bytes([QUERY_LIST, len(ids), *ids])
 
 
 def sensors(packet_id: int) -> bytes:
-    """Sensors (142): one packet's data, no header, no checksum (p.19)."""
+    """Sensors (142): one packet's data, no header, no checksum."""
     _check_ids([packet_id])
     return bytes([SENSORS, packet_id])
 
 
 def pause_resume(resume: bool) -> bytes:
-    """Pause/Resume Stream (150): 0 pauses, 1 resumes (p.22)."""
+    """Pause/Resume Stream (150): 0 pauses, 1 resumes."""
     return bytes([PAUSE_RESUME, 1 if resume else 0])
 
 

@@ -32,13 +32,13 @@ from tropha_cli.hw import create2_oi as oi
 
 STEP_S = 0.001  # integration step of the wheel model
 WHEEL_ACCEL_MM_S2 = 2000.0  # the firmware's own speed ramp: a few tens of ms to full speed
-TIGHT_TURN_MM = 300  # "backward with a tight turn" (p.7): radii below this count as tight
+TIGHT_TURN_MM = 300  # p.7 says "backward with a tight turn", not how tight: our choice
 BATTERY_MV = 16000
 BATTERY_CAPACITY_MAH = 2696
 IDLE_CURRENT_MA = -180
 MOTOR_MA_PER_MM_S = -1.5  # drive current grows with speed (rough figure; only the sign matters)
-# The text a Roomba 600 prints after Reset (p.18), bootloader lines first; some units omit the
-# firmware line (create2_oi.md).
+# The text a Roomba 600 prints after Reset, bootloader lines first; some units omit the
+# firmware line.
 BOOT_LINES = (
     "bl-start",
     "STR730",
