@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from tropha_cli.errors import BaseError, DataError
+from tropha_cli.geometry.transforms import wrap_angle
 from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.create2 import BaseConfig, Create2Base, load_base_config, open_base
 from tropha_cli.hw.serial_port import open_serial
@@ -348,3 +349,26 @@ def test_the_base_table_is_read_strictly(tmp_path: Path) -> None:
         '[camera]\nsource = 0\n[base]\nport = "x"\nwheel_base_mm = 230\n', encoding="utf-8"
     )
     assert load_base_config(path).geometry.wheel_base_m == pytest.approx(0.23)
+
+
+@pytest.mark.slow
+def test_soak_many_moves_with_corrupted_frames_keep_odometry_on_the_truth() -> None:
+    import random
+
+    rng = random.Random(5)
+    with lockstep_robot(time_scale=4.0, slip_frac=0.0) as (base, sim):
+        injected = 0
+        for _ in range(40):
+            with base.port.lock:  # type: ignore[attr-defined]
+                count = rng.randrange(0, 3)
+                sim.corrupt_next_frames(count)
+            injected += count
+            if rng.random() < 0.5:
+                base.turn(rng.uniform(-math.pi, math.pi))
+            else:
+                base.drive(rng.uniform(-0.2, 0.2))
+        pose, truth = base.odometry(), sim.pose
+        assert base.parser.corrupt == injected
+    assert math.hypot(pose.x_m - truth.x_m, pose.y_m - truth.y_m) < 0.01
+    assert abs(math.degrees(wrap_angle(pose.theta_rad - truth.theta_rad))) < 1.0
+    assert_left_safe(sim)
