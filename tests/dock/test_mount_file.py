@@ -118,7 +118,7 @@ def test_non_rotation_is_rejected(matrix: object, words: str) -> None:
                     "x_m": 1,
                 }
             },
-            "unknown field 'x_m'",
+            "unknown field 'mount.x_m'",
         ),
         (
             {

@@ -3,28 +3,39 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tropha_cli.errors import ChargerError, DataError
-from tropha_cli.hw.charger import charger_refs, load_dbc, open_charger
-from tropha_cli.rig.profile import SignalRef, load_profile
+from tropha_cli.hw.charger import CanCharger, charger_refs, load_dbc, open_charger
+from tropha_cli.hw.charger_config import SignalRef
+from tropha_cli.rig.profile import RigProfile, load_profile
 from tropha_cli.sim.rig.rig import SimulatedRig
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = load_profile(ROOT / "rigs" / "sim.toml")
 
 
-def sim_charger(transport: str = "virtual", frame_period_ms: float = 10.0, **charger: object):
-    """A simulated charger node plus an open driver on it (a context manager pair)."""
-    profile = replace(PROFILE, sim=replace(PROFILE.sim, frame_period_ms=frame_period_ms))
+@contextmanager
+def sim_charger(
+    transport: str = "virtual",
+    frame_period_ms: float = 10.0,
+    profile: RigProfile = PROFILE,
+    **charger: Any,
+) -> Iterator[tuple[SimulatedRig, CanCharger]]:
+    """A simulated charger node, started, and an open driver on it."""
+    profile = replace(profile, sim=replace(profile.sim, frame_period_ms=frame_period_ms))
     if charger:
         profile = replace(profile, charger=replace(profile.charger, **charger))
-    sim = SimulatedRig(profile, stage=False, charger=True, charger_transport=transport)
-    cfg = replace(profile.charger, interface=transport)
-    return sim, open_charger(cfg, sim.can_channel, sim.can_options)
+    with SimulatedRig(profile, stage=False, charger=True, charger_transport=transport) as sim:
+        cfg = replace(profile.charger, interface=transport)
+        with open_charger(cfg, sim.can_channel, sim.can_options) as driver:
+            yield sim, driver
 
 
 def test_project_dbc_has_the_profile_signals() -> None:
@@ -51,6 +62,7 @@ def test_dbc_syntax_error_names_file_and_line(tmp_path: Path) -> None:
         load_dbc(bad, {})
 
 
+@pytest.mark.realdata
 def test_real_dbcs(real_data: Path) -> None:
     can_dir = real_data / "can"
     nlg5 = load_dbc(can_dir / "brusa_nlg5" / "NLG5_BRUSA.dbc",
@@ -68,8 +80,7 @@ def test_real_dbcs(real_data: Path) -> None:
 
 
 def test_read_enable_and_fresh_samples() -> None:
-    sim, opener = sim_charger()
-    with sim, opener as charger:
+    with sim_charger() as (sim, charger):
         first = charger.read()
         assert first.current_a == 0.0 and first.status == 0  # disabled
         charger.enable()
@@ -87,8 +98,7 @@ def test_read_enable_and_fresh_samples() -> None:
 
 
 def test_silence_is_a_timeout_naming_the_message() -> None:
-    sim, opener = sim_charger()
-    with sim, opener as charger:
+    with sim_charger() as (sim, charger):
         charger.read()
         sim.node.silent = True
         time.sleep(charger.stale_s + 0.02)
@@ -109,28 +119,41 @@ def test_no_charger_at_all() -> None:
             charger.read()
 
 
-def keep_up(transport: str, seconds: float) -> dict[str, float]:
-    """Run the node at 2000 frames/s for ``seconds``; frames sent vs received and lost."""
-    sim, opener = sim_charger(transport, frame_period_ms=0.5)
-    with sim, opener as charger:
-        charger.read()
-        sent0, got0 = sim.node.sent, charger.listener.count
+def keep_up(transport: str, seconds: float) -> dict[str, int]:
+    """Run the node at 2000 frames/s for ``seconds``; frames sent and received over one window.
+
+    The window opens at a frame the driver received (its rolling counter says which frame of
+    the node it was) and closes when the node falls silent and every frame in flight arrived:
+    so "sent" and "received" count the same frames.
+    """
+    with sim_charger(transport, frame_period_ms=0.5) as (sim, charger):
+        node, lst = sim.node, charger.listener
+        assert node is not None
+        first = charger.read()
+        with lst.cond:
+            got0, c0, sent_then = lst.count, lst.history[-1].counter, node.sent
+        assert c0 is not None and first.counter is not None
         time.sleep(seconds)
-        sent = sim.node.sent - sent0
-        time.sleep(0.2)  # let the frames in flight arrive
-        got = charger.listener.count - got0
+        node.silent = True
+        time.sleep(0.3)  # let the frames in flight arrive
+        with lst.cond:
+            got, last = lst.count - got0, lst.history[-1].counter
+        sent_total = node.sent
         stats = charger.stats()
-        lag = sim.node.sent - sent0 - sent
-    return {"sent": sent, "received": got, "lost": stats["lost_frames"], "decode_errors": stats["decode_errors"],
-            "in_flight_after": lag}  # fmt: skip
+    # the node's index of the frame that carried counter c0 (the newest one below sent_then)
+    index0 = sent_then - 1 - ((sent_then - 1 - c0) % 65536)
+    return {"sent": sent_total - 1 - index0, "received": got, "lost": stats["lost_frames"],
+            "decode_errors": stats["decode_errors"], "last_counter": last or 0,
+            "last_sent_counter": (sent_total - 1) % 65536}  # fmt: skip
 
 
 @pytest.mark.parametrize("transport", ["virtual", "slcan"])
 def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
     result = keep_up(transport, 3.0)
     assert result["sent"] >= 0.9 * 2000 * 3.0  # the node really sent at the rate
-    assert result["lost"] == 0 and result["decode_errors"] == 0
-    assert result["received"] >= result["sent"]  # every frame sent in the window arrived
+    assert result["lost"] == 0 and result["decode_errors"] == 0  # no gap in the rolling counter
+    assert result["received"] == result["sent"]  # the same frames, none missing, none extra
+    assert result["last_counter"] == result["last_sent_counter"]  # the last one sent arrived
 
 
 @pytest.mark.slow
@@ -138,12 +161,29 @@ def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
 def test_listener_keeps_up_for_60_s(transport: str) -> None:
     result = keep_up(transport, 60.0)
     assert result["sent"] >= 0.9 * 2000 * 60.0
-    assert result["lost"] == 0 and result["received"] >= result["sent"]
+    assert result["lost"] == 0 and result["received"] == result["sent"]
+    assert result["last_counter"] == result["last_sent_counter"]
+
+
+def test_the_window_check_sees_lost_frames(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The keep-up check fails when frames are lost (the old "received >= sent" did not)."""
+    from tropha_cli.hw import charger as driver
+
+    real = driver._Listener.on_message_received
+    seen = {"n": 0}
+
+    def lossy(self: Any, msg: Any) -> None:
+        seen["n"] += 1
+        if seen["n"] % 50 != 0:  # drop one frame in 50, as an overloaded listener would
+            real(self, msg)
+
+    monkeypatch.setattr(driver._Listener, "on_message_received", lossy)
+    result = keep_up("virtual", 0.5)
+    assert result["received"] < result["sent"] and result["lost"] > 0
 
 
 def test_bus_error_names_the_bus_and_message() -> None:
-    sim, opener = sim_charger("slcan")
-    with sim, opener as charger:
+    with sim_charger("slcan") as (sim, charger):
         charger.read()
         sim.node_server.vanish()  # the USB adapter is pulled out
         deadline = time.monotonic() + 2.0

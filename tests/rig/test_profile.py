@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from tropha_cli.errors import DataError, InputError
-from tropha_cli.rig.profile import check_pose, load_profile
+from tropha_cli.rig.profile import BUILTIN, BUILTIN_PROFILES, check_pose, load_profile
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "rigs" / "sim.toml"
@@ -67,15 +67,78 @@ def test_set_overrides_any_field_and_is_checked(tmp_path: Path) -> None:
         and p.sim.seed == 7
     )
     assert p.stage.port == "/dev/ttyACM0"
-    with pytest.raises(DataError, match="unknown field 'stage.settle'"):
+    with pytest.raises(InputError, match="--set stage.settle=5: unknown field 'stage.settle'"):
         load_profile(SIM, ["stage.settle=5"])
     with pytest.raises(InputError, match="not FIELD=VALUE"):
         load_profile(SIM, ["stage.settle_ms"])
 
 
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("stage.settle_ms=abc", "--set stage.settle_ms=abc: field 'stage.settle_ms' must be float, not 'abc'"),
+        ("stage.homing=1", "--set stage.homing=1: field 'stage.homing' must be bool"),
+        ("sim.noise_a=-1", "--set sim.noise_a=-1: field 'sim.noise_a' must be positive"),
+        ("charger.enable.signal=7", "--set charger.enable.signal=7: field 'charger.enable.signal' must be str"),
+        ("stage.axes.yaw.axis=A", "--set stage.axes.yaw.axis=A: field 'stage.axes.yaw.axis' is 'A'"),
+        ("charger.current={ message = 'CHG_Status' }", "missing field 'charger.current.signal'"),
+        ("stage.port.x=1", "'stage.port' is a value, not a table"),
+    ],
+)  # fmt: skip
+def test_a_bad_set_value_names_the_option_not_the_file(setting: str, message: str) -> None:
+    """Issue: a bad --set value was reported as a field of the profile file (exit code 3)."""
+    with pytest.raises(InputError) as err:
+        load_profile(SIM, [setting])
+    assert message in err.value.message
+    assert str(SIM) not in err.value.message and err.value.exit_code == 2
+    assert err.value.message.startswith(f"--set {setting}")
+
+
+def test_the_same_bad_value_in_the_file_names_the_file(tmp_path: Path) -> None:
+    path = variant(tmp_path, "settle_ms = 20", 'settle_ms = "abc"')
+    with pytest.raises(DataError) as err:
+        load_profile(path)
+    assert err.value.message.startswith(f"{path}: field 'stage.settle_ms' must be float")
+    # a --set elsewhere does not make the file's own mistake a command-line one
+    with pytest.raises(DataError):
+        load_profile(path, ["sim.seed=3"])
+
+
+def test_builtin_sim_profile_needs_no_clone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # no rigs/ folder here
+    p = load_profile("sim")
+    assert p.path == BUILTIN_PROFILES["sim"] and p.charger.dbc.is_file() and p.simulated
+    shipped = load_profile(SIM)
+    assert (p.stage, p.charger.enable, p.sim) == (
+        shipped.stage,
+        shipped.charger.enable,
+        shipped.sim,
+    )
+    # the editable example and the packaged profile are the same text (edit both, or neither)
+    assert BUILTIN_PROFILES["sim"].read_bytes() == SIM.read_bytes()
+    assert (BUILTIN / "tropha_charger.dbc").read_bytes() == (
+        ROOT / "rigs" / "tropha_charger.dbc"
+    ).read_bytes()
+    (tmp_path / "sim").mkdir()  # a folder named sim is not a profile: the built-in still wins
+    assert load_profile("sim").path == BUILTIN_PROFILES["sim"]
+
+
+def test_builtin_profile_is_package_data() -> None:
+    import configparser
+
+    cfg = configparser.ConfigParser()
+    cfg.read(ROOT / "setup.cfg")
+    patterns = cfg["options.package_data"]["tropha_cli"].split()
+    shipped = [p.relative_to(ROOT / "tropha_cli").as_posix() for p in BUILTIN.iterdir()]
+    assert all(any(Path(f).match(pat) for pat in patterns) for f in shipped) and shipped
+
+
 def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="not found"):
+    with pytest.raises(InputError, match="does not exist") as err:
         load_profile(tmp_path / "none.toml")
+    assert "--rig sim" in (err.value.hint or "")
     bad = tmp_path / "bad.toml"
     bad.write_text("[stage\n")
     with pytest.raises(DataError, match="bad.toml is not valid TOML"):

@@ -4,17 +4,11 @@ from __future__ import annotations
 
 import logging
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from tropha_cli.bank.model import RobotInfo
 from tropha_cli.errors import DataError, InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 log = logging.getLogger(__name__)
 
@@ -106,53 +100,46 @@ def load_robots_file(src: Path, robot_names: list[str]) -> list[RobotInfo]:
     """Robot descriptions from ``src/robots.toml`` (optional) for the given robots, in that order.
 
     The file has one table per robot: ``[robot.NAME]`` with optional ``label`` and
-    ``coil_view_deg`` (the viewpoint from which the coil side is seen); other keys are kept.
+    ``coil_view_deg`` (the viewpoint from which the coil side is seen); other keys of a robot's
+    table are kept for the docking step. Anything else at the top level is an error.
     """
+    from tropha_cli.config import Table, read_document
+
     path = Path(src) / ROBOTS_FILE
-    tables: dict = {}
+    tables = None
     if path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError as err:
-            raise DataError(
-                f"{path} is not UTF-8 text ({err})", hint="save the robots file as UTF-8 TOML"
-            ) from err
-        except OSError as err:
-            raise DataError(
-                f"cannot read {path}: {err.strerror or err}", hint="check the file's permissions"
-            ) from err
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise DataError(
-                f"{path} is not valid TOML: {err}", hint="fix the syntax of the robots file"
-            ) from err
-        tables = data.get("robot", {})
-        if not isinstance(tables, dict):
-            raise DataError(
-                f"{path}: 'robot' must be a table of [robot.NAME] tables",
-                hint="see bank/robots.example.toml for the format",
-            )
-        unknown = sorted(set(tables) - set(robot_names))
+        doc = read_document(path, "robots file", hint="see bank/robots.example.toml for the format")
+        top = doc.root()
+        if "robot" in top and not isinstance(top.data["robot"], dict):
+            raise top.error("robot", "'robot' must be a table of [robot.NAME] tables")
+        tables = top.table("robot", default={})
+        top.done()
+        unknown = sorted(set(tables.keys()) - set(robot_names))
         if unknown:
             log.warning("%s describes robots with no image: %s", path, ", ".join(unknown))
     robots = []
     for name in robot_names:
-        table = tables.get(name, {})
-        if not isinstance(table, dict):
-            raise DataError(
-                f"{path}: robot.{name} must be a table, got {table!r}",
+        if tables is None or name not in tables:
+            robots.append(RobotInfo(name))
+            continue
+        if not isinstance(tables.data[name], dict):
+            raise tables.error(
+                name,
+                f"robot.{name} must be a table, got {tables.data[name]!r}",
                 hint=f"write it as [robot.{name}] followed by its keys",
             )
-        table = dict(table)
-        coil = table.pop("coil_view_deg", None)
+        table: Table = tables.table(name)
+        coil = table.raw("coil_view_deg", None)
         if coil is not None and (isinstance(coil, bool) or not isinstance(coil, (int, float))):
-            raise DataError(
-                f"{path}: robot.{name}.coil_view_deg must be a number of degrees, got {coil!r}",
+            raise table.error(
+                "coil_view_deg",
+                f"robot.{name}.coil_view_deg must be a number of degrees, got {coil!r}",
                 hint="the viewpoint angle from which the coil side is seen, e.g. coil_view_deg = 90",
             )
-        label = str(table.pop("label", ""))
-        robots.append(RobotInfo(name, label, None if coil is None else float(coil) % 360.0, table))
+        if coil is not None:
+            coil = table.number("coil_view_deg") % 360.0
+        label = table.get("label", str, "")
+        robots.append(RobotInfo(name, label, coil, table.rest()))
     return robots
 
 

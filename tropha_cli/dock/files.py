@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from tropha_cli.atomic import atomic_write
-from tropha_cli.dock.mount_file import read_toml
+from tropha_cli.config import read_document
 from tropha_cli.dock.reference import DockReference, parse_reference, reference_to_toml
 from tropha_cli.errors import DataError
 
@@ -32,7 +32,7 @@ def read_gray_image(path: Path) -> np.ndarray:
 
 def load_reference(path: Path) -> DockReference:
     """Read a dock reference (``dock_ref.toml``)."""
-    return parse_reference(read_toml(path, "dock reference"), str(path))
+    return parse_reference(read_document(path, "dock reference"))
 
 
 def save_reference(path: Path, ref: DockReference) -> None:

@@ -15,21 +15,17 @@ must be a proper rotation. The OpenCV optical frame follows by the fixed REP 103
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tropha_cli.config import Document, Table, read_document
+from tropha_cli.config import document as config_document
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import is_rotation, matrix_to_rpy
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 POSITION_KEYS = ("x_mm", "y_mm", "z_mm")
 ANGLE_KEYS = ("roll_deg", "pitch_deg", "yaw_deg")
@@ -37,18 +33,6 @@ MOUNT_HINT = (
     "a mount file has a [mount] table with x_mm, y_mm, z_mm, roll_deg, pitch_deg, yaw_deg "
     "(all zeros = camera at the robot origin looking straight ahead)"
 )
-
-
-def _number(table: Mapping[str, Any], key: str, source: str) -> float:
-    """The finite number ``table[key]``, or a DataError naming the field."""
-    if key not in table:
-        raise DataError(f"{source}: [mount] has no {key}", hint=MOUNT_HINT)
-    value = table[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise DataError(
-            f"{source}: [mount] {key} = {value!r} is not a finite number", hint=MOUNT_HINT
-        )
-    return float(value)
 
 
 def _rotation(value: Any, source: str) -> np.ndarray:
@@ -71,27 +55,35 @@ def _rotation(value: Any, source: str) -> np.ndarray:
     return matrix
 
 
-def parse_mount(document: Mapping[str, Any], source: str) -> CameraMount:
-    """The camera mount described by a parsed mount file; ``source`` names it in errors."""
-    table = document.get("mount")
-    if not isinstance(table, Mapping):
-        raise DataError(f"{source}: no [mount] table", hint=MOUNT_HINT)
-    known = {*POSITION_KEYS, *ANGLE_KEYS, "rotation"}
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise DataError(f"{source}: [mount] has unknown field {unknown[0]!r}", hint=MOUNT_HINT)
-    x_mm, y_mm, z_mm = (_number(table, key, source) for key in POSITION_KEYS)
+def parse_mount(document: Mapping[str, Any] | Table, source: str = "") -> CameraMount:
+    """The camera mount described by a parsed mount file; ``source`` names it in errors.
+
+    ``document`` is the decoded file, or the :class:`~tropha_cli.config.Table` holding
+    ``[mount]`` inside another file (the dock reference keeps one).
+    """
+    top = document if isinstance(document, Table) else doc_of(document, source).root()
+    if "mount" not in top or not isinstance(top.data["mount"], Mapping):
+        raise top.error("mount", "no [mount] table", hint=MOUNT_HINT)
+    table = top.table("mount")
+    x_mm, y_mm, z_mm = (table.number(key) for key in POSITION_KEYS)
     if "rotation" in table:
         given = [key for key in ANGLE_KEYS if key in table]
         if given:
-            raise DataError(
-                f"{source}: [mount] gives both rotation and {given[0]}",
+            raise table.error(
+                given[0],
+                f"[mount] gives both rotation and {given[0]}",
                 hint="give either the rotation matrix or roll_deg, pitch_deg, yaw_deg, not both",
             )
-        roll, pitch, yaw = matrix_to_rpy(_rotation(table["rotation"], source))
+        roll, pitch, yaw = matrix_to_rpy(_rotation(table.raw("rotation"), table.source))
     else:
-        roll, pitch, yaw = (math.radians(_number(table, key, source)) for key in ANGLE_KEYS)
+        roll, pitch, yaw = (math.radians(table.number(key)) for key in ANGLE_KEYS)
+    table.done()
     return CameraMount(x_mm / 1000, y_mm / 1000, z_mm / 1000, roll, pitch, yaw)
+
+
+def doc_of(document: Mapping[str, Any], source: str) -> Document:
+    """A mount file's decoded data as a config document (its errors point at the format)."""
+    return config_document(document, source, "mount file", MOUNT_HINT)
 
 
 def mount_to_table(mount: CameraMount) -> dict[str, float]:
@@ -106,20 +98,7 @@ def mount_to_table(mount: CameraMount) -> dict[str, float]:
     }
 
 
-def read_toml(path: Path, what: str) -> dict[str, Any]:
-    """Read a TOML file, turning a missing or malformed file into a DataError naming it."""
-    path = Path(path)
-    try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle)
-    except FileNotFoundError:
-        raise DataError(f"{what} {path} does not exist", hint="check the path") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataError(f"cannot read {what} {path}: {err}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise DataError(f"{what} {path} is not valid TOML: {err}", hint="fix the syntax") from err
-
-
 def load_mount_file(path: Path) -> CameraMount:
     """Read a mount file (TOML) into a :class:`CameraMount`."""
-    return parse_mount(read_toml(path, "mount file"), str(path))
+    doc = read_document(path, "mount file", hint=MOUNT_HINT)
+    return parse_mount(doc.root())

@@ -30,8 +30,10 @@ from typing import Any
 
 import numpy as np
 
+from tropha_cli.config import Document, Table
+from tropha_cli.config import document as config_document
 from tropha_cli.dock.mount_file import mount_to_table, parse_mount
-from tropha_cli.errors import DataError
+from tropha_cli.errors import DataError, InputError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import is_rotation, make_transform
 from tropha_cli.vision.camera import CameraModel
@@ -43,6 +45,7 @@ VERSION = 1
 # within it, another lens or resolution does not) and the distortion within DIST_TOL.
 INTRINSICS_TOL_FRAC = 0.005
 DIST_TOL = 0.02
+HINT = "train one with 'tropha dock train IMAGE --camera-file ... --marker ... --mount ... -o FILE'"
 
 
 @dataclass(frozen=True)
@@ -81,45 +84,55 @@ def reference_to_toml(ref: DockReference) -> str:
     return "\n".join(lines)
 
 
-def parse_reference(document: Mapping[str, Any], source: str) -> DockReference:
-    """The dock reference in a parsed ``dock_ref.toml``; ``source`` names the file in errors."""
-    hint = "train one with 'tropha dock train IMAGE --camera-file ... --marker ... --mount ... -o FILE'"
-    if document.get("format") != FORMAT:
-        raise DataError(
-            f'{source} is not a tropha dock reference (no format = "{FORMAT}")', hint=hint
+def parse_reference(document: Mapping[str, Any] | Document, source: str = "") -> DockReference:
+    """The dock reference in a parsed ``dock_ref.toml``; ``source`` names the file in errors.
+
+    The marker spec is checked here: a bad spec in the file is the file's fault (DataError
+    naming it and the field), not a bad ``--marker`` option.
+    """
+    doc = document if isinstance(document, Document) else config_document(document, source)
+    doc.what, doc.hint = "dock reference", HINT
+    top = doc.root()
+    if top.raw("format", None) != FORMAT:
+        raise top.error(
+            "format", f'{doc.source} is not a tropha dock reference (no format = "{FORMAT}")'
         )
-    if document.get("version") != VERSION:
-        raise DataError(
-            f"{source} is dock reference version {document.get('version')!r}; this tropha reads {VERSION}",
-            hint=hint,
+    version = top.raw("version", None)
+    if version != VERSION:
+        raise top.error(
+            "version",
+            f"{doc.source} is dock reference version {version!r}; this tropha reads {VERSION}",
         )
-    marker = document.get("marker")
-    if not isinstance(marker, str):
-        raise DataError(f"{source}: no marker spec", hint=hint)
-    pose = _table(document, "ca_T_m", source, hint)
-    rotation = _array(pose, "rotation", (3, 3), f"{source} [ca_T_m]")
+    from tropha_cli.vision.marker import parse_marker_spec  # OpenCV: only when a file is read
+
+    marker = top.get("marker", str)
+    try:
+        parse_marker_spec(marker, option="field 'marker'")
+    except InputError as err:
+        raise top.error("marker", err.message, hint=err.hint) from None
+    pose = top.table("ca_T_m")
+    rotation = _array(pose, "rotation", (3, 3))
     if not is_rotation(rotation, tol=1e-4):
-        raise DataError(f"{source}: [ca_T_m] rotation is not a rotation matrix", hint=hint)
-    translation_mm = _array(pose, "translation_mm", (3,), f"{source} [ca_T_m]")
-    mount = parse_mount(document, source)
-    cam = _table(document, "camera", source, hint)
-    size = _array(cam, "image_size", (2,), f"{source} [camera]")
+        raise pose.error("rotation", "[ca_T_m] rotation is not a rotation matrix")
+    translation_mm = _array(pose, "translation_mm", (3,))
+    pose.done()
+    mount = parse_mount(top)
+    cam = top.table("camera")
+    size = _array(cam, "image_size", (2,))
     try:
         camera = CameraModel(
-            _array(cam, "camera_matrix", (3, 3), f"{source} [camera]"),
-            np.asarray(cam.get("dist_coeffs", []), dtype=np.float64),
+            _array(cam, "camera_matrix", (3, 3)),
+            np.asarray(cam.raw("dist_coeffs", []), dtype=np.float64),
             (int(size[0]), int(size[1])),
-            name=str(cam.get("name", "")),
+            name=cam.get("name", str, ""),
         )
     except (TypeError, ValueError) as err:
-        raise DataError(f"{source}: [camera] is malformed: {err}", hint=hint) from err
-    reprojection = document.get("reprojection_px", math.nan)
+        raise cam.error(None, f"[camera] is malformed: {err}") from err
+    cam.done()
+    reprojection = top.get("reprojection_px", float, math.nan)  # nan: not measured
+    top.done()
     return DockReference(
-        make_transform(rotation, translation_mm / 1000),
-        marker,
-        mount,
-        camera,
-        float(reprojection) if isinstance(reprojection, (int, float)) else math.nan,
+        make_transform(rotation, translation_mm / 1000), marker, mount, camera, reprojection
     )
 
 
@@ -169,22 +182,15 @@ def check_image_size(
         )
 
 
-def _table(document: Mapping[str, Any], key: str, source: str, hint: str) -> Mapping[str, Any]:
-    table = document.get(key)
-    if not isinstance(table, Mapping):
-        raise DataError(f"{source}: no [{key}] table", hint=hint)
-    return table
-
-
-def _array(table: Mapping[str, Any], key: str, shape: tuple[int, ...], where: str) -> np.ndarray:
-    if key not in table:
-        raise DataError(f"{where} has no {key}")
+def _array(table: Table, key: str, shape: tuple[int, ...]) -> np.ndarray:
     try:
-        value = np.asarray(table[key], dtype=np.float64)
+        value = np.asarray(table.raw(key), dtype=np.float64)
     except (TypeError, ValueError):
         value = np.zeros(0)
     if value.shape != shape or not np.all(np.isfinite(value)):
-        raise DataError(f"{where} {key} is not a {'x'.join(map(str, shape))} array of numbers")
+        raise table.error(
+            key, f"field '{table.field(key)}' is not a {'x'.join(map(str, shape))} array of numbers"
+        )
     return value
 
 

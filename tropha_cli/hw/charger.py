@@ -3,7 +3,11 @@
 A listener keeps the latest value of every watched signal with its arrival time (host monotonic
 clock: python-can's slcan driver stamps frames with host time anyway, and a monotonic clock is
 what staleness needs). ``sample`` waits for N frames that arrived after a given moment.
-Silence, staleness and bus errors are :class:`~tropha_cli.errors.ChargerError` naming the message.
+While charging, the command frame is repeated every command period (the heartbeat chargers
+want). The profile's values (enable on/off, other command signals, fault values) are resolved
+against the DBC once, by :func:`prepare_dbc`, which the simulated charger node uses too.
+Silence, staleness, a status that says fault and bus errors are
+:class:`~tropha_cli.errors.ChargerError` naming the message.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any, Protocol
 import can
 
 from tropha_cli.errors import ChargerError, DataError, InputError
-from tropha_cli.rig.profile import ChargerConfig, SignalRef
+from tropha_cli.hw.charger_config import ChargerConfig, SignalLayout, SignalRef
 
 log = logging.getLogger(__name__)
 
@@ -91,14 +95,7 @@ def load_dbc(path: Path, refs: dict[str, SignalRef]) -> Any:
     if not isinstance(db, cantools.database.can.Database):
         raise DataError(f"{path} is not a CAN database", hint="point [charger] dbc at a .dbc file")
     for field_name, ref in refs.items():
-        try:
-            message = db.get_message_by_name(ref.message)
-        except KeyError:
-            names = ", ".join(sorted(m.name for m in db.messages)[:12])
-            raise DataError(
-                f"DBC file {path} has no message {ref.message!r} (profile field {field_name})",
-                hint=f"messages in it: {names}",
-            ) from None
+        message = _message(db, ref, field_name, path)
         if ref.signal not in [s.name for s in message.signals]:
             names = ", ".join(s.name for s in message.signals)
             raise DataError(
@@ -106,6 +103,18 @@ def load_dbc(path: Path, refs: dict[str, SignalRef]) -> Any:
                 hint=f"signals of {ref.message}: {names}",
             )
     return db
+
+
+def _message(db: Any, ref: SignalRef, field_name: str, path: Path) -> Any:
+    """The DBC message a profile field names, or a DataError listing the messages there are."""
+    try:
+        return db.get_message_by_name(ref.message)
+    except KeyError:
+        names = ", ".join(sorted(m.name for m in db.messages)[:12])
+        raise DataError(
+            f"DBC file {path} has no message {ref.message!r} (profile field {field_name})",
+            hint=f"messages in it: {names}",
+        ) from None
 
 
 def _dbc_problem(text: str, path: Path) -> str:
@@ -130,12 +139,163 @@ def _dbc_problem(text: str, path: Path) -> str:
 
 def charger_refs(config: ChargerConfig) -> dict[str, SignalRef]:
     """The profile's signal references by profile field name."""
-    refs = {"charger.enable": config.enable, "charger.current": config.current}
-    for name in ("voltage", "status", "counter", "current_limit"):
-        ref = getattr(config, name)
-        if ref is not None:
-            refs[f"charger.{name}"] = ref
-    return refs
+    return config.refs()
+
+
+@dataclass(frozen=True)
+class ChargerFrames:
+    """A charger profile resolved against its DBC: the messages and the raw meaning of values.
+
+    Shared by the driver and the simulated charger node, so both read the DBC the same way.
+    """
+
+    db: Any  # cantools database, with the profile's own signals defined in it
+    command: Any  # the command message (cantools Message)
+    current: Any  # the message carrying the current (and the counter)
+    status: Any | None  # the message carrying the status signal, if any
+    enable_signal: str
+    enable_on: float
+    enable_off: float
+    command_values: dict[str, float]  # every other signal of the command message
+    fault_values: frozenset[float]
+    fault_mask: int | None
+    status_signal: str | None
+
+    def command_frame(self, on: bool) -> can.Message:
+        """The command frame that enables (``on``) or disables charging."""
+        values = dict(self.command_values)
+        values[self.enable_signal] = self.enable_on if on else self.enable_off
+        data = self.command.encode(values, scaling=True, strict=False)
+        return can.Message(
+            arbitration_id=self.command.frame_id,
+            data=data,
+            is_extended_id=self.command.is_extended_frame,
+        )
+
+    def is_fault(self, status: float) -> bool:
+        """Whether a decoded status value means a fault (the profile's values or mask)."""
+        if any(abs(status - v) < 1e-9 for v in self.fault_values):
+            return True
+        if self.fault_mask is not None and self.status is not None and self.status_signal:
+            sig = self.status.get_signal_by_name(self.status_signal)
+            raw = round((status - sig.offset) / sig.scale)
+            return bool(raw & self.fault_mask)
+        return False
+
+    def status_text(self, status: float) -> str:
+        """``CHG_State = 3 (fault)``: a status value with its DBC name, for messages."""
+        assert self.status is not None and self.status_signal is not None
+        sig = self.status.get_signal_by_name(self.status_signal)
+        raw = round((status - sig.offset) / sig.scale)
+        name = (sig.choices or {}).get(raw)
+        return f"{self.status_signal} = {status:g}" + (f" ({name})" if name is not None else "")
+
+
+def prepare_dbc(config: ChargerConfig) -> ChargerFrames:
+    """Load the profile's DBC, define its own signals in it, and resolve every named value.
+
+    Errors name the profile field and the DBC: a missing message or signal, a value name the
+    signal's value table does not have, a command message without a cycle time is fine here
+    (the driver asks for ``command_period_ms`` then).
+    """
+    refs = config.refs()
+    db = load_dbc(config.dbc, {k: r for k, r in refs.items() if r.layout is None})
+    for field_name, ref in refs.items():
+        if ref.layout is not None:
+            _define_signal(db, ref, field_name, config.dbc)
+    command = db.get_message_by_name(config.enable.message)
+    current = db.get_message_by_name(config.current.message)
+    status = db.get_message_by_name(config.status.message) if config.status is not None else None
+    counter = config.counter
+    if counter is not None and counter.message != current.name:
+        raise DataError(
+            f"profile field charger.counter names {counter}, but the current is in {current.name}",
+            hint="the rolling counter must be in the message that carries the current",
+        )
+    enable = command.get_signal_by_name(config.enable.signal)
+    on = _physical(enable, config.enable_on, "charger.enable.on", config.dbc)
+    off = _physical(enable, config.enable_off, "charger.enable.off", config.dbc)
+    values: dict[str, float] = {}
+    for sig in command.signals:
+        # untouched signals get their DBC start value (GenSigStartValue), else 0
+        values[sig.name] = (
+            sig.raw_initial * sig.scale + sig.offset if sig.raw_initial is not None else 0.0
+        )
+    names = {sig.name for sig in command.signals}
+    for name, value in config.command.items():
+        if name not in names:
+            raise DataError(
+                f"DBC file {config.dbc}: message {command.name} has no signal {name!r} "
+                f"(profile field charger.command.{name})",
+                hint=f"signals of {command.name}: {', '.join(sorted(names))}",
+            )
+        values[name] = _physical(
+            command.get_signal_by_name(name), value, f"charger.command.{name}", config.dbc
+        )
+    del values[enable.name]
+    faults: set[float] = set()
+    if status is not None and config.status is not None:
+        sig = status.get_signal_by_name(config.status.signal)
+        faults = {_physical(sig, v, "charger.status.fault", config.dbc) for v in config.fault}
+    return ChargerFrames(
+        db, command, current, status, enable.name, on, off, values, frozenset(faults),
+        config.fault_mask, config.status.signal if config.status is not None else None,
+    )  # fmt: skip
+
+
+def cycle_s(given_ms: float | None, message: Any, dbc: Path, profile_field: str) -> float:
+    """A message's period: the profile's ``[charger] <profile_field>``, else the DBC's cycle time."""
+    if given_ms is not None:
+        return given_ms / 1000.0
+    if not message.cycle_time:
+        raise DataError(
+            f"DBC file {dbc}: message {message.name} has no cycle time (GenMsgCycleTime)",
+            hint=f"set [charger] {profile_field} in the profile (the charger's manual gives it)",
+        )
+    return float(message.cycle_time) / 1000.0
+
+
+def _physical(signal: Any, value: float | str, field_name: str, dbc: Path) -> float:
+    """A profile value as the signal's physical value: a number, or a name of its value table."""
+    if not isinstance(value, str):
+        return float(value)
+    for raw, name in (signal.choices or {}).items():
+        if str(name) == value:
+            return float(raw * signal.scale + signal.offset)
+    names = ", ".join(f"{n} ({r})" for r, n in (signal.choices or {}).items()) or "none"
+    raise DataError(
+        f"DBC file {dbc}: signal {signal.name} has no value named {value!r} (profile field {field_name})",
+        hint=f"its value names: {names}; or give the number",
+    )
+
+
+def _define_signal(db: Any, ref: SignalRef, field_name: str, dbc: Path) -> None:
+    """Put a signal the profile defines into its DBC message, replacing the ones it covers."""
+    from cantools.database.can import Signal
+    from cantools.database.conversion import BaseConversion
+
+    layout = ref.layout
+    assert layout is not None
+    message = _message(db, ref, field_name, dbc)
+    bits = layout.bits()
+    if max(bits) >= 8 * message.length:
+        raise DataError(
+            f"profile field {field_name}: signal {ref.signal} does not fit in {ref.message} "
+            f"({message.length} bytes)",
+            hint="check start_bit, length and byte_order against the charger's manual",
+        )
+    keep = [s for s in message.signals if not bits & _bits(s) and s.name != ref.signal]
+    signal = Signal(
+        ref.signal, layout.start_bit, layout.length, layout.byte_order, layout.signed,  # type: ignore[arg-type]
+        conversion=BaseConversion.factory(scale=layout.scale, offset=layout.offset),
+    )  # fmt: skip
+    message.signals[:] = [*keep, signal]
+    message.refresh(strict=False)
+
+
+def _bits(signal: Any) -> set[int]:
+    """The frame bits a cantools signal covers (byte * 8 + bit)."""
+    return SignalLayout(signal.start, signal.length, signal.byte_order).bits()
 
 
 def bus_kwargs(config: ChargerConfig, channel: str | None = None) -> dict[str, Any]:
@@ -156,11 +316,13 @@ def bus_kwargs(config: ChargerConfig, channel: str | None = None) -> dict[str, A
 
 
 class _Listener(can.Listener):
-    """Keeps the latest decoded values and a short history of the watched messages."""
+    """Keeps the latest decoded values, a short history of the current message, and the status."""
 
-    def __init__(self, db: Any, config: ChargerConfig) -> None:
+    def __init__(self, frames: ChargerFrames, config: ChargerConfig) -> None:
         self.config = config
-        self.message = db.get_message_by_name(config.current.message)
+        self.frames = frames
+        self.message = frames.current
+        self.status_message = frames.status
         self.cond = threading.Condition()
         self.history: deque[ChargerReading] = deque(maxlen=HISTORY_FRAMES)
         self.count = 0
@@ -168,27 +330,47 @@ class _Listener(can.Listener):
         self.decode_errors = 0
         self.lost_frames = 0
         self.error: BaseException | None = None
+        self.status: float | None = None  # latest status value ...
+        self.status_t_ns: int | None = None  # ... and when it came
+        self.status_frames = 0
+        self.voltage: float | None = None
         self._last_counter: int | None = None
-        counter = config.counter
+        self._watched = {(self.message.frame_id, self.message.is_extended_frame): self.message}
+        if frames.status is not None:
+            key = (frames.status.frame_id, frames.status.is_extended_frame)
+            self._watched[key] = frames.status
+        if config.voltage is not None:
+            vm = frames.db.get_message_by_name(config.voltage.message)
+            self._watched[(vm.frame_id, vm.is_extended_frame)] = vm
         self._counter_mod = 0
-        if counter is not None and counter.message == self.message.name:
-            self._counter_mod = 1 << self.message.get_signal_by_name(counter.signal).length
+        if config.counter is not None:
+            self._counter_mod = 1 << self.message.get_signal_by_name(config.counter.signal).length
 
     def on_message_received(self, msg: Any) -> None:
         t_ns = time.monotonic_ns()
         wall_s = time.time()
-        if msg.arbitration_id != self.message.frame_id or msg.is_error_frame or msg.is_remote_frame:
+        message = None
+        if not (msg.is_error_frame or msg.is_remote_frame):
+            message = self._watched.get((msg.arbitration_id, bool(msg.is_extended_id)))
+        if message is None:
             self.other_frames += 1
             return
         try:
-            values = self.message.decode(bytes(msg.data), decode_choices=False)
+            values = message.decode(bytes(msg.data), decode_choices=False)
         except Exception:  # a frame that does not fit the DBC: counted, not fatal
             self.decode_errors += 1
             return
         c = self.config
-        counter = (
-            int(values[c.counter.signal]) if c.counter is not None and self._counter_mod else None
-        )
+        if c.voltage is not None and c.voltage.message == message.name:
+            self.voltage = float(values[c.voltage.signal])
+        if c.status is not None and c.status.message == message.name:
+            with self.cond:
+                self.status = float(values[c.status.signal])
+                self.status_t_ns = t_ns
+                self.status_frames += 1
+        if message is not self.message:
+            return
+        counter = int(values[c.counter.signal]) if c.counter is not None else None
         if counter is not None:
             if self._last_counter is not None:
                 self.lost_frames += (counter - self._last_counter - 1) % self._counter_mod
@@ -196,8 +378,8 @@ class _Listener(can.Listener):
         reading = ChargerReading(
             t_ns=t_ns,
             current_a=float(values[c.current.signal]),
-            voltage_v=_value(values, c.voltage, self.message.name),
-            status=_int_or_none(_value(values, c.status, self.message.name)),
+            voltage_v=self.voltage,
+            status=None if self.status is None else int(self.status),
             counter=counter,
             # Interfaces stamp frames in wall-clock seconds when they receive them, which is
             # earlier than this callback when the listener thread lags; use it if it is sane.
@@ -219,41 +401,34 @@ class _Listener(can.Listener):
         """Nothing to release."""
 
 
-def _value(values: dict[str, Any], ref: SignalRef | None, message: str) -> float | None:
-    if ref is None or ref.message != message:
-        return None
-    return float(values[ref.signal])
-
-
-def _int_or_none(value: float | None) -> int | None:
-    return None if value is None else int(value)
-
-
 class CanCharger:
-    """The charger on an open python-can bus."""
+    """The charger on an open python-can bus.
 
-    def __init__(self, bus: Any, db: Any, config: ChargerConfig, where: str) -> None:
+    While charging is enabled a heartbeat thread sends the command frame every command period:
+    real chargers stop, by design, when it stops. A status that says fault, a status message
+    that goes silent, or a heartbeat that cannot be sent is a :class:`ChargerError`.
+    """
+
+    def __init__(self, bus: Any, frames: ChargerFrames, config: ChargerConfig, where: str) -> None:
         self.bus = bus
-        self.db = db
+        self.frames = frames
+        self.db = frames.db
         self.config = config
         self.where = where  # "virtual:tropha-sim-1" - for messages
-        self.listener = _Listener(db, config)
-        self.period_s = self._period_s()
-        self._command = db.get_message_by_name(config.enable.message)
+        self.listener = _Listener(frames, config)
+        self.period_s = cycle_s(config.period_ms, frames.current, config.dbc, "period_ms")
+        # chargers stop, by design, when their command is not repeated: a period is a must
+        self.command_period_s = cycle_s(
+            config.command_period_ms, frames.command, config.dbc, "command_period_ms"
+        )
+        self._command = frames.command
+        self._send_lock = threading.Lock()
+        self._beat_stop = threading.Event()
+        self._beat: threading.Thread | None = None
+        self.heartbeat_error: BaseException | None = None
+        self.heartbeats = 0  # command frames sent by the heartbeat
         self._notifier = can.Notifier(bus, [self.listener], timeout=0.05)
         self.enabled = False
-
-    def _period_s(self) -> float:
-        if self.config.period_ms is not None:
-            return self.config.period_ms / 1000.0
-        cycle_ms = self.listener.message.cycle_time
-        if not cycle_ms:
-            raise DataError(
-                f"DBC file {self.config.dbc}: message {self.listener.message.name} has no cycle time "
-                "(GenMsgCycleTime)",
-                hint="set [charger] period_ms in the rig profile",
-            )
-        return float(cycle_ms) / 1000.0
 
     @property
     def stale_s(self) -> float:
@@ -261,33 +436,54 @@ class CanCharger:
         return self.config.stale_periods * self.period_s
 
     def close(self) -> None:
-        """Stop the listener thread (the bus is shut down by whoever opened it)."""
+        """Stop the heartbeat and the listener thread (the bus is shut down by whoever opened it)."""
+        self._stop_heartbeat()
         self._notifier.stop(timeout=1.0)
 
     def enable(self) -> None:
-        """Send the enable command (with the current limit, if the profile has one)."""
+        """Send the enable command now, then keep sending it every command period."""
         self._send_command(True)
         self.enabled = True
+        self._start_heartbeat()
 
     def disable(self) -> None:
-        """Send the disable command."""
-        self._send_command(False)
+        """Stop the heartbeat and send the disable command."""
+        self._stop_heartbeat()
         self.enabled = False
+        self._send_command(False)
+
+    def _start_heartbeat(self) -> None:
+        if self._beat is not None and self._beat.is_alive():
+            return
+        self._beat_stop.clear()
+        self.heartbeat_error = None
+        self._beat = threading.Thread(target=self._heartbeat, name="charger-heartbeat", daemon=True)
+        self._beat.start()
+
+    def _stop_heartbeat(self) -> None:
+        self._beat_stop.set()
+        if self._beat is not None and self._beat is not threading.current_thread():
+            self._beat.join(timeout=2.0)
+        self._beat = None
+
+    def _heartbeat(self) -> None:
+        due = time.monotonic() + self.command_period_s
+        while not self._beat_stop.wait(max(due - time.monotonic(), 0.0)):
+            due += self.command_period_s
+            try:
+                self._send_command(True)
+                self.heartbeats += 1
+            except ChargerError as err:  # surfaced by read() and sample()
+                self.heartbeat_error = err
+                with self.listener.cond:
+                    self.listener.cond.notify_all()
+                return
 
     def _send_command(self, on: bool) -> None:
-        c = self.config
-        values: dict[str, float] = {s.name: 0 for s in self._command.signals}
-        values[c.enable.signal] = 1 if on else 0
-        if c.current_limit is not None and c.current_limit_a is not None:
-            values[c.current_limit.signal] = c.current_limit_a
-        data = self._command.encode(values, scaling=True, strict=False)
-        msg = can.Message(
-            arbitration_id=self._command.frame_id,
-            data=data,
-            is_extended_id=self._command.is_extended_frame,
-        )
+        msg = self.frames.command_frame(on)
         try:
-            self.bus.send(msg, timeout=1.0)
+            with self._send_lock:
+                self.bus.send(msg, timeout=1.0)
         except (can.CanError, OSError) as err:  # pyserial's errors (slcan) are OSErrors
             raise ChargerError(
                 f"could not send {self._command.name} to the charger on {self.where}: {err}",
@@ -295,11 +491,31 @@ class CanCharger:
             ) from err
 
     def _check_error(self) -> None:
-        if self.listener.error is not None:
+        lst = self.listener
+        if lst.error is not None:
             raise ChargerError(
-                f"CAN bus {self.where} failed while reading {self.listener.message.name}: {self.listener.error}",
+                f"CAN bus {self.where} failed while reading {lst.message.name}: {lst.error}",
                 hint="check the adapter and its cable, then 'tropha rig monitor'",
-            ) from self.listener.error
+            ) from lst.error
+        if self.heartbeat_error is not None:
+            raise ChargerError(
+                f"the charging heartbeat stopped: {self.heartbeat_error}",
+                hint="check the CAN adapter; the charger stops charging without its command",
+            ) from self.heartbeat_error
+        if lst.status is not None and self.frames.is_fault(lst.status):
+            raise ChargerError(
+                f"the charger on {self.where} reports a fault: {self.frames.status_text(lst.status)}",
+                hint="see the charger's error signals ('tropha rig monitor'); clear the fault, then retry",
+            )
+        status = self.frames.status
+        if status is not None and status is not lst.message and lst.status_t_ns is not None:
+            age_s = (time.monotonic_ns() - lst.status_t_ns) / 1e9
+            if age_s > self.stale_s:
+                raise ChargerError(
+                    f"{status.name} from the charger on {self.where} is stale: last frame "
+                    f"{age_s * 1000:.0f} ms ago; expected one every {self.period_s * 1000:g} ms",
+                    hint="is the charger still powered and on the bus? Try 'tropha rig monitor'",
+                )
 
     def read(self) -> ChargerReading:
         """The latest reading, waiting up to the staleness time for a first one."""
@@ -362,6 +578,8 @@ class CanCharger:
             "lost_frames": lst.lost_frames,
             "other_frames": lst.other_frames,
             "decode_errors": lst.decode_errors,
+            "status_frames": lst.status_frames,
+            "heartbeats": self.heartbeats,
         }
 
 
@@ -384,7 +602,7 @@ def open_charger(
 
     ``options`` go to ``can.Bus`` after the profile's ``[charger.options]``.
     """
-    db = load_dbc(config.dbc, charger_refs(config))
+    frames = prepare_dbc(config)
     kwargs = bus_kwargs(config, channel)
     kwargs.update(config.options)
     kwargs.update(options or {})
@@ -398,7 +616,7 @@ def open_charger(
         ) from err
     charger: CanCharger | None = None
     try:
-        charger = CanCharger(bus, db, config, where)
+        charger = CanCharger(bus, frames, config, where)
         yield charger
     finally:
         try:

@@ -8,12 +8,13 @@ import can
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 from rig_sim_helpers import sim_profile
 
-from tropha_cli.hw.charger import load_dbc
+from tropha_cli.hw.charger import prepare_dbc
 from tropha_cli.sim.rig.charger_node import ChargerNode, Frame, VirtualBusNode
 from tropha_cli.sim.rig.coils import ChargerModel
 
 PROFILE = sim_profile()
-DB = load_dbc(PROFILE.charger.dbc, {})
+FRAMES = prepare_dbc(PROFILE.charger)
+DB = FRAMES.db
 MODEL = ChargerModel(threshold_k=0.05, full_k=0.3, current_limit_a=0.5, voltage_v=4.2, noise_a=0.0)
 ENABLE = DB.get_message_by_name("CHG_Command").encode({"CHG_Enable": 1, "CHG_CurrentLimit": 0.5})
 DISABLE = DB.get_message_by_name("CHG_Command").encode({"CHG_Enable": 0, "CHG_CurrentLimit": 0.5})
@@ -25,7 +26,7 @@ def decode(frame: Frame) -> dict[str, float]:
 
 def test_period_counter_and_enable() -> None:
     k = {"value": 0.2}
-    node = ChargerNode(DB, PROFILE.charger, MODEL, lambda: k["value"], period_s=0.01)
+    node = ChargerNode(FRAMES, PROFILE.charger, MODEL, lambda: k["value"], period_s=0.01)
     frames = node.poll(0.0) + node.poll(0.0999)
     assert len(frames) == 10
     values = [decode(f) for f in frames]
@@ -42,7 +43,7 @@ def test_period_counter_and_enable() -> None:
 
 
 def test_silent_node_sends_nothing_and_catch_up_is_bounded() -> None:
-    node = ChargerNode(DB, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.001)
+    node = ChargerNode(FRAMES, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.001)
     node.poll(0.0)
     assert len(node.poll(10.0)) <= 201  # a stalled adapter sends at most 0.2 s of late frames
     assert node.dropped >= 9700
@@ -51,7 +52,7 @@ def test_silent_node_sends_nothing_and_catch_up_is_bounded() -> None:
 
 
 def test_virtual_bus_node_serves_frames_and_obeys_enable() -> None:
-    node = ChargerNode(DB, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.002)
+    node = ChargerNode(FRAMES, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.002)
     with (
         VirtualBusNode(node, "test-node-1") as served,
         can.Bus(interface="virtual", channel="test-node-1") as bus,

@@ -10,7 +10,7 @@ import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 from rig_sim_helpers import sim_profile
 
-from tropha_cli.hw.charger import bus_kwargs, load_dbc
+from tropha_cli.hw.charger import bus_kwargs, prepare_dbc
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.rig.charger_node import ChargerNode, Frame
 from tropha_cli.sim.rig.coils import ChargerModel
@@ -21,8 +21,8 @@ MODEL = ChargerModel(0.05, 0.3, 0.5, 4.2, 0.0)
 
 
 def make_node(period_s: float = 0.01) -> ChargerNode:
-    db = load_dbc(PROFILE.charger.dbc, {})
-    return ChargerNode(db, PROFILE.charger, MODEL, lambda: 0.4, period_s)
+    frames = prepare_dbc(PROFILE.charger)
+    return ChargerNode(frames, PROFILE.charger, MODEL, lambda: 0.4, period_s)
 
 
 def test_frame_text_round_trip() -> None:

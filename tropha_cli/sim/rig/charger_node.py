@@ -1,4 +1,4 @@
-"""A simulated charger node on CAN: sends the DBC's status frame every period, obeys enable.
+"""A simulated charger node on CAN: sends the DBC's status frames every period, obeys the command.
 
 ``ChargerNode`` is the pure core (frames in, frames out, time passed in); ``VirtualBusNode``
 serves it in-process on python-can's virtual bus; ``tropha_cli.sim.rig.slcan`` serves it behind an
@@ -16,12 +16,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from tropha_cli.rig.profile import ChargerConfig
+from tropha_cli.hw.charger import ChargerFrames
+from tropha_cli.hw.charger_config import ChargerConfig
 from tropha_cli.sim.rig.coils import ChargerModel
 
 log = logging.getLogger(__name__)
 
 MAX_CATCH_UP_S = 0.2  # after a longer stall, late frames older than this are dropped, not sent
+STATE_NAMES = {
+    0: "off",
+    1: "charging",
+    2: "no_coupling",
+}  # ChargerModel's states, as DBC value names
 
 
 @dataclass(frozen=True)
@@ -34,45 +40,78 @@ class Frame:
 
 
 class ChargerNode:
-    """Pure core of the charger node; ``db`` is a cantools database, names from the profile."""
+    """Pure core of the charger node, reading the DBC as the driver does (``ChargerFrames``).
+
+    It obeys the command frame's enable signal with the profile's on/off values, stops charging
+    when the command heartbeat stops for ``command_timeout_s`` (as real chargers do), and sends
+    the current message (and the status message, if it is another one) every period.
+    """
 
     def __init__(
         self,
-        db: Any,
+        frames: ChargerFrames,
         config: ChargerConfig,
         model: ChargerModel,
         coupling: Callable[[], float],
         period_s: float,
         seed: int = 0,
+        command_timeout_s: float | None = None,
     ) -> None:
+        self.frames = frames
         self.config = config
         self.model = model
         self.coupling = coupling
         self.period_s = period_s
+        self.command_timeout_s = command_timeout_s  # None: no timeout
         self.enabled = False
         self.silent = False  # fault injection: the node stops sending
+        self.fault = False  # fault injection: the status reports a fault
         self.sent = 0
         self.dropped = 0  # frames skipped after a stall of the serving thread
         self.received = 0
+        self.timeouts = 0  # times charging stopped because the heartbeat stopped
+        self.commanded: dict[str, float] = {}  # the last command frame, decoded
         self._rng = random.Random(seed)
-        self._command = db.get_message_by_name(config.enable.message)
-        self._status = db.get_message_by_name(config.current.message)
+        self._command = frames.command
+        self._status = frames.current
+        self._messages = [frames.current]
+        if frames.status is not None and frames.status is not frames.current:
+            self._messages.append(frames.status)
         self._next_s: float | None = None
+        self._now_s = 0.0
+        self._last_command_s: float | None = None
+        self._command_pending = False
         self._counter_max = 0
         if config.counter is not None:
             sig = self._status.get_signal_by_name(config.counter.signal)
             self._counter_max = (1 << sig.length) - 1
 
     def receive(self, frame: Frame) -> None:
-        """Handle a frame from the bus (the enable command; others are ignored)."""
-        if frame.arbitration_id != self._command.frame_id:
+        """Handle a frame from the bus (the command; others are ignored)."""
+        if (frame.arbitration_id, frame.is_extended_id) != (
+            self._command.frame_id,
+            self._command.is_extended_frame,
+        ):
             return
         self.received += 1
         values = self._command.decode(frame.data, decode_choices=False)
-        self.enabled = float(values[self.config.enable.signal]) >= 0.5
+        self.commanded = {k: float(v) for k, v in values.items()}
+        self.enabled = abs(float(values[self.frames.enable_signal]) - self.frames.enable_on) < 1e-6
+        self._command_pending = True
 
     def poll(self, now_s: float) -> list[Frame]:
-        """Status frames due by ``now_s`` (one per period since the last poll)."""
+        """Frames due by ``now_s`` (one set per period since the last poll)."""
+        if self._command_pending:
+            self._last_command_s = now_s
+            self._command_pending = False
+        if (
+            self.enabled
+            and self.command_timeout_s is not None
+            and self._last_command_s is not None
+            and now_s - self._last_command_s > self.command_timeout_s
+        ):
+            self.enabled = False  # the heartbeat stopped: a real charger stops charging
+            self.timeouts += 1
         if self._next_s is None:
             self._next_s = now_s
         frames: list[Frame] = []
@@ -87,27 +126,46 @@ class ChargerNode:
         while self._next_s <= now_s:
             self._next_s += self.period_s
             if not self.silent:
-                frames.append(self._status_frame(k))
+                frames.extend(self._frames(k))
         return frames
 
     def next_due_s(self) -> float:
         """When the next status frame is due (monotonic seconds of the caller's clock)."""
         return self._next_s if self._next_s is not None else 0.0
 
-    def _status_frame(self, k: float) -> Frame:
+    def _frames(self, k: float) -> list[Frame]:
         current, voltage, state = self.model.current_a(k, self.enabled, self._rng.gauss(0.0, 1.0))
         c = self.config
-        values: dict[str, float] = {sig.name: 0 for sig in self._status.signals}
-        values[c.current.signal] = round(current, 3)
-        if c.voltage is not None and c.voltage.message == self._status.name:
-            values[c.voltage.signal] = voltage
-        if c.status is not None and c.status.message == self._status.name:
-            values[c.status.signal] = state
-        if c.counter is not None:
-            values[c.counter.signal] = self.sent & self._counter_max
+        out = []
+        for message in self._messages:
+            values: dict[str, float] = {sig.name: 0 for sig in message.signals}
+            if message is self._status:
+                values[c.current.signal] = round(current, 3)
+                if c.counter is not None:
+                    values[c.counter.signal] = self.sent & self._counter_max
+            if c.voltage is not None and c.voltage.message == message.name:
+                values[c.voltage.signal] = voltage
+            if c.status is not None and c.status.message == message.name:
+                values[c.status.signal] = self._status_value(message, state)
+            data = message.encode(values, scaling=True, strict=False)
+            out.append(Frame(message.frame_id, bytes(data), message.is_extended_frame))
         self.sent += 1
-        data = self._status.encode(values, scaling=True, strict=False)
-        return Frame(self._status.frame_id, bytes(data), self._status.is_extended_frame)
+        return out
+
+    def _status_value(self, message: Any, state: int) -> float:
+        """The status signal's value: the model's state by its DBC name, a fault when injected."""
+        assert self.config.status is not None
+        sig = message.get_signal_by_name(self.config.status.signal)
+        if self.fault:
+            if self.frames.fault_values:
+                return min(self.frames.fault_values)
+            mask = self.frames.fault_mask or 1
+            return float((mask & -mask) * sig.scale + sig.offset)  # its lowest fault bit
+        by_name = {str(name): raw for raw, name in (sig.choices or {}).items()}
+        name = STATE_NAMES[state]
+        if name in by_name:  # a DBC that names the states (tropha's own) gets them
+            return float(by_name[name] * sig.scale + sig.offset)
+        return 0.0  # otherwise the healthy value: no error bits
 
 
 class VirtualBusNode:

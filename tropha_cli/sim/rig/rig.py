@@ -70,6 +70,8 @@ class SimulatedRig:
         self.stage_port: str | None = None
         self.can_channel: str | None = None
         self.can_options: dict[str, Any] = {}
+        # Everything that can fail (the DBC above all) happens here, before any pty or bus
+        # exists; start() opens them and closes what it opened if anything goes wrong.
         if want_stage:
             self.grbl = GrblSim(self._grbl_settings(), position=self._boot_position())
             if boot_alarm if boot_alarm is not None else sim.boot_alarm:
@@ -77,28 +79,22 @@ class SimulatedRig:
             else:
                 self.grbl.feed(b"$X\n")  # booted as if homed: position known, not locked
             self.grbl.advance(0.0)  # the boot output is dropped; the driver resets on connect
-            self.grbl_server = PtyServer(self.grbl, name="grbl", time_scale=sim.time_scale)
-            self.stage_port = self.grbl_server.path
         if want_charger:
-            from tropha_cli.hw.charger import load_dbc
+            from tropha_cli.hw.charger import prepare_dbc
 
-            db = load_dbc(profile.charger.dbc, {})
+            frames = prepare_dbc(profile.charger)
             self.node = ChargerNode(
-                db,
+                frames,
                 profile.charger,
                 self.model,
                 self.coupling,
-                self._frame_period_s(db),
+                self._frame_period_s(frames.current),
                 seed=sim.seed,
+                command_timeout_s=self._command_timeout_s(frames.command),
             )
             if self.transport == "slcan":
                 self.slcan = SlcanAdapter(self.node)
-                self.node_server = PtyServer(self.slcan, name="slcan", time_scale=1.0)
-                self.can_channel = self.node_server.path
                 self.can_options = {"sleep_after_open": 0.0}
-            else:
-                self.can_channel = f"tropha-sim-{next(_channels)}"
-                self.node_server = VirtualBusNode(self.node, self.can_channel)
 
     def __enter__(self) -> SimulatedRig:
         self.start()
@@ -108,27 +104,54 @@ class SimulatedRig:
         self.close()
 
     def start(self) -> None:
-        """Start serving."""
-        if self.grbl_server is not None:
-            self.grbl_server.start()
-        if isinstance(self.node_server, PtyServer):
-            self.node_server.start()
-        elif self.node_server is not None:
-            self.node_server.__enter__()
+        """Open the ptys and buses and start serving; on any failure close what was opened."""
+        try:
+            if self.grbl is not None:
+                self.grbl_server = PtyServer(
+                    self.grbl, name="grbl", time_scale=self.profile.sim.time_scale
+                )
+                self.stage_port = self.grbl_server.path
+                self.grbl_server.start()
+            if self.node is not None:
+                if self.slcan is not None:
+                    server = PtyServer(self.slcan, name="slcan", time_scale=1.0)
+                    self.node_server = server
+                    self.can_channel = server.path
+                    server.start()
+                else:
+                    channel = f"tropha-sim-{next(_channels)}"
+                    self.node_server = VirtualBusNode(self.node, channel)
+                    self.can_channel = channel
+                    self.node_server.__enter__()
+        except BaseException:
+            self.close()
+            raise
 
     def close(self) -> None:
-        """Stop serving and release ptys and buses."""
-        if self.node_server is not None:
-            self.node_server.close()
-        if self.grbl_server is not None:
-            self.grbl_server.close()
+        """Stop serving and release ptys and buses (safe to call twice, or after a failed start)."""
+        node_server, self.node_server = self.node_server, None
+        grbl_server, self.grbl_server = self.grbl_server, None
+        try:
+            if node_server is not None:
+                node_server.close()
+        finally:
+            if grbl_server is not None:
+                grbl_server.close()
 
-    def _frame_period_s(self, db: Any) -> float:
+    def _frame_period_s(self, status: Any) -> float:
         """The status frame period: [sim] frame_period_ms, else the DBC's cycle time, else 10 ms."""
         if self.profile.sim.frame_period_ms is not None:
             return self.profile.sim.frame_period_ms / 1000
-        cycle_ms = db.get_message_by_name(self.profile.charger.current.message).cycle_time
-        return (cycle_ms or DEFAULT_FRAME_PERIOD_MS) / 1000
+        if self.profile.charger.period_ms is not None:
+            return self.profile.charger.period_ms / 1000
+        return (status.cycle_time or DEFAULT_FRAME_PERIOD_MS) / 1000
+
+    def _command_timeout_s(self, command: Any) -> float | None:
+        """How long the node charges without a command: [sim] command_timeout_ms, else 5 heartbeats."""
+        if self.profile.sim.command_timeout_ms is not None:
+            return self.profile.sim.command_timeout_ms / 1000
+        period_ms = self.profile.charger.command_period_ms or command.cycle_time
+        return None if not period_ms else 5 * period_ms / 1000
 
     def _grbl_settings(self) -> GrblSettings:
         s = self.profile.sim
