@@ -131,6 +131,21 @@ def apply_settings(doc: Document, settings: Iterable[str], option: str = "--set"
     return doc
 
 
+def load_document(
+    path: Path,
+    what: str,
+    settings: Iterable[str] = (),
+    hint: str | None = None,
+    missing_hint: str | None = None,
+) -> Document:
+    """Read a profile named on the command line and apply its ``--set`` overrides.
+
+    The path came from an option, so a missing file is an InputError (the user's typo).
+    """
+    doc = read_document(path, what, hint=hint, missing=InputError, missing_hint=missing_hint)
+    return apply_settings(doc, settings)
+
+
 class Table:
     """A TOML table being read: takes fields by name and kind, then refuses leftovers."""
 

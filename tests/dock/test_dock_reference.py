@@ -99,3 +99,30 @@ def test_bad_reference_files(tmp_path: Path) -> None:
         parse_reference(no_camera, "x.toml")
     with pytest.raises(DataError, match="does not exist"):
         load_reference(tmp_path / "missing.toml")
+
+
+def test_a_bad_marker_spec_in_the_file_names_the_file_not_the_option(tmp_path: Path) -> None:
+    """Issue: a bad spec inside a dock reference was reported as a bad --marker option."""
+    path = tmp_path / "dock_ref.toml"
+    path.write_text(reference_to_toml(REF).replace("chessboard:7x6:30", "chessboard:7y6:30"))
+    with pytest.raises(DataError) as err:
+        load_reference(path)
+    assert err.value.message.startswith(
+        f"{path}: field 'marker' 'chessboard:7y6:30' does not parse"
+    )
+    assert "--marker" not in err.value.message and err.value.exit_code == 3
+
+
+def test_unknown_and_mistyped_fields_are_named(tmp_path: Path) -> None:
+    good = tomllib.loads(reference_to_toml(REF))
+    with pytest.raises(DataError, match="x.toml: unknown field 'camera.lens'"):
+        parse_reference({**good, "camera": {**good["camera"], "lens": "wide"}}, "x.toml")
+    with pytest.raises(DataError, match="unknown field 'trained_at'"):
+        parse_reference({**good, "trained_at": "noon"}, "x.toml")
+    with pytest.raises(DataError, match="field 'marker' must be str, not 7"):
+        parse_reference({**good, "marker": 7}, "x.toml")
+    with pytest.raises(DataError, match="field 'ca_T_m.translation_mm' is not a 3 array"):
+        parse_reference({**good, "ca_T_m": {**good["ca_T_m"], "translation_mm": [1, 2]}}, "x.toml")
+    with pytest.raises(DataError, match="x.toml: missing field 'mount.z_mm'"):
+        mount = {k: v for k, v in good["mount"].items() if k != "z_mm"}
+        parse_reference({**good, "mount": mount}, "x.toml")

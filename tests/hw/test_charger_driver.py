@@ -193,3 +193,90 @@ def test_bus_error_names_the_bus_and_message() -> None:
             ChargerError, match=r"CAN bus slcan:/dev/\S+ failed while reading CHG_Status"
         ):
             charger.read()
+
+
+def wait_for(condition: Any, timeout_s: float = 2.0) -> bool:
+    """Poll ``condition()`` until it holds or the time is up; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return bool(condition())
+
+
+def test_heartbeat_repeats_the_command_while_charging_and_stops_on_disable() -> None:
+    with sim_charger(command_period_ms=20.0) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: node.enabled)
+        start = node.received
+        time.sleep(0.5)
+        beats = node.received - start
+        assert 20 <= beats <= 30  # one command every 20 ms
+        assert node.enabled and node.timeouts == 0
+        charger.disable()
+        assert wait_for(lambda: not node.enabled)
+        after = node.received
+        time.sleep(0.2)
+        assert node.received == after  # no heartbeat once charging is not wanted
+        assert charger.stats()["heartbeats"] >= beats - 1
+
+
+def test_charger_stops_when_the_heartbeat_stops() -> None:
+    """The node follows real chargers: no command for its timeout (5 heartbeats), no charging."""
+    with sim_charger(command_period_ms=20.0) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: charger.read().current_a > 0.3)
+        charger._stop_heartbeat()  # as if tropha hung: the command is no longer repeated
+        assert wait_for(lambda: not node.enabled, 1.0) and node.timeouts == 1
+        assert wait_for(lambda: charger.read().current_a == 0.0)
+
+
+def test_command_signals_and_enable_values_come_from_the_profile() -> None:
+    with sim_charger(command={"CHG_CurrentLimit": 0.25}) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: node.enabled)
+        assert node.commanded == {"CHG_Enable": 1.0, "CHG_CurrentLimit": 0.25}
+        charger.disable()
+        assert wait_for(lambda: not node.enabled)
+        assert node.commanded["CHG_Enable"] == 0.0
+
+
+def test_a_value_name_the_dbc_lacks_is_named(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no value named 'broken'.*charger.status.fault") as err:
+        with sim_charger(fault=("broken",)):
+            pass
+    assert "fault (3)" in (err.value.hint or "")
+    with pytest.raises(DataError, match="no signal 'CHG_Mode'.*charger.command.CHG_Mode"):
+        with sim_charger(command={"CHG_Mode": 1}):
+            pass
+
+
+def test_status_fault_is_a_charger_error() -> None:
+    with sim_charger() as (sim, charger):
+        assert sim.node is not None
+        charger.enable()
+        charger.read()
+        sim.node.fault = True
+        time.sleep(0.05)
+        with pytest.raises(ChargerError, match=r"reports a fault: CHG_State = 3 \(fault\)"):
+            charger.read()
+        with pytest.raises(ChargerError, match="reports a fault"):
+            charger.sample(2)
+
+
+def test_a_dbc_without_command_cycle_time_needs_a_period(tmp_path: Path) -> None:
+    dbc = tmp_path / "c.dbc"
+    dbc.write_text(
+        PROFILE.charger.dbc.read_text().replace('BA_ "GenMsgCycleTime" BO_ 784 100;\n', "")
+    )
+    with pytest.raises(DataError, match="CHG_Command has no cycle time") as err:
+        with sim_charger(dbc=dbc):
+            pass
+    assert "command_period_ms" in (err.value.hint or "")
+    with sim_charger(dbc=dbc, command_period_ms=50.0) as (_, charger):
+        assert charger.command_period_s == 0.05

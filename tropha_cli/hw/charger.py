@@ -273,6 +273,7 @@ def _define_signal(db: Any, ref: SignalRef, field_name: str, dbc: Path) -> None:
     """Put a signal the profile defines into its DBC message, replacing the ones it covers."""
     from cantools.database.can import Signal
     from cantools.database.conversion import BaseConversion
+    from cantools.database.utils import sort_signals_by_start_bit
 
     layout = ref.layout
     assert layout is not None
@@ -289,7 +290,8 @@ def _define_signal(db: Any, ref: SignalRef, field_name: str, dbc: Path) -> None:
         ref.signal, layout.start_bit, layout.length, layout.byte_order, layout.signed,  # type: ignore[arg-type]
         conversion=BaseConversion.factory(scale=layout.scale, offset=layout.offset),
     )  # fmt: skip
-    message.signals[:] = [*keep, signal]
+    # cantools builds its bit layout from signals in start-bit order, as its loader sorts them
+    message.signals[:] = sort_signals_by_start_bit([*keep, signal])
     message.refresh(strict=False)
 
 

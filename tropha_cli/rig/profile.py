@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from tropha_cli.config import Document, Table, apply_settings, document, read_document
+from tropha_cli.config import Document, Table, document, load_document
 from tropha_cli.config import apply_setting as apply_setting  # noqa: F401 - kept for callers
 from tropha_cli.errors import InputError
 from tropha_cli.hw.charger_config import ChargerConfig, parse_charger
@@ -172,14 +172,13 @@ def load_profile(path: Path | str, settings: Sequence[str] = ()) -> RigProfile:
     is a DataError naming the file and the field.
     """
     path = resolve_profile(path)
-    doc = read_document(
+    doc = load_document(
         path,
         "rig profile",
+        settings,
         hint=_HINT,
-        missing=InputError,
         missing_hint="pass --rig sim (the built-in simulator) or the path of your rig's .toml",
     )
-    apply_settings(doc, settings)
     profile = _parse(doc, hashlib.sha256(doc.raw).hexdigest())
     return replace(profile, overrides=tuple(settings))
 

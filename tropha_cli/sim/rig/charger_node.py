@@ -66,9 +66,11 @@ class ChargerNode:
         self.enabled = False
         self.silent = False  # fault injection: the node stops sending
         self.fault = False  # fault injection: the status reports a fault
+        self.muted: set[str] = set()  # fault injection: messages (by name) no longer sent
         self.sent = 0
         self.dropped = 0  # frames skipped after a stall of the serving thread
         self.received = 0
+        self.bad_frames = 0  # command frames that did not decode
         self.timeouts = 0  # times charging stopped because the heartbeat stopped
         self.commanded: dict[str, float] = {}  # the last command frame, decoded
         self._rng = random.Random(seed)
@@ -93,8 +95,12 @@ class ChargerNode:
             self._command.is_extended_frame,
         ):
             return
+        try:
+            values = self._command.decode(frame.data, decode_choices=False)
+        except Exception:  # a frame that does not fit the DBC: a real charger ignores it
+            self.bad_frames += 1
+            return
         self.received += 1
-        values = self._command.decode(frame.data, decode_choices=False)
         self.commanded = {k: float(v) for k, v in values.items()}
         self.enabled = abs(float(values[self.frames.enable_signal]) - self.frames.enable_on) < 1e-6
         self._command_pending = True
@@ -138,6 +144,8 @@ class ChargerNode:
         c = self.config
         out = []
         for message in self._messages:
+            if message.name in self.muted:
+                continue
             values: dict[str, float] = {sig.name: 0 for sig in message.signals}
             if message is self._status:
                 values[c.current.signal] = round(current, 3)
