@@ -104,13 +104,27 @@ def wait_current(charger: CanCharger, above: bool, timeout_s: float = 2.0) -> fl
         time.sleep(0.02)
 
 
+def start_charging(sim: SimulatedRig, charger: CanCharger) -> None:
+    """Enable from an idle charger and see the simulated receiver's current come."""
+    assert sim.node is not None and charger.read().current_a == 0.0
+    charger.enable()
+    assert wait_current(charger, above=True) == pytest.approx(0.5, abs=0.05)
+
+
+def fault_is_an_error(sim: SimulatedRig, charger: CanCharger, status: str) -> None:
+    """The node's status says fault: reading the charger is a ChargerError quoting it."""
+    assert sim.node is not None
+    sim.node.fault = True
+    time.sleep(0.1)
+    with pytest.raises(ChargerError, match=f"reports a fault: {status}"):
+        charger.read()
+
+
 def test_elcon_charger_of_the_orion_dbc(real_data: Path, tmp_path: Path) -> None:
     dbc = real_data / "can" / "we-ev-can-dashboard" / "Orion_CANBUS.dbc"
     profile = profile_for(tmp_path, ELCON, dbc)
     with charging(profile) as (sim, charger, spy):
-        assert sim.node is not None and charger.read().current_a == 0.0
-        charger.enable()
-        assert wait_current(charger, above=True) == pytest.approx(0.5, abs=0.05)
+        start_charging(sim, charger)
         commands = frames_of(spy, 0x1806E5F4, 0.3)
         assert len(commands) >= 4 and all(m.is_extended_id for m in commands)  # 29-bit, 50 ms
         data = commands[-1].data
@@ -129,19 +143,14 @@ def test_elcon_charger_of_the_orion_dbc(real_data: Path, tmp_path: Path) -> None
             after[-1:] == [1] and after.index(1) == len(after) - 1
         )  # one stop, no heartbeat after
         assert sim.node.commanded["Charge_Control"] == 1.0  # stop = 1
-        sim.node.fault = True  # hardware failure flag (bit 0)
-        time.sleep(0.1)
-        with pytest.raises(ChargerError, match="reports a fault: Status_Flags = 1"):
-            charger.read()
+        fault_is_an_error(sim, charger, "Status_Flags = 1")  # hardware failure flag (bit 0)
 
 
 def test_brusa_nlg5(real_data: Path, tmp_path: Path) -> None:
     dbc = real_data / "can" / "brusa_nlg5" / "NLG5_BRUSA.dbc"
     profile = profile_for(tmp_path, NLG5, dbc)
     with charging(profile) as (sim, charger, spy):
-        assert sim.node is not None and charger.read().current_a == 0.0
-        charger.enable()
-        assert wait_current(charger, above=True) == pytest.approx(0.5, abs=0.05)
+        start_charging(sim, charger)
         commands = frames_of(spy, 0x618, 0.35)
         assert 2 <= len(commands) <= 5 and not commands[-1].is_extended_id  # every 100 ms
         data = commands[-1].data
@@ -154,10 +163,7 @@ def test_brusa_nlg5(real_data: Path, tmp_path: Path) -> None:
         charger.disable()
         assert wait_current(charger, above=False) == 0.0
         assert not sim.node.enabled and sim.node.commanded["NLG5_C_C_EN"] == 0.0
-        sim.node.fault = True  # NLG5_S_ERR = 1
-        time.sleep(0.1)
-        with pytest.raises(ChargerError, match="reports a fault: NLG5_S_ERR = 1"):
-            charger.read()
+        fault_is_an_error(sim, charger, "NLG5_S_ERR = 1")
 
 
 def test_nlg5_status_frames_that_stop_are_a_fault(real_data: Path, tmp_path: Path) -> None:
