@@ -47,7 +47,7 @@ def test_reads_and_overrides_any_profile(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("setting", "message"),
     [
-        ("base.speed_mm_s=fast", "--set base.speed_mm_s=fast: field 'base.speed_mm_s' must be float, not 'fast'"),
+        ("base.speed_mm_s=fast", "--set base.speed_mm_s=fast: field 'base.speed_mm_s' must be a number, not 'fast'"),
         ("base.speed_mm_s=-3", "--set base.speed_mm_s=-3: field 'base.speed_mm_s' must be positive"),
         ("base.speed_mm_s=nan", "is not a finite number"),
         ("base.wheels.radius_mm=36", "--set base.wheels.radius_mm=36: unknown field 'base.wheels.radius_mm'"),
@@ -66,11 +66,11 @@ def test_a_bad_setting_is_an_input_error_naming_it(
 def test_bad_file_values_name_the_file_and_field(tmp_path: Path) -> None:
     path = tmp_path / "p.toml"
     for old, new, message in [
-        ("speed_mm_s = 100", 'speed_mm_s = "100"', "field 'base.speed_mm_s' must be float"),
+        ("speed_mm_s = 100", 'speed_mm_s = "100"', "field 'base.speed_mm_s' must be a number"),
         (
             "speed_mm_s = 100",
             "speed_mm_s = true",
-            "field 'base.speed_mm_s' must be float, not True",
+            "field 'base.speed_mm_s' must be a number, not True",
         ),
         ("diameter_mm = 72.0", "diameter = 72.0", "missing field 'base.wheels.diameter_mm'"),
         (

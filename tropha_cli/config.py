@@ -26,6 +26,8 @@ else:  # pragma: no cover - Python 3.10
 
 FieldPath = tuple[str, ...]
 _REQUIRED: Any = ...  # marks a field without a default
+KIND_NAMES = {float: "a number", int: "an integer", str: "a string", bool: "true or false",
+              list: "a list", dict: "a table"}  # fmt: skip
 
 
 @dataclass
@@ -217,7 +219,7 @@ class Table:
         if float in kinds and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
-            names = " or ".join(k.__name__ for k in kinds)
+            names = " or ".join(KIND_NAMES.get(k, k.__name__) for k in kinds)
             raise self.error(key, f"field '{self.field(key)}' must be {names}, not {value!r}")
         return value
 

@@ -119,7 +119,7 @@ def test_unknown_and_mistyped_fields_are_named(tmp_path: Path) -> None:
         parse_reference({**good, "camera": {**good["camera"], "lens": "wide"}}, "x.toml")
     with pytest.raises(DataError, match="unknown field 'trained_at'"):
         parse_reference({**good, "trained_at": "noon"}, "x.toml")
-    with pytest.raises(DataError, match="field 'marker' must be str, not 7"):
+    with pytest.raises(DataError, match="field 'marker' must be a string, not 7"):
         parse_reference({**good, "marker": 7}, "x.toml")
     with pytest.raises(DataError, match="field 'ca_T_m.translation_mm' is not a 3 array"):
         parse_reference({**good, "ca_T_m": {**good["ca_T_m"], "translation_mm": [1, 2]}}, "x.toml")

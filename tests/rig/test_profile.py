@@ -40,7 +40,7 @@ def test_sim_profile_loads() -> None:
     ("old", "new", "message"),
     [
         ("baud = 115200", "baud = 115200\nbaudrate = 9600", "unknown field 'stage.baudrate'"),
-        ("homing = true", "homing = 1", "field 'stage.homing' must be bool"),
+        ("homing = true", "homing = 1", "field 'stage.homing' must be true or false"),
         ('axis = "Y"', 'axis = "A"', "field 'stage.axes.yaw.axis' is 'A'; GRBL 1.1 has axes X, Y, Z"),
         ('axis = "Y"', 'axis = "X"', "uses X, already used by lateral"),
         ("[stage.axes.gap]", "[stage.axes.pitch]", "unknown field 'stage.axes.pitch'"),
@@ -76,10 +76,10 @@ def test_set_overrides_any_field_and_is_checked(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("setting", "message"),
     [
-        ("stage.settle_ms=abc", "--set stage.settle_ms=abc: field 'stage.settle_ms' must be float, not 'abc'"),
-        ("stage.homing=1", "--set stage.homing=1: field 'stage.homing' must be bool"),
+        ("stage.settle_ms=abc", "--set stage.settle_ms=abc: field 'stage.settle_ms' must be a number, not 'abc'"),
+        ("stage.homing=1", "--set stage.homing=1: field 'stage.homing' must be true or false"),
         ("sim.noise_a=-1", "--set sim.noise_a=-1: field 'sim.noise_a' must be positive"),
-        ("charger.enable.signal=7", "--set charger.enable.signal=7: field 'charger.enable.signal' must be str"),
+        ("charger.enable.signal=7", "--set charger.enable.signal=7: field 'charger.enable.signal' must be a string"),
         ("stage.axes.yaw.axis=A", "--set stage.axes.yaw.axis=A: field 'stage.axes.yaw.axis' is 'A'"),
         ("charger.current={ message = 'CHG_Status' }", "missing field 'charger.current.signal'"),
         ("stage.port.x=1", "'stage.port' is a value, not a table"),
@@ -98,7 +98,7 @@ def test_the_same_bad_value_in_the_file_names_the_file(tmp_path: Path) -> None:
     path = variant(tmp_path, "settle_ms = 20", 'settle_ms = "abc"')
     with pytest.raises(DataError) as err:
         load_profile(path)
-    assert err.value.message.startswith(f"{path}: field 'stage.settle_ms' must be float")
+    assert err.value.message.startswith(f"{path}: field 'stage.settle_ms' must be a number")
     # a --set elsewhere does not make the file's own mistake a command-line one
     with pytest.raises(DataError):
         load_profile(path, ["sim.seed=3"])

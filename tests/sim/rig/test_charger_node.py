@@ -70,3 +70,44 @@ def test_virtual_bus_node_serves_frames_and_obeys_enable() -> None:
             msg is not None
             and DB.decode_message(msg.arbitration_id, msg.data)["CHG_Current"] == 0.5
         )
+
+
+def test_node_stops_charging_when_the_command_stops() -> None:
+    node = ChargerNode(
+        FRAMES, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.01, command_timeout_s=0.5
+    )
+    node.receive(Frame(0x310, bytes(ENABLE)))
+    node.poll(0.0)
+    assert node.enabled
+    for t in (0.2, 0.4, 0.6, 0.8):  # a command every 0.2 s keeps it charging
+        node.receive(Frame(0x310, bytes(ENABLE)))
+        node.poll(t)
+    assert node.enabled and node.timeouts == 0
+    node.poll(1.2)
+    assert node.enabled  # 0.4 s since the last command: still within the timeout
+    node.poll(1.35)
+    assert not node.enabled and node.timeouts == 1
+    assert decode(node.poll(1.4)[-1])["CHG_Current"] == 0
+
+
+def test_node_follows_the_profile_values_and_frame_kind() -> None:
+    from dataclasses import replace
+
+    inverted = replace(PROFILE.charger, enable_on=0, enable_off=1)  # a charger that starts on 0
+    node = ChargerNode(prepare_dbc(inverted), inverted, MODEL, lambda: 0.3, period_s=0.01)
+    node.receive(Frame(0x310, bytes(DISABLE)))  # CHG_Enable = 0: start, for this charger
+    assert node.enabled and node.commanded["CHG_Enable"] == 0.0
+    node.receive(Frame(0x310, bytes(ENABLE), is_extended_id=True))  # another frame: 29-bit 0x310
+    assert node.enabled and node.received == 1
+    node.receive(Frame(0x310, b"\x01"))  # too short for CHG_Command: ignored, counted
+    assert node.enabled and node.bad_frames == 1
+    node.receive(Frame(0x310, bytes(ENABLE)))
+    assert not node.enabled
+
+
+def test_injected_fault_uses_the_dbc_value_name() -> None:
+    node = ChargerNode(FRAMES, PROFILE.charger, MODEL, lambda: 0.3, period_s=0.01)
+    node.fault = True
+    assert decode(node.poll(0.0)[0])["CHG_State"] == 3  # VAL_ ... 3 "fault"
+    node.muted.add("CHG_Status")
+    assert node.poll(0.05) == []
