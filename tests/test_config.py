@@ -53,6 +53,7 @@ def test_reads_and_overrides_any_profile(tmp_path: Path) -> None:
         ("base.wheels.radius_mm=36", "--set base.wheels.radius_mm=36: unknown field 'base.wheels.radius_mm'"),
         ("base.wheels={ }", "--set base.wheels={ }: missing field 'base.wheels.diameter_mm'"),
         ("base.port.x=1", "--set base.port.x=1: 'base.port' is a value, not a table"),
+        ("base.motor.amps=2", "--set base.motor.amps=2: unknown field 'base.motor'"),  # a table --set made
     ],
 )  # fmt: skip
 def test_a_bad_setting_is_an_input_error_naming_it(

@@ -110,9 +110,16 @@ def apply_setting(data: dict[str, Any], item: str, option: str = "--set") -> Fie
     Returns the field path it set. A part of the path that is a value, not a table, is an
     InputError naming the option.
     """
+    return _apply(data, item, option)[-1]
+
+
+def _apply(data: dict[str, Any], item: str, option: str) -> list[FieldPath]:
+    """Apply one setting; the paths it set or created (a table made only by ``--set`` is its)."""
     parts, value = parse_setting(item, option)
-    table = data
+    table, made = data, []
     for depth, part in enumerate(parts[:-1]):
+        if part not in table:
+            made.append(parts[: depth + 1])
         nxt = table.setdefault(part, {})
         if not isinstance(nxt, dict):
             where = ".".join(parts[: depth + 1])
@@ -122,14 +129,14 @@ def apply_setting(data: dict[str, Any], item: str, option: str = "--set") -> Fie
             )
         table = nxt
     table[parts[-1]] = value
-    return parts
+    return [*made, parts]
 
 
 def apply_settings(doc: Document, settings: Iterable[str], option: str = "--set") -> Document:
     """Apply command-line overrides to ``doc`` in order, remembering which option set which field."""
     for item in settings:
-        path = apply_setting(doc.data, item, option)
-        doc.origins[path] = f"{option} {item.strip()}"
+        for path in _apply(doc.data, item, option):
+            doc.origins[path] = f"{option} {item.strip()}"
     return doc
 
 
