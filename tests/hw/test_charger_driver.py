@@ -119,6 +119,15 @@ def test_no_charger_at_all() -> None:
             charger.read()
 
 
+def drain(lst: Any, quiet_s: float = 0.3, limit_s: float = 5.0) -> None:
+    """Wait until no frame has arrived for ``quiet_s`` (at most ``limit_s``)."""
+    deadline = time.monotonic() + limit_s
+    count = -1
+    while lst.count != count and time.monotonic() < deadline:
+        count = lst.count
+        time.sleep(quiet_s)
+
+
 def keep_up(transport: str, seconds: float) -> dict[str, int]:
     """Run the node at 2000 frames/s for ``seconds``; frames sent and received over one window.
 
@@ -135,7 +144,7 @@ def keep_up(transport: str, seconds: float) -> dict[str, int]:
         assert c0 is not None and first.counter is not None
         time.sleep(seconds)
         node.silent = True
-        time.sleep(0.3)  # let the frames in flight arrive
+        drain(lst)  # let the frames in flight arrive, however late a loaded machine makes them
         with lst.cond:
             got, last = lst.count - got0, lst.history[-1].counter
         sent_total = node.sent
@@ -150,9 +159,9 @@ def keep_up(transport: str, seconds: float) -> dict[str, int]:
 @pytest.mark.parametrize("transport", ["virtual", "slcan"])
 def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
     result = keep_up(transport, 3.0)
-    assert result["sent"] >= 0.9 * 2000 * 3.0  # the node really sent at the rate
-    assert result["lost"] == 0 and result["decode_errors"] == 0  # no gap in the rolling counter
-    assert result["received"] == result["sent"]  # the same frames, none missing, none extra
+    assert result["sent"] >= 0.9 * 2000 * 3.0, result  # the node really sent at the rate
+    assert result["lost"] == 0 and result["decode_errors"] == 0, result  # no gap in the counter
+    assert result["received"] == result["sent"], result  # the same frames, none missing, none extra
     assert result["last_counter"] == result["last_sent_counter"]  # the last one sent arrived
 
 
