@@ -98,6 +98,15 @@ def mount_to_table(mount: CameraMount) -> dict[str, float]:
     }
 
 
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """Read a TOML file, turning a missing or malformed file into a DataError naming it.
+
+    Kept for callers that check their own tables; new readers take a :class:`Table` from
+    :func:`tropha_cli.config.read_document` and get unknown-field checks for free.
+    """
+    return read_document(path, what).data
+
+
 def load_mount_file(path: Path) -> CameraMount:
     """Read a mount file (TOML) into a :class:`CameraMount`."""
     doc = read_document(path, "mount file", hint=MOUNT_HINT)
