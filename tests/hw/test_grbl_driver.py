@@ -95,7 +95,6 @@ def test_parse_status_optional_fields() -> None:
     assert classify(">G54G20:ok") == ("push", ">G54G20:ok")  # startup line: not a stream "ok"
 
 
-@pytest.mark.realdata
 def test_real_status_reports_parse(real_data: Path) -> None:
     text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
     reports = re.findall(r"<[A-Z][a-z]+[^<>\s]*>", text)
@@ -108,7 +107,6 @@ def test_real_status_reports_parse(real_data: Path) -> None:
     assert any(parse_status(r).feed is None for r in reports)  # the malformed "FS:,0" case
 
 
-@pytest.mark.realdata
 def test_connect_against_a_real_transcript(real_data: Path) -> None:
     text = (real_data / "grbl" / "transcripts_from_issues.txt").read_text()
     banner = re.search(r"^Grbl 1\.1f \['\$' for help\]$", text, re.M)
