@@ -40,7 +40,11 @@ def coil_pair(profile: RigProfile) -> CoilPair:
 
 
 class SimulatedRig:
-    """The simulator parts a profile asks for; ``stage_port`` / ``can_channel`` say where they are."""
+    """The simulator parts a profile asks for; ``stage_port`` / ``can_channel`` say where they are.
+
+    Building one loads the DBC and makes the protocol cores (anything that can fail); the ptys
+    and the bus exist only between ``start()`` (or ``with``) and ``close()``.
+    """
 
     def __init__(
         self,
