@@ -1,15 +1,21 @@
 """Rig tests: every test fails if it leaves a bus, port or simulator thread open.
 
-And every test here that reads the shared real data carries the ``realdata`` marker, so that a
-missing data set fails it under CI instead of skipping it silently elsewhere.
+And every test here that reads the shared real data carries the ``realdata`` marker (added if
+its author forgot), so that ``-m realdata`` / ``-m "not realdata"`` select what they say.
 """
+
+from pathlib import Path
 
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
+HERE = Path(__file__).resolve().parent
 
-@pytest.fixture(autouse=True)
-def real_data_is_marked(request: pytest.FixtureRequest) -> None:
-    """Fail a test that uses ``real_data`` without ``@pytest.mark.realdata``."""
-    if "real_data" in request.fixturenames and request.node.get_closest_marker("realdata") is None:
-        pytest.fail("this test reads the shared real data: mark it @pytest.mark.realdata")
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark the tests of this folder that use ``real_data`` with ``realdata``."""
+    for item in items:
+        uses = "real_data" in getattr(item, "fixturenames", ())
+        if uses and HERE in Path(str(item.path)).resolve().parents:
+            if item.get_closest_marker("realdata") is None:
+                item.add_marker(pytest.mark.realdata)
