@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from tropha_cli.errors import BaseError, DataError, DeviceError, InputError
+from tropha_cli.errors import BaseError, DataError, DeviceError
 from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
 from tropha_cli.hw import create2_oi as oi
@@ -89,7 +89,7 @@ class BaseConfig:
 
 
 def parse_base_table(t: Any) -> BaseConfig:
-    """Build a :class:`BaseConfig` from a strict table reader (``tropha_cli.rig.profile._Table``)."""
+    """Build a :class:`BaseConfig` from a strict table reader (``tropha_cli.config.Table``)."""
     mode = t.get("mode", str, "safe").lower()
     if mode not in ("safe", "full"):
         raise DataError(f"{t.source}: field 'base.mode' must be 'safe' or 'full', not {mode!r}")
@@ -140,22 +140,16 @@ def load_base_config(path: Path, settings: Sequence[str] = ()) -> BaseConfig:
 
     ``settings`` are ``--set base.field=value`` overrides.
     """
-    from tropha_cli.rig.profile import _Table, apply_setting, tomllib
+    from tropha_cli.config import load_document
 
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(
-            f"profile {path} not found", hint="pass --profile rigs/base-sim.toml"
-        ) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise DataError(f"profile {path} is not valid TOML: {err}") from err
-    for item in settings:
-        apply_setting(data, item)
-    if "base" not in data:
+    doc = load_document(
+        Path(path), "profile", settings, hint=_HINT_PROFILE,
+        missing_hint="pass --profile rigs/base-sim.toml",
+    )  # fmt: skip
+    root = doc.root()
+    if "base" not in root:
         raise DataError(f"{path}: missing table [base]", hint=_HINT_PROFILE)
-    return parse_base_table(_Table(data["base"], "base", path))
+    return parse_base_table(root.table("base"))
 
 
 class SerialLike(Protocol):
