@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import cv2
 import pytest
 from click.testing import CliRunner
 from dock_images import (
@@ -107,7 +108,37 @@ def test_offset_without_marker_is_found_false(files: dict[str, Path]) -> None:
     result = CliRunner().invoke(
         tropha, offset_args(files, "blank.png", "--json"), catch_exceptions=False
     )
-    assert result.exit_code == 0 and json.loads(result.output) == {"found": False}
+    assert result.exit_code == 0
+    assert json.loads(result.output) == {"found": False, "timed_out": False}
+
+
+def miss_with_the_quick_detector(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the quick quad detector miss: only the slower stage, which needs time, finds it."""
+    monkeypatch.setattr(cv2, "findChessboardCorners", lambda *a, **k: (False, None))
+
+
+def test_offset_cut_short_says_so(files: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    miss_with_the_quick_detector(monkeypatch)
+    args = offset_args(files, "start.png", "--json")
+    found = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert json.loads(found.output)["found"] is True  # an image file's budget by default
+    short = CliRunner().invoke(tropha, [*args, "--timeout-ms", "80"], catch_exceptions=False)
+    assert short.exit_code == 0
+    out = json.loads(short.output)
+    assert out["found"] is False and out["timed_out"] is True and "--timeout-ms" in out["hint"]
+
+
+def test_train_cut_short_blames_the_budget_not_the_marker(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    miss_with_the_quick_detector(monkeypatch)
+    args = train_args(files, files["mount"])
+    code, err = invoke_error([*args, "--timeout-ms", "80"], capsys)
+    assert code == 3 and "dock.png" in err and "80 ms budget" in err
+    assert "Hint: raise --timeout-ms" in err and "--marker" not in err
+    assert not (files["root"] / "out.toml").exists()
+    assert CliRunner().invoke(tropha, args, catch_exceptions=False).exit_code == 0
+    (files["root"] / "out.toml").unlink()  # the other tests expect no output there
 
 
 def test_bare_dock_says_the_procedure_is_not_available(capsys: pytest.CaptureFixture[str]) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -12,6 +13,10 @@ from dock_images import write_blank, write_camera, write_view
 
 from tropha_cli.cli import main, tropha
 from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
+from tropha_cli.vision.camera import CameraModel
+
+# A camera of the size of Bouguet's calib_example images; detection needs no more than that.
+BOUGUET_SIZE_CAMERA = CameraModel.from_fov(640, 480, 657.5)
 
 
 @pytest.fixture(scope="module")
@@ -80,11 +85,53 @@ def test_no_marker_is_found_false_and_exit_0(files: dict) -> None:
     args = pose_args(files, "blank.png", "--marker", "chessboard:7x6:30", "--json")
     result = CliRunner().invoke(tropha, args, catch_exceptions=False)
     assert result.exit_code == 0
-    assert json.loads(result.output) == {"found": False}
+    assert json.loads(result.output) == {"found": False, "timed_out": False}
     text = CliRunner().invoke(
         tropha, pose_args(files, "blank.png", "--marker", "chessboard:7x6:30")
     )
-    assert "no chessboard 7x6" in text.output
+    assert "no chessboard 7x6" in text.output and "cut short" not in text.output
+
+
+def miss_with_the_quick_detector(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the quick quad detector miss, as on Bouguet's Image1: only the slower stage finds it."""
+    monkeypatch.setattr(cv2, "findChessboardCorners", lambda *a, **k: (False, None))
+
+
+def test_an_image_file_gets_the_image_budget(files: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    miss_with_the_quick_detector(monkeypatch)
+    args = pose_args(files, "view.png", "--marker", "chessboard:7x6:30", "--json")
+    result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["found"] is True  # the default budget is an image file's
+
+
+def test_a_search_cut_short_says_so_and_how_to_fix_it(
+    files: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    miss_with_the_quick_detector(monkeypatch)
+    args = pose_args(files, "view.png", "--marker", "chessboard:7x6:30", "--timeout-ms", "80")
+    result = CliRunner().invoke(tropha, [*args, "--json"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    assert out["found"] is False and out["timed_out"] is True and out["timeout_ms"] == 80
+    assert "--timeout-ms" in out["hint"]
+    text = CliRunner().invoke(tropha, args, catch_exceptions=False)
+    assert text.exit_code == 0
+    assert "within the 80 ms budget (search cut short)" in text.output
+    assert "Hint: raise --timeout-ms" in text.output  # stderr is mixed in
+
+
+@pytest.mark.realdata
+def test_bouguets_image1_is_found_with_the_default_budget(real_data: Path, tmp_path: Path) -> None:
+    # Issue 9, section 3: with 80 ms this image printed "no chessboard found".
+    camera = write_camera(tmp_path / "bouguet.yaml", BOUGUET_SIZE_CAMERA)
+    image = real_data / "calib" / "bouguet" / "Image1.tif"
+    args = ["marker", "pose", str(image), "--camera-file", str(camera)]
+    args += ["--marker", "chessboard:13x12:30", "--json"]
+    found = json.loads(CliRunner().invoke(tropha, args, catch_exceptions=False).output)
+    assert found["found"] is True and found["points"] == 13 * 12
+    short = CliRunner().invoke(tropha, [*args, "--timeout-ms", "80"], catch_exceptions=False)
+    assert json.loads(short.output)["timed_out"] is True
 
 
 @pytest.mark.parametrize(

@@ -2,31 +2,39 @@
 
 World frame = the robot frame at the docking position (RA). Observations come either from
 projecting the marker corners with noise (fast) or from the renderer (the real image path:
-detection + PnP).
+detection + PnP). The world always renders with the true camera and mount; the loop may
+believe another camera (one calibrated from rendered board views) and another mount (one
+off by a degree or a centimetre), as a real robot does.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
 from tropha_cli.dock.step import Command, DockConfig, DockState, Done, Move, step
+from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world.base import SimBase
 from tropha_cli.sim.world.dock_scene import (
+    BLUR_PX,
     CAMERA,
     MOUNT,
+    NOISE_SIGMA,
     camera_T_marker,
     docking_scene,
     random_start,
     render_dock_view,
 )
 from tropha_cli.sim.world.dock_scene import MARKER as SPEC
-from tropha_cli.vision.boards import BoardDetection
+from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render
+from tropha_cli.vision.boards import BoardDetection, ChessboardSpec, detect_board
+from tropha_cli.vision.calibration import CalibrationView, calibrate
+from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, solve_marker_pose
 
 CORNER_NOISE_PX = 0.1
@@ -69,14 +77,22 @@ def sample_start(rng: np.random.Generator) -> tuple[Pose2D, int]:
     raise RuntimeError("no visible start pose found")
 
 
-def projected_observation(robot: Pose2D, rng: np.random.Generator) -> MarkerPose:
-    """The marker pose estimated from its true corners plus ~0.1 px noise (no image)."""
-    if not marker_visible(robot):
-        return MarkerPose(found=False)
-    px = project_corners(camera_T_marker(robot))
-    noisy = px + rng.normal(0.0, CORNER_NOISE_PX, px.shape)
-    ids = np.arange(len(px), dtype=np.int64)
-    return solve_marker_pose(BoardDetection(noisy, ids, SPEC.object_points_m), CAMERA)
+class ProjectedObserver:
+    """The marker pose solved with ``camera`` from its true corners plus ~0.1 px noise (no image)."""
+
+    def __init__(self, camera: CameraModel = CAMERA) -> None:
+        self.camera = camera
+
+    def __call__(self, robot: Pose2D, rng: np.random.Generator) -> MarkerPose:
+        if not marker_visible(robot):
+            return MarkerPose(found=False)
+        px = project_corners(camera_T_marker(robot))
+        noisy = px + rng.normal(0.0, CORNER_NOISE_PX, px.shape)
+        ids = np.arange(len(px), dtype=np.int64)
+        return solve_marker_pose(BoardDetection(noisy, ids, SPEC.object_points_m), self.camera)
+
+
+projected_observation = ProjectedObserver()
 
 
 @dataclass(frozen=True)
@@ -106,12 +122,16 @@ def run_trial(
     observe: Observe = projected_observation,
     config: DockConfig | None = None,
     turn_error_rad: float = 0.0,
+    mount: CameraMount = MOUNT,
 ) -> Trial:
-    """Train at the dock, start at a random pose, and run the alignment loop to its end."""
+    """Train at the dock, start at a random pose, and run the alignment loop to its end.
+
+    ``mount`` is the mount the loop believes in (the world renders with MOUNT).
+    """
     rng = np.random.default_rng(seed)
     trained = observe(Pose2D(), rng)
     assert trained.found and trained.camera_T_marker is not None
-    state = DockState(trained.camera_T_marker, MOUNT.robot_T_camera(), config or DockConfig())
+    state = DockState(trained.camera_T_marker, mount.robot_T_camera(), config or DockConfig())
     start, _ = sample_start(rng)
     base = SimBase(pose=start, seed=seed + 1_000_003, turn_error_rad=turn_error_rad)
     while True:
@@ -122,13 +142,69 @@ def run_trial(
 
 
 class RenderedObserver:
-    """Observations from rendered images: the receiver robot carries the marker; detect + PnP."""
+    """Observations from rendered images: the receiver robot carries the marker; detect + PnP.
 
-    def __init__(self) -> None:
+    Images are rendered with the true CAMERA; the pose is solved with ``camera``.
+    """
+
+    def __init__(self, camera: CameraModel = CAMERA) -> None:
         self.scene = docking_scene()
+        self.camera = camera
 
     def __call__(self, robot: Pose2D, rng: np.random.Generator) -> MarkerPose:
         image, _ = render_dock_view(self.scene, robot, seed=int(rng.integers(2**31)))
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         # A generous detection budget: this measures accuracy, not speed, on a shared machine.
-        return estimate_marker_pose(gray, SPEC, CAMERA, timeout_ms=DETECT_TIMEOUT_MS)
+        return estimate_marker_pose(gray, SPEC, self.camera, timeout_ms=DETECT_TIMEOUT_MS)
+
+
+# The calibration board: 9 x 6 inner corners of 25 mm (odd x even: no 180-degree flip).
+CALIBRATION_BOARD = ChessboardSpec(9, 6, 0.025)
+
+
+def calibrated_camera(views: int = 20, seed: int = 0) -> CameraModel:
+    """The docking camera as ``tropha calibrate`` would find it from rendered views of a board.
+
+    The board is rendered through the true CAMERA with the docking scene's blur and noise at
+    random poses 0.3-0.5 m away, detected and calibrated (5-coefficient model, outlier
+    rejection) like real photos: the result is close to CAMERA but not equal to it.
+    """
+    marker = Marker.chessboard(*CALIBRATION_BOARD.pattern_size, CALIBRATION_BOARD.square_m)
+    # A free-standing board: a "robot" whose only face is the marker plate.
+    target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
+    scene = Scene([(target, np.eye(4))], floor=False)
+    centre = marker.object_points_m.mean(axis=0)
+    rng = np.random.default_rng(seed)
+    found: list[CalibrationView] = []
+    for i in range(4 * views):
+        if len(found) == views:
+            break
+        rotation = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
+        aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
+        position = aim - rotation @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
+        image, _ = render(
+            scene,
+            CAMERA,
+            pose_matrix(rotation, position),
+            blur_px=BLUR_PX,
+            noise_sigma=NOISE_SIGMA,
+            seed=seed * 1000 + i,
+        )
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        detection = detect_board(gray, CALIBRATION_BOARD, timeout_ms=DETECT_TIMEOUT_MS)
+        if detection is not None:
+            found.append(CalibrationView(f"v{i:03d}", detection, CAMERA.image_size))
+    return calibrate(found).camera
+
+
+def mount_with_error(
+    yaw_deg: float = 0.0, x_mm: float = 0.0, y_mm: float = 0.0, pitch_deg: float = 0.0
+) -> CameraMount:
+    """MOUNT as a mount file would state it with a measuring error of this size."""
+    return replace(
+        MOUNT,
+        x_m=MOUNT.x_m + x_mm / 1000,
+        y_m=MOUNT.y_m + y_mm / 1000,
+        pitch_rad=MOUNT.pitch_rad + math.radians(pitch_deg),
+        yaw_rad=MOUNT.yaw_rad + math.radians(yaw_deg),
+    )

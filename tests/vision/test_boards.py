@@ -143,8 +143,20 @@ def test_slow_stages_are_skipped_once_the_budget_is_spent(monkeypatch):
 
     calls.clear()
     seconds = iter(range(1000))  # every clock reading is one second later than the last
-    assert detect_board(image, spec, timeout_ms=100, clock=lambda: float(next(seconds))) is None
+    search = boards.search_board(image, spec, timeout_ms=100, clock=lambda: float(next(seconds)))
+    assert search.detection is None and search.timed_out  # cut short, not "no board"
     assert calls == []
+
+
+def test_a_search_that_ran_to_its_end_is_not_timed_out():
+    image, _ = chessboard_image(9, 6, tilted_homography())
+    found = boards.search_board(image, ChessboardSpec(9, 6, 0.02), timeout_ms=80)
+    assert found.detection is not None and not found.timed_out
+    # The quick check rejects a frame without a board at once: a verdict, whatever the budget.
+    blank = np.full((480, 640), 128, np.uint8)
+    assert boards.search_board(blank, ChessboardSpec(9, 6, 0.02), timeout_ms=1) == (
+        boards.BoardSearch(None, timed_out=False)
+    )
 
 
 def test_size_mistakes_are_recognised():

@@ -19,8 +19,10 @@ from tropha_cli.geometry.transforms import (
 )
 from tropha_cli.sim.world.render import Marker, RobotModel, Scene, render
 from tropha_cli.vision.boards import CharucoSpec, ChessboardSpec
+from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS
 from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.marker import (
+    DEFAULT_TIMEOUT_MS,
     AprilTagSpec,
     MarkerSpec,
     estimate_marker_pose,
@@ -216,9 +218,36 @@ def test_no_marker_is_a_clean_result() -> None:
     pose = estimate_marker_pose(
         cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), ChessboardSpec(7, 6, 0.03), CAMERA
     )
-    assert not pose.found and pose.to_json() == {"found": False}
+    # The search ran to its end: this is "no marker", not "no time".
+    assert not pose.found and pose.to_json() == {"found": False, "timed_out": False}
     noise = np.random.default_rng(0).integers(0, 256, (480, 640), dtype=np.uint8)
     assert not estimate_marker_pose(noise, ChessboardSpec(7, 6, 0.03), CAMERA).found
+
+
+def test_a_search_cut_short_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A view the quick quad detector misses (made so here; Bouguet's Image1 is a real one):
+    # only the slower sector-based stage finds it, and at 640 x 480 it does not fit in 80 ms.
+    marker = Marker.chessboard(7, 6, 0.030)
+    scene, world_T_marker = board_scene(marker)
+    marker_T_cam = view_of(board_centre(marker), 0.5, 20.0, np.random.default_rng(5))
+    image, truth = render(
+        scene, CAMERA, world_T_marker @ marker_T_cam, blur_px=BLUR_PX, noise_sigma=NOISE_SIGMA
+    )
+    assert truth.markers[0].visible
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    spec = ChessboardSpec(7, 6, 0.03)
+    monkeypatch.setattr(cv2, "findChessboardCorners", lambda *a, **k: (False, None))
+    short = estimate_marker_pose(gray, spec, CAMERA, timeout_ms=DEFAULT_TIMEOUT_MS)
+    assert not short.found and short.timed_out
+    assert short.to_json() == {"found": False, "timed_out": True}
+    whole = estimate_marker_pose(gray, spec, CAMERA, timeout_ms=IMAGE_FILE_TIMEOUT_MS)
+    assert whole.found and not whole.timed_out
+    # 500 ms fits both slower stages; a clock that has used them up first: cut short too.
+    seconds = iter(range(1000))
+    late = estimate_marker_pose(
+        gray, spec, CAMERA, timeout_ms=500.0, clock=lambda: float(next(seconds))
+    )
+    assert not late.found and late.timed_out
 
 
 # --- AprilTag (exact synthetic images: a tag warped by a known homography) ---------------------
@@ -346,3 +375,15 @@ def test_a_part_of_a_larger_board_is_no_marker(real_data, image: int) -> None:
     assert not estimate_marker_pose(gray, spec, BOUGUET_CAMERA, timeout_ms=5000.0).found
     whole = parse_marker_spec("chessboard:13x12:30")
     assert estimate_marker_pose(gray, whole, BOUGUET_CAMERA, timeout_ms=5000.0).found
+
+
+@pytest.mark.realdata
+def test_bouguets_image1_needs_more_than_a_frame_budget(real_data) -> None:
+    # Issue 9, section 3: with a live frame's 80 ms this board is not found; that must read as
+    # "cut short", and an image file's budget finds it.
+    gray = cv2.imread(str(real_data / "calib" / "bouguet" / "Image1.tif"), cv2.IMREAD_GRAYSCALE)
+    spec = parse_marker_spec("chessboard:13x12:30")
+    short = estimate_marker_pose(gray, spec, BOUGUET_CAMERA, timeout_ms=DEFAULT_TIMEOUT_MS)
+    assert not short.found and short.timed_out
+    whole = estimate_marker_pose(gray, spec, BOUGUET_CAMERA, timeout_ms=IMAGE_FILE_TIMEOUT_MS)
+    assert whole.found and not whole.timed_out

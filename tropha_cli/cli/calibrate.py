@@ -12,6 +12,7 @@ import click
 
 from tropha_cli.cli.common import echo_json
 from tropha_cli.errors import DataError, DeviceError, InputError
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -20,9 +21,9 @@ if TYPE_CHECKING:
     from tropha_cli.vision.calibration import CalibrationResult
 
 # Detection budget per frame: images on disk are few and known to show the board, so the slower
-# stages may run; video and live frames keep the default bound of detect_board.
-IMAGE_TIMEOUT_MS = 2000.0
-STREAM_TIMEOUT_MS = 80.0
+# stages may run; video and live frames keep the default bound of detect_board (budgets.py).
+IMAGE_TIMEOUT_MS = IMAGE_FILE_TIMEOUT_MS
+STREAM_TIMEOUT_MS = FRAME_TIMEOUT_MS
 # How many images the "no board anywhere" check inspects for a board-size mistake.
 SIZE_CHECK_IMAGES = 3
 # A live camera stops after this many frames even when fewer views were kept.

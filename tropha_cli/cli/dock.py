@@ -8,7 +8,14 @@ from pathlib import Path
 import click
 
 from tropha_cli.cli.common import echo_json
-from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symmetric
+from tropha_cli.cli.marker import (
+    MARKER_HELP,
+    camera_file_option,
+    echo_not_found,
+    not_found_json,
+    timeout_option,
+    warn_if_symmetric,
+)
 
 
 @click.group("dock", invoke_without_command=True)
@@ -57,9 +64,16 @@ def dock(ctx: click.Context, replay: Path | None, live: bool) -> None:
     required=True,
     help="The dock reference to write (TOML).",
 )
+@timeout_option()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def train(
-    image: Path, camera_file: Path, marker_text: str, mount_file: Path, output: Path, as_json: bool
+    image: Path,
+    camera_file: Path,
+    marker_text: str,
+    mount_file: Path,
+    output: Path,
+    timeout_ms: float,
+    as_json: bool,
 ) -> None:
     """Store the marker pose seen from the docking position (IMAGE) as the dock reference."""
     from tropha_cli.dock.alignment import train_reference
@@ -72,7 +86,7 @@ def train(
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
-    ref, pose = train_reference(gray, marker_text, camera, mount, str(image))
+    ref, pose = train_reference(gray, marker_text, camera, mount, str(image), timeout_ms=timeout_ms)
     if pose.ambiguous:
         click.echo(
             f"Warning: the marker pose in {image} is ambiguous (two planar solutions fit almost "
@@ -116,9 +130,15 @@ def train(
 @click.option(
     "--allow-reverse", is_flag=True, help="The base may drive backwards (fewer degrees of turning)."
 )
+@timeout_option()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def offset(
-    image: Path, ref_file: Path, camera_file: Path | None, allow_reverse: bool, as_json: bool
+    image: Path,
+    ref_file: Path,
+    camera_file: Path | None,
+    allow_reverse: bool,
+    timeout_ms: float,
+    as_json: bool,
 ) -> None:
     """Where the docking pose is from the robot that took IMAGE, and the move that gets there.
 
@@ -128,7 +148,8 @@ def offset(
 
     The offset (x, y in mm: x forward, y left; theta in degrees, counter-clockwise) is the
     docking pose in the current robot frame; the plan turns by rotate1, drives straight,
-    turns by rotate2. A missing marker is a result (found: false), not an error.
+    turns by rotate2. A missing marker is a result (found: false), not an error; a search that
+    ran out of --timeout-ms says so (timed_out: true).
     """
     from tropha_cli.dock.alignment import measure_offset
     from tropha_cli.dock.files import load_reference, read_gray_image
@@ -141,12 +162,14 @@ def offset(
             ref, load_camera_file(camera_file), str(ref_file), f"camera file {camera_file}"
         )
     gray = read_gray_image(image)
-    result = measure_offset(gray, ref, str(image), str(ref_file), allow_reverse=allow_reverse)
+    result = measure_offset(
+        gray, ref, str(image), str(ref_file), allow_reverse=allow_reverse, timeout_ms=timeout_ms
+    )
     if as_json:
-        echo_json(result.to_json())
+        echo_json(not_found_json(result.to_json(), timeout_ms))
         return
     if result.offset is None or result.plan is None:
-        click.echo(f"{image}: no {ref.marker} marker found")
+        echo_not_found(image, f"{ref.marker} marker", result.marker, timeout_ms)
         return
     o, p = result.offset, result.plan
     if result.marker.ambiguous:

@@ -10,9 +10,10 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from tropha_cli.cli.common import echo_json
+from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS
 
 if TYPE_CHECKING:
-    from tropha_cli.vision.marker import MarkerSpec
+    from tropha_cli.vision.marker import MarkerPose, MarkerSpec
 
 MARKER_HELP = (
     "Marker spec: chessboard:COLSxROWS:SQUARE_MM (inner corners), "
@@ -33,6 +34,43 @@ def camera_file_option(
     )
 
 
+def timeout_option() -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """The ``--timeout-ms`` option of the commands that search an image file for the marker."""
+    return click.option(
+        "--timeout-ms",
+        type=click.FloatRange(1, 60_000),
+        default=IMAGE_FILE_TIMEOUT_MS,
+        show_default=True,
+        help="Bound on the marker search in the image file; a search cut short says so "
+        "(timed_out), it does not claim there is no marker.",
+    )
+
+
+def no_marker_text(image: Path, what: str, pose: MarkerPose, timeout_ms: float) -> str:
+    """The line that says the marker was not found, or that the search ran out of time."""
+    if pose.timed_out:
+        return f"{image}: no {what} found within the {timeout_ms:g} ms budget (search cut short)"
+    return f"{image}: no {what} found"
+
+
+def echo_not_found(image: Path, what: str, pose: MarkerPose, timeout_ms: float) -> None:
+    """Say the marker was not found (stdout) and, if time ran out, what to do (stderr)."""
+    from tropha_cli.vision.marker import timed_out_hint
+
+    click.echo(no_marker_text(image, what, pose, timeout_ms))
+    if pose.timed_out:
+        click.echo(f"Hint: {timed_out_hint(timeout_ms)}", err=True)
+
+
+def not_found_json(result: dict[str, Any], timeout_ms: float) -> dict[str, Any]:
+    """A found: false result, with the hint to raise the budget when the search timed out."""
+    from tropha_cli.vision.marker import timed_out_hint
+
+    if result.get("timed_out"):
+        return {**result, "timeout_ms": timeout_ms, "hint": timed_out_hint(timeout_ms)}
+    return result
+
+
 @click.group("marker")
 def marker() -> None:
     """Docking marker: detection and pose in the camera frame."""
@@ -42,13 +80,7 @@ def marker() -> None:
 @click.argument("image", type=click.Path(dir_okay=False, path_type=Path))
 @camera_file_option()
 @click.option("--marker", "marker_text", required=True, help=MARKER_HELP)
-@click.option(
-    "--timeout-ms",
-    type=click.FloatRange(1, 60_000),
-    default=80.0,
-    show_default=True,
-    help="Bound on the detection time.",
-)
+@timeout_option()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def pose(
     image: Path, camera_file: Path, marker_text: str, timeout_ms: float, as_json: bool
@@ -63,7 +95,7 @@ def pose(
     The pose is the marker frame in the OpenCV camera frame (x right, y down, z forward); the
     marker's z axis is the board's normal (into the board). "Ambiguous" means the two planar
     pose solutions fit almost equally well. A missing marker is a result (found: false, exit
-    code 0), not an error.
+    code 0), not an error; a search that ran out of --timeout-ms says so (timed_out: true).
     """
     from tropha_cli.dock.files import read_gray_image
     from tropha_cli.vision.camera_file import load_camera_file
@@ -76,10 +108,10 @@ def pose(
     _check_image_size(gray.shape, camera.image_size, image, camera_file)
     result = estimate_marker_pose(gray, spec, camera, timeout_ms=timeout_ms)
     if as_json:
-        echo_json(result.to_json())
+        echo_json(not_found_json(result.to_json(), timeout_ms))
         return
     if not result.found:
-        click.echo(f"{image}: no {spec.describe()} found")
+        echo_not_found(image, spec.describe(), result, timeout_ms)
         return
     t_mm = result.translation_m * 1000
     click.echo(f"{image}: {spec.describe()}")

@@ -22,6 +22,7 @@ from tropha_cli.vision.marker import (
     estimate_marker_pose,
     format_marker_spec,
     parse_marker_spec,
+    timed_out_hint,
 )
 
 
@@ -44,7 +45,7 @@ class Measurement:
     def to_json(self) -> dict:
         """The offset (mm, degrees) and plan as the CLI prints them."""
         if self.offset is None or self.plan is None:
-            return {"found": False}
+            return {"found": False, "timed_out": self.marker.timed_out}
         return {
             "found": True,
             "x_mm": self.offset.x_m * 1000,
@@ -71,11 +72,18 @@ def train_reference(
 ) -> tuple[DockReference, MarkerPose]:
     """The dock reference from an image taken at the docking position, and the pose it used.
 
-    Raises DataError when the marker is not in the image (``image_name`` names it).
+    Raises DataError when the marker is not in the image (``image_name`` names it), or when
+    the search for it ran out of ``timeout_ms`` (then the spec is not to blame).
     """
     spec = parse_marker_spec(marker_text)
     _check_size(gray, camera, image_name)
     pose = estimate_marker_pose(gray, spec, camera, timeout_ms=timeout_ms)
+    if pose.timed_out:
+        raise DataError(
+            f"the search for the {spec.describe()} in {image_name} stopped at its "
+            f"{timeout_ms:g} ms budget without finding it",
+            hint=timed_out_hint(timeout_ms),
+        )
     if not pose.found or pose.camera_T_marker is None:
         raise DataError(
             f"no {spec.describe()} found in {image_name}",

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS
+
 # cornerSubPix stop rule: 40 iterations or a move below 0.001 px. OpenCV's own calibration test
 # uses (30, 0.1); a tighter eps makes the result independent of where the coarse stage started.
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001)
@@ -155,14 +157,26 @@ class BoardDetection:
         return int(self.ids.shape[0])
 
 
-def detect_board(
+@dataclass(frozen=True)
+class BoardSearch:
+    """The outcome of one bounded search: the detection, or None and whether time ran out.
+
+    timed_out: no board was found AND a search stage that might have found it was skipped
+    because its expected cost did not fit in the time left; "no board" is then not a verdict.
+    """
+
+    detection: BoardDetection | None
+    timed_out: bool = False
+
+
+def search_board(
     gray: np.ndarray,
     spec: BoardSpec,
     *,
-    timeout_ms: float = 80.0,
+    timeout_ms: float = FRAME_TIMEOUT_MS,
     clock: Callable[[], float] = time.perf_counter,
-) -> BoardDetection | None:
-    """Find the board in a grey image, or None; a frame without a board returns quickly.
+) -> BoardSearch:
+    """Find the board in a grey image within a time budget, and say whether the budget cut it short.
 
     gray: (H, W) uint8. ``timeout_ms`` bounds the optional slower stages: each starts only if
     its expected worst cost fits in the time left. The quick check and the first (classic)
@@ -173,8 +187,22 @@ def detect_board(
     if isinstance(spec, ChessboardSpec):
         return _detect_chessboard(gray, spec, timeout_ms, clock)
     if isinstance(spec, CharucoSpec):
-        return _detect_charuco(gray, spec)
+        return BoardSearch(_detect_charuco(gray, spec))
     raise TypeError(f"unknown board spec {type(spec).__name__}")
+
+
+def detect_board(
+    gray: np.ndarray,
+    spec: BoardSpec,
+    *,
+    timeout_ms: float = FRAME_TIMEOUT_MS,
+    clock: Callable[[], float] = time.perf_counter,
+) -> BoardDetection | None:
+    """Find the board in a grey image, or None; a frame without a board returns quickly.
+
+    :func:`search_board` without the timed-out flag (see there for the budget).
+    """
+    return search_board(gray, spec, timeout_ms=timeout_ms, clock=clock).detection
 
 
 def size_mistake_candidates(spec: ChessboardSpec) -> list[ChessboardSpec]:
@@ -195,7 +223,7 @@ def size_mistake_candidates(spec: ChessboardSpec) -> list[ChessboardSpec]:
 
 
 def find_size_mistake(
-    gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = 80.0
+    gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = FRAME_TIMEOUT_MS
 ) -> ChessboardSpec | None:
     """The commonly mistaken board size that is found in this image, if any (for error messages)."""
     for candidate in size_mistake_candidates(spec):
@@ -213,7 +241,7 @@ def _check_gray(gray: np.ndarray) -> np.ndarray:
 
 def _detect_chessboard(
     gray: np.ndarray, spec: ChessboardSpec, timeout_ms: float, clock: Callable[[], float]
-) -> BoardDetection | None:
+) -> BoardSearch:
     start = clock()
     size = spec.pattern_size
     height, width = gray.shape
@@ -221,7 +249,7 @@ def _detect_chessboard(
     pre_scale = min(1.0, PRECHECK_MAX_SIDE_PX / max(height, width))
     pre = gray if pre_scale == 1.0 else _resize(gray, pre_scale)
     if not cv2.checkChessboard(pre, size):
-        return None
+        return BoardSearch(None)
 
     # Coarse search at half resolution when the image is large enough.
     scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
@@ -238,9 +266,13 @@ def _detect_chessboard(
     # accurate corners but slower; each starts only if its expected worst cost fits in the
     # time left, so that a frame without a board stays within the budget.
     searches = [(work, scale)] + ([(gray, 1.0)] if scale != 1.0 else [])
+    skipped = False
     for image, image_scale in searches:
+        if found:
+            break
         cost_ms = SB_COST_MS_PER_MPIX * image.size / 1e6
-        if found or (clock() - start) * 1e3 + cost_ms > timeout_ms:
+        if (clock() - start) * 1e3 + cost_ms > timeout_ms:
+            skipped = True
             break
         # Without CALIB_CB_LARGER this detector reports a 9x6 part of a larger board as a
         # 9x6 board (seen on Bouguet's 13x12 images); with it, a larger board is reported
@@ -249,10 +281,10 @@ def _detect_chessboard(
             image, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_LARGER
         )
         if found and corners is not None and len(corners) != spec.cols * spec.rows:
-            return None
+            return BoardSearch(None)
         scale = image_scale
     if not found or corners is None:
-        return None
+        return BoardSearch(None, timed_out=skipped)
 
     coarse = corners.reshape(-1, 2).astype(np.float64)
     if scale != 1.0:
@@ -260,9 +292,9 @@ def _detect_chessboard(
         coarse = (coarse + 0.5) / scale - 0.5
     refined = refine_corners(gray, coarse, size)
     if continues_beyond(gray, refined, size):
-        return None
+        return BoardSearch(None)
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
-    return BoardDetection(refined, ids, spec.object_points_m)
+    return BoardSearch(BoardDetection(refined, ids, spec.object_points_m))
 
 
 def continues_beyond(

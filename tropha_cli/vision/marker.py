@@ -31,21 +31,24 @@ from tropha_cli.errors import InputError
 from tropha_cli.geometry.transforms import make_transform
 from tropha_cli.vision.boards import (
     BoardDetection,
+    BoardSearch,
     CharucoSpec,
     ChessboardSpec,
     continues_beyond,
-    detect_board,
     refine_corners,
+    search_board,
 )
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS
 from tropha_cli.vision.camera import CameraModel
 
 # A planar pose counts as ambiguous when the second IPPE solution reprojects less than this many
 # times worse than the best. Heuristic: with ~0.1 px corner noise a wrong flip of a well-seen
 # marker reprojects several times worse; below 2x noise alone can swap the two.
 AMBIGUITY_RATIO = 2.0
-# Default bound on the detection time of one frame (the issue's worst case with no marker is
-# 100 ms for the whole pose, detection included).
-DEFAULT_TIMEOUT_MS = 80.0
+# Default bound on the detection time of one video or live frame (the issue's worst case with
+# no marker is 100 ms for the whole pose, detection included); an image file gets more
+# (budgets.IMAGE_FILE_TIMEOUT_MS), as in calibration.
+DEFAULT_TIMEOUT_MS = FRAME_TIMEOUT_MS
 # The full-resolution fallback search only starts while less than this share of the budget is
 # spent, so that it (a few ms on a frame with a board) ends within the budget.
 FULL_RES_BUDGET_SHARE = 0.75
@@ -101,7 +104,8 @@ class MarkerPose:
 
     camera_T_marker: (4, 4) float64, metres (CB_T_M of Eq. 5). reprojection_px: RMS of the
     refined pose. ambiguity_ratio: second / best IPPE reprojection error (inf if only one).
-    corners_px: (N, 2) the detected image points used.
+    corners_px: (N, 2) the detected image points used. timed_out (with found = False): the
+    search was cut short by its time budget, so the marker may be there after all.
     """
 
     found: bool
@@ -111,6 +115,7 @@ class MarkerPose:
     ambiguity_ratio: float = math.inf
     alternative_T_marker: np.ndarray | None = None
     corners_px: np.ndarray | None = None
+    timed_out: bool = False
 
     @property
     def rotation(self) -> np.ndarray:
@@ -130,7 +135,7 @@ class MarkerPose:
     def to_json(self) -> dict:
         """The pose as the CLI prints it: mm, 3x3 rotation, reprojection error in pixels."""
         if not self.found:
-            return {"found": False}
+            return {"found": False, "timed_out": self.timed_out}
         return {
             "found": True,
             "rotation": self.rotation.tolist(),
@@ -188,6 +193,14 @@ def format_marker_spec(spec: MarkerSpec) -> str:
     return f"apriltag:{spec.family}:{spec.tag_id}:{spec.size_m * 1000:g}"
 
 
+def timed_out_hint(timeout_ms: float) -> str:
+    """What to do when a marker search ran out of time: give it more."""
+    return (
+        f"raise --timeout-ms (now {timeout_ms:g}), e.g. --timeout-ms {4 * timeout_ms:g}; "
+        "the slower detector stages only run when the budget leaves room for them"
+    )
+
+
 def is_symmetric(spec: MarkerSpec) -> bool:
     """Whether the marker looks the same turned by 180 degrees (a chessboard with even cols + rows)."""
     return isinstance(spec, ChessboardSpec) and (spec.cols + spec.rows) % 2 == 0
@@ -207,6 +220,32 @@ def _mm(text: str) -> float:
     return value
 
 
+def search_marker(
+    gray: np.ndarray,
+    spec: MarkerSpec,
+    *,
+    timeout_ms: float = DEFAULT_TIMEOUT_MS,
+    clock: Callable[[], float] = time.perf_counter,
+) -> BoardSearch:
+    """The marker's image and marker points, or None and whether the time budget cut it short.
+
+    gray: (H, W) uint8. ``clock`` (seconds) is read only to keep within ``timeout_ms``.
+    """
+    if isinstance(spec, AprilTagSpec):
+        return BoardSearch(_detect_apriltag(gray, spec))
+    start = clock()
+    search = search_board(gray, spec, timeout_ms=timeout_ms, clock=clock)
+    detection, timed_out = search.detection, search.timed_out
+    if detection is None and isinstance(spec, ChessboardSpec):
+        if (clock() - start) * 1e3 < timeout_ms * FULL_RES_BUDGET_SHARE:
+            detection = _full_resolution_chessboard(gray, spec)
+        else:
+            timed_out = True
+    if detection is not None and isinstance(spec, ChessboardSpec) and not is_symmetric(spec):
+        detection = _orient_chessboard(gray, spec, detection)
+    return BoardSearch(detection, timed_out=detection is None and timed_out)
+
+
 def detect_marker(
     gray: np.ndarray,
     spec: MarkerSpec,
@@ -214,20 +253,8 @@ def detect_marker(
     timeout_ms: float = DEFAULT_TIMEOUT_MS,
     clock: Callable[[], float] = time.perf_counter,
 ) -> BoardDetection | None:
-    """The marker's image points and matching marker points, or None; bounded in time.
-
-    gray: (H, W) uint8. ``clock`` (seconds) is read only to keep within ``timeout_ms``.
-    """
-    if isinstance(spec, AprilTagSpec):
-        return _detect_apriltag(gray, spec)
-    start = clock()
-    detection = detect_board(gray, spec, timeout_ms=timeout_ms, clock=clock)
-    if detection is None and isinstance(spec, ChessboardSpec):
-        if (clock() - start) * 1e3 < timeout_ms * FULL_RES_BUDGET_SHARE:
-            detection = _full_resolution_chessboard(gray, spec)
-    if detection is not None and isinstance(spec, ChessboardSpec) and not is_symmetric(spec):
-        detection = _orient_chessboard(gray, spec, detection)
-    return detection
+    """The marker's image points and matching marker points, or None; bounded in time."""
+    return search_marker(gray, spec, timeout_ms=timeout_ms, clock=clock).detection
 
 
 def _full_resolution_chessboard(gray: np.ndarray, spec: ChessboardSpec) -> BoardDetection | None:
@@ -357,17 +384,19 @@ def estimate_marker_pose(
     camera: CameraModel,
     *,
     timeout_ms: float = DEFAULT_TIMEOUT_MS,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> MarkerPose:
     """Detect the marker in a grey image and solve its pose; ``found = False`` if it is not there.
 
-    gray: (H, W) uint8 of the camera's image size.
+    gray: (H, W) uint8 of the camera's image size. ``timed_out`` tells a search cut short by
+    ``timeout_ms`` from one that ran to its end.
     """
     if gray.ndim != 2:
         raise ValueError(f"expected a (H, W) grey image, got shape {gray.shape}")
-    detection = detect_marker(gray, spec, timeout_ms=timeout_ms)
-    if detection is None:
-        return MarkerPose(found=False)
-    return solve_marker_pose(detection, camera)
+    search = search_marker(gray, spec, timeout_ms=timeout_ms, clock=clock)
+    if search.detection is None:
+        return MarkerPose(found=False, timed_out=search.timed_out)
+    return solve_marker_pose(search.detection, camera)
 
 
 def _to_transform(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
