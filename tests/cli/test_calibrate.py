@@ -324,3 +324,15 @@ def test_unwritable_report_folder(board_dir, tmp_path, capsys):
     args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "--report", str(blocker / "sub")]
     code, _, err = run_cli(args, capsys)
     assert code == 3 and "cannot write the report" in err and "Traceback" not in err
+
+
+def test_unwritable_output_is_refused_before_detection(board_dir, tmp_path, capsys, monkeypatch):
+    def no_search(*args, **kwargs):
+        raise AssertionError("the boards were searched before the output was checked")
+
+    monkeypatch.setattr("tropha_cli.vision.boards.search_board", no_search)
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file, not a folder")
+    args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "-o", str(blocker / "cam.yaml")]
+    code, _, err = run_cli(args, capsys)
+    assert code == 3 and "cannot write camera file" in err and "Hint: give -o" in err

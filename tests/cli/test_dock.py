@@ -220,3 +220,16 @@ def test_train_without_marker_and_with_bad_spec(
     assert not (files["root"] / "out.toml").exists()
     code, err = invoke_error(train_args(files, files["mount"], marker="chessboard:7x6:x"), capsys)
     assert code == 2 and "does not parse" in err
+
+
+def test_train_refuses_an_unwritable_output_before_the_search(
+    files: dict[str, Path], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def no_search(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the marker was searched before the output was checked")
+
+    monkeypatch.setattr("tropha_cli.dock.alignment.estimate_marker_pose", no_search)
+    args = train_args(files, files["mount"])
+    args[args.index("-o") + 1] = str(files["mount"] / "ref.toml")  # under a file
+    code, err = invoke_error(args, capsys)
+    assert code == 3 and "cannot write dock reference" in err and "Hint: give -o" in err

@@ -15,7 +15,10 @@ from typing import Any
 import click
 
 from tropha_cli import __version__
-from tropha_cli.errors import TrophaError
+from tropha_cli.errors import Interrupted, TrophaError
+
+# What Ctrl-C prints, in the format of every other error (exit code: Interrupted's, 130).
+INTERRUPTED_MESSAGE = "interrupted"
 
 # name -> "module:attribute"; one line per command group.
 SUBCOMMANDS: dict[str, str] = {
@@ -96,13 +99,11 @@ def main(argv: list[str] | None = None) -> None:
     except TrophaError as err:
         if debug:
             raise
-        click.echo(f"Error: {err.message}", err=True)
-        if err.hint:
-            click.echo(f"Hint: {err.hint}", err=True)
-        sys.exit(err.exit_code)
-    except click.exceptions.Abort:
-        click.echo("Aborted.", err=True)
-        sys.exit(130)
+        _exit_with(err)
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        # Click turns Ctrl-C inside a command into Abort; outside one it stays KeyboardInterrupt.
+        # A command that kept something says so with its own Interrupted error (rig sweep).
+        _exit_with(Interrupted(INTERRUPTED_MESSAGE))
     except click.ClickException as err:
         err.show()
         sys.exit(err.exit_code)
@@ -110,3 +111,10 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(err.exit_code)
     if isinstance(code, int) and code != 0:
         sys.exit(code)
+
+
+def _exit_with(err: TrophaError) -> None:
+    click.echo(f"Error: {err.message}", err=True)
+    if err.hint:
+        click.echo(f"Hint: {err.hint}", err=True)
+    sys.exit(err.exit_code)

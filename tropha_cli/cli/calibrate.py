@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from tropha_cli.cli.common import echo_json
+from tropha_cli.cli.common import check_output_path, echo_json
 from tropha_cli.errors import DataError, DeviceError, InputError
 from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS
 
@@ -151,6 +151,8 @@ def calibrate(
             hint="e.g. tropha calibrate left*.jpg --cols 9 --rows 6 --square-mm 25",
         )
     spec = _board_spec(board, cols, rows, square_mm, marker_mm, dictionary, legacy_charuco)
+    if output is not None:
+        check_output_path(output, what="camera file")  # before minutes of detection
     statuses: dict[str, dict[str, Any]] = {}
     # Progress goes to stderr, and only to a terminal: scripts and --json see clean output.
     progress = not as_json and sys.stderr.isatty()

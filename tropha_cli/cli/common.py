@@ -1,16 +1,20 @@
-"""Small helpers shared by the command modules: JSON output, range parsing, progress bars."""
+"""Small helpers shared by the command modules: JSON output, range parsing, progress bars,
+output paths checked before the work."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import click
 
-from tropha_cli.errors import InputError
+from tropha_cli.errors import DataError, InputError
 
 # More values than this is a typo in the step (0:360:0.0001), not a plan: refuse it before the
 # list fills the memory.
@@ -82,3 +86,31 @@ def parse_angles(text: str, option: str) -> list[float]:
 def progress_bar(length: int, label: str) -> Any:
     """A click progress bar on stderr (stdout stays clean for --json); use as a context manager."""
     return click.progressbar(length=length, label=label, file=sys.stderr)
+
+
+def check_output_path(path: Path, option: str = "-o", what: str = "file") -> None:
+    """Refuse an output path that cannot be written, before the work that would fill it.
+
+    The file is written later through ``atomic_write`` (a temporary file in the same folder,
+    missing folders made), so this probes exactly that: a folder in the way, or a nearest
+    existing folder in which no file can be made (read-only, /proc, no permission; root passes
+    permission checks, so ``os.access`` would not do). Raises DataError naming ``option``.
+    """
+    path = Path(path)
+    hint = f"give {option} a file path in a writable folder"
+    if path.is_dir():
+        raise DataError(f"cannot write {what} {path}: it is a folder", hint=hint)
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise DataError(f"cannot write {what} {path}: {folder} is not a folder", hint=hint)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
+    except OSError as err:
+        reason = err.strerror or os.strerror(err.errno or errno.EACCES)
+        raise DataError(
+            f"cannot write {what} {path}: no file can be made in {folder} ({reason})", hint=hint
+        ) from err
+    os.close(fd)
+    Path(probe).unlink(missing_ok=True)

@@ -7,15 +7,8 @@ from pathlib import Path
 
 import click
 
-from tropha_cli.cli.common import echo_json
-from tropha_cli.cli.marker import (
-    MARKER_HELP,
-    camera_file_option,
-    echo_not_found,
-    not_found_json,
-    timeout_option,
-    warn_if_symmetric,
-)
+from tropha_cli.cli.common import check_output_path, echo_json
+from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, timeout_option, warn_if_symmetric
 
 
 @click.group("dock", invoke_without_command=True)
@@ -83,6 +76,7 @@ def train(
     from tropha_cli.vision.marker import parse_marker_spec
 
     warn_if_symmetric(parse_marker_spec(marker_text))  # a bad spec fails before any file is read
+    check_output_path(output, what="dock reference")
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
@@ -151,6 +145,7 @@ def offset(
     turns by rotate2. A missing marker is a result (found: false), not an error; a search that
     ran out of --timeout-ms says so (timed_out: true).
     """
+    from tropha_cli.cli.marker import echo_not_found, not_found_json
     from tropha_cli.dock.alignment import measure_offset
     from tropha_cli.dock.files import load_reference, read_gray_image
     from tropha_cli.dock.reference import check_camera
