@@ -336,3 +336,14 @@ def test_unwritable_output_is_refused_before_detection(board_dir, tmp_path, caps
     args = ["calibrate", *board_images(board_dir), *BOARD_ARGS, "-o", str(blocker / "cam.yaml")]
     code, _, err = run_cli(args, capsys)
     assert code == 3 and "cannot write camera file" in err and "Hint: give -o" in err
+
+
+@pytest.mark.realdata
+def test_one_count_off_suggests_the_whole_board(real_data, capsys):
+    # Issue 9: --cols 9 --rows 7 on OpenCV's 9x6 photos suggested --cols 8 --rows 6, a part.
+    folder = real_data / "calib" / "opencv_samples"
+    images = [str(folder / f"left0{i}.jpg") for i in (1, 2, 3)]
+    args = ["calibrate", *images, "--cols", "9", "--rows", "7", "--square-mm", "25"]
+    code, _, err = run_cli(args, capsys)
+    assert code == 3
+    assert "a 9x6 board was found in left01.jpg" in err and "use --cols 9 --rows 6" in err

@@ -169,6 +169,22 @@ def test_size_mistakes_are_recognised():
     assert ChessboardSpec(6, 9, 0.02) in candidates and ChessboardSpec(8, 5, 0.02) in candidates
 
 
+def test_size_candidates_include_the_true_size_largest_first():
+    # Issue 9: for --cols 9 --rows 7 the old candidates (swapped, both -1, both +1) left out 9x6.
+    candidates = [c.pattern_size for c in size_mistake_candidates(ChessboardSpec(9, 7, 0.02))]
+    assert (9, 6) in candidates and (9, 7) not in candidates
+    areas = [cols * rows for cols, rows in candidates]
+    assert areas == sorted(areas, reverse=True)
+    assert candidates.index((10, 8)) < candidates.index((8, 10))  # the user's orientation first
+
+
+@pytest.mark.parametrize("given", [(9, 7), (10, 7), (8, 5), (10, 6), (7, 6)])
+def test_the_whole_board_is_suggested_not_a_part(given):
+    image, _ = chessboard_image(9, 6, tilted_homography())
+    mistake = find_size_mistake(image, ChessboardSpec(*given, 0.02), timeout_ms=2000)
+    assert mistake is not None and mistake.pattern_size == (9, 6)
+
+
 @pytest.mark.parametrize(
     "cols, rows, first_col, first_row", [(7, 6, 0, 0), (8, 6, 1, 0), (9, 5, 0, 1), (7, 4, 1, 1)]
 )
@@ -264,3 +280,20 @@ def test_parts_of_bouguets_board_are_refused_and_whole_boards_kept(real_data):
         if whole is not None:
             assert not boards.continues_beyond(gray, whole.corners_px, (13, 12)), path.name
     assert parts >= 10
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize(
+    "image, given, whole",
+    [
+        ("opencv_samples/left01.jpg", (9, 7), (9, 6)),  # the issue's case: 8x6 was suggested
+        ("opencv_samples/left02.jpg", (10, 7), (9, 6)),
+        ("opencv_samples/left05.jpg", (8, 5), (9, 6)),
+        ("bouguet/Image1.tif", (12, 11), (13, 12)),  # only the sector-based detector sees it
+        ("bouguet/Image2.tif", (14, 13), (13, 12)),
+    ],
+)
+def test_real_boards_are_suggested_whole(real_data, image, given, whole):
+    gray = cv2.imread(str(real_data / "calib" / image), cv2.IMREAD_GRAYSCALE)
+    mistake = find_size_mistake(gray, ChessboardSpec(*given, 0.025), timeout_ms=2000)
+    assert mistake is not None and mistake.pattern_size == whole

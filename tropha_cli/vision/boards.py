@@ -206,30 +206,97 @@ def detect_board(
 
 
 def size_mistake_candidates(spec: ChessboardSpec) -> list[ChessboardSpec]:
-    """Board sizes a user commonly means instead: swapped, and squares counted instead of corners."""
-    sizes = [
-        (spec.rows, spec.cols),
-        (spec.cols - 1, spec.rows - 1),
-        (spec.rows - 1, spec.cols - 1),
-        (spec.cols + 1, spec.rows + 1),
-    ]
-    seen: list[ChessboardSpec] = []
-    for cols, rows in sizes:
-        if cols >= 2 and rows >= 2 and (cols, rows) != spec.pattern_size:
-            candidate = ChessboardSpec(cols, rows, spec.square_m)
-            if candidate not in seen:
-                seen.append(candidate)
-    return seen
+    """Board sizes a user may mean instead, largest first: each count off by up to one, either way round.
+
+    That covers squares counted instead of inner corners (10x7 for 9x6), one count off (9x7 for
+    9x6) and the two counts swapped. Equal areas keep the user's orientation first.
+    """
+    sizes: list[tuple[int, int]] = []
+    for cols, rows in (spec.pattern_size, (spec.rows, spec.cols)):
+        for dc in (-1, 0, 1):
+            for dr in (-1, 0, 1):
+                size = (cols + dc, rows + dr)
+                if min(size) >= 2 and size != spec.pattern_size and size not in sizes:
+                    sizes.append(size)
+    # sorted() is stable: at equal area the user's orientation, listed first, stays first.
+    sizes = sorted(sizes, key=lambda size: -size[0] * size[1])
+    return [ChessboardSpec(cols, rows, spec.square_m) for cols, rows in sizes]
 
 
 def find_size_mistake(
     gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = FRAME_TIMEOUT_MS
 ) -> ChessboardSpec | None:
-    """The commonly mistaken board size that is found in this image, if any (for error messages)."""
-    for candidate in size_mistake_candidates(spec):
+    """The size of the whole board in this image when it is not ``spec``'s (for error messages).
+
+    The quick grid detector finds any part of a board as readily as the whole, so the largest
+    candidate it sees is grown one row or column at a time while a larger grid is seen, and
+    the sector-based detector, allowed to report a larger board than asked (CALIB_CB_LARGER),
+    may jump to the whole board. The answer is the largest size that :func:`detect_board`
+    (with its part-of-a-board check) then finds in full; never a part it recognises as one.
+    """
+    gray = _check_gray(gray)
+    candidates = size_mistake_candidates(spec)
+    seen = [c.pattern_size for c in candidates if _grid_seen(gray, c.pattern_size)]
+    sizes: list[tuple[int, int]] = []
+    if seen:
+        cols, rows = seen[0]
+        grown = True
+        while grown:
+            grown = False
+            for size in ((cols + 1, rows), (cols, rows + 1)):
+                if _grid_seen(gray, size):
+                    (cols, rows), grown = size, True
+                    break
+        sizes += [(cols, rows), seen[0]]
+    # The sector-based detector also finds the strongly distorted boards the quick one misses
+    # (Bouguet's images); seeded with the smallest candidate it is the most likely to start.
+    for seed in dict.fromkeys([*sizes[:1], candidates[-1].pattern_size]):
+        board = _sector_board_size(gray, seed)
+        if board is not None:
+            sizes.append(board)
+    oriented = [_orient_like(size, spec.pattern_size) for size in sizes]
+    for size in sorted(dict.fromkeys(oriented), key=lambda size: -size[0] * size[1]):
+        if size == spec.pattern_size:
+            continue
+        candidate = ChessboardSpec(*size, spec.square_m)
         if detect_board(gray, candidate, timeout_ms=timeout_ms) is not None:
             return candidate
     return None
+
+
+def _orient_like(size: tuple[int, int], like: tuple[int, int]) -> tuple[int, int]:
+    """``size`` turned so that its longer count is where ``like`` has its longer one."""
+    if (size[0] > size[1] and like[0] < like[1]) or (size[0] < size[1] and like[0] > like[1]):
+        return (size[1], size[0])
+    return size
+
+
+def _grid_seen(gray: np.ndarray, size: tuple[int, int]) -> bool:
+    """Whether the quick grid detector sees a grid of this many inner corners (a part counts)."""
+    height, width = gray.shape
+    pre_scale = min(1.0, PRECHECK_MAX_SIDE_PX / max(height, width))
+    pre = gray if pre_scale == 1.0 else _resize(gray, pre_scale)
+    if not cv2.checkChessboard(pre, size):
+        return False
+    scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
+    work = gray if scale == 1.0 else _resize(gray, scale)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    return bool(cv2.findChessboardCorners(work, size, flags=flags)[0])
+
+
+def _sector_board_size(gray: np.ndarray, size: tuple[int, int]) -> tuple[int, int] | None:
+    """The size of the board the sector-based detector finds, ``size`` or larger, or None.
+
+    Its meta output has one entry per inner corner of the board found, (rows, cols) in the
+    order it walked the board, which may be either way round.
+    """
+    found, _corners, meta = cv2.findChessboardCornersSBWithMeta(
+        gray, size, cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_LARGER
+    )
+    if not found or meta is None:
+        return None
+    rows, cols = meta.shape[:2]
+    return _orient_like((int(cols), int(rows)), size)
 
 
 def _check_gray(gray: np.ndarray) -> np.ndarray:
