@@ -6,6 +6,8 @@ Frames are rendered in the docking scene of ``tropha_cli.sim.world.dock_scene`` 
 0.5 m from the board, plus frames without a marker: the same scene without the board, and
 random-texture images. Targets (issue 3,
 section 4): median under 15 ms with a marker, worst case under 100 ms without one, one core.
+Each tropha row also counts the frames whose search was cut short by the 80 ms frame budget
+(``timed_out``: reported as such, not as "no marker").
 Baseline, measured in the same run on the same frames: OpenCV's textbook pipeline
 (findChessboardCorners with its default flags, cornerSubPix, solvePnP iterative).
 """
@@ -121,12 +123,17 @@ def main() -> int:
             return baseline_pose(gray, spec)
 
         for name, fn in (("tropha", tropha), ("opencv baseline", baseline)):
-            rows.append({"board": label, **summary(f"{name}, marker", *time_each(fn, with_marker))})
-            rows.append({"board": label, **summary(f"{name}, no marker", *time_each(fn, without))})
+            for case, images in (("marker", with_marker), ("no marker", without)):
+                row = {"board": label, **summary(f"{name}, {case}", *time_each(fn, images))}
+                if name == "tropha":
+                    row["timed_out"] = sum(
+                        estimate_marker_pose(gray, spec, CAMERA).timed_out for gray in images
+                    )
+                rows.append(row)
 
     print(f"marker pose, 640x480, one OpenCV thread, {REPEATS} timings per frame")
     print(
-        f"{'board':8s} {'case':28s} {'found':>9s} {'ms med':>7s} {'ms p95':>7s} {'ms max':>7s} {'x base':>7s}"
+        f"{'board':8s} {'case':28s} {'found':>9s} {'ms med':>7s} {'ms p95':>7s} {'ms max':>7s} {'x base':>7s} {'cut short':>9s}"
     )
     for row in rows:
         base = next(
@@ -137,7 +144,8 @@ def main() -> int:
         row["max_vs_baseline"] = row["ms_max"] / base["ms_max"]
         print(
             f"{row['board']:8s} {row['case']:28s} {row['found']:4d}/{row['frames']:<4d} "
-            f"{row['ms_median']:7.2f} {row['ms_p95']:7.2f} {row['ms_max']:7.2f} {row['median_vs_baseline']:7.2f}"
+            f"{row['ms_median']:7.2f} {row['ms_p95']:7.2f} {row['ms_max']:7.2f} {row['median_vs_baseline']:7.2f} "
+            f"{row.get('timed_out', '-')!s:>9s}"
         )
     main_rows = [r for r in rows if r["board"] == "7x6:20" and r["case"].startswith("tropha")]
     median_ms = main_rows[0]["ms_median"]

@@ -192,9 +192,14 @@ def test_mount_errors_full(name: str, yaw_deg: float, x_mm: float, rates: tuple)
 
 @pytest.mark.slow
 def test_loop_with_a_calibrated_camera_full(calibrated: CameraModel) -> None:
-    projected = run(2000, ProjectedObserver(calibrated), first_seed=100_000)
-    print(report("calibrated camera, projected, full", projected))
-    rendered = run(1000, RenderedObserver(calibrated), first_seed=20_000)
-    print(report("calibrated camera, rendered, full", rendered))
-    assert success_rate(projected) >= CALIBRATED_RATE
-    assert success_rate(rendered) >= CALIBRATED_RATE
+    trials = run(2000, ProjectedObserver(calibrated), first_seed=100_000)
+    print(report("calibrated camera, projected, full", trials))
+    assert success_rate(trials) >= CALIBRATED_RATE
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)  # 1000 rendered trials: several minutes on a busy 2-core machine
+def test_loop_with_a_calibrated_camera_on_rendered_images_full(calibrated: CameraModel) -> None:
+    trials = run(1000, RenderedObserver(calibrated), first_seed=20_000)
+    print(report("calibrated camera, rendered, full", trials))
+    assert success_rate(trials) >= CALIBRATED_RATE
