@@ -15,8 +15,12 @@ from tropha_cli.cli import main
 # A real `tropha calibrate` run through the entry point, whose board search blocks (as a slow
 # search on a large image would) after telling the test it has started.
 BLOCKING_RUN = """
-import sys, time
+import signal, sys, time
 import tropha_cli.vision.boards as boards
+
+# A test run started in the background inherits SIGINT ignored, and then Python installs no
+# handler; a terminal's Ctrl-C reaches a foreground process, which has Python's default one.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 def blocking_search(*args, **kwargs):
     print("searching", flush=True)
