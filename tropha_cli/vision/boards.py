@@ -45,6 +45,8 @@ CONTINUES_CONTRAST_SHARE = 0.55
 MIN_RING_SQUARES = 4
 # Below this contrast (grey levels) between the board's dark and light squares, do not judge.
 MIN_BOARD_CONTRAST = 20.0
+# The size search for error messages grows a grid seen by at most this many rows and columns.
+MAX_SIZE_GROWTH = 20
 
 
 @dataclass(frozen=True)
@@ -240,13 +242,12 @@ def find_size_mistake(
     sizes: list[tuple[int, int]] = []
     if seen:
         cols, rows = seen[0]
-        grown = True
-        while grown:
-            grown = False
-            for size in ((cols + 1, rows), (cols, rows + 1)):
-                if _grid_seen(gray, size):
-                    (cols, rows), grown = size, True
-                    break
+        for _ in range(MAX_SIZE_GROWTH):
+            steps = ((cols + 1, rows), (cols, rows + 1))
+            larger = next((size for size in steps if _grid_seen(gray, size)), None)
+            if larger is None:
+                break
+            cols, rows = larger
         sizes += [(cols, rows), seen[0]]
     # The sector-based detector also finds the strongly distorted boards the quick one misses
     # (Bouguet's images); seeded with the smallest candidate it is the most likely to start.
