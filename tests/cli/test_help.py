@@ -94,3 +94,13 @@ def test_no_help_page_imports_opencv() -> None:
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_commands_on_image_files_default_to_the_image_file_budget() -> None:
+    """Issue 9: an image file is not a live frame; its marker search gets calibrate's 2 s."""
+    from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS
+
+    for path in (["marker", "pose"], ["dock", "train"], ["dock", "offset"]):
+        result = CliRunner().invoke(tropha, [*path, "--help"], catch_exceptions=False)
+        assert "--timeout-ms" in result.output, path
+        assert f"default: {IMAGE_FILE_TIMEOUT_MS:g}" in " ".join(result.output.split()), path
