@@ -163,6 +163,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             "overrides": "; ".join(profile.overrides) or "none",  # --set, --stage-port ...
             "rig_name": profile.name,
             "controller": stage.banner or "unknown",
+            "stage_steps_per_unit": stage.steps_per_unit_text(),  # arrivals are on whole steps
             "stage_port": rig_.stage_port,
             "charger": rig_.charger_where,
             "dbc": str(profile.charger.dbc),
@@ -182,6 +183,9 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             if before.get("overrides", header["overrides"]) != header["overrides"]:
                 click.echo(f"warning: this run started with the overrides {before['overrides']!r}, "
                            f"now {header['overrides']!r}", err=True)  # fmt: skip
+            if writer.lacks_reached:
+                click.echo(f"warning: {writer.path} predates the reached_* columns; the resumed points "
+                           "record the commanded pose only", err=True)  # fmt: skip
             todo = remaining(points, writer.done)
             skipped = len(points) - len(todo)
             with SampleLog(samples_path(run_dir, writer.session)) as sample_log:
@@ -337,8 +341,8 @@ def move(
             rig_.stage.unlock()
         pose = rig_.stage.move_to(target)
         state = rig_.stage.state
-    if as_json:
-        echo_json({"stage": {"state": state, **pose}})
+    if as_json:  # where the stage reports it is (on whole motor steps) and what was asked for
+        echo_json({"stage": {"state": state, **pose}, "target": target})
     else:
         click.echo("at " + _pose_text(pose))
 
@@ -381,7 +385,7 @@ def monitor(profile: Any, duration: float | None, rate: float, enable: bool, as_
                                f"status {reading.status}  frames {stats['frames']}  lost {stats['lost_frames']}")  # fmt: skip
                 time.sleep(1.0 / rate)
         except KeyboardInterrupt:
-            raise Interrupted("monitor stopped; charging disabled") from None
+            raise Interrupted("interrupted: monitor stopped; charging disabled") from None
 
 
 @rig.command()
@@ -411,7 +415,7 @@ def report(
     """
     from tropha_cli.errors import DataError
     from tropha_cli.rig.plots import write_report_png
-    from tropha_cli.rig.results import iter_points, read_results
+    from tropha_cli.rig.results import iter_points, reached_offsets, read_results
     from tropha_cli.rig.tolerance import analyse, to_grid
 
     results = read_results(run_dir)
@@ -425,7 +429,9 @@ def report(
         ) from None
     title = f"{results.header.get('rig_name', '')} ({results.header.get('started', '')})".strip()
     png = write_report_png(grid, tol, out_png or run_dir / "report.png", title=title)
-    out = {**tol.as_dict(), "png": str(png), "results": str(run_dir / "results.csv")}
+    offsets = reached_offsets(results)  # None: a file from before the reached_* columns
+    out = {**tol.as_dict(), "reached_max_offset": offsets, "png": str(png),
+           "results": str(run_dir / "results.csv")}  # fmt: skip
     if as_json:
         echo_json(out)
         return
@@ -444,6 +450,10 @@ def report(
     click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")
     if tol.edge_limited:
         click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
+    if offsets:
+        units = {"lateral_mm": "mm", "yaw_deg": "deg", "gap_mm": "mm"}
+        worst = ", ".join(f"{d.split('_')[0]} {v:g} {units[d]}" for d, v in offsets.items())
+        click.echo(f"stage reached  the grid points to within {worst} (whole motor steps)")
     click.echo(f"figure         {png}")
 
 
@@ -480,4 +490,4 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
         except KeyboardInterrupt:
             pass
     if duration is None:
-        raise Interrupted("simulator stopped")
+        raise Interrupted("interrupted: simulator stopped")
