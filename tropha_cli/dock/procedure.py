@@ -577,7 +577,7 @@ def _marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
         align = DockState.from_reference(receiver.dock, state.context.config.alignment)
         state = replace(state, phase=ALIGN, phase_start_ns=obs.t_ns, align=align)
         return _align(state, obs)
-    timed_out = getattr(obs.marker, "timed_out", False)
+    timed_out = obs.marker.timed_out
     if state.search_step >= len(SEARCH_MOVES):
         cut = " (the last search was cut short by the detection time budget)" if timed_out else ""
         return state, Finish(

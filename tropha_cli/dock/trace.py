@@ -71,8 +71,7 @@ class TraceRecorder:
             seen = (
                 f"marker at {float(m.translation_m[2]) * 1000:.0f} mm, {m.reprojection_px:.2f} px"
                 if m.found
-                else "no marker"
-                + (" (detection ran out of time)" if getattr(m, "timed_out", False) else "")
+                else "no marker" + (" (detection ran out of time)" if m.timed_out else "")
             )
             self.emit(f"{t}  {state.phase:<9}  look  {seen}{truth}")
         elif isinstance(obs, proc.ChargerRead):

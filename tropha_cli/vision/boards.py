@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS
+
 # cornerSubPix stop rule: 40 iterations or a move below 0.001 px. OpenCV's own calibration test
 # uses (30, 0.1); a tighter eps makes the result independent of where the coarse stage started.
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001)
@@ -43,6 +45,8 @@ CONTINUES_CONTRAST_SHARE = 0.55
 MIN_RING_SQUARES = 4
 # Below this contrast (grey levels) between the board's dark and light squares, do not judge.
 MIN_BOARD_CONTRAST = 20.0
+# The size search for error messages grows a grid seen by at most this many rows and columns.
+MAX_SIZE_GROWTH = 20
 
 
 @dataclass(frozen=True)
@@ -155,14 +159,26 @@ class BoardDetection:
         return int(self.ids.shape[0])
 
 
-def detect_board(
+@dataclass(frozen=True)
+class BoardSearch:
+    """The outcome of one bounded search: the detection, or None and whether time ran out.
+
+    timed_out: no board was found AND a search stage that might have found it was skipped
+    because its expected cost did not fit in the time left; "no board" is then not a verdict.
+    """
+
+    detection: BoardDetection | None
+    timed_out: bool = False
+
+
+def search_board(
     gray: np.ndarray,
     spec: BoardSpec,
     *,
-    timeout_ms: float = 80.0,
+    timeout_ms: float = FRAME_TIMEOUT_MS,
     clock: Callable[[], float] = time.perf_counter,
-) -> BoardDetection | None:
-    """Find the board in a grey image, or None; a frame without a board returns quickly.
+) -> BoardSearch:
+    """Find the board in a grey image within a time budget, and say whether the budget cut it short.
 
     gray: (H, W) uint8. ``timeout_ms`` bounds the optional slower stages: each starts only if
     its expected worst cost fits in the time left. The quick check and the first (classic)
@@ -173,35 +189,115 @@ def detect_board(
     if isinstance(spec, ChessboardSpec):
         return _detect_chessboard(gray, spec, timeout_ms, clock)
     if isinstance(spec, CharucoSpec):
-        return _detect_charuco(gray, spec)
+        return BoardSearch(_detect_charuco(gray, spec))
     raise TypeError(f"unknown board spec {type(spec).__name__}")
 
 
+def detect_board(
+    gray: np.ndarray,
+    spec: BoardSpec,
+    *,
+    timeout_ms: float = FRAME_TIMEOUT_MS,
+    clock: Callable[[], float] = time.perf_counter,
+) -> BoardDetection | None:
+    """Find the board in a grey image, or None; a frame without a board returns quickly.
+
+    :func:`search_board` without the timed-out flag (see there for the budget).
+    """
+    return search_board(gray, spec, timeout_ms=timeout_ms, clock=clock).detection
+
+
 def size_mistake_candidates(spec: ChessboardSpec) -> list[ChessboardSpec]:
-    """Board sizes a user commonly means instead: swapped, and squares counted instead of corners."""
-    sizes = [
-        (spec.rows, spec.cols),
-        (spec.cols - 1, spec.rows - 1),
-        (spec.rows - 1, spec.cols - 1),
-        (spec.cols + 1, spec.rows + 1),
-    ]
-    seen: list[ChessboardSpec] = []
-    for cols, rows in sizes:
-        if cols >= 2 and rows >= 2 and (cols, rows) != spec.pattern_size:
-            candidate = ChessboardSpec(cols, rows, spec.square_m)
-            if candidate not in seen:
-                seen.append(candidate)
-    return seen
+    """Board sizes a user may mean instead, largest first: each count off by up to one, either way round.
+
+    That covers squares counted instead of inner corners (10x7 for 9x6), one count off (9x7 for
+    9x6) and the two counts swapped. Equal areas keep the user's orientation first.
+    """
+    sizes: list[tuple[int, int]] = []
+    for cols, rows in (spec.pattern_size, (spec.rows, spec.cols)):
+        for dc in (-1, 0, 1):
+            for dr in (-1, 0, 1):
+                size = (cols + dc, rows + dr)
+                if min(size) >= 2 and size != spec.pattern_size and size not in sizes:
+                    sizes.append(size)
+    # sorted() is stable: at equal area the user's orientation, listed first, stays first.
+    sizes = sorted(sizes, key=lambda size: -size[0] * size[1])
+    return [ChessboardSpec(cols, rows, spec.square_m) for cols, rows in sizes]
 
 
 def find_size_mistake(
-    gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = 80.0
+    gray: np.ndarray, spec: ChessboardSpec, *, timeout_ms: float = FRAME_TIMEOUT_MS
 ) -> ChessboardSpec | None:
-    """The commonly mistaken board size that is found in this image, if any (for error messages)."""
-    for candidate in size_mistake_candidates(spec):
+    """The size of the whole board in this image when it is not ``spec``'s (for error messages).
+
+    The quick grid detector finds any part of a board as readily as the whole, so the largest
+    candidate it sees is grown one row or column at a time while a larger grid is seen, and
+    the sector-based detector, allowed to report a larger board than asked (CALIB_CB_LARGER),
+    may jump to the whole board. The answer is the largest size that :func:`detect_board`
+    (with its part-of-a-board check) then finds in full; never a part it recognises as one.
+    """
+    gray = _check_gray(gray)
+    candidates = size_mistake_candidates(spec)
+    seen = [c.pattern_size for c in candidates if _grid_seen(gray, c.pattern_size)]
+    sizes: list[tuple[int, int]] = []
+    if seen:
+        cols, rows = seen[0]
+        for _ in range(MAX_SIZE_GROWTH):
+            steps = ((cols + 1, rows), (cols, rows + 1))
+            larger = next((size for size in steps if _grid_seen(gray, size)), None)
+            if larger is None:
+                break
+            cols, rows = larger
+        sizes += [(cols, rows), seen[0]]
+    # The sector-based detector also finds the strongly distorted boards the quick one misses
+    # (Bouguet's images); seeded with the smallest candidate it is the most likely to start.
+    for seed in dict.fromkeys([*sizes[:1], candidates[-1].pattern_size]):
+        board = _sector_board_size(gray, seed)
+        if board is not None:
+            sizes.append(board)
+    oriented = [_orient_like(size, spec.pattern_size) for size in sizes]
+    for size in sorted(dict.fromkeys(oriented), key=lambda size: -size[0] * size[1]):
+        if size == spec.pattern_size:
+            continue
+        candidate = ChessboardSpec(*size, spec.square_m)
         if detect_board(gray, candidate, timeout_ms=timeout_ms) is not None:
             return candidate
     return None
+
+
+def _orient_like(size: tuple[int, int], like: tuple[int, int]) -> tuple[int, int]:
+    """``size`` turned so that its longer count is where ``like`` has its longer one."""
+    if (size[0] > size[1] and like[0] < like[1]) or (size[0] < size[1] and like[0] > like[1]):
+        return (size[1], size[0])
+    return size
+
+
+def _grid_seen(gray: np.ndarray, size: tuple[int, int]) -> bool:
+    """Whether the quick grid detector sees a grid of this many inner corners (a part counts)."""
+    height, width = gray.shape
+    pre_scale = min(1.0, PRECHECK_MAX_SIDE_PX / max(height, width))
+    pre = gray if pre_scale == 1.0 else _resize(gray, pre_scale)
+    if not cv2.checkChessboard(pre, size):
+        return False
+    scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
+    work = gray if scale == 1.0 else _resize(gray, scale)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    return bool(cv2.findChessboardCorners(work, size, flags=flags)[0])
+
+
+def _sector_board_size(gray: np.ndarray, size: tuple[int, int]) -> tuple[int, int] | None:
+    """The size of the board the sector-based detector finds, ``size`` or larger, or None.
+
+    Its meta output has one entry per inner corner of the board found, (rows, cols) in the
+    order it walked the board, which may be either way round.
+    """
+    found, _corners, meta = cv2.findChessboardCornersSBWithMeta(
+        gray, size, cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_LARGER
+    )
+    if not found or meta is None:
+        return None
+    rows, cols = meta.shape[:2]
+    return _orient_like((int(cols), int(rows)), size)
 
 
 def _check_gray(gray: np.ndarray) -> np.ndarray:
@@ -213,7 +309,7 @@ def _check_gray(gray: np.ndarray) -> np.ndarray:
 
 def _detect_chessboard(
     gray: np.ndarray, spec: ChessboardSpec, timeout_ms: float, clock: Callable[[], float]
-) -> BoardDetection | None:
+) -> BoardSearch:
     start = clock()
     size = spec.pattern_size
     height, width = gray.shape
@@ -221,7 +317,7 @@ def _detect_chessboard(
     pre_scale = min(1.0, PRECHECK_MAX_SIDE_PX / max(height, width))
     pre = gray if pre_scale == 1.0 else _resize(gray, pre_scale)
     if not cv2.checkChessboard(pre, size):
-        return None
+        return BoardSearch(None)
 
     # Coarse search at half resolution when the image is large enough.
     scale = 0.5 if min(height, width) >= HALF_RES_MIN_SIDE_PX else 1.0
@@ -238,9 +334,13 @@ def _detect_chessboard(
     # accurate corners but slower; each starts only if its expected worst cost fits in the
     # time left, so that a frame without a board stays within the budget.
     searches = [(work, scale)] + ([(gray, 1.0)] if scale != 1.0 else [])
+    skipped = False
     for image, image_scale in searches:
+        if found:
+            break
         cost_ms = SB_COST_MS_PER_MPIX * image.size / 1e6
-        if found or (clock() - start) * 1e3 + cost_ms > timeout_ms:
+        if (clock() - start) * 1e3 + cost_ms > timeout_ms:
+            skipped = True
             break
         # Without CALIB_CB_LARGER this detector reports a 9x6 part of a larger board as a
         # 9x6 board (seen on Bouguet's 13x12 images); with it, a larger board is reported
@@ -249,10 +349,10 @@ def _detect_chessboard(
             image, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_LARGER
         )
         if found and corners is not None and len(corners) != spec.cols * spec.rows:
-            return None
+            return BoardSearch(None)
         scale = image_scale
     if not found or corners is None:
-        return None
+        return BoardSearch(None, timed_out=skipped)
 
     coarse = corners.reshape(-1, 2).astype(np.float64)
     if scale != 1.0:
@@ -260,9 +360,9 @@ def _detect_chessboard(
         coarse = (coarse + 0.5) / scale - 0.5
     refined = refine_corners(gray, coarse, size)
     if continues_beyond(gray, refined, size):
-        return None
+        return BoardSearch(None)
     ids = np.arange(spec.cols * spec.rows, dtype=np.int64)
-    return BoardDetection(refined, ids, spec.object_points_m)
+    return BoardSearch(BoardDetection(refined, ids, spec.object_points_m))
 
 
 def continues_beyond(
