@@ -46,7 +46,22 @@ class DockGroup(click.Group):
     multiple=True,
     help="Replay logged runs (MCAP) through the procedure and compare every decision (repeatable).",
 )
-@click.option("--live", is_flag=True, help="(not available yet) Dock with the real robot.")
+@click.option(
+    "--live", is_flag=True, help="Dock with the robot of --profile (its base, camera and charger)."
+)
+@click.option(
+    "--profile",
+    "profile_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    envvar="TROPHA_TRANSMITTER",
+    help="--live: the transmitter profile (rigs/transmitter-sim.toml: every part simulated).",
+)
+@click.option(
+    "--set",
+    "settings",
+    multiple=True,
+    help="--live: FIELD=VALUE override of the profile (repeatable).",
+)
 @click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
 @click.option(
     "--trials",
@@ -135,6 +150,8 @@ def dock(
     sim_world: Path | None,
     replay_logs: tuple[Path, ...],
     live: bool,
+    profile_file: Path | None,
+    settings: tuple[str, ...],
     robot: str | None,
     trials: int,
     seed: int,
@@ -172,7 +189,7 @@ def dock(
     """
     if ctx.invoked_subcommand is not None:
         return
-    from tropha_cli.cli.dock_run import run_replay, run_sim
+    from tropha_cli.cli.dock_run import run_live, run_replay, run_sim
     from tropha_cli.errors import InputError
 
     if sim_world is not None:
@@ -212,9 +229,26 @@ def dock(
             },
         )
         return
+    if live:
+        if profile_file is None:
+            raise InputError(
+                "--live needs --profile (or TROPHA_TRANSMITTER)",
+                hint="e.g. --profile rigs/transmitter-sim.toml, every part simulated",
+            )
+        run_live(
+            profile_file,
+            settings=settings,
+            log=log_file,
+            tolerance_from=tolerance_from,
+            threshold=threshold,
+            retries=retries,
+            plot_png=plot_png,
+            as_json=as_json,
+        )
+        return
     names = ", ".join(sorted(dock.list_commands(ctx)))
     raise InputError(
-        "say where to dock: --sim WORLD or --replay LOG.mcap (--live is not available yet)",
+        "say where to dock: --sim WORLD, --replay LOG.mcap or --live --profile P",
         hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
 

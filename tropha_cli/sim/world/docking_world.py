@@ -21,6 +21,7 @@ Pure computation apart from the renderer's caches: no files, no wall clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -65,6 +66,25 @@ CHARGER = ChargerModel(
     threshold_k=0.05, full_k=0.35, current_limit_a=0.5, voltage_v=4.2, noise_a=0.002
 )
 SIDES = {0: "right", 90: "front", 180: "left", 270: "back"}
+
+
+# The coupling is evaluated on a 0.05 mm / 0.05 deg grid and cached (a charger node asks for
+# it every status period; the physics takes about a millisecond).
+COUPLING_QUANTUM = 5e-5
+
+
+@lru_cache(maxsize=65536)
+def _coupling_cached(lateral_q: int, gap_q: int, yaw_q: int) -> float:
+    q = COUPLING_QUANTUM
+    return COILS.coupling(lateral_q * q, gap_q * q, math.radians(yaw_q * q * 1000))
+
+
+def coupling_at(lateral_m: float, gap_m: float, yaw_rad: float) -> float:
+    """The coil pair's coupling factor (cached on a fine grid)."""
+    q = COUPLING_QUANTUM
+    return _coupling_cached(
+        round(lateral_m / q), round(gap_m / q), round(math.degrees(yaw_rad) / (q * 1000))
+    )
 
 
 @dataclass(frozen=True)
@@ -178,6 +198,10 @@ class DockingWorld:
     faults: Faults = Faults()
     camera_model: CameraModel = CAMERA
     mount: CameraMount = MOUNT
+    # Hardware in the loop: the base is another simulator (the Create 2's on a pty), whose
+    # pose this gives (in the odom frame), and time is the host's (ns); None: the world's own.
+    pose_source: Callable[[], Pose2D] | None = None
+    clock: Callable[[], int] | None = None
     t_ns: int = 0
     charging: bool = False
     stops: int = 0
@@ -197,7 +221,8 @@ class DockingWorld:
     @property
     def transmitter_pose(self) -> Pose2D:
         """The transmitter's true pose in the world."""
-        return self.start.compose(self._base.pose)
+        local = self.pose_source() if self.pose_source is not None else self._base.pose
+        return self.start.compose(local)
 
     def coil_misalignment(self) -> CoilMisalignment:
         """The true transmitter-coil offset in the receiver coil's frame."""
@@ -212,12 +237,15 @@ class DockingWorld:
         """The receiver current the charger delivers now (0 when off)."""
         if not self.charging or self.faults.dead_charger:
             return 0.0
-        m = self.coil_misalignment()
-        if m.gap_m <= 0.0 or m.gap_m > 0.1:
-            return 0.0  # coils touching through each other, or far apart: no coupling
-        k = COILS.coupling(m.lateral_m, m.gap_m, m.yaw_rad)
-        current, _, _ = CHARGER.current_a(k, True, float(self._rng.standard_normal()))
+        current, _, _ = CHARGER.current_a(self.coupling(), True, float(self._rng.standard_normal()))
         return current
+
+    def coupling(self) -> float:
+        """The coils' coupling factor at their true misalignment (0 when far apart)."""
+        m = self.coil_misalignment()
+        if m.gap_m <= 0.0 or m.gap_m > 0.1 or abs(m.lateral_m) > 0.1:
+            return 0.0  # coils touching through each other, or far apart: no coupling
+        return coupling_at(m.lateral_m, m.gap_m, m.yaw_rad)
 
     def scene(self) -> Scene:
         """The receiver on the floor, as the camera sees it."""
@@ -258,8 +286,9 @@ class DockingWorld:
             seed=self.seed * 1000 + self._frames,
         )
         self.t_ns += 100_000_000  # exposure and transfer: 0.1 s
-        self.history.append((self.t_ns, "look", self.transmitter_pose))
-        return Frame(image, self.t_ns)
+        t_ns = self.clock() if self.clock is not None else self.t_ns
+        self.history.append((t_ns, "look", self.transmitter_pose))
+        return Frame(image, t_ns)
 
     # -- the charger switch --------------------------------------------------------------------
     def enable(self) -> None:

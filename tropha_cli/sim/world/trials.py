@@ -64,8 +64,10 @@ class TrialResult:
 
     @property
     def recognition_correct(self) -> bool | None:
-        """Whether the accepted type is the true one (None when nothing was accepted)."""
-        return None if self.accepted_robot is None else self.accepted_robot == self.spec.receiver
+        """Whether the accepted type is the true one (None: nothing accepted, or no truth)."""
+        if self.accepted_robot is None or not self.spec.receiver:
+            return None
+        return self.accepted_robot == self.spec.receiver
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -161,9 +163,11 @@ def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
     def pct(values: list[float], q: float) -> float | None:
         return float(np.percentile(values, q)) if values else None
 
-    lateral = [abs(r.misalignment.lateral_m) * 1000 for r in docked]
-    yaw = [abs(math.degrees(r.misalignment.yaw_rad)) for r in docked]
-    gap = [r.misalignment.gap_m * 1000 for r in docked]
+    # A live run on real hardware has no truth: its misalignment is NaN and is left out.
+    known = [r for r in docked if math.isfinite(r.misalignment.lateral_m)]
+    lateral = [abs(r.misalignment.lateral_m) * 1000 for r in known]
+    yaw = [abs(math.degrees(r.misalignment.yaw_rad)) for r in known]
+    gap = [r.misalignment.gap_m * 1000 for r in known]
     return {
         "trials": n,
         "success_rate": len(docked) / n if n else 0.0,
