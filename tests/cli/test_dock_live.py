@@ -1,0 +1,92 @@
+"""``tropha dock --live`` hardware in the loop: the real drivers over ptys against the simulators."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
+
+from tropha_cli.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _main(args: list[str], capsys) -> tuple[int, str, str]:
+    capsys.readouterr()
+    try:
+        main(args)
+        code = 0
+    except SystemExit as done:
+        code = int(done.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def live_profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """rigs/transmitter-sim.toml pointed at the session's prepared world."""
+    folder = tmp_path_factory.mktemp("live")
+    shutil.copy(ROOT / "rigs" / "tropha_charger.dbc", folder)
+    text = (ROOT / "rigs" / "transmitter-sim.toml").read_text()
+    text = text.replace("../out/demo/world", str(sim_world))
+    path = folder / "transmitter-sim.toml"
+    path.write_text(text)
+    return path
+
+
+def test_live_docking_in_the_loop_writes_a_log_that_replays(
+    live_profile: Path, tmp_path: Path, capsys
+) -> None:
+    log = tmp_path / "live.mcap"
+    code, out, err = _main(
+        ["dock", "--live", "--profile", str(live_profile), "--log", str(log), "--json"], capsys
+    )
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["trials"] == 1 and data["success_rate"] == 1.0
+    assert data["recognition_accuracy"] == 1.0
+    fm = data["final_misalignment"]
+    assert fm["lateral_mm_p95"] <= 3.0 and fm["yaw_deg_p95"] <= 1.5  # the TRUE offset
+    assert data["charging_current_a_median"] >= 0.45
+    code, out, err = _main(["dock", "--replay", str(log), "--check"], capsys)
+    assert code == 0 and "agrees" in out
+
+
+def test_a_receiver_from_its_other_side_and_another_seed(live_profile: Path, capsys) -> None:
+    args = ["dock", "--live", "--profile", str(live_profile), "--set", "sim.receiver=R4",
+            "--set", "sim.seed=5", "--set", "sim.start_view_deg=200", "--json"]  # fmt: skip
+    code, out, err = _main(args, capsys)
+    assert code == 0, err
+    assert json.loads(out)["results"]["accepted_robot"] == "R4"
+
+
+def test_profile_mistakes_name_the_field_or_the_option(
+    live_profile: Path, tmp_path: Path, capsys
+) -> None:
+    code, _, err = _main(["dock", "--live"], capsys)
+    assert code == 2 and "--profile" in err
+    code, _, err = _main(["dock", "--live", "--profile", str(tmp_path / "none.toml")], capsys)
+    assert code == 2 and "does not exist" in err
+    code, _, err = _main(
+        ["dock", "--live", "--profile", str(live_profile), "--set", "dock.gap_mm=-1"], capsys
+    )
+    assert code == 2 and "--set dock.gap_mm=-1" in err and "must be positive" in err
+    code, _, err = _main(
+        ["dock", "--live", "--profile", str(live_profile), "--set", "sim.receiver=R9"], capsys
+    )
+    assert code == 2 and "R9" in err and "Hint:" in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text(live_profile.read_text().replace("[dock]", "[dock]\nbnak = 1"))
+    code, _, err = _main(["dock", "--live", "--profile", str(bad)], capsys)
+    assert code == 3 and "dock.bnak" in err and str(bad) in err
+
+
+def test_a_missing_world_says_how_to_make_it(live_profile: Path, tmp_path: Path, capsys) -> None:
+    moved = tmp_path / "p.toml"
+    moved.write_text(live_profile.read_text().replace('bank = "', 'bank = "missing-'))
+    shutil.copy(live_profile.parent / "tropha_charger.dbc", tmp_path)
+    code, _, err = _main(["dock", "--live", "--profile", str(moved)], capsys)
+    assert code == 3 and "tropha sim prepare" in err
