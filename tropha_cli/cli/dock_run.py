@@ -504,123 +504,24 @@ def run_live(
     as_json: bool,
 ) -> None:
     """Dock with the robot of a transmitter profile (real devices, or simulators in the loop)."""
-    import math
-
-    from tropha_cli.bank.scoring import BankMatcher
-    from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.files import load_reference
-    from tropha_cli.dock.mount_file import load_mount_file
+    from tropha_cli.dock import live
     from tropha_cli.dock.profile import load_transmitter_profile
-    from tropha_cli.dock.runner import Perception, Recorders, run
-    from tropha_cli.dock.setup import make_context
-    from tropha_cli.dock.trace import TraceRecorder
-    from tropha_cli.errors import DataError, ProcedureError
-    from tropha_cli.hw.transmitter import open_transmitter
+    from tropha_cli.errors import ProcedureError
     from tropha_cli.sim.world import trials as sim_trials
-    from tropha_cli.sim.world.docking_world import CoilMisalignment
-    from tropha_cli.sim.world.world_file import sha256_of
-    from tropha_cli.vision.camera_file import load_camera_file
 
     profile = load_transmitter_profile(profile_path, settings)
-    files = profile.input_files()
-    for role, path in files.items():
-        if not path.is_file():
-            raise DataError(
-                f"{profile.source}: the {role} file {path} does not exist",
-                hint="for rigs/transmitter-sim.toml run 'tropha sim prepare out/demo/world' "
-                "(or 'make demo') first; else fix the path in the profile",
-            )
     config = procedure_config(
         threshold if threshold is not None else profile.dock.threshold,
         retries if retries is not None else profile.dock.retries,
         tolerance_from,
     )
-    bank = load_bank(profile.dock.bank)
-    references = {name: load_reference(path) for name, path in profile.dock.refs.items()}
-    camera = load_camera_file(profile.camera.camera_file)
-    mount = load_mount_file(profile.camera.mount_file)
-    context = make_context(
-        bank, str(profile.dock.bank), references, camera, mount, profile.dock.coil_x_m,
-        profile.dock.gap_m, config,
-    )  # fmt: skip
-    perception = Perception(BankMatcher(bank), config.marker_timeout_ms)
-    emit = (lambda _line: None) if as_json else click.echo
-    last: dict[str, float] = {}
-
-    class _LastCurrent:
-        def command(self, t_ns, cmd, state) -> None: ...
-
-        def frame(self, frame, target) -> None: ...
-
-        def observation(self, obs, state) -> None:
-            if hasattr(obs, "current_a"):
-                last["current_a"] = obs.current_a
-
     started = time.perf_counter()
     if not as_json:
         parts = ", ".join(profile.simulated_parts) or "none"
         click.echo(f"{profile.name}: simulated parts: {parts}")
-    with open_transmitter(profile) as (devices, hil):
-        truth = hil.truth if hil is not None else None
-
-        def truth_text() -> str:
-            if hil is None:
-                return ""
-            m = hil.world.coil_misalignment()
-            return f"coils {m.lateral_m * 1000:+.1f} mm, {math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.0f} mm"
-
-        trace = TraceRecorder(emit, truth_text if hil is not None else None)
-        recorders: list = [trace, _LastCurrent()]
-        writer = None
-        late: list = []
-        if log is not None:
-            from tropha_cli.logs.dock_log import DockLogRecorder, attach_late, write_inputs
-            from tropha_cli.logs.mcap_log import LogWriter
-
-            writer = LogWriter(log)
-            inputs = {role: (path, sha256_of(path)) for role, path in files.items()}
-            settings_json = {
-                "procedure": config.to_json(),
-                "transmitter": {"coil_x_m": profile.dock.coil_x_m, "gap_m": profile.dock.gap_m},
-            }
-            run_info = {
-                "mode": "live",
-                "profile": str(profile.source),
-                "simulated": ",".join(profile.simulated_parts),
-            }
-            late = write_inputs(writer, inputs, settings_json, run_info)
-            recorders.append(DockLogRecorder(writer, camera, mount, truth))
-        try:
-            outcome = run(context, devices, perception, Recorders(*recorders))
-        finally:
-            if writer is not None:
-                attach_late(writer, late)
-                writer.close()
-        misalignment = (
-            hil.world.coil_misalignment()
-            if hil is not None
-            else CoilMisalignment(math.nan, math.nan, math.nan)
-        )
-        spec = sim_trials.TrialSpec(
-            0,
-            profile.sim.seed,
-            profile.sim.receiver if hil is not None else "",
-            hil.world.receiver_pose if hil is not None else sim_trials.Pose2D(),
-            hil.world.start if hil is not None else sim_trials.Pose2D(),
-        )
-    state = outcome.state
-    result = sim_trials.TrialResult(
-        spec,
-        outcome.finish.code,
-        outcome.finish.message,
-        state.receiver.name if state.receiver is not None else None,
-        misalignment,
-        last.get("current_a", 0.0) if outcome.finish.docked else 0.0,
-        state.alignment_moves,
-        outcome.moves,
-        outcome.looks,
-        outcome.duration_s,
-    )
+    emit = (lambda _line: None) if as_json else click.echo
+    outcome = live.dock_live(profile, config, emit=emit, log=log)
+    result = outcome.result
     summary = sim_trials.summarise([result], time.perf_counter() - started)
     if as_json:
         echo_json({**summary, "results": result.to_json()})
@@ -628,9 +529,9 @@ def run_live(
         if log is not None:
             click.echo(f"log          {log}")
         _print_summary(summary, [result])
-    if plot_png is not None and hil is not None:
+    if plot_png is not None and outcome.world is not None:
         from tropha_cli.dock.plots import write_run_png
 
-        write_run_png(hil.world, result, plot_png, trace.estimates)
+        write_run_png(outcome.world, result, plot_png, outcome.estimates)
     if not result.docked:
         raise ProcedureError(f"docking failed: {result.code}: {result.message}")
