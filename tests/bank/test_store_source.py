@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +75,65 @@ def test_truncated_foreign_and_newer_files_are_clear_errors(tmp_path: Path) -> N
     assert "tropha bank build" in (err.value.hint or "")
     with pytest.raises(DataError, match="does not exist"):
         load_bank(tmp_path / "missing.bank")
+
+
+def _zip_with_meta(path: Path, meta_member: bytes) -> Path:
+    """A bank file whose ``meta.npy`` member is replaced by ``meta_member``."""
+    good = path.parent / "good.bank"
+    save_bank(_bank(), good)
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(path, "w") as dst:
+        for name in src.namelist():
+            dst.writestr(name, meta_member if name == "meta.npy" else src.read(name))
+    return path
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
+
+
+def _json_npy(meta: object) -> bytes:
+    return _npy(np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+
+
+@pytest.mark.parametrize(
+    ("member", "message"),
+    [
+        (b"not an npy record", "'meta' is not an array record"),
+        (b"\x93NUMPY\x01\x00\x10\x00{'descr': '<u1',   \n", "not a readable tropha bank"),
+        (_npy(np.frombuffer(b"{not json", dtype=np.uint8)), "'meta' is not JSON"),
+        (_npy(np.frombuffer(b"\xff\xfe", dtype=np.uint8)), "'meta' is not JSON"),
+        (_npy(np.zeros((2, 3))), "'meta' is a float64 array"),
+        (_json_npy([1, 2]), "'meta' holds a list"),
+        (_json_npy({"format": "tropha-bank", "version": 1, "detector": [1]}), "damaged"),
+    ],
+)
+def test_a_zip_with_an_invalid_meta_record_is_an_error_naming_the_file(
+    tmp_path: Path, member: bytes, message: str
+) -> None:
+    path = _zip_with_meta(tmp_path / "odd.bank", member)
+    with pytest.raises(DataError, match=message) as err:
+        load_bank(path)
+    assert str(path) in str(err.value)
+    assert "tropha bank build" in (err.value.hint or "")
+
+
+def test_records_that_disagree_with_each_other_are_a_damaged_bank(tmp_path: Path) -> None:
+    good = tmp_path / "b.bank"
+    save_bank(_bank(), good)
+    with np.load(good) as archive:
+        meta = json.loads(archive["meta"].tobytes())
+    for change in [
+        {"entries": [{**e, "view": 9} for e in meta["entries"]]},  # a viewpoint the bank lacks
+        {"entries": [1, 2]},
+        {"robots": ["A", "B"]},
+        {"angles_deg": []},
+        {"angles_deg": [0, 10]},  # not evenly spaced
+    ]:
+        path = _zip_with_meta(tmp_path / "bad.bank", _json_npy({**meta, **change}))
+        with pytest.raises(DataError, match="bad.bank is a damaged tropha bank"):
+            load_bank(path)
 
 
 def test_a_failed_write_keeps_the_old_bank_and_leaves_nothing(

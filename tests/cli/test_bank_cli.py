@@ -298,3 +298,28 @@ def test_an_unwritable_csv_is_an_error_naming_it(
     args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--max-steps", "1"]
     code, err = fail(capsys, *args, "--csv", csv_path)
     assert code == 3 and f"cannot write --csv {csv_path}: No space left on device" in err
+
+
+def test_an_unwritable_output_is_refused_before_any_feature_is_extracted(
+    demo_bank_src: Path,
+    demo_bank_file: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import tropha_cli.bank.build
+    import tropha_cli.bank.evaluate
+
+    def no_work(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the work started before the output path was checked")
+
+    monkeypatch.setattr(tropha_cli.bank.build, "build_bank", no_work)
+    monkeypatch.setattr(tropha_cli.bank.evaluate, "evaluate", no_work)
+    (tmp_path / "file").write_text("a file where a folder should be")
+    target = tmp_path / "file" / "x.bank"
+    code, err = fail(capsys, "bank", "build", str(demo_bank_src), "-o", str(target))
+    assert code == 3 and f"cannot write bank file {target}" in err and "writable folder" in err
+    csv_path = tmp_path / "file" / "rows.csv"
+    args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--csv", str(csv_path)]
+    code, err = fail(capsys, *args)
+    assert code == 3 and f"cannot write --csv {csv_path}" in err

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import logging
+import tempfile
+import tokenize
 import zipfile
 from pathlib import Path
 
@@ -16,7 +18,7 @@ import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.bank.features import DetectorConfig, Features
-from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
+from tropha_cli.bank.model import Bank, BankEntry, RobotInfo, check_even_spacing
 from tropha_cli.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -57,8 +59,33 @@ def save_bank(bank: Bank, path: Path) -> None:
     log.info("wrote %s: %d images", path, len(bank.entries))
 
 
+def check_writable(path: Path, *, what: str = "bank file", option: str = "-o") -> None:
+    """Raise DataError now unless a file can be written at ``path``, before any long work.
+
+    It makes and removes a temporary file in the target folder (the way the final write will go),
+    so a read-only file system, a missing permission or a file in place of a folder is found
+    before the features are extracted, not after.
+    """
+    path = Path(path)
+    hint = f"give {option} a file path in a writable folder"
+    if path.is_dir():
+        raise DataError(f"{option} {path} is a folder", hint=f"give {option} the {what} to write")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = (
+            folder.parent
+        )  # atomic_write makes the missing folders; the first one must allow it
+    try:
+        if not folder.is_dir():
+            raise NotADirectoryError(20, f"{folder} is not a folder")
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise DataError(f"cannot write {what} {path}: {err.strerror or err}", hint=hint) from err
+
+
 def load_bank(path: Path) -> Bank:
-    """Read a bank file, with a clear error for a missing, truncated, foreign or newer file."""
+    """Read a bank file, with a clear error for a missing, truncated, foreign, damaged or newer file."""
     path = Path(path)
     hint = f"rebuild it with 'tropha bank build SRC -o {path}'"
     if not path.is_file():
@@ -77,48 +104,17 @@ def load_bank(path: Path) -> Bank:
             f"{path} is not a readable tropha bank (not an .npz archive: truncated, or another kind of file)",
             hint=hint,
         )
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            if "meta" not in archive.files:
-                raise DataError(f"{path} is not a tropha bank (no 'meta' record)", hint=hint)
-            meta = json.loads(archive["meta"].tobytes().decode("utf-8"))
-            points = archive["points"]
-            descriptors = archive["descriptors"]
-    except DataError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as err:
-        raise DataError(f"{path} is not a readable tropha bank ({err})", hint=hint) from err
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        found = meta.get("format") if isinstance(meta, dict) else None
-        raise DataError(f"{path} is not a tropha bank (format {found!r})", hint=hint)
+    meta, points, descriptors = _read_records(path, hint)
+    if meta.get("format") != FORMAT:
+        raise DataError(f"{path} is not a tropha bank (format {meta.get('format')!r})", hint=hint)
     if meta.get("version") != VERSION:
         raise DataError(
             f"{path} is a bank of format version {meta.get('version')}; this tropha reads version {VERSION}",
             hint=hint,
         )
     try:
-        entries = []
-        offset = 0
-        for e in meta["entries"]:
-            n = int(e["count"])
-            feats = Features(points[offset : offset + n], descriptors[offset : offset + n])
-            entries.append(BankEntry(int(e["robot"]), int(e["view"]), feats, e.get("source", "")))
-            offset += n
-        if offset != len(points) or len(points) != len(descriptors):
-            raise ValueError("feature arrays do not match the entry counts")
-        robots = [
-            RobotInfo(r["name"], r.get("label", ""), r.get("coil_view_deg"), r.get("extra", {}))
-            for r in meta["robots"]
-        ]
-        bank = Bank(
-            detector=DetectorConfig.from_dict(meta["detector"]),
-            robots=robots,
-            angles_deg=[float(a) for a in meta["angles_deg"]],
-            entries=entries,
-            image_size=(int(meta["image_size"][0]), int(meta["image_size"][1])),
-            created=meta.get("created", ""),
-        )
-    except (KeyError, TypeError, ValueError) as err:
+        bank = _bank_from_records(meta, points, descriptors)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as err:
         raise DataError(f"{path} is a damaged tropha bank ({err})", hint=hint) from err
     log.info(
         "loaded %s: %d robots x %d viewpoints, %d images, %d %s features",
@@ -130,3 +126,88 @@ def load_bank(path: Path) -> Bank:
         bank.detector.name,
     )
     return bank
+
+
+def _read_records(path: Path, hint: str) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The JSON record and the two feature arrays of the archive at ``path``, or a DataError."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if "meta" not in archive.files:
+                raise DataError(f"{path} is not a tropha bank (no 'meta' record)", hint=hint)
+            records = {name: archive[name] for name in ("meta", "points", "descriptors")}
+    except DataError:
+        raise
+    # A damaged .npy member fails in numpy's header parser with whatever its tokenizer raises
+    # (SyntaxError, tokenize.TokenError), not only ValueError.
+    except (
+        zipfile.BadZipFile,
+        EOFError,
+        OSError,
+        ValueError,
+        KeyError,
+        SyntaxError,
+        tokenize.TokenError,
+    ) as err:
+        raise DataError(f"{path} is not a readable tropha bank ({err})", hint=hint) from err
+    for name, array in records.items():
+        # A member stored without the .npy suffix comes back as raw bytes, not an array.
+        if not isinstance(array, np.ndarray):
+            raise DataError(
+                f"{path} is a damaged tropha bank ({name!r} is not an array record)", hint=hint
+            )
+    raw = records["meta"]
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise DataError(
+            f"{path} is a damaged tropha bank ('meta' is a {raw.dtype} array of shape "
+            f"{raw.shape}, not UTF-8 JSON bytes)",
+            hint=hint,
+        )
+    try:
+        meta = json.loads(raw.tobytes().decode("utf-8"))
+    except (ValueError, RecursionError) as err:  # UnicodeDecodeError, JSONDecodeError
+        raise DataError(
+            f"{path} is a damaged tropha bank ('meta' is not JSON: {err})", hint=hint
+        ) from err
+    if not isinstance(meta, dict):
+        raise DataError(
+            f"{path} is not a tropha bank ('meta' holds a {type(meta).__name__}, not a record)",
+            hint=hint,
+        )
+    return meta, records["points"], records["descriptors"]
+
+
+def _bank_from_records(meta: dict, points: np.ndarray, descriptors: np.ndarray) -> Bank:
+    """The bank the records describe; ValueError (or KeyError, TypeError) where they disagree."""
+    if not isinstance(meta["detector"], dict):
+        raise TypeError("the detector settings are not a record")
+    detector = DetectorConfig.from_dict(meta["detector"])
+    angles = [float(a) for a in meta["angles_deg"]]
+    check_even_spacing(angles)
+    robots = [
+        RobotInfo(r["name"], r.get("label", ""), r.get("coil_view_deg"), r.get("extra", {}))
+        for r in meta["robots"]
+    ]
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"keypoints of shape {points.shape}, not (N, 2)")
+    width = 32 if detector.binary else 128
+    if descriptors.ndim != 2 or descriptors.shape[1] != width:
+        raise ValueError(f"descriptors of shape {descriptors.shape}, not (N, {width})")
+    entries = []
+    offset = 0
+    for e in meta["entries"]:
+        n, robot, view = int(e["count"]), int(e["robot"]), int(e["view"])
+        if n < 0 or not 0 <= robot < len(robots) or not 0 <= view < len(angles):
+            raise ValueError(f"entry {e!r} is outside the bank's robots and viewpoints")
+        feats = Features(points[offset : offset + n], descriptors[offset : offset + n])
+        entries.append(BankEntry(robot, view, feats, str(e.get("source", ""))))
+        offset += n
+    if offset != len(points) or len(points) != len(descriptors):
+        raise ValueError("feature arrays do not match the entry counts")
+    return Bank(
+        detector=detector,
+        robots=robots,
+        angles_deg=angles,
+        entries=entries,
+        image_size=(int(meta["image_size"][0]), int(meta["image_size"][1])),
+        created=str(meta.get("created", "")),
+    )
