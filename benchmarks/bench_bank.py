@@ -1,13 +1,19 @@
-"""Bank figures on COIL-100: accuracy and query time against the paper's per-image baseline.
+"""Bank figures on COIL-100: accuracy, viewpoint error and query time against the per-image baseline.
 
+The protocol (issue: unseen-view evaluation): bank 0:360:45 of objects 2..50 (390 images); queries
+every view at 5-degree steps that is not a bank image (3108); tracking fuses the views 45 degrees
+on. The settings were tuned on objects 2..25; the figures are reported for 26..50 and for all.
 Measured side by side in one process, on one core (OpenCV threads = 1):
+- tropha: RootSIFT, one FLANN index over the bank, votes, RANSAC on the shortlist, the continuous
+  viewpoint (tropha_cli/estimate/viewpoint.py);
 - baseline: SIFT as OpenCV ships it, each query matched against every bank image with FLANN,
   Lowe's ratio 0.7 and RANSAC 5 px (the paper's method with SIFT for SURF), likelihood = inliers + 1;
-- tropha: RootSIFT, one FLANN index over the bank, votes, RANSAC on the shortlist;
-- scaling: the same queries on a bank 8x larger (COIL plus rendered synthetic robots);
+  with tropha's features verifying every image too; both on a sample of the queries (every
+  ``--speed-sample``-th), against tropha on the same sample;
+- scaling: the same sample on a bank 8x larger (COIL plus rendered synthetic robots);
 - build and load time of the 390-image bank.
 
-    python benchmarks/bench_bank.py [--sample N]   # queries of every N-th robot (default 1 = all 1166)
+    python benchmarks/bench_bank.py [--speed-sample N]   # default 8: 389 of the 3108 queries
 """
 
 from __future__ import annotations
@@ -25,7 +31,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import shared_data, write_results  # noqa: E402
 
 from tropha_cli.bank.build import ViewImage, build_bank  # noqa: E402
-from tropha_cli.bank.evaluate import EvalConfig, LabelledImage, evaluate, summarise  # noqa: E402
+from tropha_cli.bank.evaluate import (  # noqa: E402
+    EvalConfig,
+    LabelledImage,
+    evaluate,
+    split_bank_images,
+    summarise,
+)
 from tropha_cli.bank.features import DetectorConfig  # noqa: E402
 from tropha_cli.bank.model import Bank, RobotInfo  # noqa: E402
 from tropha_cli.bank.source import find_images, load_robots_file, read_image  # noqa: E402
@@ -61,15 +73,28 @@ def synthetic_views(n_robots: int, size_px: int = 128) -> tuple[list[RobotInfo],
     return robots, views
 
 
-def run_eval(bank: Bank, queries: list[LabelledImage], **kw) -> dict:
+TUNED_ON = range(2, 26)  # objects whose figures chose the settings
+REPORTED_ON = range(26, 51)
+
+
+def run_eval(bank: Bank, queries: list[LabelledImage], **kw) -> tuple[dict, list]:
     outcomes = evaluate(bank, queries, EvalConfig(**kw), clock=time.perf_counter)
-    return summarise(outcomes, len(bank.entries))
+    return summarise(outcomes, len(bank.entries)), outcomes
+
+
+def by_objects(bank: Bank, outcomes: list, objects: range, excluded: int) -> dict:
+    """The figures of the queries of COIL objects in ``objects`` (robot names are the numbers)."""
+    part = [o for o in outcomes if int(o.robot_true) in objects]
+    return summarise(part, len(bank.entries), excluded)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--sample", type=int, default=1, help="query the images of every N-th robot only"
+        "--speed-sample",
+        type=int,
+        default=8,
+        help="time the baselines (and the 8x bank) on every N-th query only",
     )
     args = parser.parse_args()
     cv2.setNumThreads(1)
@@ -91,23 +116,32 @@ def main() -> None:
     # paper's method would (they simply score low).
     baseline_bank = coil_bank(coil, BASELINE_DETECTOR, min_features=0)
 
-    # Sample whole robots, so that every query keeps the images tracking moves on to.
-    sampled = {r.name for r in ours.robots[:: args.sample]}
-    images = find_images(coil, PATTERN, [float(a) for a in range(0, 360, 15)])
-    queries = [
+    images = find_images(coil, PATTERN, [float(a) for a in range(0, 360, 5)])
+    labelled = [
         LabelledImage(ours.robot_index(im.robot), im.angle_deg, read_image(im.path), str(im.path))
         for im in images
-        if im.robot in sampled
     ]
+    queries, bank_images = split_bank_images(ours, labelled, coil)
     print(
-        f"{len(queries)} queries; bank built in {build_s:.1f} s, loaded in {load_s * 1e3:.0f} ms",
+        f"{len(queries)} queries ({len(bank_images)} bank images left out); "
+        f"bank built in {build_s:.1f} s, loaded in {load_s * 1e3:.0f} ms",
         flush=True,
     )
-    fast = run_eval(ours, queries)
-    print(f"tropha: {fast}", flush=True)
-    exhaustive_same_features = run_eval(ours, queries, exhaustive=True)
+    _, outcomes = run_eval(ours, queries)
+    figures = {
+        "all": by_objects(ours, outcomes, range(2, 51), len(bank_images)),
+        "objects_26_50": by_objects(ours, outcomes, REPORTED_ON, len(bank_images)),
+        "objects_2_25_tuned_on": by_objects(ours, outcomes, TUNED_ON, len(bank_images)),
+    }
+    for name, fig in figures.items():
+        print(f"tropha, {name}: {fig}", flush=True)
+
+    sample = queries[:: args.speed_sample]
+    fast, _ = run_eval(ours, sample)
+    print(f"tropha, speed sample of {len(sample)}: {fast}", flush=True)
+    exhaustive_same_features, _ = run_eval(ours, sample, exhaustive=True)
     print(f"tropha features, every image verified: {exhaustive_same_features}", flush=True)
-    baseline = run_eval(baseline_bank, queries, exhaustive=True)
+    baseline, _ = run_eval(baseline_bank, sample, exhaustive=True)
     print(f"baseline: {baseline}", flush=True)
 
     robots, views = synthetic_views(7 * ours.n_robots + 1)  # 8x the COIL bank's robots in all
@@ -118,21 +152,26 @@ def main() -> None:
         for e in ours.entries
     ]
     big = build_bank([*coil_views, *views], [*ours.robots, *robots], BANK_ANGLES, DetectorConfig())
-    scaled = run_eval(big, queries)
-    small_same = run_eval(ours, queries)
+    scaled, _ = run_eval(big, sample)
+    small_same, _ = run_eval(ours, sample)
     print(f"8x bank ({len(big.entries)} images): {scaled}", flush=True)
 
     speedup = baseline["timing"]["query_ms_median"] / fast["timing"]["query_ms_median"]
     growth = scaled["timing"]["query_ms_median"] / small_same["timing"]["query_ms_median"]
     results = {
         "queries": len(queries),
+        "excluded_bank_images": len(bank_images),
         "build_s": build_s,
         "load_s": load_s,
         "bank_file_mb": size_mb,
-        "tropha": fast,
-        "tropha_exhaustive": exhaustive_same_features,
-        "baseline": baseline,
-        "speedup_median": speedup,
+        "tropha": figures,
+        "speed_sample": {
+            "queries": len(sample),
+            "tropha": fast,
+            "tropha_exhaustive": exhaustive_same_features,
+            "baseline": baseline,
+            "speedup_median": speedup,
+        },
         "bank_8x": {
             "bank_images": len(big.entries),
             "figures": scaled,
@@ -140,20 +179,23 @@ def main() -> None:
             "median_growth": growth,
         },
     }
-    print(f"\n{'figure':<34}{'tropha':>10}{'baseline':>10}")
-    for key, label in [
-        ("type_accuracy", "single view: type"),
-        ("view_accuracy", "single view: type+view"),
-    ]:
-        print(f"{label:<34}{fast['single_view'][key]:>10.3f}{baseline['single_view'][key]:>10.3f}")
-    for key, label in [("accuracy", "tracking"), ("on_grid_accuracy", "tracking on bank views")]:
-        print(f"{label:<34}{fast['tracking'][key]:>10.3f}{baseline['tracking'][key]:>10.3f}")
+    print(f"\n{'figure':<40}{'all':>8}{'26..50':>8}{'2..25':>8}")
+    rows = [
+        ("single view: type", "single_view", "type_accuracy"),
+        ("single view: nearest bank view", "single_view", "view_accuracy"),
+        ("single view: view error p95 deg", "single_view", "view_error_deg_p95"),
+        ("tracking: type", "tracking", "type_accuracy"),
+        ("tracking: type + nearest bank view", "tracking", "accuracy"),
+        ("tracking: near-grid (<= 5 deg)", "tracking", "near_grid_accuracy"),
+        ("tracking: view error median deg", "tracking", "view_error_deg_median"),
+        ("tracking: view error p95 deg", "tracking", "view_error_deg_p95"),
+    ]
+    for label, part, key in rows:
+        print(f"{label:<40}" + "".join(f"{figures[n][part][key]:>8.3f}" for n in figures))
     print(
-        f"{'median query ms':<34}{fast['timing']['query_ms_median']:>10.1f}{baseline['timing']['query_ms_median']:>10.1f}"
-    )
-    print(
-        f"speed-up of the median: {speedup:.1f}x; 8x bank median growth: {growth:.2f}x; "
-        f"build {build_s:.1f} s; load {load_s * 1e3:.0f} ms"
+        f"median query ms on the sample: tropha {fast['timing']['query_ms_median']:.1f}, "
+        f"baseline {baseline['timing']['query_ms_median']:.1f}: {speedup:.1f}x; "
+        f"8x bank median growth: {growth:.2f}x; build {build_s:.1f} s; load {load_s * 1e3:.0f} ms"
     )
     print(f"wrote {write_results('bank', results)}")
 

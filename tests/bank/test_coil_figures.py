@@ -1,9 +1,11 @@
-"""The figures of the bank issue on the real COIL-100 images (objects 2..50).
+"""The bank figures on the real COIL-100 images, on unseen views only (objects 2..50).
 
-Bank: views at 0, 45, ..., 315; queries: every view at a multiple of 15 degrees. The targets are
-the issue's: single view type >= 0.95 and type+view >= 0.88; tracking (max 3 steps of 45 deg,
-DoB 1.8) >= 0.96 and >= 0.995 on bank viewpoints. Build and load times and the speed-up over the
-per-image baseline are measured by benchmarks/bench_bank.py, not asserted here.
+Bank: views of objects 2..50 at 0, 45, ..., 315 (390 images). Queries: views at 5-degree steps that
+are not bank images; tracking fuses the views 45 degrees on (max 3, DoB 1.8). The full protocol
+(3108 queries) takes minutes: its figures are measured by benchmarks/bench_bank.py and in the
+README. Here, to stay within CI time, every third object (2, 5, ..., 50: 17 objects, whole orbits,
+so tracking has its next views), with bounds a little below what that subset measured. Speed is
+measured by the benchmark, not asserted here.
 """
 
 from __future__ import annotations
@@ -15,13 +17,36 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from tropha_cli.bank.evaluate import EvalConfig, LabelledImage, evaluate, summarise
+from tropha_cli.bank.evaluate import (
+    EvalConfig,
+    LabelledImage,
+    evaluate,
+    split_bank_images,
+    summarise,
+)
+from tropha_cli.bank.model import Bank
 from tropha_cli.bank.source import find_images, read_image
 from tropha_cli.bank.store import load_bank
 from tropha_cli.cli import tropha
+from tropha_cli.estimate.grid_filter import motion_kernel
 
 pytestmark = pytest.mark.realdata
 PATTERN = "obj{robot}__{angle}.png"
+EVERY_5_DEG = [float(a) for a in range(0, 360, 5)]
+KERNEL_10_DEG = tuple(motion_kernel(10.0, 45.0))  # the CLI's default --motion-error-deg
+# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.999,
+# type + nearest view 0.910, near-grid 0.970, view error median 5.4 deg, p95 25.2 deg.
+SUBSET = {
+    "single_type": 0.99,
+    "single_view": 0.82,
+    "track_type": 0.998,
+    "track_view": 0.90,
+    "near_grid": 0.96,
+    "track_err_median": 6.5,
+    # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
+    # stream, so the order of the queries moves it by a few degrees: a regression bound only.
+    "track_err_p95": 35.0,
+}
 
 
 @pytest.fixture(scope="module")
@@ -41,56 +66,74 @@ def coil_bank(coil: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+def _queries(bank: Bank, coil: Path, objects: set[str]) -> tuple[list[LabelledImage], int]:
+    images = [im for im in find_images(coil, PATTERN, EVERY_5_DEG) if im.robot in objects]
+    labelled = [
+        LabelledImage(
+            bank.robot_index(im.robot) or 0, im.angle_deg, read_image(im.path), str(im.path)
+        )
+        for im in images
+    ]
+    queries, bank_images = split_bank_images(bank, labelled, coil)
+    return queries, len(bank_images)
+
+
 def test_bank_holds_every_available_view(coil_bank: Path) -> None:
     bank = load_bank(coil_bank)
     assert bank.n_robots == 49 and bank.n_views == 8
     assert len(bank.entries) == 390  # obj23 at 45 and obj32 at 135 are missing from the source copy
 
 
-def test_accuracy_figures(coil_bank: Path, coil: Path) -> None:
+def test_the_cli_leaves_out_the_bank_images(coil_bank: Path, coil: Path, tmp_path: Path) -> None:
+    """One object through the CLI (links to its images): its 8 bank views are left out."""
+    for image in coil.glob("obj7__*.png"):
+        (tmp_path / image.name).symlink_to(image)
+    args = ["bank", "eval", str(coil_bank), str(tmp_path), "--pattern", PATTERN]
     result = CliRunner().invoke(
-        tropha,
-        [
-            "bank",
-            "eval",
-            str(coil_bank),
-            str(coil),
-            "--pattern",
-            PATTERN,
-            "--angles",
-            "0:360:15",
-            "--json",
-        ],
-        catch_exceptions=False,
+        tropha, [*args, "--angles", "0:360:5", "--max-steps", "1", "--json"], catch_exceptions=False
     )
     assert result.exit_code == 0, result.output
     figures = json.loads(result.stdout)
-    assert figures["bank_images"] == 390
-    assert figures["queries"] == 49 * 24 - 10  # the source copy lacks 10 of these views
-    assert figures["single_view"]["type_accuracy"] >= 0.95
-    assert figures["single_view"]["view_accuracy"] >= 0.88
-    assert figures["tracking"]["accuracy"] >= 0.96
-    assert figures["tracking"]["on_grid_accuracy"] >= 0.995
+    assert (figures["queries"], figures["excluded_bank_images"]) == (64, 8)
+    assert figures["tracking"]["on_grid_accuracy"] is None  # no query is at a bank viewpoint
+    assert figures["single_view"]["view_error_deg_median"] < 15.0
+
+
+def test_accuracy_and_viewpoint_figures_on_unseen_views(coil_bank: Path, coil: Path) -> None:
+    bank = load_bank(coil_bank)
+    objects = {str(n) for n in range(2, 51, 3)}
+    queries, excluded = _queries(bank, coil, objects)
+    # The source copy lacks obj23 at 45 and obj32 at 135 (bank views) and 6 other views.
+    assert excluded == 17 * 8 - 2
+    assert len(queries) == 17 * 64 - 6
+    figures = summarise(
+        evaluate(bank, queries, EvalConfig(kernel=KERNEL_10_DEG), clock=time.perf_counter),
+        len(bank.entries),
+        excluded,
+    )
+    single, tracking = figures["single_view"], figures["tracking"]
+    print(json.dumps(figures, indent=1))  # shown when an assertion fails
+    assert single["type_accuracy"] >= SUBSET["single_type"]
+    assert single["view_accuracy"] >= SUBSET["single_view"]
+    assert tracking["type_accuracy"] >= SUBSET["track_type"]
+    assert tracking["accuracy"] >= SUBSET["track_view"]
+    assert tracking["near_grid_accuracy"] >= SUBSET["near_grid"]
+    # The nearest bank view is 15 deg off at the median (25 at p95) on this subset.
+    assert tracking["view_error_deg_median"] <= SUBSET["track_err_median"]
+    assert tracking["view_error_deg_p95"] <= SUBSET["track_err_p95"]
 
 
 def test_shortlist_loses_no_accuracy_against_verifying_every_image(
     coil_bank: Path, coil: Path
 ) -> None:
-    """On a sample of the queries (the full comparison is the benchmark), fast >= exhaustive."""
+    """On a sample of the unseen views (the full comparison is the benchmark), fast >= exhaustive."""
     bank = load_bank(coil_bank)
-    images = find_images(coil, PATTERN, [float(a) for a in range(0, 360, 15)])[::12]
-    queries = [
-        LabelledImage(bank.robot_index(im.robot), im.angle_deg, read_image(im.path), str(im.path))
-        for im in images
-        if bank.robot_index(im.robot) is not None
-    ]
+    queries, _ = _queries(bank, coil, {r.name for r in bank.robots})
+    sample = queries[::72]
     clock = time.perf_counter
-    fast = summarise(
-        evaluate(bank, queries, EvalConfig(max_steps=1), clock=clock), len(bank.entries)
-    )
+    fast = summarise(evaluate(bank, sample, EvalConfig(max_steps=1), clock=clock), 390)
     full = summarise(
-        evaluate(bank, queries, EvalConfig(max_steps=1, exhaustive=True), clock=clock),
-        len(bank.entries),
+        evaluate(bank, sample, EvalConfig(max_steps=1, exhaustive=True), clock=clock), 390
     )
     assert fast["single_view"]["view_accuracy"] >= full["single_view"]["view_accuracy"]
     assert fast["single_view"]["type_accuracy"] >= full["single_view"]["type_accuracy"]

@@ -296,7 +296,7 @@ def test_an_unwritable_csv_is_an_error_naming_it(
     monkeypatch.setattr(tropha_cli.atomic, "_replacing", full_disk)
     csv_path = str(tmp_path / "rows.csv")
     args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--max-steps", "1"]
-    code, err = fail(capsys, *args, "--csv", csv_path)
+    code, err = fail(capsys, *args, "--include-bank-images", "--csv", csv_path)
     assert code == 3 and f"cannot write --csv {csv_path}: No space left on device" in err
 
 
@@ -323,3 +323,26 @@ def test_an_unwritable_output_is_refused_before_any_feature_is_extracted(
     args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--csv", str(csv_path)]
     code, err = fail(capsys, *args)
     assert code == 3 and f"cannot write --csv {csv_path}" in err
+
+
+def test_eval_leaves_out_the_bank_images_unless_asked(
+    capsys: pytest.CaptureFixture[str], demo_bank_file: Path, demo_bank_src: Path, tmp_path: Path
+) -> None:
+    bank, src = str(demo_bank_file), str(demo_bank_src)
+    code, err = fail(capsys, "bank", "eval", bank, src, "--max-steps", "1")
+    assert code == 3 and "every query under" in err and "--include-bank-images" in err
+    out = json.loads(
+        run("bank", "eval", bank, src, "--max-steps", "1", "--include-bank-images", "--json")
+    )
+    assert (out["queries"], out["excluded_bank_images"]) == (32, 0)
+    assert out["single_view"]["type_accuracy"] == 1.0  # the bank recognising itself
+    assert out["single_view"]["view_error_deg_p95"] < 5.0
+    # A link to a bank image is the same file; a copy in another folder is another source.
+    mixed = tmp_path / "mixed"
+    (mixed / "R4").mkdir(parents=True)
+    (mixed / "R4" / "0.png").symlink_to(demo_bank_src / "R4" / "0.png")
+    shutil.copy(demo_bank_src / "R4" / "45.png", mixed / "R4" / "45.png")
+    (view,) = write_sequence(tmp_path / "seq", demo_robots()[3], 100.0, 0.0, 1)
+    shutil.copy(view, mixed / "R4" / "100.png")
+    out = json.loads(run("bank", "eval", bank, str(mixed), "--max-steps", "1", "--json"))
+    assert (out["queries"], out["excluded_bank_images"]) == (2, 1)

@@ -72,6 +72,21 @@ class Bank:
             counts[e.robot, e.view] = len(e.features)
         return counts
 
+    def view_extents(self) -> np.ndarray:
+        """(n_robots, n_views, 3) float: each view's object centre x, y and half width, pixels.
+
+        From the view's features: their median, and half their 5..95 % horizontal spread (robust
+        to a few features on the background). NaN where the view is missing or has no features.
+        """
+        extents = np.full((self.n_robots, self.n_views, 3), np.nan)
+        for e in self.entries:
+            points = e.features.points_px
+            if len(points):
+                low, high = np.percentile(points[:, 0], [5.0, 95.0])
+                centre = np.median(points, axis=0)
+                extents[e.robot, e.view] = (centre[0], centre[1], max((high - low) / 2.0, 1.0))
+        return extents
+
     def nearest_view(self, angle_deg: float) -> int:
         """Index of the bank viewpoint circularly nearest ``angle_deg``."""
         diffs = [abs((angle_deg - a + 180.0) % 360.0 - 180.0) for a in self.angles_deg]

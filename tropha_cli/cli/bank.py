@@ -114,7 +114,7 @@ def bank() -> None:
       tropha bank build images/ -o robots.bank          # images/R1/0.png, images/R1/45.png ...
       tropha bank info robots.bank
       tropha bank track robots.bank a.png b.png c.png   # one 45-degree step apart
-      tropha bank eval robots.bank labelled/ --angles 0:360:15
+      tropha bank eval robots.bank labelled/ --angles 0:360:5
     """
 
 
@@ -455,6 +455,11 @@ def track(
 @motion_error_option
 @exhaustive_option
 @click.option(
+    "--include-bank-images",
+    is_flag=True,
+    help="Also query the bank's own images (left out by default: they score 100 %).",
+)
+@click.option(
     "--csv",
     "csv_path",
     type=click.Path(path_type=Path),
@@ -472,17 +477,20 @@ def eval_(
     threshold: float,
     motion_error_deg: float,
     exhaustive: bool,
+    include_bank_images: bool,
     csv_path: Path | None,
     as_json: bool,
 ) -> None:
     """Evaluate a bank on labelled images: single view, tracking, and query time.
 
     \b
-    Every image under QUERY_SRC whose robot is in the bank is a query. Single view: the best
-    state against the truth (the bank viewpoint nearest the image's angle). Tracking: from each
+    Every image under QUERY_SRC whose robot is in the bank is a query, except the bank's own
+    images (the same file, or the same robot and angle from the same folder), which are left
+    out and counted. Single view: the best state against the truth (the bank viewpoint nearest
+    the image's angle) and the continuous viewpoint's error in degrees. Tracking: from each
     image, fuse the images at angle + k * step-deg until the degree of belief reaches the
     threshold or max-steps images were used.
-      tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:15
+      tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
     from tropha_cli.atomic import atomic_write
     from tropha_cli.bank.evaluate import (
@@ -490,6 +498,7 @@ def eval_(
         LabelledImage,
         evaluate,
         outcome_rows,
+        split_bank_images,
         summarise,
     )
     from tropha_cli.bank.source import find_images, read_image
@@ -525,6 +534,16 @@ def eval_(
             f"no image under {query_src} shows a robot of the bank {bank_file}",
             hint="robot names in the query paths must match the bank's (see 'tropha bank info')",
         )
+    excluded: list[LabelledImage] = []
+    if not include_bank_images:
+        queries, excluded = split_bank_images(b, queries, query_src)
+        log.info("left out %d queries that are bank images", len(excluded))
+        if not queries:
+            raise DataError(
+                f"every query under {query_src} is an image of the bank {bank_file}",
+                hint="evaluate on views the bank was not built from, "
+                "or pass --include-bank-images to score them anyway",
+            )
     config = EvalConfig(
         step_deg=step_deg,
         max_steps=max_steps,
@@ -536,7 +555,7 @@ def eval_(
         outcomes = evaluate(
             b, queries, config, clock=time.perf_counter, progress=lambda _done: bar.update(1)
         )
-    summary = summarise(outcomes, len(b.entries))
+    summary = summarise(outcomes, len(b.entries), len(excluded))
     if csv_path:
         rows = outcome_rows(outcomes)
         with atomic_write(csv_path, "w", what="--csv", option="--csv") as handle:
@@ -553,12 +572,18 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
     from collections import Counter
 
     sv, tr, tm = summary["single_view"], summary["tracking"], summary["timing"]
-    click.echo(f"{summary['queries']} queries against {summary['bank_images']} bank images")
     click.echo(
-        f"single view : type {sv['type_accuracy']:.3f}   type+view {sv['view_accuracy']:.3f}"
+        f"{summary['queries']} queries against {summary['bank_images']} bank images "
+        f"({summary['excluded_bank_images']} bank images left out)"
     )
     click.echo(
-        f"tracking    : {tr['accuracy']:.3f} (on bank viewpoints {tr['on_grid_accuracy']:.3f}), "
+        f"single view : type {sv['type_accuracy']:.3f}   type+view {sv['view_accuracy']:.3f}   "
+        f"view error median {_deg(sv['view_error_deg_median'])}, p95 {_deg(sv['view_error_deg_p95'])}"
+    )
+    click.echo(
+        f"tracking    : type {tr['type_accuracy']:.3f}   type+view {tr['accuracy']:.3f} "
+        f"(near bank viewpoints {_fraction(tr['near_grid_accuracy'])})   "
+        f"view error median {_deg(tr['view_error_deg_median'])}, p95 {_deg(tr['view_error_deg_p95'])}; "
         f"mean {tr['mean_steps']:.2f} of at most {max_steps} images"
     )
     click.echo(
@@ -577,6 +602,14 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
         )
     if view_offsets:
         click.echo(
-            "viewpoint errors of right types (offset deg x count): "
+            "nearest-view errors of right types (offset deg x count): "
             + ", ".join(f"{off:+g} x{n}" for off, n in sorted(view_offsets.items()))
         )
+
+
+def _deg(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f} deg"
+
+
+def _fraction(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"

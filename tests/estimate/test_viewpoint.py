@@ -1,0 +1,102 @@
+"""The continuous viewpoint: exact on a Gaussian score profile, the homography cue, fused over moves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tropha_cli.estimate.tracking import track
+from tropha_cli.estimate.viewpoint import (
+    ViewOffsets,
+    ViewpointFuser,
+    continuous_view_deg,
+    homography_offset_deg,
+    score_offsets_deg,
+    state_offsets,
+)
+
+ANGLES = [45.0 * i for i in range(8)]
+SPREAD = 16.0
+
+
+def _profile(true_deg: float, spread_deg: float = SPREAD) -> np.ndarray:
+    """A likelihood that falls off as a Gaussian of the angle to each bank view."""
+    diff = (np.array(ANGLES) - true_deg + 180.0) % 360.0 - 180.0
+    return np.exp(-0.5 * (diff / spread_deg) ** 2)
+
+
+@pytest.mark.parametrize("true_deg", [100.0, 112.0, 80.0, 3.0, 350.0])
+def test_a_gaussian_score_profile_gives_the_true_angle(true_deg: float) -> None:
+    assert continuous_view_deg(_profile(true_deg), ANGLES, spread_deg=SPREAD) == pytest.approx(
+        true_deg, abs=1e-6
+    )
+
+
+def test_a_posterior_of_three_images_needs_its_update_count() -> None:
+    posterior = _profile(100.0) ** 3
+    posterior /= posterior.sum()
+    assert continuous_view_deg(posterior, ANGLES, updates=3) == pytest.approx(100.0, abs=1e-6)
+    # Read as one image, the sharper profile looks nearer to the bank view (90).
+    assert continuous_view_deg(posterior, ANGLES, updates=1) < 95.0
+
+
+def test_the_offset_stays_within_half_the_spacing() -> None:
+    lik = np.array([1.0, 100.0, 1.0, 1.0])  # no neighbour has any evidence
+    assert score_offsets_deg(lik, 45.0)[1] == pytest.approx(0.0)
+    lik = np.array([1.0, 10.0, 10.0, 1.0])  # two equal views: the midpoint between them
+    assert score_offsets_deg(lik, 45.0)[1] == pytest.approx(22.5)
+    assert score_offsets_deg(lik, 45.0)[2] == pytest.approx(-22.5)
+    with pytest.raises(ValueError, match="one weight per bank view"):
+        continuous_view_deg(np.ones(3), ANGLES)
+
+
+def test_homography_offset_from_the_shift_of_the_bank_centre() -> None:
+    # The query sees the bank centre (60, 50) 8 px to the right: the homography (query -> bank)
+    # translates by -8 px. With a half width of 40 px that is 0.2 half widths: 25 degrees at
+    # 0.008 per degree, clockwise (the centre moves left for a counter-clockwise viewpoint).
+    h = np.array([[1.0, 0.0, -8.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    assert homography_offset_deg(h, (60.0, 50.0), 40.0, shift_per_deg=0.008) == pytest.approx(-25.0)
+    assert homography_offset_deg(np.full((3, 3), np.nan), (60.0, 50.0), 40.0) is None
+    assert homography_offset_deg(np.zeros((3, 3)), (60.0, 50.0), 40.0) is None
+
+
+def test_state_offsets_mix_the_two_cues_and_clip() -> None:
+    lik = np.tile(_profile(100.0), (2, 1))
+    homographies = np.full((2, 8, 3, 3), np.nan)
+    homographies[0, 2] = np.array([[1.0, 0.0, 4.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    extents = np.tile([60.0, 50.0, 50.0], (2, 8, 1))
+    offs = state_offsets(lik, homographies, extents, 45.0, homography_weight=0.5)
+    # Robot 1 has no homography: the score cue alone, 10 degrees past view 2 (90).
+    assert offs.offset_deg[1, 2] == pytest.approx(10.0)
+    # Robot 0: homography cue 4/50/0.008 = 10 degrees, score cue 10: the mix is 10.
+    assert offs.offset_deg[0, 2] == pytest.approx(10.0)
+    homographies[0, 2, 0, 2] = 40.0  # 100 degrees: clipped with the score cue to +22.5
+    offs = state_offsets(lik, homographies, extents, 45.0, homography_weight=0.5)
+    assert offs.offset_deg[0, 2] == pytest.approx(22.5)
+    np.testing.assert_array_equal(offs.weight, lik)
+
+
+def test_the_fuser_carries_offsets_along_the_moves() -> None:
+    fuser = ViewpointFuser(ANGLES)
+    first = np.zeros((1, 8))
+    first[0, 2] = 8.0  # first image: 8 degrees past view 2 (90)
+    fuser.add(ViewOffsets(first, np.full((1, 8), 1.0)))
+    fuser.move(1)
+    second = np.zeros((1, 8))
+    second[0, 3] = 14.0  # the next image, one view on: 14 degrees past view 3 (135)
+    fuser.add(ViewOffsets(second, np.full((1, 8), 3.0)))
+    assert fuser.offset_deg(0, 3) == pytest.approx((8.0 * 1 + 14.0 * 3) / 4)
+    assert fuser.view_deg(0, 3) == pytest.approx(135.0 + 12.5)
+    assert ViewpointFuser(ANGLES).view_deg(0, 5) == 225.0  # no image: the bank view
+
+
+def test_tracking_carries_the_continuous_viewpoint() -> None:
+    liks = [np.tile(_profile(100.0 + 45.0 * k), (2, 1)) for k in range(3)]
+    liks = [lik * np.array([[1.0], [0.5]]) for lik in liks]  # robot 0 is the likelier one
+    trace = track(liks, 1, threshold=1e9, angles_deg=ANGLES)
+    # No offsets given: the posterior's score profile, read with its update count.
+    assert [round(s.view_deg, 6) for s in trace] == [100.0, 145.0, 190.0]
+    offsets = [ViewOffsets(np.full((2, 8), 5.0), lik) for lik in liks]
+    trace = track(liks, 1, threshold=1e9, offsets=offsets, angles_deg=ANGLES)
+    assert [s.view for s in trace] == [2, 3, 4]
+    assert [s.view_deg for s in trace] == pytest.approx([95.0, 140.0, 185.0])

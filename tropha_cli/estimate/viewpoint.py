@@ -1,0 +1,189 @@
+"""A continuous viewpoint between the bank's views: from the scores, the homography, and over moves.
+
+The bank holds views a fixed spacing apart (45 degrees in the paper); the nearest bank view of a
+query 20 degrees off is a coin toss. Two cues say where between two bank views the camera stands:
+
+- the score profile: the likelihood of a view falls off with the angle to it, roughly as a
+  Gaussian of spread ``SCORE_SPREAD_DEG``; the log ratio of a view's likelihood to its better
+  neighbour's then places the camera between the two (a log-parabola with a known width, since the
+  far neighbour rarely has inliers to fit one);
+- the homography (query px -> bank px): turning the receiver by d degrees moves its matched
+  surface sideways; the bank object's centre, mapped into the query, lies about
+  ``SHIFT_PER_DEG * d`` object half-widths from where the bank view has it.
+
+Both give an offset from one bank view, clipped to half the spacing (the filter's choice of view
+is trusted: on COIL-100 it is the right or the neighbouring view in > 99 % of the cases). Over
+several images, a :class:`ViewpointFuser` averages the offsets each image gives for the state the
+filter holds now, moved back along the orbit, weighted by that state's likelihood.
+
+The three constants were tuned on COIL-100 objects 2..25 (README, "Measured figures").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (tuned, see above)
+SHIFT_PER_DEG = 0.008  # centre shift in object half-widths per degree of turn (tuned)
+HOMOGRAPHY_WEIGHT = 0.6  # weight of the homography cue against the score cue (tuned)
+
+
+@dataclass(frozen=True)
+class ViewOffsets:
+    """For one image and every state (robot, view): how far the camera stands from that bank view.
+
+    offset_deg: (n_robots, n_views) float, degrees counter-clockwise from the state's bank view,
+    within +-spacing/2. weight: (n_robots, n_views) float >= 0, the trust in it (the likelihood).
+    """
+
+    offset_deg: np.ndarray
+    weight: np.ndarray
+
+
+def score_offsets_deg(
+    likelihood: np.ndarray, spacing_deg: float, *, spread_deg: float = SCORE_SPREAD_DEG
+) -> np.ndarray:
+    """(..., n_views) offsets from each view towards its better neighbour, from a likelihood ring.
+
+    likelihood: (..., n_views) positive (a likelihood, or a posterior over one robot's views);
+    a posterior fused from n images should be passed as its n-th root (``updates`` in
+    :func:`continuous_view_deg`). For a Gaussian fall-off of spread s, a camera d degrees from a
+    view towards its neighbour gives log(L_view / L_neighbour) = (spacing^2 - 2 spacing d) / (2 s^2).
+    """
+    lik = np.maximum(np.asarray(likelihood, dtype=np.float64), 1e-300)
+    left, right = np.roll(lik, 1, axis=-1), np.roll(lik, -1, axis=-1)
+    side = np.where(right >= left, 1.0, -1.0)
+    log_ratio = np.log(lik / np.maximum(left, right))
+    half = spacing_deg / 2.0
+    towards = half - spread_deg**2 * log_ratio / spacing_deg
+    # Below 0 the view outscores its neighbour by more than the fall-off explains: the camera
+    # stands at the view, not beyond it on the far side.
+    return side * np.clip(towards, 0.0, half)
+
+
+def homography_offset_deg(
+    homography: np.ndarray,
+    centre_px: tuple[float, float],
+    half_width_px: float,
+    *,
+    shift_per_deg: float = SHIFT_PER_DEG,
+) -> float | None:
+    """Offset (degrees CCW) of the query's viewpoint from a bank view, from their homography.
+
+    homography: (3, 3) query px -> bank px. centre_px, half_width_px: the bank view's object
+    (its features' median and half their 5..95 % horizontal spread). None when the homography is
+    missing or degenerate.
+    """
+    h = np.asarray(homography, dtype=np.float64)
+    if h.shape != (3, 3) or not np.all(np.isfinite(h)) or half_width_px <= 0:
+        return None
+    if abs(np.linalg.det(h)) < 1e-9:
+        return None
+    x0, y0 = centre_px
+    mapped = np.linalg.solve(h, np.array([x0, y0, 1.0]))  # the bank centre seen in the query
+    if abs(mapped[2]) < 1e-9:
+        return None
+    # Positive when the query's viewpoint is counter-clockwise of the bank view (seen from above):
+    # the bank centre then lies left of where the bank image has it (checked on rendered views).
+    shift = (x0 - mapped[0] / mapped[2]) / half_width_px
+    return float(shift / shift_per_deg)
+
+
+def state_offsets(
+    likelihood: np.ndarray,
+    homographies: np.ndarray,
+    extents: np.ndarray,
+    spacing_deg: float,
+    *,
+    homography_weight: float = HOMOGRAPHY_WEIGHT,
+) -> ViewOffsets:
+    """Both cues combined for every state of one image.
+
+    likelihood: (n_robots, n_views) positive. homographies: (n_robots, n_views, 3, 3), NaN where
+    a state was not verified. extents: (n_robots, n_views, 3) the bank views' object centre x, y
+    and half width in px (NaN for a missing view; :meth:`Bank.view_extents`).
+    """
+    lik = np.asarray(likelihood, dtype=np.float64)
+    offsets = score_offsets_deg(lik, spacing_deg)
+    half = spacing_deg / 2.0
+    for r, v in zip(*np.nonzero(np.isfinite(homographies).all(axis=(2, 3))), strict=True):
+        x0, y0, half_width = extents[r, v]
+        if not np.isfinite(half_width):
+            continue
+        cue = homography_offset_deg(homographies[r, v], (x0, y0), half_width)
+        if cue is not None:
+            mixed = homography_weight * cue + (1.0 - homography_weight) * offsets[r, v]
+            offsets[r, v] = float(np.clip(mixed, -half, half))
+    return ViewOffsets(offsets, lik)
+
+
+def continuous_view_deg(
+    posterior_row: np.ndarray,
+    angles_deg: Sequence[float],
+    *,
+    updates: int = 1,
+    spread_deg: float = SCORE_SPREAD_DEG,
+) -> float:
+    """The viewpoint (degrees, 0..360) of one robot's row of weights, between its bank views.
+
+    posterior_row: (n_views,) the filter's posterior (or one image's likelihood) over the
+    robot's views; ``updates``: how many images it fuses (its log ratios grow with each).
+    This is the score cue alone; :class:`ViewpointFuser` adds the homography cue.
+    """
+    row = np.asarray(posterior_row, dtype=np.float64)
+    if row.ndim != 1 or row.size != len(angles_deg) or row.size < 2:
+        raise ValueError(f"expected one weight per bank view ({len(angles_deg)}), got {row.shape}")
+    if updates < 1:
+        raise ValueError(f"updates must be >= 1 (got {updates})")
+    view = int(np.argmax(row))
+    spacing = 360.0 / row.size
+    tempered = np.maximum(row, 1e-300) ** (1.0 / updates)
+    offset = score_offsets_deg(tempered, spacing, spread_deg=spread_deg)[view]
+    return float((angles_deg[view] + offset) % 360.0)
+
+
+def image_view_deg(
+    offsets: ViewOffsets, angles_deg: Sequence[float], robot: int, view: int
+) -> float:
+    """The continuous viewpoint (degrees, 0..360) of one image in the state (robot, view)."""
+    return float((angles_deg[view] + offsets.offset_deg[robot, view]) % 360.0)
+
+
+class ViewpointFuser:
+    """The continuous viewpoint over an orbit: each image's offsets, carried along the moves.
+
+    ``add`` an image's :class:`ViewOffsets`, ``move`` by whole bank views between images (as the
+    grid filter's prediction), and ask ``view_deg`` for the state the filter settled on.
+    """
+
+    def __init__(self, angles_deg: Sequence[float]) -> None:
+        self.angles_deg = [float(a) for a in angles_deg]
+        self._images: list[tuple[int, ViewOffsets]] = []  # (views moved since, offsets)
+
+    def move(self, step_views: int) -> None:
+        """The camera moved ``step_views`` bank views counter-clockwise around the receiver."""
+        self._images = [(moved + step_views, offs) for moved, offs in self._images]
+
+    def add(self, offsets: ViewOffsets) -> None:
+        """One image's offsets, taken where the camera stands now."""
+        self._images.append((0, offsets))
+
+    def offset_deg(self, robot: int, view: int) -> float:
+        """Weighted mean offset from bank view ``view`` now, over the images so far (0 if none)."""
+        n = len(self.angles_deg)
+        values, weights = [], []
+        for moved, offs in self._images:
+            then = (view - moved) % n  # where this state stood when the image was taken
+            values.append(offs.offset_deg[robot, then])
+            weights.append(offs.weight[robot, then])
+        total = float(np.sum(weights))
+        if not values or total <= 0:
+            return 0.0
+        return float(np.dot(values, weights) / total)
+
+    def view_deg(self, robot: int, view: int) -> float:
+        """The continuous viewpoint (degrees, 0..360) now, in the state (robot, view)."""
+        return float((self.angles_deg[view] + self.offset_deg(robot, view)) % 360.0)
