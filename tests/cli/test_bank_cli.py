@@ -74,6 +74,7 @@ def test_track_resolves_the_twins_within_three_steps(
     accepted = out["steps"][out["accepted_at_step"] - 1]
     assert accepted["robot"] == "R1"
     assert accepted["view_deg"] == 45 * (out["accepted_at_step"] - 1)
+    assert abs(accepted["view_est_deg"] - accepted["view_deg"]) < 5.0
     table = run("bank", "track", str(demo_bank_file), *map(str, sequence))
     assert "Accepted at step" in table
 
@@ -189,7 +190,7 @@ def test_track_skips_an_unreadable_image_and_bridges_its_move(
     step = out["accepted_at_step"]
     assert step is not None
     view = next(s["view_deg"] for s in out["steps"] if s["step"] == step)
-    assert f"Accepted at step {step}: R1 seen from {view:g} deg." in table
+    assert f"Accepted at step {step}: R1 seen from {view:g} deg (continuous estimate" in table
     code, err = fail(capsys, "bank", "track", str(demo_bank_file), str(broken))
     assert code == 3 and "none of the images" in err
     assert any(
@@ -346,3 +347,14 @@ def test_eval_leaves_out_the_bank_images_unless_asked(
     shutil.copy(view, mixed / "R4" / "100.png")
     out = json.loads(run("bank", "eval", bank, str(mixed), "--max-steps", "1", "--json"))
     assert (out["queries"], out["excluded_bank_images"]) == (2, 1)
+
+
+def test_track_between_bank_views_reports_a_continuous_viewpoint(
+    demo_bank_file: Path, tmp_path: Path
+) -> None:
+    """R4 seen from 20, 65, 110 degrees: the nearest bank views are 20 degrees off."""
+    views = write_sequence(tmp_path, demo_robots()[3], 20.0, 45.0, 3)
+    out = json.loads(run("bank", "track", str(demo_bank_file), *map(str, views), "--json"))
+    errors = [abs(s["view_est_deg"] - (20.0 + 45.0 * (s["step"] - 1))) for s in out["steps"]]
+    assert out["final"]["robot"] == "R4"
+    assert max(errors) < 10.0, errors

@@ -373,24 +373,38 @@ def track(
     """
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.tracking import track as run_track
+    from tropha_cli.estimate.viewpoint import ViewOffsets, state_offsets
 
     _check_threshold(threshold)
     b = _load(bank_file)
     steps = _step_views(step_deg, b.view_spacing_deg)
     kernel = _kernel(motion_error_deg, b.view_spacing_deg)
     matcher = BankMatcher(b)
+    extents = b.view_extents()
     liks: list[np.ndarray | None] = []
+    offsets: list[ViewOffsets | None] = []
     for path in images:
         pixels = _read_query(path, skip_unreadable=True)
         if pixels is None:
             liks.append(None)  # the filter predicts the move and carries its belief on
+            offsets.append(None)
             continue
         scores = matcher.score_image(pixels)
         log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
-        liks.append(likelihood_from_similarity(scores.similarity))
+        lik = likelihood_from_similarity(scores.similarity)
+        liks.append(lik)
+        offsets.append(state_offsets(lik, scores.homographies, extents, b.view_spacing_deg))
     if all(lik is None for lik in liks):
         raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
-    trace = run_track(liks, steps, threshold=threshold, kernel=kernel, stop_when_accepted=False)
+    trace = run_track(
+        liks,
+        steps,
+        threshold=threshold,
+        kernel=kernel,
+        stop_when_accepted=False,
+        offsets=offsets,
+        angles_deg=b.angles_deg,
+    )
     accepted_at = next((s.step for s in trace if s.accepted), None)
     rows = [
         {
@@ -398,6 +412,7 @@ def track(
             "image": str(images[s.step - 1]),
             "robot": b.robots[s.robot].name,
             "view_deg": b.angles_deg[s.view],
+            "view_est_deg": s.view_deg,
             "probability": s.probability,
             "degree_of_belief": s.degree_of_belief,
             "accepted": s.accepted,
@@ -414,19 +429,20 @@ def track(
             }
         )
         return
-    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  image")
+    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  view deg  image")
     for row in rows:
         estimate = f"{row['robot']} / {row['view_deg']:g} deg"
         click.echo(
             f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}  "
-            f"{'yes' if row['accepted'] else 'no':<8}  {row['image']}"
+            f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {row['image']}"
         )
     if accepted_at is None:
         click.echo(f"No estimate reached a degree of belief of {threshold:g}: take more views.")
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(
-            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg."
+            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
+            f"(continuous estimate {final['view_est_deg']:.1f} deg)."
         )
 
 
