@@ -28,6 +28,7 @@ LOWE_RATIO = 0.7  # Lowe's ratio test, as in the paper's FLANN matching
 MIN_MATCHES = 4  # a homography needs four correspondences
 FLANN_INDEX_KDTREE = 1
 FLANN_INDEX_LSH = 6
+FLANN_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,7 @@ class Scores:
 def likelihood_from_similarity(similarity: np.ndarray, *, floor: float = 1.0) -> np.ndarray:
     """Map similarity scores (inlier counts) to a likelihood ``similarity + floor``.
 
-    The floor keeps every state alive, so one bad frame cannot zero it forever (DESIGN.md).
+    The floor keeps every state alive, so one bad frame cannot zero it forever (docs/design.md, "Similarity score").
     Tempering (a power < 1) or a larger floor moved the COIL-100 tracking accuracy by < 0.5 %.
     """
     if floor <= 0:
@@ -139,6 +140,9 @@ class BankMatcher:
         """Build the FLANN index over all bank descriptors (done lazily by :meth:`score`)."""
         if self._index is None:
             descriptors = np.concatenate([e.features.descriptors for e in self.bank.entries])
+            # FLANN's randomised KD-trees draw from OpenCV's global RNG: seed it, so that one
+            # bank always gives the same index (a replay must reproduce every score).
+            cv2.setRNGSeed(FLANN_SEED)
             self._index = cv2.flann_Index(descriptors, _flann_params(self._binary))
 
     def score(self, query: Features) -> Scores:

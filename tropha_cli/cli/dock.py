@@ -11,31 +11,211 @@ from tropha_cli.cli.common import echo_json
 from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symmetric
 
 
-@click.group("dock", invoke_without_command=True)
+class DockGroup(click.Group):
+    """``tropha dock``: ``--replay a.mcap b.mcap ...`` takes every log that follows it."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        out: list[str] = []
+        i = 0
+        while i < len(args):
+            if args[i] != "--replay":
+                out.append(args[i])
+                i += 1
+                continue
+            i += 1
+            logs = []
+            while i < len(args) and not args[i].startswith("-"):
+                logs.append(args[i])
+                i += 1
+            # click's own "--replay requires an argument" when none follows
+            out += [item for log in logs for item in ("--replay", log)] or ["--replay"]
+        return super().parse_args(ctx, out)
+
+
+@click.group("dock", cls=DockGroup, invoke_without_command=True)
 @click.option(
-    "--replay", type=click.Path(path_type=Path), help="(not available yet) Dock on a logged run."
+    "--sim",
+    "sim_world",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Dock in a simulated world folder (made by 'tropha sim prepare').",
+)
+@click.option(
+    "--replay",
+    "replay_logs",
+    type=click.Path(dir_okay=False, path_type=Path),
+    multiple=True,
+    help="Replay logged runs (MCAP) through the procedure and compare every decision (repeatable).",
 )
 @click.option("--live", is_flag=True, help="(not available yet) Dock with the real robot.")
+@click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
+@click.option(
+    "--trials",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="--sim: how many trials.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="--sim: seed of the trials.")
+@click.option(
+    "--start-distance",
+    default="0.5:1.5",
+    show_default=True,
+    help="--sim: MIN:MAX metres from the receiver's centre to the transmitter's at the start.",
+)
+@click.option(
+    "--start-view",
+    type=float,
+    help="--sim: start from this viewpoint of the receiver (degrees; 0 = its right side, 90 = front).",
+)
+@click.option(
+    "--fault",
+    "faults",
+    multiple=True,
+    type=click.Choice(["marker-covered", "dead-charger", "push-20mm", "camera-dead"]),
+    help="--sim: something that goes wrong in the world (repeatable).",
+)
+@click.option("--jobs", type=click.IntRange(min=1), help="--sim: processes (default: all cores).")
+@click.option(
+    "--tolerance-from",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="A 'tropha rig sweep' run of the coil pair: align to half its tolerance, charge at 90 % of its peak.",
+)
+@click.option(
+    "--threshold", type=float, help="Degree-of-belief threshold (default 1.8, the paper's)."
+)
+@click.option(
+    "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
+)
+@click.option(
+    "--log",
+    "log_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--sim: write the run as a ROS 2 MCAP log.",
+)
+@click.option(
+    "--log-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="--sim: write each trial's MCAP log into this folder.",
+)
+@click.option(
+    "--check", is_flag=True, help="--replay: exit non-zero when a decision differs from the log."
+)
+@click.option(
+    "--bank",
+    "bank_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--replay: score with this bank instead of the logged one.",
+)
+@click.option(
+    "--ref",
+    "ref_items",
+    multiple=True,
+    help="--replay: ROBOT=FILE, a dock reference instead of the logged one (repeatable).",
+)
+@click.option(
+    "--image-topic", help="--replay of a foreign bag: its image topic (default: the first)."
+)
+@click.option("--camera-info-topic", help="--replay of a foreign bag: its CameraInfo topic.")
+@click.option("--odom-topic", help="--replay of a foreign bag: its Odometry topic.")
+@click.option(
+    "--camera-file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--replay of a foreign bag without CameraInfo: the camera file of its images.",
+)
+@click.option(
+    "--plot",
+    "plot_png",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write a top-down picture of the run (PNG).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON for scripts.")
 @click.pass_context
-def dock(ctx: click.Context, replay: Path | None, live: bool) -> None:
-    """Coil alignment: the marker-based docking transform (paper Eq. 5) and the move plan.
+def dock(
+    ctx: click.Context,
+    sim_world: Path | None,
+    replay_logs: tuple[Path, ...],
+    live: bool,
+    robot: str | None,
+    trials: int,
+    seed: int,
+    start_distance: str,
+    start_view: float | None,
+    faults: tuple[str, ...],
+    jobs: int | None,
+    tolerance_from: Path | None,
+    threshold: float | None,
+    retries: int | None,
+    log_file: Path | None,
+    log_dir: Path | None,
+    check: bool,
+    bank_file: Path | None,
+    ref_items: tuple[str, ...],
+    image_topic: str | None,
+    camera_info_topic: str | None,
+    odom_topic: str | None,
+    camera_file: Path | None,
+    plot_png: Path | None,
+    as_json: bool,
+) -> None:
+    """The docking procedure, and its parts: the marker's docking transform (Eq. 5).
 
     \b
+    The whole procedure (find the receiver, go to its coil side, align, charge):
+      tropha sim prepare out/world                 # a simulated world, once
+      tropha dock --sim out/world                  # one docking with its trace
+      tropha dock --sim out/world --trials 200 --json
+    \b
+    Its parts:
       tropha dock train IMAGE --camera-file camera.yaml --marker chessboard:7x6:20 \\
           --mount mount.toml -o dock_ref.toml     # at the docking position, once
       tropha dock offset IMAGE --ref dock_ref.toml  # where the docking pose is now
-
-    Called without a subcommand, 'tropha dock' will run the whole docking procedure
-    (--replay LOG or --live); that procedure is not available yet.
     """
     if ctx.invoked_subcommand is not None:
         return
+    from tropha_cli.cli.dock_run import run_replay, run_sim
     from tropha_cli.errors import InputError
 
+    if sim_world is not None:
+        run_sim(
+            sim_world,
+            robot=robot,
+            trials=trials,
+            seed=seed,
+            start_distance=start_distance,
+            faults=faults,
+            jobs=jobs,
+            tolerance_from=tolerance_from,
+            threshold=threshold,
+            retries=retries,
+            plot_png=plot_png,
+            as_json=as_json,
+            log=log_file,
+            log_dir=log_dir,
+            start_view=start_view,
+        )
+        return
+    if replay_logs:
+        run_replay(
+            replay_logs,
+            check=check,
+            bank=bank_file,
+            refs=ref_items,
+            threshold=threshold,
+            retries=retries,
+            tolerance_from=tolerance_from,
+            as_json=as_json,
+            foreign={
+                "camera_file": camera_file,
+                "image_topic": image_topic,
+                "camera_info_topic": camera_info_topic,
+                "odom_topic": odom_topic,
+            },
+        )
+        return
     names = ", ".join(sorted(dock.list_commands(ctx)))
     raise InputError(
-        "the full docking procedure (tropha dock --replay LOG / --live) is not available yet",
-        hint=f"available now: tropha dock {{{names}}}; see 'tropha dock --help'",
+        "say where to dock: --sim WORLD or --replay LOG.mcap (--live is not available yet)",
+        hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
 
 

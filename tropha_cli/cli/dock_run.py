@@ -1,0 +1,492 @@
+"""``tropha dock --sim`` (and the coming ``--replay`` / ``--live``): options in, runs, results out.
+
+Kept apart from ``cli/dock.py`` (train / offset) so that the procedure's heavier imports load
+only when a procedure runs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from tropha_cli.cli.common import echo_json, progress_bar
+from tropha_cli.errors import InputError
+
+# The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
+# 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
+MIN_START_M, MAX_START_M = 0.4, 2.5
+# A logged image is not a live frame: the marker search may take as long as for an image file.
+IMAGE_FILE_TIMEOUT_MS = 2000.0
+
+
+def procedure_config(
+    threshold: float | None, retries: int | None, tolerance_from: Path | None
+):  # -> ProcedureConfig
+    """The procedure's settings from the command line's options."""
+    from dataclasses import replace
+
+    from tropha_cli.dock.procedure import ProcedureConfig
+    from tropha_cli.dock.rig_tolerance import tolerance_from_run
+
+    config = ProcedureConfig()
+    if threshold is not None:
+        if not threshold >= 1.0:
+            raise InputError(
+                f"--threshold {threshold:g} is below 1",
+                hint="a degree of belief is >= 1; the paper uses 1.8",
+            )
+        config = replace(config, threshold=threshold)
+    if retries is not None:
+        config = replace(config, retries=retries)
+    if tolerance_from is not None:
+        config = tolerance_from_run(tolerance_from).apply(config)
+    return config
+
+
+def _start_distance(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        lo, hi = (float(parts[0]), float(parts[1])) if len(parts) == 2 else (float(text),) * 2
+    except ValueError:
+        raise InputError(
+            f"--start-distance {text!r} is not MIN:MAX in metres",
+            hint="e.g. --start-distance 0.5:1.5",
+        ) from None
+    if not (MIN_START_M <= lo <= hi <= MAX_START_M):
+        raise InputError(
+            f"--start-distance {text!r}: the camera sees a whole receiver from "
+            f"{MIN_START_M:g} to {MAX_START_M:g} m",
+            hint=f"give MIN:MAX within {MIN_START_M:g}:{MAX_START_M:g}, MIN <= MAX",
+        )
+    return lo, hi
+
+
+def run_sim(
+    folder: Path,
+    *,
+    robot: str | None,
+    trials: int,
+    seed: int,
+    start_distance: str,
+    faults: tuple[str, ...],
+    jobs: int | None,
+    tolerance_from: Path | None,
+    threshold: float | None,
+    retries: int | None,
+    plot_png: Path | None,
+    as_json: bool,
+    log: Path | None = None,
+    log_dir: Path | None = None,
+    start_view: float | None = None,
+) -> None:
+    """Run docking trials in a simulated world and print the trace or the summary."""
+    from tropha_cli.sim.world import docking_world as world
+    from tropha_cli.sim.world import trials as sim_trials
+    from tropha_cli.sim.world.world_file import load_world
+
+    config = procedure_config(threshold, retries, tolerance_from)
+    distance = _start_distance(start_distance)
+    files = load_world(folder)  # checks the folder before any work
+    bank_names = tuple(r.name for r in files.bank.robots)
+    if robot is not None:
+        known = [s.name for s in world.RECEIVERS]
+        if robot not in known:
+            raise InputError(
+                f"--robot {robot!r} is not a receiver of the simulated world",
+                hint=f"choose from {', '.join(known)} (X1 is in no bank: recognition must fail)",
+            )
+        names: tuple[str, ...] = (robot,)
+    else:
+        names = bank_names
+    fault = world.Faults(
+        marker_covered="marker-covered" in faults,
+        dead_charger="dead-charger" in faults,
+        push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
+        camera_dead="camera-dead" in faults,
+    )
+    if log is not None and trials > 1:
+        raise InputError("--log writes one run", hint="with --trials N give --log-dir DIR instead")
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    if start_view is not None and not 0.0 <= start_view < 360.0:
+        raise InputError(
+            f"--start-view {start_view:g} is not a viewpoint angle",
+            hint="degrees 0..360, counter-clockwise from the receiver's right side (90 = its front)",
+        )
+    specs = sim_trials.draw_trials(trials, seed, names, distance, fault, start_view)
+    started = time.perf_counter()
+    if trials == 1:
+        if log is None and log_dir is not None:
+            log = log_dir / "trial-0000.mcap"
+        results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png, log=log)]
+    else:
+        workers = jobs or os.cpu_count() or 1
+        with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
+            results = sim_trials.run_trials(
+                folder, specs, config, workers, on_result=lambda _r: bar.update(1), log_dir=log_dir
+            )
+        if plot_png is not None:
+            from tropha_cli.dock.plots import write_trials_png
+
+            write_trials_png(results, config, plot_png)
+    summary = sim_trials.summarise(results, time.perf_counter() - started)
+    if as_json:
+        echo_json(
+            {
+                **summary,
+                "results": [r.to_json() for r in results] if trials > 1 else results[0].to_json(),
+            }
+        )
+    else:
+        _print_summary(summary, results)
+        if plot_png is not None:
+            click.echo(f"picture      {plot_png}")
+    if trials == 1 and not results[0].docked:
+        from tropha_cli.errors import ProcedureError
+
+        raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
+
+
+def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
+    from tropha_cli.dock.trace import TraceRecorder
+    from tropha_cli.sim.world import trials as sim_trials
+
+    context, matcher, inputs = sim_trials.load_trial_context(folder, config)
+    holder: dict = {}
+
+    def truth() -> str:
+        w = holder.get("world")
+        if w is None:
+            return ""
+        m = w.coil_misalignment()
+        return f"coils {m.lateral_m * 1000:+.1f} mm, {math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.0f} mm"
+
+    emit = (lambda _line: None) if quiet else click.echo
+    recorder = TraceRecorder(emit, truth)
+    if not quiet:
+        click.echo(
+            f"trial {spec.index} (seed {spec.seed}): receiver {spec.receiver}, start "
+            f"{spec.start_distance_m:.2f} m away"
+        )
+    result, sim = sim_trials.logged_trial(
+        spec,
+        context,
+        matcher,
+        inputs,
+        log,
+        recorder,
+        on_world=lambda w: holder.__setitem__("world", w),
+    )
+    if log is not None and not quiet:
+        click.echo(f"log          {log}")
+    if plot_png is not None:
+        from tropha_cli.dock.plots import write_run_png
+
+        write_run_png(sim, result, plot_png, recorder.estimates)
+    return result
+
+
+def _print_summary(summary: dict, results: list) -> None:
+    n = summary["trials"]
+    ok = round(summary["success_rate"] * n)
+    click.echo(f"docked       {ok} of {n} ({summary['success_rate']:.1%})")
+    acc = summary["recognition_accuracy"]
+    click.echo(f"recognition  {'-' if acc is None else f'{acc:.1%}'} of accepted estimates right")
+    fm = summary["final_misalignment"]
+    if fm["lateral_mm_p95"] is not None:
+        label = "p95" if n > 1 else "   "
+        click.echo(
+            f"coils        {label} lateral {fm['lateral_mm_p95']:.2f} mm, yaw {fm['yaw_deg_p95']:.2f} deg, "
+            f"gap {fm['gap_mm_median']:.1f} mm (true, at the end)"
+        )
+        click.echo(f"current      {summary['charging_current_a_median']:.3f} A (median)")
+    click.echo(
+        f"moves        {summary['moves_median']:g} alignment moves, {summary['sim_time_s_median']:.0f} s "
+        f"simulated (medians); {summary['wall_s']:.1f} s wall"
+    )
+    if summary["failures"]:
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(summary["failures"].items()))
+        click.echo(f"failures     {fails}")
+        if n > 1:
+            for r in results:
+                if not r.docked:
+                    click.echo(f"  trial {r.spec.index} ({r.spec.receiver}): {r.code}: {r.message}")
+    elif n == 1:
+        click.echo(f"result       {results[0].code}: {results[0].message}")
+
+
+def _parse_refs(items: tuple[str, ...]) -> dict[str, Path]:
+    out = {}
+    for item in items:
+        robot, sep, path = item.partition("=")
+        if not sep or not robot or not path:
+            raise InputError(
+                f"--ref {item!r} is not ROBOT=FILE", hint="e.g. --ref R1=refs/R1.dock.toml"
+            )
+        out[robot] = Path(path)
+    return out
+
+
+def replay_one(
+    log_path: Path,
+    *,
+    bank: Path | None,
+    refs: dict[str, Path],
+    threshold: float | None,
+    retries: int | None,
+    tolerance_from: Path | None,
+    emit=None,
+) -> dict:
+    """Replay one log; its report as a dict (for people and for --json)."""
+    from dataclasses import replace
+
+    from tropha_cli.bank.scoring import BankMatcher
+    from tropha_cli.dock.procedure import ProcedureConfig
+    from tropha_cli.dock.replay import replay
+    from tropha_cli.dock.rig_tolerance import tolerance_from_run
+    from tropha_cli.dock.runner import Perception
+    from tropha_cli.dock.setup import make_context
+    from tropha_cli.dock.trace import TraceRecorder
+    from tropha_cli.logs.dock_log import load_inputs, read_dock_log
+
+    started = time.perf_counter()
+    log = read_dock_log(log_path)
+    inputs = load_inputs(log, bank, refs)
+    config = ProcedureConfig.from_json(log.settings["procedure"])
+    overrides = []
+    if threshold is not None:
+        config = replace(config, threshold=threshold)
+        overrides.append(f"threshold {threshold:g}")
+    if retries is not None:
+        config = replace(config, retries=retries)
+        overrides.append(f"retries {retries}")
+    if tolerance_from is not None:
+        config = tolerance_from_run(tolerance_from).apply(config)
+        overrides.append(f"tolerance from {tolerance_from}")
+    context = make_context(
+        inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
+        inputs.coil_x_m, inputs.gap_m, config,
+    )  # fmt: skip
+    perception = Perception(BankMatcher(inputs.bank), config.marker_timeout_ms)
+    recorder = TraceRecorder(emit) if emit is not None else None
+    report = replay(log, context, perception, recorder)
+    wall = time.perf_counter() - started
+    span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
+    div = report.divergence
+    return {
+        "log": str(log_path),
+        "decisions": report.decisions,
+        "agreed": report.agreed,
+        "agrees": report.agrees and report.incomplete is None,
+        "divergence": None
+        if div is None
+        else {"index": div.index, "t_s": (div.t_ns - log.span_ns[0]) / 1e9, "phase": div.phase,
+              "logged": div.logged, "replayed": div.replayed, "text": div.describe()},
+        "incomplete": report.incomplete or log.damage,
+        "result": report.logged_result,
+        "changed_inputs": inputs.changed + overrides,
+        "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
+        "log_span_s": span_s,
+        "replay_s": wall,
+        "speed_x": span_s / wall if wall > 0 else None,
+        "decisions_per_s": report.decisions / wall if wall > 0 else None,
+    }  # fmt: skip
+
+
+def run_replay(
+    logs: tuple[Path, ...],
+    *,
+    check: bool,
+    bank: Path | None,
+    refs: tuple[str, ...],
+    threshold: float | None,
+    retries: int | None,
+    tolerance_from: Path | None,
+    as_json: bool,
+    foreign: dict[str, Any] | None = None,
+) -> None:
+    """Replay logs through the procedure; print the trace (one log) or a summary (several).
+
+    foreign: for bags that tropha did not write: camera_file, image_topic, camera_info_topic,
+    odom_topic (their perception runs, with ``bank``).
+    """
+    from tropha_cli.errors import DataError, ProcedureError
+    from tropha_cli.logs.dock_log import is_dock_log
+
+    ref_paths = _parse_refs(refs)
+    for path in logs:
+        if not path.is_file():
+            raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
+    if len(logs) == 1 and not is_dock_log(logs[0]):
+        report = perceive_bag(
+            logs[0], bank_path=bank, refs=ref_paths, emit=None if as_json else click.echo,
+            **(foreign or {}),
+        )  # fmt: skip
+        if as_json:
+            echo_json(report)
+        else:
+            click.echo(f"{report['images']} images of {report['image_topic']}; {report['clock']}")
+        return
+    options: dict[str, Any] = dict(
+        bank=bank,
+        refs=ref_paths,
+        threshold=threshold,
+        retries=retries,
+        tolerance_from=tolerance_from,
+    )
+    started = time.perf_counter()
+    if len(logs) == 1:
+        emit = None if as_json else click.echo
+        reports = [replay_one(logs[0], emit=emit, **options)]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        workers = min(len(logs), os.cpu_count() or 1)
+        ctx = multiprocessing.get_context("spawn")
+        reports = []
+        with (
+            progress_bar(len(logs), f"replaying {len(logs)} logs") as bar,
+            ProcessPoolExecutor(workers, mp_context=ctx) as pool,
+        ):
+            futures = [pool.submit(_replay_quiet, p, options) for p in logs]
+            for f in futures:
+                reports.append(f.result())
+                bar.update(1)
+    agreed = sum(1 for r in reports if r["agrees"])
+    if as_json:
+        echo_json(
+            {
+                "logs": len(reports),
+                "agree": agreed,
+                "wall_s": time.perf_counter() - started,
+                "results": reports,
+            }
+        )
+    else:
+        for r in reports:
+            word = "agrees" if r["agrees"] else "DIFFERS"
+            click.echo(
+                f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged; "
+                f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
+            )
+            if r["divergence"] is not None:
+                click.echo(
+                    f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
+                )
+            if r["incomplete"]:
+                click.echo(f"  incomplete: {r['incomplete']}")
+            if r["changed_inputs"]:
+                click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
+        if len(reports) > 1:
+            click.echo(f"{agreed} of {len(reports)} logs agree")
+    if check and agreed < len(reports):
+        raise ProcedureError(
+            f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was logged",
+            hint="the first divergence of each is printed above",
+        )
+
+
+def _replay_quiet(path: Path, options: dict) -> dict:
+    return replay_one(path, **options)
+
+
+def perceive_bag(
+    path: Path,
+    *,
+    bank_path: Path | None,
+    camera_file: Path | None,
+    refs: dict[str, Path],
+    image_topic: str | None,
+    camera_info_topic: str | None,
+    odom_topic: str | None,
+    emit,
+) -> dict:
+    """Run the procedure's perception on a foreign bag's images; print and return the estimates."""
+    from tropha_cli.bank.features import to_gray8
+    from tropha_cli.bank.scoring import BankMatcher
+    from tropha_cli.bank.store import load_bank
+    from tropha_cli.dock.files import load_reference
+    from tropha_cli.dock.perception import sight_marker, sight_receiver
+    from tropha_cli.dock.receivers import Transmitter, receiver_types
+    from tropha_cli.errors import DataError
+    from tropha_cli.geometry.docking import CameraMount
+    from tropha_cli.logs import foreign
+    from tropha_cli.vision.camera_file import load_camera_file
+
+    if bank_path is None:
+        raise DataError(
+            f"{path} is not a tropha docking log: replaying a foreign bag needs --bank",
+            hint="give --bank BANK (and --camera-file if the bag has no CameraInfo) to run the "
+            "procedure's perception on its images",
+        )
+    bank = load_bank(bank_path)
+    references = {name: load_reference(p) for name, p in refs.items()}
+    started = time.perf_counter()
+    with foreign.open_bag(path) as reader:
+        streams = foreign.choose_topics(reader, image_topic, camera_info_topic, odom_topic)
+        camera = (
+            load_camera_file(camera_file) if camera_file else foreign.camera_of(reader, streams)
+        )
+        if camera is None:
+            raise DataError(
+                f"{path} has no CameraInfo topic and no --camera-file was given",
+                hint="give the camera file the images were taken with (--camera-file camera.yaml)",
+            )
+        matcher = BankMatcher(bank)
+        # Receiver places need the bank's docking keys; without them, only the estimates print.
+        try:
+            kinds = receiver_types(bank, references, str(bank_path)) if references else None
+        except DataError:
+            kinds = None
+        transmitter = Transmitter(camera, CameraMount(), 0.0, 0.0)
+        rows = []
+        first = None
+        for item in foreign.images(reader, streams):
+            first = first or item
+            scores = matcher.score_image(item.image)
+            inliers = scores.inliers
+            flat = int(inliers.argmax())
+            r, v = divmod(flat, inliers.shape[1])
+            row = {
+                "t_s": (item.log_time_ns - first.log_time_ns) / 1e9,
+                "robot": bank.robots[r].name,
+                "view_deg": bank.angles_deg[v],
+                "inliers": int(inliers[r, v]),
+                "features": scores.n_features,
+            }
+            if item.odometry is not None:
+                row["odometry"] = [item.odometry.x_m, item.odometry.y_m, item.odometry.theta_rad]
+            if kinds is not None:
+                sighting = sight_receiver(item.image, matcher, kinds, transmitter)
+                row["centre_xy_m"] = sighting.centre_xy_m
+                marker = sight_marker(to_gray8(item.image), kinds[r], IMAGE_FILE_TIMEOUT_MS)
+                row["marker_found"] = marker.found
+            rows.append(row)
+            if emit is not None:
+                emit(
+                    f"{row['t_s']:7.2f} s  {row['robot']} at {row['view_deg']:g} deg, "
+                    f"{row['inliers']} inliers ({row['features']} features)"
+                    + (
+                        f", marker {'found' if row.get('marker_found') else 'not found'}"
+                        if "marker_found" in row
+                        else ""
+                    )
+                )
+    return {
+        "log": str(path),
+        "foreign": True,
+        "image_topic": streams.image_topic,
+        "camera_info_topic": streams.camera_info_topic,
+        "odom_topic": streams.odom_topic,
+        "images": len(rows),
+        "clock": foreign.clock_note(first) if first else "no images",
+        "estimates": rows,
+        "replay_s": time.perf_counter() - started,
+        "agrees": True,
+    }

@@ -1,0 +1,306 @@
+"""Seeded docking trials in the simulated world, and their summary.
+
+A trial: a random receiver type and pose, the transmitter 0.5-1.5 m away at any bearing,
+facing it; the procedure runs through the runner on the world as on a robot. The summary's
+misalignment is the TRUE one between the coils at the end, from the world.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tropha_cli.bank.scoring import BankMatcher
+from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.runner import Devices, Perception, Recorder, run
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.sim.world import docking_world as world
+
+NO_FAULTS = world.Faults()
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial's draw: receiver type and pose, start pose, seed, faults."""
+
+    index: int
+    seed: int
+    receiver: str
+    receiver_pose: Pose2D
+    start: Pose2D
+    faults: world.Faults = NO_FAULTS
+
+    @property
+    def start_distance_m(self) -> float:
+        return math.hypot(
+            self.start.x_m - self.receiver_pose.x_m, self.start.y_m - self.receiver_pose.y_m
+        )
+
+
+@dataclass
+class TrialResult:
+    """How one trial ended, with the world's truth."""
+
+    spec: TrialSpec
+    code: str
+    message: str
+    accepted_robot: str | None
+    misalignment: world.CoilMisalignment
+    current_a: float
+    alignment_moves: int
+    moves: int
+    looks: int
+    sim_time_s: float
+    trace: list[str] = field(default_factory=list)
+
+    @property
+    def docked(self) -> bool:
+        return self.code == proc.DOCKED
+
+    @property
+    def recognition_correct(self) -> bool | None:
+        """Whether the accepted type is the true one (None when nothing was accepted)."""
+        return None if self.accepted_robot is None else self.accepted_robot == self.spec.receiver
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "index": self.spec.index,
+            "seed": self.spec.seed,
+            "receiver": self.spec.receiver,
+            "start_distance_m": self.spec.start_distance_m,
+            "code": self.code,
+            "message": self.message,
+            "accepted_robot": self.accepted_robot,
+            "misalignment": self.misalignment.to_json(),
+            "current_a": self.current_a,
+            "alignment_moves": self.alignment_moves,
+            "moves": self.moves,
+            "looks": self.looks,
+            "sim_time_s": self.sim_time_s,
+        }
+
+
+def draw_trials(
+    count: int,
+    seed: int,
+    names: tuple[str, ...],
+    start_distance_m: tuple[float, float] = (0.5, 1.5),
+    faults: world.Faults = NO_FAULTS,
+    start_view_deg: float | None = None,
+) -> list[TrialSpec]:
+    """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is)."""
+    out = []
+    for i in range(count):
+        rng = np.random.default_rng([seed, i])
+        name, receiver_pose, start = world.random_trial(
+            rng, names, start_distance_m, start_view_deg
+        )
+        out.append(TrialSpec(i, seed * 100_003 + i, name, receiver_pose, start, faults))
+    return out
+
+
+def run_trial(
+    spec: TrialSpec,
+    context: proc.Context,
+    matcher: BankMatcher,
+    recorder: Recorder | None = None,
+    on_command: Any = None,
+    on_world: Callable[[world.DockingWorld], None] | None = None,
+) -> tuple[TrialResult, world.DockingWorld]:
+    """Run one trial to its end; the result and the world as it was left.
+
+    on_world: called with the world before the run (for a trace that shows the truth).
+    """
+    sim = world.DockingWorld(
+        world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults
+    )
+    if on_world is not None:
+        on_world(sim)
+    devices = Devices(base=sim, camera=sim, charger=sim, clock=sim)
+    perception = Perception(matcher, context.config.marker_timeout_ms)
+    outcome = run(context, devices, perception, recorder, on_command=on_command)
+    state = outcome.state
+    accepted = state.receiver.name if state.receiver is not None else None
+    current = 0.0
+    if outcome.finish.docked:
+        # The runner switched the charger off on its way out; the current it had is the one
+        # the procedure confirmed. Measure the coils as they are left.
+        sim.charging = True
+        current = sim.charging_current_a()
+        sim.charging = False
+    result = TrialResult(
+        spec,
+        outcome.finish.code,
+        outcome.finish.message,
+        accepted,
+        sim.coil_misalignment(),
+        current,
+        state.alignment_moves,
+        outcome.moves,
+        outcome.looks,
+        outcome.duration_s,
+    )
+    return result, sim
+
+
+def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
+    """The summary object of ``tropha dock --sim --json`` (README, docking)."""
+    n = len(results)
+    docked = [r for r in results if r.docked]
+    recognised = [r.recognition_correct for r in results if r.recognition_correct is not None]
+    failures: dict[str, int] = {}
+    for r in results:
+        if not r.docked:
+            failures[r.code] = failures.get(r.code, 0) + 1
+
+    def pct(values: list[float], q: float) -> float | None:
+        return float(np.percentile(values, q)) if values else None
+
+    lateral = [abs(r.misalignment.lateral_m) * 1000 for r in docked]
+    yaw = [abs(math.degrees(r.misalignment.yaw_rad)) for r in docked]
+    gap = [r.misalignment.gap_m * 1000 for r in docked]
+    return {
+        "trials": n,
+        "success_rate": len(docked) / n if n else 0.0,
+        "recognition_accuracy": (sum(recognised) / len(recognised)) if recognised else None,
+        "final_misalignment": {
+            "lateral_mm_p95": pct(lateral, 95),
+            "yaw_deg_p95": pct(yaw, 95),
+            "gap_mm_median": pct(gap, 50),
+        },
+        "charging_current_a_median": pct([r.current_a for r in docked], 50),
+        "charging_current_a_min": min((r.current_a for r in docked), default=None),
+        "moves_median": pct([float(r.alignment_moves) for r in results], 50),
+        "sim_time_s_median": pct([r.sim_time_s for r in results], 50),
+        "failures": failures,
+        "wall_s": wall_s,
+    }
+
+
+# -- many trials, in parallel --------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def load_trial_context(
+    folder: Path, config: proc.ProcedureConfig
+) -> tuple[proc.Context, BankMatcher, dict[str, tuple[Path, str]]]:
+    """The docking context, bank matcher and input files of a world (loaded once per process)."""
+    from tropha_cli.dock.setup import make_context
+    from tropha_cli.sim.world.world_file import load_world
+
+    files = load_world(folder)
+    context = make_context(
+        files.bank,
+        str(files.files["bank"][0]),
+        files.references,
+        files.camera,
+        files.mount,
+        files.coil_x_m,
+        files.gap_m,
+        config,
+    )
+    return context, BankMatcher(files.bank), files.files
+
+
+def logged_trial(
+    spec: TrialSpec,
+    context: proc.Context,
+    matcher: BankMatcher,
+    inputs: dict[str, tuple[Path, str]],
+    log_path: Path | None,
+    recorder: Recorder | None = None,
+    on_world: Callable[[world.DockingWorld], None] | None = None,
+) -> tuple[TrialResult, world.DockingWorld]:
+    """``run_trial``, writing the run to ``log_path`` (MCAP) when one is given."""
+    if log_path is None:
+        return run_trial(spec, context, matcher, recorder, on_world=on_world)
+    from tropha_cli.dock.runner import Recorders
+    from tropha_cli.logs.dock_log import DockLogRecorder, attach_late, write_inputs
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    holder: dict[str, world.DockingWorld] = {}
+
+    def keep(w: world.DockingWorld) -> None:
+        holder["world"] = w
+        if on_world is not None:
+            on_world(w)
+
+    def truth() -> tuple[Pose2D, Pose2D]:
+        w = holder["world"]
+        return w.transmitter_pose, w.receiver_pose
+
+    settings = {
+        "procedure": context.config.to_json(),
+        "transmitter": {
+            "coil_x_m": context.transmitter.coil_x_m,
+            "gap_m": context.transmitter.gap_m,
+        },
+    }
+    run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver}
+    with LogWriter(log_path) as writer:
+        late = write_inputs(writer, inputs, settings, run_info)
+        log = DockLogRecorder(writer, context.transmitter.camera, context.transmitter.mount, truth)
+        try:
+            return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
+        finally:
+            attach_late(writer, late)
+
+
+def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
+    _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"] = load_trial_context(folder, config)
+    _WORKER["log_dir"] = log_dir
+
+
+def _init_pool_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core: OpenCV's own threads would only contend
+    _init_worker(folder, config, log_dir)
+
+
+def _run_in_worker(spec: TrialSpec) -> TrialResult:
+    log_dir = _WORKER["log_dir"]
+    log_path = None if log_dir is None else Path(log_dir) / f"trial-{spec.index:04d}.mcap"
+    result, _ = logged_trial(
+        spec, _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"], log_path
+    )
+    return result
+
+
+def run_trials(
+    folder: Path,
+    specs: list[TrialSpec],
+    config: proc.ProcedureConfig,
+    jobs: int,
+    on_result: Any = None,
+    log_dir: Path | None = None,
+) -> list[TrialResult]:
+    """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order."""
+    results: list[TrialResult | None] = [None] * len(specs)
+    if jobs <= 1 or len(specs) <= 1:
+        _init_worker(folder, config, log_dir)
+        for spec in specs:
+            results[spec.index] = _run_in_worker(spec)
+            if on_result is not None:
+                on_result(results[spec.index])
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # fork would share the parent's OpenCV threads and state; spawn starts clean workers.
+        mp = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            jobs, mp_context=mp, initializer=_init_pool_worker, initargs=(folder, config, log_dir)
+        ) as pool:
+            futures = {pool.submit(_run_in_worker, spec): spec for spec in specs}
+            for future in as_completed(futures):
+                result = future.result()
+                results[result.spec.index] = result
+                if on_result is not None:
+                    on_result(result)
+    return [r for r in results if r is not None]
