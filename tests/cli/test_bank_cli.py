@@ -60,6 +60,7 @@ def test_query_json_has_every_state(demo_bank_file: Path, demo_bank_src: Path) -
     )
     assert len(out["states"]) == 32 and len(out["top"]) == 3
     assert (out["top"][0]["robot"], out["top"][0]["view_deg"]) == ("R3", 270)
+    assert abs(out["top"][0]["view_est_deg"] - 270.0) < 3.0  # a bank image: its own view
     assert out["accepted"] and out["degree_of_belief"] >= 1.8
     assert sum(s["probability"] for s in out["states"]) == pytest.approx(1.0)
 

@@ -263,6 +263,9 @@ def info(bank_file: Path, as_json: bool) -> None:
 
 
 def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
+    from tropha_cli.estimate.viewpoint import state_offsets
+
+    offsets = state_offsets(likelihood, scores.homographies, b.view_extents(), b.view_spacing_deg)
     rows = []
     for r, robot in enumerate(b.robots):
         for v, angle in enumerate(b.angles_deg):
@@ -270,6 +273,7 @@ def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
                 {
                     "robot": robot.name,
                     "view_deg": angle,
+                    "view_est_deg": float((angle + offsets.offset_deg[r, v]) % 360.0),
                     "inliers": int(scores.inliers[r, v]),
                     "verified": bool(scores.verified[r, v]),
                     "likelihood": float(likelihood[r, v]),
@@ -332,10 +336,11 @@ def query(
         )
         return
     click.echo(f"{image}: {scores.n_features} features")
-    click.echo(f"{'rank':>4}  {'robot':<12}{'view':>6}{'inliers':>9}{'prob':>8}")
+    click.echo(f"{'rank':>4}  {'robot':<12}{'view':>6}{'inliers':>9}{'prob':>8}{'view est':>10}")
     for i, row in enumerate(rows[:top], start=1):
         click.echo(
-            f"{i:>4}  {row['robot']:<12}{row['view_deg']:>6g}{row['inliers']:>9d}{row['probability']:>8.3f}"
+            f"{i:>4}  {row['robot']:<12}{row['view_deg']:>6g}{row['inliers']:>9d}"
+            f"{row['probability']:>8.3f}{row['view_est_deg']:>10.1f}"
         )
     verdict = "accepted" if est.accepted else "not accepted: move to the next viewpoint"
     click.echo(f"degree of belief {est.degree_of_belief:.3f} (threshold {threshold:g}): {verdict}")
