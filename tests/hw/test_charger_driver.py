@@ -3,28 +3,39 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tropha_cli.errors import ChargerError, DataError
-from tropha_cli.hw.charger import charger_refs, load_dbc, open_charger
-from tropha_cli.rig.profile import SignalRef, load_profile
+from tropha_cli.hw.charger import CanCharger, charger_refs, load_dbc, open_charger
+from tropha_cli.hw.charger_config import SignalRef
+from tropha_cli.rig.profile import RigProfile, load_profile
 from tropha_cli.sim.rig.rig import SimulatedRig
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = load_profile(ROOT / "rigs" / "sim.toml")
 
 
-def sim_charger(transport: str = "virtual", frame_period_ms: float = 10.0, **charger: object):
-    """A simulated charger node plus an open driver on it (a context manager pair)."""
-    profile = replace(PROFILE, sim=replace(PROFILE.sim, frame_period_ms=frame_period_ms))
+@contextmanager
+def sim_charger(
+    transport: str = "virtual",
+    frame_period_ms: float = 10.0,
+    profile: RigProfile = PROFILE,
+    **charger: Any,
+) -> Iterator[tuple[SimulatedRig, CanCharger]]:
+    """A simulated charger node, started, and an open driver on it."""
+    profile = replace(profile, sim=replace(profile.sim, frame_period_ms=frame_period_ms))
     if charger:
         profile = replace(profile, charger=replace(profile.charger, **charger))
-    sim = SimulatedRig(profile, stage=False, charger=True, charger_transport=transport)
-    cfg = replace(profile.charger, interface=transport)
-    return sim, open_charger(cfg, sim.can_channel, sim.can_options)
+    with SimulatedRig(profile, stage=False, charger=True, charger_transport=transport) as sim:
+        cfg = replace(profile.charger, interface=transport)
+        with open_charger(cfg, sim.can_channel, sim.can_options) as driver:
+            yield sim, driver
 
 
 def test_project_dbc_has_the_profile_signals() -> None:
@@ -51,6 +62,7 @@ def test_dbc_syntax_error_names_file_and_line(tmp_path: Path) -> None:
         load_dbc(bad, {})
 
 
+@pytest.mark.realdata
 def test_real_dbcs(real_data: Path) -> None:
     can_dir = real_data / "can"
     nlg5 = load_dbc(can_dir / "brusa_nlg5" / "NLG5_BRUSA.dbc",
@@ -68,8 +80,7 @@ def test_real_dbcs(real_data: Path) -> None:
 
 
 def test_read_enable_and_fresh_samples() -> None:
-    sim, opener = sim_charger()
-    with sim, opener as charger:
+    with sim_charger() as (sim, charger):
         first = charger.read()
         assert first.current_a == 0.0 and first.status == 0  # disabled
         charger.enable()
@@ -87,8 +98,7 @@ def test_read_enable_and_fresh_samples() -> None:
 
 
 def test_silence_is_a_timeout_naming_the_message() -> None:
-    sim, opener = sim_charger()
-    with sim, opener as charger:
+    with sim_charger() as (sim, charger):
         charger.read()
         sim.node.silent = True
         time.sleep(charger.stale_s + 0.02)
@@ -109,28 +119,50 @@ def test_no_charger_at_all() -> None:
             charger.read()
 
 
-def keep_up(transport: str, seconds: float) -> dict[str, float]:
-    """Run the node at 2000 frames/s for ``seconds``; frames sent vs received and lost."""
-    sim, opener = sim_charger(transport, frame_period_ms=0.5)
-    with sim, opener as charger:
-        charger.read()
-        sent0, got0 = sim.node.sent, charger.listener.count
+def drain(lst: Any, quiet_s: float = 0.3, limit_s: float = 5.0) -> None:
+    """Wait until no frame has arrived for ``quiet_s`` (at most ``limit_s``)."""
+    deadline = time.monotonic() + limit_s
+    count = -1
+    while lst.count != count and time.monotonic() < deadline:
+        count = lst.count
+        time.sleep(quiet_s)
+
+
+def keep_up(transport: str, seconds: float) -> dict[str, int]:
+    """Run the node at 2000 frames/s for ``seconds``; frames sent and received over one window.
+
+    The window opens at a frame the driver received (its rolling counter says which frame of
+    the node it was) and closes when the node falls silent and every frame in flight arrived:
+    so "sent" and "received" count the same frames.
+    """
+    with sim_charger(transport, frame_period_ms=0.5) as (sim, charger):
+        node, lst = sim.node, charger.listener
+        assert node is not None
+        first = charger.read()
+        with lst.cond:
+            got0, c0, sent_then = lst.count, lst.history[-1].counter, node.sent
+        assert c0 is not None and first.counter is not None
         time.sleep(seconds)
-        sent = sim.node.sent - sent0
-        time.sleep(0.2)  # let the frames in flight arrive
-        got = charger.listener.count - got0
+        node.silent = True
+        drain(lst)  # let the frames in flight arrive, however late a loaded machine makes them
+        with lst.cond:
+            got, last = lst.count - got0, lst.history[-1].counter
+        sent_total = node.sent
         stats = charger.stats()
-        lag = sim.node.sent - sent0 - sent
-    return {"sent": sent, "received": got, "lost": stats["lost_frames"], "decode_errors": stats["decode_errors"],
-            "in_flight_after": lag}  # fmt: skip
+    # the node's index of the frame that carried counter c0 (the newest one below sent_then)
+    index0 = sent_then - 1 - ((sent_then - 1 - c0) % 65536)
+    return {"sent": sent_total - 1 - index0, "received": got, "lost": stats["lost_frames"],
+            "decode_errors": stats["decode_errors"], "last_counter": last or 0,
+            "last_sent_counter": (sent_total - 1) % 65536}  # fmt: skip
 
 
 @pytest.mark.parametrize("transport", ["virtual", "slcan"])
 def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
     result = keep_up(transport, 3.0)
-    assert result["sent"] >= 0.9 * 2000 * 3.0  # the node really sent at the rate
-    assert result["lost"] == 0 and result["decode_errors"] == 0
-    assert result["received"] >= result["sent"]  # every frame sent in the window arrived
+    assert result["sent"] >= 0.9 * 2000 * 3.0, result  # the node really sent at the rate
+    assert result["lost"] == 0 and result["decode_errors"] == 0, result  # no gap in the counter
+    assert result["received"] == result["sent"], result  # the same frames, none missing, none extra
+    assert result["last_counter"] == result["last_sent_counter"]  # the last one sent arrived
 
 
 @pytest.mark.slow
@@ -138,12 +170,29 @@ def test_listener_keeps_up_with_2000_frames_per_second(transport: str) -> None:
 def test_listener_keeps_up_for_60_s(transport: str) -> None:
     result = keep_up(transport, 60.0)
     assert result["sent"] >= 0.9 * 2000 * 60.0
-    assert result["lost"] == 0 and result["received"] >= result["sent"]
+    assert result["lost"] == 0 and result["received"] == result["sent"]
+    assert result["last_counter"] == result["last_sent_counter"]
+
+
+def test_the_window_check_sees_lost_frames(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The keep-up check fails when frames are lost (the old "received >= sent" did not)."""
+    from tropha_cli.hw import charger as driver
+
+    real = driver._Listener.on_message_received
+    seen = {"n": 0}
+
+    def lossy(self: Any, msg: Any) -> None:
+        seen["n"] += 1
+        if seen["n"] % 50 != 0:  # drop one frame in 50, as an overloaded listener would
+            real(self, msg)
+
+    monkeypatch.setattr(driver._Listener, "on_message_received", lossy)
+    result = keep_up("virtual", 0.5)
+    assert result["received"] < result["sent"] and result["lost"] > 0
 
 
 def test_bus_error_names_the_bus_and_message() -> None:
-    sim, opener = sim_charger("slcan")
-    with sim, opener as charger:
+    with sim_charger("slcan") as (sim, charger):
         charger.read()
         sim.node_server.vanish()  # the USB adapter is pulled out
         deadline = time.monotonic() + 2.0
@@ -153,3 +202,90 @@ def test_bus_error_names_the_bus_and_message() -> None:
             ChargerError, match=r"CAN bus slcan:/dev/\S+ failed while reading CHG_Status"
         ):
             charger.read()
+
+
+def wait_for(condition: Any, timeout_s: float = 2.0) -> bool:
+    """Poll ``condition()`` until it holds or the time is up; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return bool(condition())
+
+
+def test_heartbeat_repeats_the_command_while_charging_and_stops_on_disable() -> None:
+    with sim_charger(command_period_ms=20.0) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: node.enabled)
+        start = node.received
+        time.sleep(0.5)
+        beats = node.received - start
+        assert 20 <= beats <= 30  # one command every 20 ms
+        assert node.enabled and node.timeouts == 0
+        charger.disable()
+        assert wait_for(lambda: not node.enabled)
+        after = node.received
+        time.sleep(0.2)
+        assert node.received == after  # no heartbeat once charging is not wanted
+        assert charger.stats()["heartbeats"] >= beats - 1
+
+
+def test_charger_stops_when_the_heartbeat_stops() -> None:
+    """The node follows real chargers: no command for its timeout (5 heartbeats), no charging."""
+    with sim_charger(command_period_ms=20.0) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: charger.read().current_a > 0.3)
+        charger._stop_heartbeat()  # as if tropha hung: the command is no longer repeated
+        assert wait_for(lambda: not node.enabled, 1.0) and node.timeouts == 1
+        assert wait_for(lambda: charger.read().current_a == 0.0)
+
+
+def test_command_signals_and_enable_values_come_from_the_profile() -> None:
+    with sim_charger(command={"CHG_CurrentLimit": 0.25}) as (sim, charger):
+        node = sim.node
+        assert node is not None
+        charger.enable()
+        assert wait_for(lambda: node.enabled)
+        assert node.commanded == {"CHG_Enable": 1.0, "CHG_CurrentLimit": 0.25}
+        charger.disable()
+        assert wait_for(lambda: not node.enabled)
+        assert node.commanded["CHG_Enable"] == 0.0
+
+
+def test_a_value_name_the_dbc_lacks_is_named(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no value named 'broken'.*charger.status.fault") as err:
+        with sim_charger(fault=("broken",)):
+            pass
+    assert "fault (3)" in (err.value.hint or "")
+    with pytest.raises(DataError, match="no signal 'CHG_Mode'.*charger.command.CHG_Mode"):
+        with sim_charger(command={"CHG_Mode": 1}):
+            pass
+
+
+def test_status_fault_is_a_charger_error() -> None:
+    with sim_charger() as (sim, charger):
+        assert sim.node is not None
+        charger.enable()
+        charger.read()
+        sim.node.fault = True
+        time.sleep(0.05)
+        with pytest.raises(ChargerError, match=r"reports a fault: CHG_State = 3 \(fault\)"):
+            charger.read()
+        with pytest.raises(ChargerError, match="reports a fault"):
+            charger.sample(2)
+
+
+def test_a_dbc_without_command_cycle_time_needs_a_period(tmp_path: Path) -> None:
+    dbc = tmp_path / "c.dbc"
+    dbc.write_text(
+        PROFILE.charger.dbc.read_text().replace('BA_ "GenMsgCycleTime" BO_ 784 100;\n', "")
+    )
+    with pytest.raises(DataError, match="CHG_Command has no cycle time") as err:
+        with sim_charger(dbc=dbc):
+            pass
+    assert "command_period_ms" in (err.value.hint or "")
+    with sim_charger(dbc=dbc, command_period_ms=50.0) as (_, charger):
+        assert charger.command_period_s == 0.05

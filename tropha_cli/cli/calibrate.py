@@ -10,8 +10,9 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from tropha_cli.cli.common import echo_json
-from tropha_cli.errors import DataError, DeviceError, InputError
+from tropha_cli.cli.common import check_output_path, echo_json
+from tropha_cli.errors import DataError, InputError
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -20,9 +21,9 @@ if TYPE_CHECKING:
     from tropha_cli.vision.calibration import CalibrationResult
 
 # Detection budget per frame: images on disk are few and known to show the board, so the slower
-# stages may run; video and live frames keep the default bound of detect_board.
-IMAGE_TIMEOUT_MS = 2000.0
-STREAM_TIMEOUT_MS = 80.0
+# stages may run; video and live frames keep the default bound of detect_board (budgets.py).
+IMAGE_TIMEOUT_MS = IMAGE_FILE_TIMEOUT_MS
+STREAM_TIMEOUT_MS = FRAME_TIMEOUT_MS
 # How many images the "no board anywhere" check inspects for a board-size mistake.
 SIZE_CHECK_IMAGES = 3
 # A live camera stops after this many frames even when fewer views were kept.
@@ -150,6 +151,8 @@ def calibrate(
             hint="e.g. tropha calibrate left*.jpg --cols 9 --rows 6 --square-mm 25",
         )
     spec = _board_spec(board, cols, rows, square_mm, marker_mm, dictionary, legacy_charuco)
+    if output is not None:
+        check_output_path(output, what="camera file")  # before minutes of detection
     statuses: dict[str, dict[str, Any]] = {}
     # Progress goes to stderr, and only to a terminal: scripts and --json see clean output.
     progress = not as_json and sys.stderr.isatty()
@@ -273,40 +276,15 @@ def _frames(video: Path | None, camera_index: int | None) -> Generator[np.ndarra
     """Grey frames of a video file or a live camera, released when the caller stops."""
     import cv2
 
-    if video is not None:
-        if not video.is_file():
-            raise DataError(f"video {video} does not exist", hint="check the file name")
-        capture = cv2.VideoCapture(str(video))
-        if not capture.isOpened():
-            raise DataError(
-                f"video {video} cannot be opened",
-                hint="give a video file OpenCV can decode (MP4, AVI, MKV)",
-            )
-        limit = None
-    else:
-        assert camera_index is not None  # the command checked that one source was given
-        capture = cv2.VideoCapture(camera_index)
-        if not capture.isOpened():
-            raise DeviceError(
-                f"camera {camera_index} cannot be opened",
-                hint="check the index (0 is the first camera) and that no other program uses it",
-            )
-        limit = MAX_CAMERA_FRAMES
-    try:
-        count = 0
-        while limit is None or count < limit:
-            ok, frame = capture.read()
-            if not ok:
-                if video is None:
-                    raise DeviceError(
-                        f"camera {camera_index} stopped delivering frames",
-                        hint="check the cable and the camera",
-                    )
-                return
-            count += 1
-            yield cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
-    finally:
-        capture.release()
+    from tropha_cli.hw.camera import Cv2Camera
+
+    source = video if video is not None else camera_index
+    assert source is not None  # the command checked that one source was given
+    with Cv2Camera(source) as camera:
+        limit = None if video is not None else MAX_CAMERA_FRAMES
+        for frame in camera.frames(limit):
+            image = frame.image
+            yield cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
 
 
 def _views_from_stream(

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import click
 
-from tropha_cli.cli.common import echo_json
-from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, warn_if_symmetric
+from tropha_cli.cli.common import check_output_path, echo_json
+from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, timeout_option, warn_if_symmetric
 
 
 class DockGroup(click.Group):
@@ -46,7 +46,22 @@ class DockGroup(click.Group):
     multiple=True,
     help="Replay logged runs (MCAP) through the procedure and compare every decision (repeatable).",
 )
-@click.option("--live", is_flag=True, help="(not available yet) Dock with the real robot.")
+@click.option(
+    "--live", is_flag=True, help="Dock with the robot of --profile (its base, camera and charger)."
+)
+@click.option(
+    "--profile",
+    "profile_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    envvar="TROPHA_TRANSMITTER",
+    help="--live: the transmitter profile (rigs/transmitter-sim.toml: every part simulated).",
+)
+@click.option(
+    "--set",
+    "settings",
+    multiple=True,
+    help="--live: FIELD=VALUE override of the profile (repeatable).",
+)
 @click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
 @click.option(
     "--trials",
@@ -135,6 +150,8 @@ def dock(
     sim_world: Path | None,
     replay_logs: tuple[Path, ...],
     live: bool,
+    profile_file: Path | None,
+    settings: tuple[str, ...],
     robot: str | None,
     trials: int,
     seed: int,
@@ -172,7 +189,7 @@ def dock(
     """
     if ctx.invoked_subcommand is not None:
         return
-    from tropha_cli.cli.dock_run import run_replay, run_sim
+    from tropha_cli.cli.dock_run import run_live, run_replay, run_sim
     from tropha_cli.errors import InputError
 
     if sim_world is not None:
@@ -212,9 +229,26 @@ def dock(
             },
         )
         return
+    if live:
+        if profile_file is None:
+            raise InputError(
+                "--live needs --profile (or TROPHA_TRANSMITTER)",
+                hint="e.g. --profile rigs/transmitter-sim.toml, every part simulated",
+            )
+        run_live(
+            profile_file,
+            settings=settings,
+            log=log_file,
+            tolerance_from=tolerance_from,
+            threshold=threshold,
+            retries=retries,
+            plot_png=plot_png,
+            as_json=as_json,
+        )
+        return
     names = ", ".join(sorted(dock.list_commands(ctx)))
     raise InputError(
-        "say where to dock: --sim WORLD or --replay LOG.mcap (--live is not available yet)",
+        "say where to dock: --sim WORLD, --replay LOG.mcap or --live --profile P",
         hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
 
@@ -237,9 +271,16 @@ def dock(
     required=True,
     help="The dock reference to write (TOML).",
 )
+@timeout_option()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def train(
-    image: Path, camera_file: Path, marker_text: str, mount_file: Path, output: Path, as_json: bool
+    image: Path,
+    camera_file: Path,
+    marker_text: str,
+    mount_file: Path,
+    output: Path,
+    timeout_ms: float,
+    as_json: bool,
 ) -> None:
     """Store the marker pose seen from the docking position (IMAGE) as the dock reference."""
     from tropha_cli.dock.alignment import train_reference
@@ -249,10 +290,11 @@ def train(
     from tropha_cli.vision.marker import parse_marker_spec
 
     warn_if_symmetric(parse_marker_spec(marker_text))  # a bad spec fails before any file is read
+    check_output_path(output, what="dock reference")
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
-    ref, pose = train_reference(gray, marker_text, camera, mount, str(image))
+    ref, pose = train_reference(gray, marker_text, camera, mount, str(image), timeout_ms=timeout_ms)
     if pose.ambiguous:
         click.echo(
             f"Warning: the marker pose in {image} is ambiguous (two planar solutions fit almost "
@@ -296,9 +338,15 @@ def train(
 @click.option(
     "--allow-reverse", is_flag=True, help="The base may drive backwards (fewer degrees of turning)."
 )
+@timeout_option()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def offset(
-    image: Path, ref_file: Path, camera_file: Path | None, allow_reverse: bool, as_json: bool
+    image: Path,
+    ref_file: Path,
+    camera_file: Path | None,
+    allow_reverse: bool,
+    timeout_ms: float,
+    as_json: bool,
 ) -> None:
     """Where the docking pose is from the robot that took IMAGE, and the move that gets there.
 
@@ -308,8 +356,10 @@ def offset(
 
     The offset (x, y in mm: x forward, y left; theta in degrees, counter-clockwise) is the
     docking pose in the current robot frame; the plan turns by rotate1, drives straight,
-    turns by rotate2. A missing marker is a result (found: false), not an error.
+    turns by rotate2. A missing marker is a result (found: false), not an error; a search that
+    ran out of --timeout-ms says so (timed_out: true).
     """
+    from tropha_cli.cli.marker import echo_not_found, not_found_json
     from tropha_cli.dock.alignment import measure_offset
     from tropha_cli.dock.files import load_reference, read_gray_image
     from tropha_cli.dock.reference import check_camera
@@ -321,12 +371,14 @@ def offset(
             ref, load_camera_file(camera_file), str(ref_file), f"camera file {camera_file}"
         )
     gray = read_gray_image(image)
-    result = measure_offset(gray, ref, str(image), str(ref_file), allow_reverse=allow_reverse)
+    result = measure_offset(
+        gray, ref, str(image), str(ref_file), allow_reverse=allow_reverse, timeout_ms=timeout_ms
+    )
     if as_json:
-        echo_json(result.to_json())
+        echo_json(not_found_json(result.to_json(), timeout_ms))
         return
     if result.offset is None or result.plan is None:
-        click.echo(f"{image}: no {ref.marker} marker found")
+        echo_not_found(image, f"{ref.marker} marker", result.marker, timeout_ms)
         return
     o, p = result.offset, result.plan
     if result.marker.ambiguous:

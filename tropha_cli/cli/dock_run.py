@@ -490,3 +490,48 @@ def perceive_bag(
         "replay_s": time.perf_counter() - started,
         "agrees": True,
     }
+
+
+def run_live(
+    profile_path: Path,
+    *,
+    settings: tuple[str, ...],
+    log: Path | None,
+    tolerance_from: Path | None,
+    threshold: float | None,
+    retries: int | None,
+    plot_png: Path | None,
+    as_json: bool,
+) -> None:
+    """Dock with the robot of a transmitter profile (real devices, or simulators in the loop)."""
+    from tropha_cli.dock import live
+    from tropha_cli.dock.profile import load_transmitter_profile
+    from tropha_cli.errors import ProcedureError
+    from tropha_cli.sim.world import trials as sim_trials
+
+    profile = load_transmitter_profile(profile_path, settings)
+    config = procedure_config(
+        threshold if threshold is not None else profile.dock.threshold,
+        retries if retries is not None else profile.dock.retries,
+        tolerance_from,
+    )
+    started = time.perf_counter()
+    if not as_json:
+        parts = ", ".join(profile.simulated_parts) or "none"
+        click.echo(f"{profile.name}: simulated parts: {parts}")
+    emit = (lambda _line: None) if as_json else click.echo
+    outcome = live.dock_live(profile, config, emit=emit, log=log)
+    result = outcome.result
+    summary = sim_trials.summarise([result], time.perf_counter() - started)
+    if as_json:
+        echo_json({**summary, "results": result.to_json()})
+    else:
+        if log is not None:
+            click.echo(f"log          {log}")
+        _print_summary(summary, [result])
+    if plot_png is not None and outcome.world is not None:
+        from tropha_cli.dock.plots import write_run_png
+
+        write_run_png(outcome.world, result, plot_png, outcome.estimates)
+    if not result.docked:
+        raise ProcedureError(f"docking failed: {result.code}: {result.message}")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import heapq
 import io
+import re
 import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -120,7 +121,6 @@ class LogWriter:
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=kinds[compression])
         if not hasattr(self._writer, "flush"):  # pragma: no cover - mcap < 1.6
             raise RuntimeError("tropha's logs need mcap >= 1.6 (Writer.flush)")
-        self._writer.start(profile="ros2", library=f"tropha {__version__}")
         self._chunk_span_ns = int(chunk_span_ns)
         self._latched = set(latched_topics)
         self._schemas: dict[str, tuple[int, Any]] = {}  # name -> (schema id, encoder)
@@ -128,7 +128,9 @@ class LogWriter:
         self._sequence: dict[int, int] = {}
         self._chunk_start_ns: int | None = None
         self._closed = False
-        self._sync()  # the header is on disk at once: even an early kill leaves an MCAP file
+        with self._io():
+            self._writer.start(profile="ros2", library=f"tropha {__version__}")
+            self._sync()  # the header is on disk at once: even an early kill leaves an MCAP file
         if metadata:
             self.add_metadata("tropha", metadata)
 
@@ -165,33 +167,38 @@ class LogWriter:
         publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
         sequence = self._sequence[channel_id]
         self._sequence[channel_id] = sequence + 1
-        self._writer.add_message(
-            channel_id, log_time=log_time, data=data, publish_time=publish_time, sequence=sequence
-        )
-        self._after_message(log_time)
+        with self._io():
+            self._writer.add_message(
+                channel_id, log_time=log_time, data=data, publish_time=publish_time,
+                sequence=sequence,
+            )  # fmt: skip
+            self._after_message(log_time)
 
     def attach(
         self, name: str, data: bytes, media_type: str = "application/octet-stream",
         *, log_time_ns: int = 0, create_time_ns: int = 0,
     ) -> None:  # fmt: skip
         """Attach a file (the run's bank, dock references, camera file, settings)."""
-        self._writer.add_attachment(
-            create_time=int(create_time_ns), log_time=int(log_time_ns), name=name,
-            media_type=media_type, data=bytes(data),
-        )  # fmt: skip
-        self._sync()
+        with self._io():
+            self._writer.add_attachment(
+                create_time=int(create_time_ns), log_time=int(log_time_ns), name=name,
+                media_type=media_type, data=bytes(data),
+            )  # fmt: skip
+            self._sync()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Add a metadata record: string keys and values (e.g. the run's settings and hashes)."""
         values = {str(k): str(v) for k, v in data.items()}
-        self._writer.add_metadata(name, values)
-        self._sync()
+        with self._io():
+            self._writer.add_metadata(name, values)
+            self._sync()
 
     def flush(self) -> None:
         """Close the chunk in progress and hand everything written so far to the OS."""
-        self._writer.flush()
-        self._chunk_start_ns = None
-        self._sync()
+        with self._io():
+            self._writer.flush()
+            self._chunk_start_ns = None
+            self._sync()
 
     def close(self) -> None:
         """Write the last chunk, the summary and the footer, and close the file."""
@@ -199,9 +206,23 @@ class LogWriter:
             return
         self._closed = True
         try:
-            self._writer.finish()
+            with self._io():
+                self._writer.finish()
         finally:
             self._stream.close()
+
+    @contextlib.contextmanager
+    def _io(self) -> Iterator[None]:
+        """Turn a failed write (disk full, file gone) into an error naming the log."""
+        if self._stream.closed:
+            raise ValueError(f"the log {self.path} is closed")
+        try:
+            yield
+        except OSError as err:
+            raise DataError(
+                f"cannot write the log {self.path}: {err.strerror or err}",
+                hint="free space on the disk, or write the log to another folder",
+            ) from err
 
     def _after_message(self, log_time: int) -> None:
         if self._stream.tell() != self._written:
@@ -255,6 +276,57 @@ class LogWriter:
         return channel_id
 
 
+def bag_files(path: Path | str) -> list[Path]:
+    """The MCAP files of a log: the file itself, or a rosbag2 bag folder's files in order.
+
+    A bag folder's order is its ``metadata.yaml``'s ``relative_file_paths`` (rosbag2 splits a
+    recording into ``NAME_0.mcap``, ``NAME_1.mcap`` ...); without one, the ``*.mcap`` files
+    sorted by their trailing number.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        return [path]
+    metadata = path / "metadata.yaml"
+    if metadata.is_file():
+        names = _relative_file_paths(metadata.read_text(encoding="utf-8", errors="replace"))
+        files = [path / name for name in names if name.endswith(".mcap")]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise DataError(
+                f"the bag {path} lists files that are not there: {', '.join(missing)}",
+                hint="copy the whole bag folder, or give the files that are there one by one",
+            )
+        if files:
+            return files
+    files = sorted(path.glob("*.mcap"), key=_split_index)
+    if not files:
+        raise DataError(
+            f"{path} is a folder without MCAP files",
+            hint="give an .mcap file, or a rosbag2 bag folder recorded with the mcap storage",
+        )
+    return files
+
+
+def _relative_file_paths(text: str) -> list[str]:
+    """The ``relative_file_paths`` list of a rosbag2 metadata.yaml (no YAML library needed)."""
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if line.strip() == "relative_file_paths:":
+            names = []
+            for item in lines[i + 1 :]:
+                match = re.match(r"^\s*- (.+?)\s*$", item)
+                if match is None:
+                    break
+                names.append(match[1].strip("'\""))
+            return names
+    return []
+
+
+def _split_index(path: Path) -> tuple[str, int]:
+    match = re.match(r"^(.*?)(\d+)$", path.stem)
+    return (match[1], int(match[2])) if match else (path.stem, -1)
+
+
 class LogReader:
     """Reads a ROS 2 MCAP file: topics, messages in log-time order, attachments, metadata.
 
@@ -264,6 +336,12 @@ class LogReader:
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
+        if self.path.is_dir():
+            raise DataError(
+                f"{self.path} is a folder, not an MCAP file",
+                hint="give one of its .mcap files; a rosbag2 bag folder's files are read one "
+                "after another",
+            )
         try:
             self._stream: BinaryIO = open(self.path, "rb")  # noqa: SIM115 - closed in close()
         except OSError as err:
@@ -323,6 +401,8 @@ class LogReader:
         stats = self._summary.statistics if self._summary is not None else None
         if stats is not None and stats.message_count:
             return stats.message_start_time, stats.message_end_time
+        if self._summary is None:
+            return self._scan_times
         times = [m.log_time for _c, m in self._raw_messages(None)]
         return (min(times), max(times)) if times else None
 
@@ -346,8 +426,10 @@ class LogReader:
                 )
         decoders: dict[int, Any] = {}
         if decode:
+            counts = self._counts()
             for channel in self._channels.values():
-                if wanted is None or channel.topic in wanted:
+                # A channel without messages needs no decoder, whatever its encoding.
+                if (wanted is None or channel.topic in wanted) and counts.get(channel.id):
                     decoders[channel.id] = self._decoder(channel)
         for channel, message in self._raw_messages(wanted):
             schema = self._schemas.get(channel.schema_id)
@@ -360,12 +442,15 @@ class LogReader:
     def attachments(self) -> list[LogAttachment]:
         """The attached files, in file order."""
         if self._summary is None:
-            return list(self._scan_attachments)
-        from mcap.exceptions import McapError
+            found = [self._reread(span)[0] for span in self._scan_attachments]
+            return [
+                LogAttachment(a.name, a.media_type, bytes(a.data), a.log_time, a.create_time)
+                for a in found
+            ]
 
         try:
             found = list(self._seeking.iter_attachments())
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
             raise self._corrupt(err) from err
         return [
             LogAttachment(a.name, a.media_type, bytes(a.data), a.log_time, a.create_time)
@@ -388,11 +473,9 @@ class LogReader:
         """The metadata records by name (records of one name are merged, later ones win)."""
         records = self._scan_metadata
         if self._summary is not None:
-            from mcap.exceptions import McapError
-
             try:
                 records = [(m.name, m.metadata) for m in self._seeking.iter_metadata()]
-            except (McapError, EOFError, ValueError, struct.error) as err:
+            except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
                 raise self._corrupt(err) from err
         out: dict[str, dict[str, str]] = {}
         for name, values in records:
@@ -412,8 +495,12 @@ class LogReader:
         self._schemas: dict[int, Any] = {}
         self._channels: dict[int, Any] = {}
         self._scan_counts: dict[int, int] = {}
-        self._scan_messages: list[tuple[Any, Any]] = []
-        self._scan_attachments: list[LogAttachment] = []
+        self._scan_total = 0
+        self._scan_times: tuple[int, int] | None = None
+        # Where the scan found messages (chunks, or messages outside chunks) and attachments:
+        # read again on demand, so that a large file without summary is not held in memory.
+        self._scan_spans: list[_Span] = []
+        self._scan_attachments: list[_Span] = []
         self._scan_metadata: list[tuple[str, dict[str, str]]] = []
         self._summary = self._read_summary()
         if self._summary is None:
@@ -425,16 +512,14 @@ class LogReader:
         self._channels = dict(self._summary.channels)
 
     def _read_header(self) -> Any:
-        from mcap.exceptions import McapError
 
         try:
             return self._seeking.get_header()
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
             raise self._corrupt(err) from err
 
     def _read_summary(self) -> Any:
         """The summary if the file has an intact one with chunk indexes, else None (scan)."""
-        from mcap.exceptions import McapError
         from mcap.reader import SeekingReader
 
         size = self._stream.seek(0, io.SEEK_END)
@@ -444,9 +529,9 @@ class LogReader:
             if self._stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return None
             self._stream.seek(0)
-            self._seeking = SeekingReader(self._stream)
+            self._seeking = SeekingReader(self._stream, validate_crcs=True)
             summary = self._seeking.get_summary()
-        except (McapError, EOFError, ValueError, OSError, struct.error, KeyError):
+        except Exception:  # anything the file's bytes make mcap raise
             return None  # a damaged end: the scan reads what comes before it
         if summary is None or not summary.chunk_indexes or not summary.channels:
             return None  # unchunked, or no index or channels: only a scan finds the messages
@@ -458,7 +543,6 @@ class LogReader:
     def _scan(self) -> None:
         """Read the file record by record up to its end or its first damage."""
         from mcap.data_stream import ReadDataStream
-        from mcap.exceptions import McapError
         from mcap.records import (
             Attachment,
             Channel,
@@ -492,6 +576,10 @@ class LogReader:
             opcode, length = struct.unpack("<BQ", prefix)
             if offset + 9 + length > self._size:
                 self._damaged(offset, "truncated")
+                self.damage = (
+                    f"{self.damage} (its {_record_name(opcode)} record has "
+                    f"{self._size - offset - 9} of {length} bytes)"
+                )
                 return
             body = stream.read(length)
             try:
@@ -502,11 +590,18 @@ class LogReader:
                     records = breakup_chunk(record, True) if opcode == 0x06 else [record]
                 else:
                     records = []  # indexes, statistics, summary offsets, unknown records
-            except (McapError, EOFError, ValueError, struct.error, KeyError, UnicodeError) as err:
+            except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
                 self._damaged(offset, f"corrupt ({type(err).__name__})")
+                self.damage = f"{self.damage} (its {_record_name(opcode)} record: {err})"
                 return
+            before = self._scan_total
             for record in records:
                 self._take(record)
+            if opcode in (0x05, 0x06) and self._scan_total > before:
+                times = [r.log_time for r in records if isinstance(r, Message)]
+                self._scan_spans.append(_Span(min(times), max(times), offset, length))
+            elif opcode == 0x09:
+                self._scan_attachments.append(_Span(0, 0, offset, length))
             if opcode == 0x02:
                 footer_seen = True
                 break
@@ -516,7 +611,7 @@ class LogReader:
             self.damage = f"{self.damage} (no footer: the writer did not finish)"
 
     def _take(self, record: Any) -> None:
-        from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+        from mcap.records import Channel, Header, Message, Metadata, Schema
 
         if isinstance(record, Header):
             self._profile, self._library = record.profile, record.library
@@ -526,22 +621,18 @@ class LogReader:
             self._channels[record.id] = record
         elif isinstance(record, Message):
             if record.channel_id in self._channels:
-                self._scan_messages.append((self._channels[record.channel_id], record))
                 self._scan_counts[record.channel_id] = (
                     self._scan_counts.get(record.channel_id, 0) + 1
                 )
-        elif isinstance(record, Attachment):
-            self._scan_attachments.append(
-                LogAttachment(
-                    record.name, record.media_type, bytes(record.data), record.log_time,
-                    record.create_time,
-                )
-            )  # fmt: skip
+                self._scan_total += 1
+                t = record.log_time
+                low, high = self._scan_times or (t, t)
+                self._scan_times = (min(low, t), max(high, t))
         elif isinstance(record, Metadata):
             self._scan_metadata.append((record.name, dict(record.metadata)))
 
     def _damaged(self, offset: int, how: str) -> None:
-        count = len(self._scan_messages)
+        count = self._scan_total
         self.damage = f"{how} at byte {offset} after {count} message{'s' * (count != 1)}"
 
     def _corrupt(self, err: BaseException) -> DataError:
@@ -567,24 +658,58 @@ class LogReader:
 
     def _raw_messages(self, topics: set[str] | None) -> Iterator[tuple[Any, Any]]:
         if self._summary is None:
-            chosen = [
-                (m.log_time, i, c, m)
-                for i, (c, m) in enumerate(self._scan_messages)
-                if topics is None or c.topic in topics
-            ]
-            heapq.heapify(chosen)  # stable log-time order: file order breaks ties
-            while chosen:
-                _t, _i, channel, message = heapq.heappop(chosen)
-                yield channel, message
+            yield from self._scanned_messages(topics)
             return
-        from mcap.exceptions import McapError
 
         try:
             for _schema, channel, message in self._seeking.iter_messages(
                 topics=None if topics is None else sorted(topics), log_time_order=True
             ):
                 yield channel, message
-        except (McapError, EOFError, ValueError, struct.error) as err:
+        except Exception as err:  # anything the file's bytes make mcap, zstd or lz4 raise
+            raise self._corrupt(err) from err
+
+    def _scanned_messages(self, topics: set[str] | None) -> Iterator[tuple[Any, Any]]:
+        """The scanned file's messages in log-time order, holding only overlapping chunks.
+
+        A message not loaded yet is no earlier than its chunk's first message, so the earliest
+        loaded one can go as soon as every chunk starting before it is loaded.
+        """
+        from mcap.records import Message
+
+        spans = sorted(self._scan_spans, key=lambda span: span.start_ns)  # stable: file order
+        heap: list[tuple[int, int, Any, Any]] = []
+        order = 0  # file order breaks ties, and keeps the records out of the comparison
+        i = 0
+        while i < len(spans) or heap:
+            while i < len(spans) and (not heap or spans[i].start_ns <= heap[0][0]):
+                for record in self._reread(spans[i]):
+                    channel = self._channels.get(getattr(record, "channel_id", -1))
+                    if isinstance(record, Message) and channel is not None:
+                        if topics is None or channel.topic in topics:
+                            heapq.heappush(heap, (record.log_time, order, channel, record))
+                            order += 1
+                i += 1
+            if heap:
+                _t, _order, channel, message = heapq.heappop(heap)
+                yield channel, message
+
+    def _reread(self, span: _Span) -> list[Any]:
+        """The records of a record the scan found: a chunk's records, or the record itself."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Attachment, Chunk, Message
+        from mcap.stream_reader import breakup_chunk
+
+        try:
+            self._stream.seek(span.offset)
+            data = self._stream.read(9 + span.length)
+            body = ReadDataStream(io.BytesIO(data[9:]))
+            if data[0] == 0x06:
+                return breakup_chunk(Chunk.read(body), True)
+            if data[0] == 0x05:
+                return [Message.read(body, span.length)]
+            return [Attachment.read(body)]
+        except Exception as err:  # the file changed since it was opened
             raise self._corrupt(err) from err
 
     def _decoder(self, channel: Any) -> Any:
@@ -622,7 +747,7 @@ class LogReader:
             # The vendored rosidl parser prints its complaints to stderr before raising.
             with contextlib.redirect_stderr(io.StringIO()):
                 decoders = generate_dynamic(schema.name, text)
-        except Exception as err:  # noqa: BLE001 - the schema text comes from the file
+        except Exception as err:  # the schema text comes from the file: any parser error
             raise DataError(
                 f"{where}: its schema for {schema.name} cannot be parsed ({err})",
                 hint="the message definition in the file is malformed",
@@ -637,10 +762,30 @@ class LogReader:
     def _decode(self, decoder: Any, channel: Any, message: Any) -> Any:
         try:
             return decoder(message.data)
-        except Exception as err:  # noqa: BLE001 - the payload comes from the file
+        except Exception as err:  # the payload comes from the file: any decoder error
             raise DataError(
                 f"topic {channel.topic} in {self.path}: the message at log time "
                 f"{message.log_time} ns does not decode as its schema ({type(err).__name__}: "
                 f"{err})",
                 hint="the message is damaged, or its schema does not match what was written",
             ) from err
+
+
+@dataclass(frozen=True)
+class _Span:
+    """A record the scan found: log times of its messages, its offset and body length."""
+
+    start_ns: int
+    end_ns: int
+    offset: int
+    length: int
+
+
+def _record_name(opcode: int) -> str:
+    """The MCAP record kind of ``opcode`` (``chunk``, ``attachment`` ...), for messages."""
+    from mcap.opcode import Opcode
+
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"unknown (opcode {opcode:#04x})"
