@@ -60,6 +60,7 @@ def test_query_json_has_every_state(demo_bank_file: Path, demo_bank_src: Path) -
     )
     assert len(out["states"]) == 32 and len(out["top"]) == 3
     assert (out["top"][0]["robot"], out["top"][0]["view_deg"]) == ("R3", 270)
+    assert abs(out["top"][0]["view_est_deg"] - 270.0) < 3.0  # a bank image: its own view
     assert out["accepted"] and out["degree_of_belief"] >= 1.8
     assert sum(s["probability"] for s in out["states"]) == pytest.approx(1.0)
 
@@ -74,6 +75,7 @@ def test_track_resolves_the_twins_within_three_steps(
     accepted = out["steps"][out["accepted_at_step"] - 1]
     assert accepted["robot"] == "R1"
     assert accepted["view_deg"] == 45 * (out["accepted_at_step"] - 1)
+    assert abs(accepted["view_est_deg"] - accepted["view_deg"]) < 5.0
     table = run("bank", "track", str(demo_bank_file), *map(str, sequence))
     assert "Accepted at step" in table
 
@@ -189,7 +191,7 @@ def test_track_skips_an_unreadable_image_and_bridges_its_move(
     step = out["accepted_at_step"]
     assert step is not None
     view = next(s["view_deg"] for s in out["steps"] if s["step"] == step)
-    assert f"Accepted at step {step}: R1 seen from {view:g} deg." in table
+    assert f"Accepted at step {step}: R1 seen from {view:g} deg (continuous estimate" in table
     code, err = fail(capsys, "bank", "track", str(demo_bank_file), str(broken))
     assert code == 3 and "none of the images" in err
     assert any(
@@ -280,5 +282,64 @@ def test_an_unwritable_csv_is_an_error_naming_it(
     monkeypatch.setattr(tropha_cli.atomic, "_replacing", full_disk)
     csv_path = str(tmp_path / "rows.csv")
     args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--max-steps", "1"]
-    code, err = fail(capsys, *args, "--csv", csv_path)
+    code, err = fail(capsys, *args, "--include-bank-images", "--csv", csv_path)
     assert code == 3 and f"cannot write --csv {csv_path}: No space left on device" in err
+
+
+def test_an_unwritable_output_is_refused_before_any_feature_is_extracted(
+    demo_bank_src: Path,
+    demo_bank_file: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import tropha_cli.bank.build
+    import tropha_cli.bank.evaluate
+
+    def no_work(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the work started before the output path was checked")
+
+    monkeypatch.setattr(tropha_cli.bank.build, "build_bank", no_work)
+    monkeypatch.setattr(tropha_cli.bank.evaluate, "evaluate", no_work)
+    (tmp_path / "file").write_text("a file where a folder should be")
+    target = tmp_path / "file" / "x.bank"
+    code, err = fail(capsys, "bank", "build", str(demo_bank_src), "-o", str(target))
+    assert code == 3 and f"cannot write bank file {target}" in err and "writable folder" in err
+    csv_path = tmp_path / "file" / "rows.csv"
+    args = ["bank", "eval", str(demo_bank_file), str(demo_bank_src), "--csv", str(csv_path)]
+    code, err = fail(capsys, *args)
+    assert code == 3 and f"cannot write --csv {csv_path}" in err
+
+
+def test_eval_leaves_out_the_bank_images_unless_asked(
+    capsys: pytest.CaptureFixture[str], demo_bank_file: Path, demo_bank_src: Path, tmp_path: Path
+) -> None:
+    bank, src = str(demo_bank_file), str(demo_bank_src)
+    code, err = fail(capsys, "bank", "eval", bank, src, "--max-steps", "1")
+    assert code == 3 and "every query under" in err and "--include-bank-images" in err
+    out = json.loads(
+        run("bank", "eval", bank, src, "--max-steps", "1", "--include-bank-images", "--json")
+    )
+    assert (out["queries"], out["excluded_bank_images"]) == (32, 0)
+    assert out["single_view"]["type_accuracy"] == 1.0  # the bank recognising itself
+    assert out["single_view"]["view_error_deg_p95"] < 5.0
+    # A link to a bank image is the same file; a copy in another folder is another source.
+    mixed = tmp_path / "mixed"
+    (mixed / "R4").mkdir(parents=True)
+    (mixed / "R4" / "0.png").symlink_to(demo_bank_src / "R4" / "0.png")
+    shutil.copy(demo_bank_src / "R4" / "45.png", mixed / "R4" / "45.png")
+    (view,) = write_sequence(tmp_path / "seq", demo_robots()[3], 100.0, 0.0, 1)
+    shutil.copy(view, mixed / "R4" / "100.png")
+    out = json.loads(run("bank", "eval", bank, str(mixed), "--max-steps", "1", "--json"))
+    assert (out["queries"], out["excluded_bank_images"]) == (2, 1)
+
+
+def test_track_between_bank_views_reports_a_continuous_viewpoint(
+    demo_bank_file: Path, tmp_path: Path
+) -> None:
+    """R4 seen from 20, 65, 110 degrees: the nearest bank views are 20 degrees off."""
+    views = write_sequence(tmp_path, demo_robots()[3], 20.0, 45.0, 3)
+    out = json.loads(run("bank", "track", str(demo_bank_file), *map(str, views), "--json"))
+    errors = [abs(s["view_est_deg"] - (20.0 + 45.0 * (s["step"] - 1))) for s in out["steps"]]
+    assert out["final"]["robot"] == "R4"
+    assert max(errors) < 10.0, errors

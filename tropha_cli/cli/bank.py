@@ -114,7 +114,7 @@ def bank() -> None:
       tropha bank build images/ -o robots.bank          # images/R1/0.png, images/R1/45.png ...
       tropha bank info robots.bank
       tropha bank track robots.bank a.png b.png c.png   # one 45-degree step apart
-      tropha bank eval robots.bank labelled/ --angles 0:360:15
+      tropha bank eval robots.bank labelled/ --angles 0:360:5
     """
 
 
@@ -175,12 +175,13 @@ def build(
     from tropha_cli.bank.features import DetectorConfig
     from tropha_cli.bank.model import check_even_spacing
     from tropha_cli.bank.source import find_images, load_robots_file, read_image
-    from tropha_cli.bank.store import save_bank
+    from tropha_cli.bank.store import check_writable, save_bank
 
     if output.is_dir():
         raise InputError(
             f"-o {output} is a folder", hint="give the bank file to write, e.g. -o robots.bank"
         )
+    check_writable(output)  # now, not after every feature was extracted
     wanted = parse_angles(angles, "--angles") if angles else None
     images = find_images(src, pattern, wanted)
     view_angles = sorted(wanted if wanted else {im.angle_deg for im in images})
@@ -262,6 +263,9 @@ def info(bank_file: Path, as_json: bool) -> None:
 
 
 def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
+    from tropha_cli.estimate.viewpoint import state_offsets
+
+    offsets = state_offsets(likelihood, scores.homographies, b.view_extents(), b.view_spacing_deg)
     rows = []
     for r, robot in enumerate(b.robots):
         for v, angle in enumerate(b.angles_deg):
@@ -269,6 +273,7 @@ def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
                 {
                     "robot": robot.name,
                     "view_deg": angle,
+                    "view_est_deg": float((angle + offsets.offset_deg[r, v]) % 360.0),
                     "inliers": int(scores.inliers[r, v]),
                     "verified": bool(scores.verified[r, v]),
                     "likelihood": float(likelihood[r, v]),
@@ -331,10 +336,11 @@ def query(
         )
         return
     click.echo(f"{image}: {scores.n_features} features")
-    click.echo(f"{'rank':>4}  {'robot':<12}{'view':>6}{'inliers':>9}{'prob':>8}")
+    click.echo(f"{'rank':>4}  {'robot':<12}{'view':>6}{'inliers':>9}{'prob':>8}{'view est':>10}")
     for i, row in enumerate(rows[:top], start=1):
         click.echo(
-            f"{i:>4}  {row['robot']:<12}{row['view_deg']:>6g}{row['inliers']:>9d}{row['probability']:>8.3f}"
+            f"{i:>4}  {row['robot']:<12}{row['view_deg']:>6g}{row['inliers']:>9d}"
+            f"{row['probability']:>8.3f}{row['view_est_deg']:>10.1f}"
         )
     verdict = "accepted" if est.accepted else "not accepted: move to the next viewpoint"
     click.echo(f"degree of belief {est.degree_of_belief:.3f} (threshold {threshold:g}): {verdict}")
@@ -372,24 +378,38 @@ def track(
     """
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.tracking import track as run_track
+    from tropha_cli.estimate.viewpoint import ViewOffsets, state_offsets
 
     _check_threshold(threshold)
     b = _load(bank_file)
     steps = _step_views(step_deg, b.view_spacing_deg)
     kernel = _kernel(motion_error_deg, b.view_spacing_deg)
     matcher = BankMatcher(b)
+    extents = b.view_extents()
     liks: list[np.ndarray | None] = []
+    offsets: list[ViewOffsets | None] = []
     for path in images:
         pixels = _read_query(path, skip_unreadable=True)
         if pixels is None:
             liks.append(None)  # the filter predicts the move and carries its belief on
+            offsets.append(None)
             continue
         scores = matcher.score_image(pixels)
         log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
-        liks.append(likelihood_from_similarity(scores.similarity))
+        lik = likelihood_from_similarity(scores.similarity)
+        liks.append(lik)
+        offsets.append(state_offsets(lik, scores.homographies, extents, b.view_spacing_deg))
     if all(lik is None for lik in liks):
         raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
-    trace = run_track(liks, steps, threshold=threshold, kernel=kernel, stop_when_accepted=False)
+    trace = run_track(
+        liks,
+        steps,
+        threshold=threshold,
+        kernel=kernel,
+        stop_when_accepted=False,
+        offsets=offsets,
+        angles_deg=b.angles_deg,
+    )
     accepted_at = next((s.step for s in trace if s.accepted), None)
     rows = [
         {
@@ -397,6 +417,7 @@ def track(
             "image": str(images[s.step - 1]),
             "robot": b.robots[s.robot].name,
             "view_deg": b.angles_deg[s.view],
+            "view_est_deg": s.view_deg,
             "probability": s.probability,
             "degree_of_belief": s.degree_of_belief,
             "accepted": s.accepted,
@@ -413,19 +434,20 @@ def track(
             }
         )
         return
-    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  image")
+    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  view deg  image")
     for row in rows:
         estimate = f"{row['robot']} / {row['view_deg']:g} deg"
         click.echo(
             f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}  "
-            f"{'yes' if row['accepted'] else 'no':<8}  {row['image']}"
+            f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {row['image']}"
         )
     if accepted_at is None:
         click.echo(f"No estimate reached a degree of belief of {threshold:g}: take more views.")
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(
-            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg."
+            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
+            f"(continuous estimate {final['view_est_deg']:.1f} deg)."
         )
 
 
@@ -454,6 +476,11 @@ def track(
 @motion_error_option
 @exhaustive_option
 @click.option(
+    "--include-bank-images",
+    is_flag=True,
+    help="Also query the bank's own images (left out by default: they score 100 %).",
+)
+@click.option(
     "--csv",
     "csv_path",
     type=click.Path(path_type=Path),
@@ -471,17 +498,20 @@ def eval_(
     threshold: float,
     motion_error_deg: float,
     exhaustive: bool,
+    include_bank_images: bool,
     csv_path: Path | None,
     as_json: bool,
 ) -> None:
     """Evaluate a bank on labelled images: single view, tracking, and query time.
 
     \b
-    Every image under QUERY_SRC whose robot is in the bank is a query. Single view: the best
-    state against the truth (the bank viewpoint nearest the image's angle). Tracking: from each
+    Every image under QUERY_SRC whose robot is in the bank is a query, except the bank's own
+    images (the same file, or the same robot and angle from the same folder), which are left
+    out and counted. Single view: the best state against the truth (the bank viewpoint nearest
+    the image's angle) and the continuous viewpoint's error in degrees. Tracking: from each
     image, fuse the images at angle + k * step-deg until the degree of belief reaches the
     threshold or max-steps images were used.
-      tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:15
+      tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
     from tropha_cli.atomic import atomic_write
     from tropha_cli.bank.evaluate import (
@@ -489,6 +519,7 @@ def eval_(
         LabelledImage,
         evaluate,
         outcome_rows,
+        split_bank_images,
         summarise,
     )
     from tropha_cli.bank.source import find_images, read_image
@@ -500,6 +531,10 @@ def eval_(
         raise InputError(
             f"--csv {csv_path} is a folder", hint="give the CSV file to write, e.g. --csv rows.csv"
         )
+    if csv_path is not None:
+        from tropha_cli.bank.store import check_writable
+
+        check_writable(csv_path, what="--csv", option="--csv")
     images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
     queries = []
     foreign = 0
@@ -520,6 +555,16 @@ def eval_(
             f"no image under {query_src} shows a robot of the bank {bank_file}",
             hint="robot names in the query paths must match the bank's (see 'tropha bank info')",
         )
+    excluded: list[LabelledImage] = []
+    if not include_bank_images:
+        queries, excluded = split_bank_images(b, queries, query_src)
+        log.info("left out %d queries that are bank images", len(excluded))
+        if not queries:
+            raise DataError(
+                f"every query under {query_src} is an image of the bank {bank_file}",
+                hint="evaluate on views the bank was not built from, "
+                "or pass --include-bank-images to score them anyway",
+            )
     config = EvalConfig(
         step_deg=step_deg,
         max_steps=max_steps,
@@ -531,7 +576,7 @@ def eval_(
         outcomes = evaluate(
             b, queries, config, clock=time.perf_counter, progress=lambda _done: bar.update(1)
         )
-    summary = summarise(outcomes, len(b.entries))
+    summary = summarise(outcomes, len(b.entries), len(excluded))
     if csv_path:
         rows = outcome_rows(outcomes)
         with atomic_write(csv_path, "w", what="--csv", option="--csv") as handle:
@@ -548,12 +593,18 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
     from collections import Counter
 
     sv, tr, tm = summary["single_view"], summary["tracking"], summary["timing"]
-    click.echo(f"{summary['queries']} queries against {summary['bank_images']} bank images")
     click.echo(
-        f"single view : type {sv['type_accuracy']:.3f}   type+view {sv['view_accuracy']:.3f}"
+        f"{summary['queries']} queries against {summary['bank_images']} bank images "
+        f"({summary['excluded_bank_images']} bank images left out)"
     )
     click.echo(
-        f"tracking    : {tr['accuracy']:.3f} (on bank viewpoints {tr['on_grid_accuracy']:.3f}), "
+        f"single view : type {sv['type_accuracy']:.3f}   type+view {sv['view_accuracy']:.3f}   "
+        f"view error median {_deg(sv['view_error_deg_median'])}, p95 {_deg(sv['view_error_deg_p95'])}"
+    )
+    click.echo(
+        f"tracking    : type {tr['type_accuracy']:.3f}   type+view {tr['accuracy']:.3f} "
+        f"(near bank viewpoints {_fraction(tr['near_grid_accuracy'])})   "
+        f"view error median {_deg(tr['view_error_deg_median'])}, p95 {_deg(tr['view_error_deg_p95'])}; "
         f"mean {tr['mean_steps']:.2f} of at most {max_steps} images"
     )
     click.echo(
@@ -572,6 +623,14 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
         )
     if view_offsets:
         click.echo(
-            "viewpoint errors of right types (offset deg x count): "
+            "nearest-view errors of right types (offset deg x count): "
             + ", ".join(f"{off:+g} x{n}" for off, n in sorted(view_offsets.items()))
         )
+
+
+def _deg(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f} deg"
+
+
+def _fraction(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
