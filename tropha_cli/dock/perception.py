@@ -20,6 +20,7 @@ from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
+from tropha_cli.estimate.viewpoint import state_offsets
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, parse_marker_spec
 
 # A homography whose scale is outside this range is a bad match, not a receiver 100x nearer.
@@ -44,6 +45,9 @@ class ReceiverSighting:
     inliers: np.ndarray
     n_features: int
     centre_xy_m: tuple[float, float] | None
+    # (n_robots, n_views): where between the bank views the camera stands, degrees from each
+    # state's bank view (``tropha_cli.estimate.viewpoint``: the score profile and the homography).
+    view_offset_deg: np.ndarray | None = None
 
     @property
     def best(self) -> tuple[int, int]:
@@ -91,13 +95,16 @@ def sighting_from_scores(
     """
     likelihood = likelihood_from_similarity(scores.similarity)
     inliers = np.asarray(scores.inliers)
+    offsets = state_offsets(
+        likelihood, scores.homographies, bank.view_extents(), bank.view_spacing_deg
+    ).offset_deg
     centre = None
     if inliers.size and inliers.max() > 0:
         r, v = divmod(int(np.argmax(inliers)), inliers.shape[1])
         centre = _receiver_centre(
             scores.homographies[r, v], bank.image_size, receivers[r], transmitter, factor
         )
-    return ReceiverSighting(likelihood, inliers, scores.n_features, centre)
+    return ReceiverSighting(likelihood, inliers, scores.n_features, centre, offsets)
 
 
 def _receiver_centre(

@@ -400,7 +400,7 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     assert grid.posterior is not None
     receiver = ctx.receivers[est.robot]
     inliers = int(obs.receiver.inliers[est.robot, est.view])
-    view_rad = _continuous_view(obs.receiver.inliers[est.robot], est.view, ctx.spacing_rad)
+    view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.spacing_rad)
     accepted = est.accepted and inliers >= cfg.min_inliers
     estimate = Estimate(
         receiver.name, est.view, math.degrees(view_rad), est.degree_of_belief, inliers, accepted
@@ -450,20 +450,12 @@ def _identify_moved(state: State, obs: Moved) -> tuple[State, Command]:
     return state, Look(IDENTIFY, "view from the next viewpoint", "receiver")
 
 
-def _continuous_view(inliers_row: np.ndarray, view: int, spacing_rad: float) -> float:
-    """The viewpoint (rad) between bank views: circular mean of the best view and neighbours.
-
-    Weighted by this image's inlier counts at the best view and its two neighbours, so a view
-    half way between two bank views lands between them.
-    """
-    n = len(inliers_row)
-    idx = [(view - 1) % n, view, (view + 1) % n]
-    weights = np.array([float(inliers_row[i]) for i in idx])
-    if weights.sum() <= 0:
-        return view * spacing_rad
-    offsets = np.array([-spacing_rad, 0.0, spacing_rad])
-    mean = math.atan2(float(weights @ np.sin(offsets)), float(weights @ np.cos(offsets)))
-    return (view * spacing_rad + mean) % (2 * math.pi)
+def _view_rad(sighting: ReceiverSighting, robot: int, view: int, spacing_rad: float) -> float:
+    """The viewpoint (rad, 0..2 pi) between bank views: the bank view plus the image's offset."""
+    offset = 0.0
+    if sighting.view_offset_deg is not None:
+        offset = math.radians(float(sighting.view_offset_deg[robot, view]))
+    return (view * spacing_rad + offset) % (2 * math.pi)
 
 
 # -- go to the coil side -----------------------------------------------------------------------
@@ -542,7 +534,7 @@ def _coil_side_sighting(state: State, obs: Sighting) -> tuple[State, Command]:
         or obs.receiver.best != (receiver.index, view)
     ):
         return _to_marker(state)
-    view_rad = _continuous_view(row, view, ctx.spacing_rad)
+    view_rad = _view_rad(obs.receiver, receiver.index, view, ctx.spacing_rad)
     xy = _to_odom(obs.odometry, centre)
     camera_xy = _to_odom(obs.odometry, (ctx.transmitter.mount.x_m, ctx.transmitter.mount.y_m))
     pose = receiver_from_view(xy, camera_xy, view_rad)
