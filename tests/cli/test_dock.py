@@ -141,10 +141,11 @@ def test_train_cut_short_blames_the_budget_not_the_marker(
     (files["root"] / "out.toml").unlink()  # the other tests expect no output there
 
 
-def test_bare_dock_says_the_procedure_is_not_available(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bare_dock_says_where_to_dock(capsys: pytest.CaptureFixture[str]) -> None:
     code, err = invoke_error(["dock"], capsys)
     assert code == 2
-    assert "not available yet" in err and "offset" in err and "train" in err
+    assert "--sim" in err and "--replay" in err and "--live" in err
+    assert "offset" in err and "train" in err
 
 
 def test_reference_made_with_another_camera(
