@@ -85,8 +85,13 @@ def test_offset_json_recovers_the_start_pose(files: dict[str, Path]) -> None:
             math.radians(plan["rotate2_deg"]),
         ),
     )
-    assert reached.x_m * 1000 == pytest.approx(out["x_mm"], abs=1e-6)
-    assert reached.y_m * 1000 == pytest.approx(out["y_mm"], abs=1e-6)
+    # The plan is the alignment loop's first move: to the dock, or to the staging pose 60 mm in
+    # front of it on its axis when the direct move would turn much.
+    target = Pose2D(out["x_mm"] / 1000, out["y_mm"] / 1000, math.radians(out["theta_deg"]))
+    if plan["to"] == "staging":
+        target = target.compose(Pose2D(-0.06, 0.0, 0.0))
+    assert reached.x_m == pytest.approx(target.x_m, abs=1e-9)
+    assert reached.y_m == pytest.approx(target.y_m, abs=1e-9)
     assert plan["straight_mm"] > 0  # forward only unless --allow-reverse
 
 

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tropha_cli.dock.alignment_step import DockConfig, correction_plan
 from tropha_cli.dock.reference import DockReference, check_image_size
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount, docking_offset
@@ -36,6 +37,7 @@ class Measurement:
     marker: MarkerPose
     offset: Pose2D | None = None
     plan: MovePlan | None = None
+    to_staging: bool = False  # the plan goes to the staging pose in front of the dock first
 
     @property
     def found(self) -> bool:
@@ -56,6 +58,7 @@ class Measurement:
                 "rotate1_deg": math.degrees(self.plan.rotate1_rad),
                 "straight_mm": self.plan.straight_m * 1000,
                 "rotate2_deg": math.degrees(self.plan.rotate2_rad),
+                "to": "staging" if self.to_staging else "dock",
             },
             "marker": self.marker.to_json(),
         }
@@ -116,7 +119,11 @@ def measure_offset(
     if not pose.found or pose.camera_T_marker is None:
         return Measurement(pose)
     offset = docking_offset(pose.camera_T_marker, ref.ca_T_m, ref.mount.robot_T_camera())
-    return Measurement(pose, offset, plan_move(offset, allow_reverse=allow_reverse))
+    # The first move the alignment loop would run (one plan function for both): straight to the
+    # dock when that turns little, else to the staging pose in front of it.
+    config = DockConfig(allow_reverse=allow_reverse)
+    plan = correction_plan(offset, config)
+    return Measurement(pose, offset, plan, plan != plan_move(offset, allow_reverse=allow_reverse))
 
 
 def _check_size(gray: np.ndarray, camera: CameraModel, image_name: str) -> None:
