@@ -459,7 +459,7 @@ def report(
 
 @rig.command()
 @click.option("--rig", "rig_path", default=None, type=click.Path(path_type=Path),
-              help="Profile whose [stage] axes and [sim] coils/charger to simulate (default: rigs/sim.toml).")  # fmt: skip
+              help="Profile whose [stage] axes and [sim] coils/charger to simulate (default: the built-in sim).")  # fmt: skip
 @click.option(
     "--duration", type=click.FloatRange(0), help="Stop after this many seconds (default: Ctrl-C)."
 )
@@ -470,8 +470,8 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
     from tropha_cli.rig.profile import load_profile
     from tropha_cli.sim.rig.rig import SimulatedRig
 
-    path = rig_path or Path(__file__).resolve().parents[2] / "rigs" / "sim.toml"
-    profile = load_profile(path)
+    # "sim": the built-in simulator profile, shipped in the package (works after pip install).
+    profile = load_profile(rig_path or "sim")
     with SimulatedRig(
         profile, stage=True, charger=True, charger_transport="slcan", boot_alarm=boot_alarm
     ) as s:

@@ -12,8 +12,9 @@ from pathlib import Path
 
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.store import load_bank
+from tropha_cli.config import Table, read_document
 from tropha_cli.dock.files import load_reference
-from tropha_cli.dock.mount_file import load_mount_file, read_toml
+from tropha_cli.dock.mount_file import load_mount_file
 from tropha_cli.dock.reference import DockReference
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
@@ -50,53 +51,37 @@ def load_world(folder: Path) -> WorldFiles:
             f"{folder} is not a simulated world (no world.toml)",
             hint=f"make one with 'tropha sim prepare {folder}'",
         )
-    doc = read_toml(path, "world file")
-    if doc.get("format") != WORLD_FORMAT:
-        raise DataError(f"{path} is not a tropha world file (format {doc.get('format')!r})")
-    if doc.get("version") != WORLD_VERSION:
-        raise DataError(
-            f"{path} is world version {doc.get('version')!r}; this tropha reads version "
-            f"{WORLD_VERSION} (written by tropha {doc.get('tropha_version', '?')})",
-            hint=f"prepare it again with 'tropha sim prepare {folder}'",
+    again = f"prepare it again with 'tropha sim prepare {folder}'"
+    top = read_document(path, "world file", hint=again).root()
+    if top.get("format", str, "") != WORLD_FORMAT:
+        raise top.error("format", f"{path} is not a tropha world file", again)
+    version = top.get("version", int)
+    if version != WORLD_VERSION:
+        raise top.error(
+            "version",
+            f"{path} is world version {version}; this tropha reads version {WORLD_VERSION} "
+            f"(written by tropha {top.get('tropha_version', str, '?')})",
+            again,
         )
+    top.get("tropha_version", str, "")
     files: dict[str, tuple[Path, str]] = {}
 
-    def named(key: str) -> Path:
-        value = doc.get(key)
-        if not isinstance(value, str):
-            raise DataError(f"{path}: {key} must name a file", hint="prepare the world again")
-        p = folder / value
+    def named(t: Table, key: str, role: str) -> Path:
+        p = folder / t.get(key, str)
         if not p.is_file():
-            raise DataError(
-                f"{path}: {key} = {value!r} does not exist", hint="prepare the world again"
-            )
-        files[key] = (p, sha256_of(p))
+            raise t.error(key, f"{t.field(key)} = {t.get(key, str)!r}: {p} does not exist", again)
+        files[role] = (p, sha256_of(p))
         return p
 
-    bank = load_bank(named("bank"))
-    camera = load_camera_file(named("camera_file"))
-    mount = load_mount_file(named("mount"))
-    refs_table = doc.get("refs", {})
-    transmitter = doc.get("transmitter", {})
-    if not isinstance(refs_table, dict) or not isinstance(transmitter, dict):
-        raise DataError(
-            f"{path}: [refs] and [transmitter] must be tables", hint="prepare the world again"
-        )
-    references = {}
-    for name, rel in refs_table.items():
-        p = folder / str(rel)
-        if not p.is_file():
-            raise DataError(
-                f"{path}: refs.{name} = {rel!r} does not exist", hint="prepare the world again"
-            )
-        references[name] = load_reference(p)
-        files[f"ref:{name}"] = (p, sha256_of(p))
-    try:
-        coil_x_m = float(transmitter["coil_x_mm"]) / 1000
-        gap_m = float(transmitter["gap_mm"]) / 1000
-    except (KeyError, TypeError, ValueError) as err:
-        raise DataError(
-            f"{path}: [transmitter] needs coil_x_mm and gap_mm ({err})",
-            hint="prepare the world again",
-        ) from None
+    bank = load_bank(named(top, "bank", "bank"))
+    camera = load_camera_file(named(top, "camera_file", "camera_file"))
+    mount = load_mount_file(named(top, "mount", "mount"))
+    refs = top.table("refs")
+    references = {name: load_reference(named(refs, name, f"ref:{name}")) for name in refs.keys()}
+    refs.done()
+    transmitter = top.table("transmitter")
+    coil_x_m = transmitter.number("coil_x_mm") / 1000
+    gap_m = transmitter.positive("gap_mm", allow_zero=True) / 1000
+    transmitter.done()
+    top.done()
     return WorldFiles(folder, bank, references, camera, mount, coil_x_m, gap_m, files)
