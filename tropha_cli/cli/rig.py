@@ -478,7 +478,7 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
         click.echo(f"GRBL 1.1 stage : {s.stage_port}")
         click.echo(f"SLCAN charger  : {s.can_channel}")
         click.echo(
-            f"use: tropha rig status --rig {path} --stage-port {s.stage_port} --can-interface slcan "
+            f"use: tropha rig status --rig {rig_path or 'sim'} --stage-port {s.stage_port} --can-interface slcan "
             f"--can-channel {s.can_channel} --set charger.options.sleep_after_open=0"
         )
         click.echo("Ctrl-C to stop.")
