@@ -7,22 +7,14 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_runner import run_main
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
-
-from tropha_cli.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _main(args: list[str], capsys) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main(args)
-        code = 0
-    except SystemExit as done:
-        code = int(done.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(args, capsys)
 
 
 @pytest.fixture(scope="module")

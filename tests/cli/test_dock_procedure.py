@@ -7,19 +7,11 @@ import shutil
 from pathlib import Path
 
 import pytest
-
-from tropha_cli.cli import main
+from cli_runner import run_main
 
 
 def _main(args: list[str], capsys) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main(args)
-        code = 0
-    except SystemExit as done:
-        code = int(done.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(args, capsys)
 
 
 def test_prepare_writes_a_world_with_the_users_files(sim_world: Path) -> None:

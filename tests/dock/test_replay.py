@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
+from cli_runner import run_main
 
-from tropha_cli.cli import main
 from tropha_cli.dock import procedure as proc
 from tropha_cli.logs.dock_log import read_dock_log
 from tropha_cli.logs.mcap_log import LogReader
@@ -28,14 +28,8 @@ def logged_run(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Pat
 
 def _main(args: list[str], capsys) -> tuple[int, str]:
     """Run the real entry point (its error handling and exit codes); (code, stdout + stderr)."""
-    capsys.readouterr()
-    try:
-        main(args)
-        code = 0
-    except SystemExit as done:
-        code = int(done.code or 0)
-    out = capsys.readouterr()
-    return code, out.out + out.err
+    code, out, err = run_main(args, capsys)
+    return code, out + err
 
 
 def _replay(capsys, *args: str) -> dict:
