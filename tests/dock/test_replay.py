@@ -154,3 +154,10 @@ def test_a_real_rosbag2_bag_without_images_lists_its_topics(
     )
     assert code == 3 and "no sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image topic" in out
     assert "/test_topic" in out
+
+
+def test_a_replay_draws_the_logged_run(logged_run: Path, tmp_path: Path, capsys) -> None:
+    png = tmp_path / "run.png"
+    code, out = _main(["dock", "--replay", str(logged_run), "--plot", str(png)], capsys)
+    assert code == 0 and png.stat().st_size > 10_000
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

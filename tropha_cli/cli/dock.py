@@ -227,6 +227,7 @@ def dock(
                 "camera_info_topic": camera_info_topic,
                 "odom_topic": odom_topic,
             },
+            plot_png=plot_png,
         )
         return
     if live:

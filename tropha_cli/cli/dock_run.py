@@ -309,6 +309,7 @@ def run_replay(
     tolerance_from: Path | None,
     as_json: bool,
     foreign: dict[str, Any] | None = None,
+    plot_png: Path | None = None,
 ) -> None:
     """Replay logs through the procedure; print the trace (one log) or a summary (several).
 
@@ -359,6 +360,12 @@ def run_replay(
                 reports.append(f.result())
                 bar.update(1)
     agreed = sum(1 for r in reports if r["agrees"])
+    if plot_png is not None:
+        from tropha_cli.dock.plots import write_log_png
+
+        if len(logs) > 1:
+            raise InputError("--plot draws one log", hint="replay one log with --plot")
+        write_log_png(logs[0], plot_png)
     if as_json:
         echo_json(
             {

@@ -112,3 +112,65 @@ def write_trials_png(results: Sequence[Any], config: Any, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return _save(fig, path)
+
+
+def write_log_png(log_path: Path, path: Path) -> Path:
+    """A logged run from above: the path (true in simulated runs, else odometry), the views with
+    their estimates, the moves, and how it ended (``tropha dock --replay LOG --plot``)."""
+    from tropha_cli.logs import messages
+    from tropha_cli.logs.dock_log import TRUTH_RX_TOPIC, TRUTH_TX_TOPIC, read_dock_log
+    from tropha_cli.logs.mcap_log import LogReader
+
+    log = read_dock_log(log_path)
+    truth_tx: list[Pose2D] = []
+    receiver: Pose2D | None = None
+    with LogReader(log_path) as reader:
+        names = {t.name for t in reader.topics()}
+        if TRUTH_TX_TOPIC in names:
+            for m in reader.messages([TRUTH_TX_TOPIC, TRUTH_RX_TOPIC]):
+                pose = messages.pose2d_from_pose(m.message.pose)
+                if m.topic == TRUTH_TX_TOPIC:
+                    truth_tx.append(pose)
+                else:
+                    receiver = pose
+    views, labels, odometry = [], [], []
+    for step in log.steps:
+        obs = step.observation or {}
+        if "odometry" in obs:
+            odometry.append(Pose2D(*obs["odometry"]))
+            if obs.get("observation") == "Sighting":
+                views.append(odometry[-1])
+    for step in log.steps:
+        reason = step.command.get("reason", "")
+        if step.command.get("phase") == "identify" and "deg" in reason:
+            labels.append(reason.split(":", 1)[-1].strip())
+    fig = _figure(7.5, 7.0)
+    ax = fig.add_subplot()
+    if truth_tx:
+        ax.plot([p.x_m for p in truth_tx], [p.y_m for p in truth_tx], "-", color="tab:blue",
+                lw=1, label="transmitter path (true)")  # fmt: skip
+        start = truth_tx[0]
+        # Odometry starts at the true start pose: views drawn in the world frame.
+        views = [start.compose(v) for v in views]
+    else:
+        ax.plot([p.x_m for p in odometry], [p.y_m for p in odometry], "-", color="tab:blue",
+                lw=1, label="transmitter path (odometry)")  # fmt: skip
+    ax.plot(
+        [p.x_m for p in views], [p.y_m for p in views], "o", color="tab:orange", ms=4, label="views"
+    )
+    for pose, text in zip(views, labels, strict=False):
+        ax.annotate(
+            text[:40], (pose.x_m, pose.y_m), fontsize=7, xytext=(4, 4), textcoords="offset points"
+        )
+    if receiver is not None:
+        ax.plot([receiver.x_m], [receiver.y_m], "s", color="0.2", ms=10, label="receiver (true)")
+    end = log.steps[-1].command if log.steps else {}
+    ax.set_title(
+        f"{Path(log_path).name}: {end.get('code', 'incomplete')}: {end.get('reason', '')[:70]}"
+    )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
