@@ -29,23 +29,6 @@ class LiveOutcome:
     estimates: list[proc.Estimate] = field(default_factory=list)
 
 
-class _LastCurrent:
-    """Keeps the last charger reading the procedure saw."""
-
-    def __init__(self) -> None:
-        self.current_a = 0.0
-
-    def command(self, t_ns: int, cmd: proc.Command, state: proc.State) -> None:
-        """Commands are not needed here."""
-
-    def frame(self, frame: Any, target: str) -> None:
-        """Frames are not needed here."""
-
-    def observation(self, obs: proc.Observation, state: proc.State) -> None:
-        if isinstance(obs, proc.ChargerRead):
-            self.current_a = obs.current_a
-
-
 def load_context(
     profile: TransmitterProfile, config: proc.ProcedureConfig
 ) -> tuple[proc.Context, Perception]:
@@ -94,7 +77,6 @@ def dock_live(
     from tropha_cli.sim.world.world_file import sha256_of
 
     context, perception = load_context(profile, config)
-    last = _LastCurrent()
     with open_transmitter(profile) as (devices, hil):
 
         def truth_text() -> str:
@@ -105,7 +87,7 @@ def dock_live(
             )
 
         trace = TraceRecorder(emit or (lambda _l: None), truth_text if hil is not None else None)
-        recorders: list[Any] = [trace, last]
+        recorders: list[Any] = [trace]
         writer = None
         late: list[Any] = []
         if log is not None:
@@ -157,7 +139,7 @@ def dock_live(
         outcome.finish.message,
         state.receiver.name if state.receiver is not None else None,
         misalignment,
-        last.current_a if outcome.finish.docked else 0.0,
+        outcome.current_a if outcome.finish.docked else 0.0,
         state.alignment_moves,
         outcome.moves,
         outcome.looks,

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from dataclasses import dataclass
+from typing import Protocol
 
 from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.scoring import BankMatcher
@@ -96,7 +96,7 @@ class RunResult:
     looks: int = 0
     started_ns: int = 0
     ended_ns: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
+    current_a: float = 0.0  # the last charging current the procedure read
 
     @property
     def duration_s(self) -> float:
@@ -116,6 +116,7 @@ def run(
     state, cmd = proc.start(context)
     started = devices.clock.now_ns()
     counts = {"commands": 0, "moves": 0, "looks": 0}
+    current_a = 0.0
     try:
         while not isinstance(cmd, proc.Finish):
             if counts["commands"] >= max_commands:
@@ -127,6 +128,8 @@ def run(
                 on_command(cmd)
             counts["commands"] += 1
             obs = _execute(cmd, state, context, devices, perception, recorder, counts)
+            if isinstance(obs, proc.ChargerRead):
+                current_a = obs.current_a
             if recorder is not None:
                 recorder.observation(obs, state)
             state, cmd = proc.step(state, obs)
@@ -140,7 +143,7 @@ def run(
     if recorder is not None:
         recorder.command(ended, cmd, state)
     return RunResult(
-        cmd, state, counts["commands"], counts["moves"], counts["looks"], started, ended
+        cmd, state, counts["commands"], counts["moves"], counts["looks"], started, ended, current_a
     )
 
 

@@ -128,20 +128,13 @@ def run_trial(
     outcome = run(context, devices, perception, recorder, on_command=on_command)
     state = outcome.state
     accepted = state.receiver.name if state.receiver is not None else None
-    current = 0.0
-    if outcome.finish.docked:
-        # The runner switched the charger off on its way out; the current it had is the one
-        # the procedure confirmed. Measure the coils as they are left.
-        sim.charging = True
-        current = sim.charging_current_a()
-        sim.charging = False
     result = TrialResult(
         spec,
         outcome.finish.code,
         outcome.finish.message,
         accepted,
         sim.coil_misalignment(),
-        current,
+        outcome.current_a if outcome.finish.docked else 0.0,
         state.alignment_moves,
         outcome.moves,
         outcome.looks,
