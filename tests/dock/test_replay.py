@@ -161,3 +161,20 @@ def test_a_replay_draws_the_logged_run(logged_run: Path, tmp_path: Path, capsys)
     code, out = _main(["dock", "--replay", str(logged_run), "--plot", str(png)], capsys)
     assert code == 0 and png.stat().st_size > 10_000
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_out_writes_the_replayed_decisions_beside_the_original_streams(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "replayed.mcap"
+    code, _ = _main(["dock", "--replay", str(logged_run), "--out", str(out)], capsys)
+    assert code == 0
+    with LogReader(logged_run) as original, LogReader(out) as copy:
+        before = {t.name: t.count for t in original.topics()}
+        after = {t.name: t.count for t in copy.topics()}
+        assert len(copy.attachments()) == len(original.attachments())
+    assert {k: after[k] for k in before} == before  # every original stream, whole
+    assert after["/tropha/replay/event"] == before["/tropha/dock/event"]  # one event each
+    # The copy is itself a docking log that replays.
+    report = _replay(capsys, str(out), "--check")["results"][0]
+    assert report["agrees"]

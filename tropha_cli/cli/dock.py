@@ -116,6 +116,12 @@ class DockGroup(click.Group):
     "--check", is_flag=True, help="--replay: exit non-zero when a decision differs from the log."
 )
 @click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="--replay: write a copy of the log with the replayed decisions on /tropha/replay/event.",
+)
+@click.option(
     "--bank",
     "bank_file",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -165,6 +171,7 @@ def dock(
     log_file: Path | None,
     log_dir: Path | None,
     check: bool,
+    out_file: Path | None,
     bank_file: Path | None,
     ref_items: tuple[str, ...],
     image_topic: str | None,
@@ -228,6 +235,7 @@ def dock(
                 "odom_topic": odom_topic,
             },
             plot_png=plot_png,
+            out=out_file,
         )
         return
     if live:

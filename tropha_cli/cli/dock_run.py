@@ -241,8 +241,12 @@ def replay_one(
     retries: int | None,
     tolerance_from: Path | None,
     emit=None,
+    out: Path | None = None,
 ) -> dict:
-    """Replay one log; its report as a dict (for people and for --json)."""
+    """Replay one log; its report as a dict (for people and for --json).
+
+    out: write a copy of the log with the replayed decisions on /tropha/replay/event beside it.
+    """
     from dataclasses import replace
 
     from tropha_cli.bank.scoring import BankMatcher
@@ -273,8 +277,24 @@ def replay_one(
         inputs.coil_x_m, inputs.gap_m, config,
     )  # fmt: skip
     perception = Perception(BankMatcher(inputs.bank), config.marker_timeout_ms)
-    recorder = TraceRecorder(emit) if emit is not None else None
-    report = replay(log, context, perception, recorder)
+    recorder: Any = TraceRecorder(emit) if emit is not None else None
+    writer = None
+    if out is not None:
+        from tropha_cli.dock.runner import Recorders
+        from tropha_cli.logs.dock_log import REPLAY_EVENT_TOPIC, DockLogRecorder, copy_log
+        from tropha_cli.logs.mcap_log import LogWriter
+
+        writer = LogWriter(out)
+        copy_log(log_path, writer)
+        replayed = DockLogRecorder(
+            writer, inputs.camera, inputs.mount, event_topic=REPLAY_EVENT_TOPIC, streams=False
+        )
+        recorder = Recorders(recorder, replayed)
+    try:
+        report = replay(log, context, perception, recorder)
+    finally:
+        if writer is not None:
+            writer.close()
     wall = time.perf_counter() - started
     span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
     div = report.divergence
@@ -310,6 +330,7 @@ def run_replay(
     as_json: bool,
     foreign: dict[str, Any] | None = None,
     plot_png: Path | None = None,
+    out: Path | None = None,
 ) -> None:
     """Replay logs through the procedure; print the trace (one log) or a summary (several).
 
@@ -341,9 +362,11 @@ def run_replay(
         tolerance_from=tolerance_from,
     )
     started = time.perf_counter()
+    if out is not None and len(logs) > 1:
+        raise InputError("--out writes one replayed log", hint="replay one log with --out")
     if len(logs) == 1:
         emit = None if as_json else click.echo
-        reports = [replay_one(logs[0], emit=emit, **options)]
+        reports = [replay_one(logs[0], emit=emit, out=out, **options)]
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor

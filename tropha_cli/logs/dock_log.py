@@ -49,6 +49,7 @@ CHARGER_TOPIC = "/charger/state"
 EVENT_TOPIC = "/tropha/dock/event"
 TRUTH_TX_TOPIC = "/sim/truth/transmitter"
 TRUTH_RX_TOPIC = "/sim/truth/receiver"
+REPLAY_EVENT_TOPIC = "/tropha/replay/event"
 CAMERA_FRAME = "camera_optical_frame"
 
 
@@ -61,13 +62,22 @@ class DockLogRecorder:
         camera: CameraModel,
         mount: CameraMount,
         truth: Any = None,
+        *,
+        event_topic: str = EVENT_TOPIC,
+        streams: bool = True,
     ) -> None:
         self.writer = writer
         self.camera = camera
         self.truth = truth  # callable() -> (transmitter pose, receiver pose) in the world, or None
+        self.event_topic = event_topic
+        # streams=False: the procedure's events only (a replay beside a log's own streams).
+        self.streams = streams
         self._step = 0
-        self._static_written = False
+        self._static_written = not streams
         self._mount = mount
+        if not streams:
+            writer.declare(event_topic, "tropha_msgs/msg/DockEvent")
+            return
         for topic, schema in (
             (IMAGE_TOPIC, "sensor_msgs/msg/CompressedImage"),
             (CAMERA_INFO_TOPIC, "sensor_msgs/msg/CameraInfo"),
@@ -98,7 +108,7 @@ class DockLogRecorder:
     ) -> None:
         self._step += 1
         msg = messages.dock_event(t_ns, phase, kind, step=self._step, detail=detail, **fields)
-        self.writer.write(EVENT_TOPIC, "tropha_msgs/msg/DockEvent", msg, t_ns)
+        self.writer.write(self.event_topic, "tropha_msgs/msg/DockEvent", msg, t_ns)
 
     def command(self, t_ns: int, cmd: proc.Command, state: proc.State) -> None:
         self._static(t_ns)
@@ -128,7 +138,7 @@ class DockLogRecorder:
             fields["offset_mm_deg"] = (o.x_m * 1000, o.y_m * 1000, math.degrees(o.theta_rad))
         kind = "result" if isinstance(cmd, proc.Finish) else "command"
         self._event(t_ns, cmd.phase, kind, payload, **fields)
-        if self.truth is not None:
+        if self.truth is not None and self.streams:
             tx, rx = self.truth()
             self.writer.write(
                 TRUTH_TX_TOPIC,
@@ -146,6 +156,8 @@ class DockLogRecorder:
     def frame(self, frame: Frame, target: str) -> None:
         from tropha_cli.bank.features import to_gray8
 
+        if not self.streams:
+            return
         t = frame.t_ns
         self._static(t)
         image = messages.compressed_image(to_gray8(frame.image), t, CAMERA_FRAME)
@@ -156,6 +168,9 @@ class DockLogRecorder:
     def observation(self, obs: proc.Observation, state: proc.State) -> None:
         t = obs.t_ns
         detail = observation_to_json(obs)
+        if not self.streams:
+            self._event(t, state.phase, "observation", detail)
+            return
         if isinstance(obs, proc.ChargerRead):
             msg = messages.battery_state(t, obs.current_a, charging=obs.current_a > 0)
             self.writer.write(CHARGER_TOPIC, "sensor_msgs/msg/BatteryState", msg, t)
@@ -374,3 +389,16 @@ def load_inputs(
     return LogInputs(
         bank, bank_name, refs, camera, mount, float(tx["coil_x_m"]), float(tx["gap_m"]), changed
     )
+
+
+def copy_log(source: Path, writer: LogWriter) -> None:
+    """Copy every message, attachment and metadata record of ``source`` into ``writer``."""
+    with LogReader(source) as reader:
+        for name, values in reader.metadata().items():
+            writer.add_metadata(name, values)
+        for a in reader.attachments():
+            writer.attach(a.name, a.data, a.media_type, log_time_ns=a.log_time_ns)
+        for m in reader.messages(decode=False):
+            writer.write_encoded(
+                m.topic, m.schema_name, m.message, m.log_time_ns, m.publish_time_ns
+            )

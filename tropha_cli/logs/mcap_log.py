@@ -174,6 +174,26 @@ class LogWriter:
             )  # fmt: skip
             self._after_message(log_time)
 
+    def write_encoded(
+        self,
+        topic: str,
+        schema_name: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Add an already CDR-encoded message (a copy of another log's) to ``topic``."""
+        channel_id = self._channel(topic, schema_name)
+        log_time = int(log_time_ns)
+        publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
+        sequence = self._sequence[channel_id]
+        self._sequence[channel_id] = sequence + 1
+        self._writer.add_message(
+            channel_id, log_time=log_time, data=bytes(data), publish_time=publish_time,
+            sequence=sequence,
+        )  # fmt: skip
+        self._after_message(log_time)
+
     def attach(
         self, name: str, data: bytes, media_type: str = "application/octet-stream",
         *, log_time_ns: int = 0, create_time_ns: int = 0,
