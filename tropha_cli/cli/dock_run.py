@@ -232,6 +232,24 @@ def _parse_refs(items: tuple[str, ...]) -> dict[str, Path]:
     return out
 
 
+_MATCHERS: dict[int, Any] = {}
+
+
+def _matcher(bank: Any) -> Any:
+    """One bank matcher (and FLANN index) per loaded bank, for replays of many logs in a process.
+
+    The index is seeded, so a reused one scores exactly as a new one would.
+    """
+    from tropha_cli.bank.scoring import BankMatcher
+
+    key = id(bank)
+    if key not in _MATCHERS:
+        if len(_MATCHERS) >= 4:
+            _MATCHERS.pop(next(iter(_MATCHERS)))
+        _MATCHERS[key] = (bank, BankMatcher(bank))
+    return _MATCHERS[key][1]
+
+
 def replay_one(
     log_path: Path,
     *,
@@ -249,7 +267,6 @@ def replay_one(
     """
     from dataclasses import replace
 
-    from tropha_cli.bank.scoring import BankMatcher
     from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.replay import replay
     from tropha_cli.dock.rig_tolerance import tolerance_from_run
@@ -276,7 +293,7 @@ def replay_one(
         inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
         inputs.coil_x_m, inputs.gap_m, config,
     )  # fmt: skip
-    perception = Perception(BankMatcher(inputs.bank), config.marker_timeout_ms)
+    perception = Perception(_matcher(inputs.bank), config.marker_timeout_ms)
     recorder: Any = TraceRecorder(emit) if emit is not None else None
     writer = None
     if out is not None:

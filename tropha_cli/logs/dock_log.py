@@ -21,6 +21,7 @@ settings as JSON, ``tropha.run`` what was run (mode, seed, receiver).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import sys
@@ -310,6 +311,9 @@ def odometry_of(detail: Mapping[str, Any]) -> Pose2D:
     return Pose2D(float(x), float(y), float(theta))
 
 
+_BANKS: dict[str, Any] = {}  # SHA-256 of a bank file -> the loaded bank (see load_inputs)
+
+
 @dataclass
 class LogInputs:
     """The inputs of a logged run, loaded (each may be overridden on the command line)."""
@@ -361,18 +365,25 @@ def load_inputs(
 
     changed: list[str] = []
     if bank_path is not None:
-        bank = load_bank(bank_path)
+        sha = sha256_of(bank_path)
+        bank = _BANKS.get(sha) or load_bank(bank_path)
         bank_name = str(bank_path)
-        logged = log.input_hashes.get("bank", "").split(" ")[0]
-        if sha256_of(bank_path) != logged:
+        if sha != log.input_hashes.get("bank", "").split(" ")[0]:
             changed.append(f"bank {bank_path}")
     else:
         name, data = attached("bank")
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / (name or "bank.bank")
-            path.write_bytes(data)
-            bank = load_bank(path)
+        sha = hashlib.sha256(data).hexdigest()
+        bank = _BANKS.get(sha)
+        if bank is None:
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / (name or "bank.bank")
+                path.write_bytes(data)
+                bank = load_bank(path)
         bank_name = f"{log.path} (attached {name})"
+    # A fleet's logs mostly share one bank: replays in one process load it once (by its hash).
+    if len(_BANKS) >= 4:
+        _BANKS.pop(next(iter(_BANKS)))
+    _BANKS[sha] = bank
     refs: dict[str, Any] = {}
     for role, (name, data) in log.inputs.items():
         if role.startswith("ref:"):
