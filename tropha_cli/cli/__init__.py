@@ -77,6 +77,10 @@ def tropha(ctx: click.Context, verbose: int, debug: bool) -> None:
       tropha marker pose shot.png --camera-file camera.yaml --marker chessboard:7x6:20
       tropha dock train dock.png ... -o dock_ref.toml   # the docking position, once
       tropha dock offset now.png --ref dock_ref.toml    # Eq. 5: where to drive
+      tropha sim prepare out/world                      # a simulated world, once
+      tropha dock --sim out/world                       # the whole docking procedure
+      tropha dock --replay run.mcap --check             # a logged run, every decision
+      tropha dock --live --profile rigs/transmitter-sim.toml   # on a robot (here: simulators)
       tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
     """
     ctx.ensure_object(dict)

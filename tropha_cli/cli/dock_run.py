@@ -6,7 +6,6 @@ only when a procedure runs.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from pathlib import Path
@@ -161,10 +160,7 @@ def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log:
 
     def truth() -> str:
         w = holder.get("world")
-        if w is None:
-            return ""
-        m = w.coil_misalignment()
-        return f"coils {m.lateral_m * 1000:+.1f} mm, {math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.0f} mm"
+        return "" if w is None else w.truth_text()
 
     emit = (lambda _line: None) if quiet else click.echo
     recorder = TraceRecorder(emit, truth)

@@ -78,15 +78,8 @@ def dock_live(
 
     context, perception = load_context(profile, config)
     with open_transmitter(profile) as (devices, hil):
-
-        def truth_text() -> str:
-            m = hil.world.coil_misalignment()
-            return (
-                f"coils {m.lateral_m * 1000:+.1f} mm, {math.degrees(m.yaw_rad):+.2f} deg, "
-                f"gap {m.gap_m * 1000:.0f} mm"
-            )
-
-        trace = TraceRecorder(emit or (lambda _l: None), truth_text if hil is not None else None)
+        truth_text = hil.world.truth_text if hil is not None else None
+        trace = TraceRecorder(emit or (lambda _l: None), truth_text)
         recorders: list[Any] = [trace]
         writer = None
         late: list[Any] = []

@@ -247,6 +247,18 @@ class DockingWorld:
             return 0.0  # coils touching through each other, or far apart: no coupling
         return coupling_at(m.lateral_m, m.gap_m, m.yaw_rad)
 
+    def truth_text(self) -> str:
+        """The truth for a trace: where the camera really stands, and the coils' offset."""
+        camera = self.transmitter_pose.compose(Pose2D(self.mount.x_m, self.mount.y_m, 0.0))
+        from tropha_cli.geometry.orbit import view_angle_of
+
+        view = math.degrees(view_angle_of(self.receiver_pose, (camera.x_m, camera.y_m)))
+        m = self.coil_misalignment()
+        return (
+            f"seen from {view:.0f} deg; coils {m.lateral_m * 1000:+.1f} mm, "
+            f"{math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.0f} mm"
+        )
+
     def scene(self) -> Scene:
         """The receiver on the floor, as the camera sees it."""
         model = self.receiver.bare if self.faults.marker_covered else self.receiver.model
