@@ -120,3 +120,41 @@ def test_the_demo_docks_after_a_wrong_first_view_and_its_log_replays(
     assert "R1 at" in second and ": accepted" in second
     assert "DOCKED" in out and "agrees" in out and log.is_file()
     assert (tmp_path / "demo" / "run.png").is_file()
+
+
+def test_tolerance_from_a_rig_run_sets_the_alignment_and_the_charging_current(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    run_dir = tmp_path / "run"
+    code, _, err = _main(["rig", "sweep", "--rig", "sim", "--lateral", "-20:20:4", "--yaw", "-30:30:10",
+                          "--settle-ms", "0", "-o", str(run_dir)], capsys)  # fmt: skip
+    assert code == 0, err
+    from tropha_cli.dock.procedure import ProcedureConfig
+    from tropha_cli.dock.rig_tolerance import MARGIN, tolerance_from_run
+
+    tol = tolerance_from_run(run_dir)
+    assert 0.005 < tol.lateral_m < 0.02 and tol.peak_current_a > 0.4  # the simulated pair's
+    config = tol.apply(ProcedureConfig())
+    assert config.alignment.position_tol_m == pytest.approx(MARGIN * tol.lateral_m)
+    assert config.min_current_a == pytest.approx(0.9 * tol.peak_current_a)
+    log = tmp_path / "run.mcap"
+    args = [
+        "dock",
+        "--sim",
+        str(sim_world),
+        "--tolerance-from",
+        str(run_dir),
+        "--log",
+        str(log),
+        "--json",
+    ]
+    code, out, err = _main(args, capsys)
+    assert code == 0, err
+    from tropha_cli.logs.dock_log import read_dock_log
+
+    settings = read_dock_log(log).settings["procedure"]
+    assert settings["position_tol_mm"] == pytest.approx(MARGIN * tol.lateral_m * 1000)
+    code, _, err = _main(
+        ["dock", "--sim", str(sim_world), "--tolerance-from", str(tmp_path)], capsys
+    )
+    assert code == 3 and "results.csv" in err  # a folder without a run
