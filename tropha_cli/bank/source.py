@@ -145,14 +145,6 @@ def load_robots_file(src: Path, robot_names: list[str]) -> list[RobotInfo]:
 
 def read_image(path: Path):
     """The image at ``path`` as a numpy array (any depth), or None when it is unreadable."""
-    import cv2  # imported here: finding files must not need OpenCV
+    from tropha_cli.vision.image_file import try_read_image
 
-    if not Path(path).is_file():
-        return None  # without asking OpenCV, which prints a warning of its own
-    try:
-        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    except cv2.error:
-        return None
-    if image is None or image.ndim == 2 or (image.ndim == 3 and 1 <= image.shape[2] <= 4):
-        return image
-    return None  # a multi-band image (more than 4 channels) is no camera image
+    return try_read_image(path)

@@ -218,18 +218,9 @@ def _board_spec(
 
 
 def _read_gray(path: Path) -> np.ndarray:
-    import cv2
+    from tropha_cli.vision.image_file import read_image
 
-    if not path.is_file():
-        raise DataError(
-            f"image {path} does not exist", hint="check the file name or the shell pattern"
-        )
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if gray is None:
-        raise DataError(
-            f"image {path} cannot be read as an image", hint="give PNG, JPEG, TIFF or BMP files"
-        )
-    return gray
+    return read_image(path, gray=True, hint="check the file name or the shell pattern")
 
 
 def _views_from_images(

@@ -7,27 +7,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.config import read_document
 from tropha_cli.dock.reference import DockReference, parse_reference, reference_to_toml
-from tropha_cli.errors import DataError
 
 
 def read_gray_image(path: Path) -> np.ndarray:
     """Read an image file as (H, W) uint8 grey, or raise DataError naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"image {path} does not exist", hint="check the path")
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        raise DataError(
-            f"image {path} cannot be decoded",
-            hint="give a PNG, JPEG, BMP or TIFF file that OpenCV can read",
-        )
-    return image
+    from tropha_cli.vision.image_file import read_image
+
+    return read_image(path, gray=True)
 
 
 def load_reference(path: Path) -> DockReference:
