@@ -104,9 +104,7 @@ def test_corrupted_stream_bytes_are_survived(profile, tmp_path) -> None:
 
 
 def test_the_serial_port_vanishing_is_a_hardware_fault(profile, tmp_path) -> None:
-    outcome, log = _run(
-        profile, tmp_path, _once(_align_move, lambda h: _later(0.3, h._servers[0].vanish))
-    )
+    outcome, log = _run(profile, tmp_path, _once(_align_move, lambda h: _later(0.3, h.unplug_base)))
     assert outcome.result.code == "hardware_fault"
     assert not outcome.hil.node.enabled
     assert read_dock_log(log).steps[-1].command["code"] == "hardware_fault"

@@ -109,6 +109,11 @@ class HilWorld:
         for server in reversed(servers):
             server.close()
 
+    def unplug_base(self) -> None:
+        """Fault injection: the base's serial port vanishes (its pty is closed under the driver)."""
+        if self.create2 is not None and self._servers:
+            self._servers[0].vanish()
+
     def truth(self) -> tuple[Pose2D, Pose2D]:
         """The true transmitter and receiver poses (for the log)."""
         return self.world.transmitter_pose, self.world.receiver_pose
