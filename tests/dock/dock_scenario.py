@@ -31,7 +31,7 @@ from tropha_cli.sim.world.dock_scene import (
     render_dock_view,
 )
 from tropha_cli.sim.world.dock_scene import MARKER as SPEC
-from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render
+from tropha_cli.sim.world.prepare import board_views
 from tropha_cli.vision.boards import BoardDetection, ChessboardSpec, detect_board
 from tropha_cli.vision.calibration import CalibrationView, calibrate
 from tropha_cli.vision.camera import CameraModel
@@ -169,27 +169,14 @@ def calibrated_camera(views: int = 20, seed: int = 0) -> CameraModel:
     random poses 0.3-0.5 m away, detected and calibrated (5-coefficient model, outlier
     rejection) like real photos: the result is close to CAMERA but not equal to it.
     """
-    marker = Marker.chessboard(*CALIBRATION_BOARD.pattern_size, CALIBRATION_BOARD.square_m)
-    # A free-standing board: a "robot" whose only face is the marker plate.
-    target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
-    scene = Scene([(target, np.eye(4))], floor=False)
-    centre = marker.object_points_m.mean(axis=0)
-    rng = np.random.default_rng(seed)
+    board = (*CALIBRATION_BOARD.pattern_size, CALIBRATION_BOARD.square_m)
+    views_seen = board_views(
+        CAMERA, 4 * views, seed, board=board, blur_px=BLUR_PX, noise_sigma=NOISE_SIGMA
+    )
     found: list[CalibrationView] = []
-    for i in range(4 * views):
+    for i, (image, _) in enumerate(views_seen):
         if len(found) == views:
             break
-        rotation = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
-        aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
-        position = aim - rotation @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
-        image, _ = render(
-            scene,
-            CAMERA,
-            pose_matrix(rotation, position),
-            blur_px=BLUR_PX,
-            noise_sigma=NOISE_SIGMA,
-            seed=seed * 1000 + i,
-        )
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         detection = detect_board(gray, CALIBRATION_BOARD, timeout_ms=DETECT_TIMEOUT_MS)
         if detection is not None:

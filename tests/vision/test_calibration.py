@@ -215,29 +215,14 @@ RENDER_NOISE = 6.0
 
 
 def test_recovers_rendered_camera_within_0_3_percent():
-    from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render
+    from tropha_cli.sim.world.prepare import board_views
     from tropha_cli.vision.camera import CameraModel
 
     camera = CameraModel(RENDER_K, np.asarray(RENDER_DIST), SIZE)
-    marker = Marker.chessboard(9, 6, 0.025)
-    # A free-standing board: a "robot" whose only face is the marker plate.
-    target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
-    scene = Scene([(target, np.eye(4))], floor=False)
-    centre = marker.object_points_m.mean(axis=0)
-    rng = np.random.default_rng(0)
     views, errors = [], []
-    for i in range(20):
-        rot = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
-        aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
-        position = aim - rot @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
-        image, truth = render(
-            scene,
-            camera,
-            pose_matrix(rot, position),
-            blur_px=RENDER_BLUR_PX,
-            noise_sigma=RENDER_NOISE,
-            seed=i,
-        )
+    rendered = board_views(camera, 20, 0, board=(9, 6, 0.025), blur_px=RENDER_BLUR_PX,
+                           noise_sigma=RENDER_NOISE)  # fmt: skip
+    for i, (image, truth) in enumerate(rendered):
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         detection = detect_board(gray, SPEC, timeout_ms=2000)
         if detection is None:

@@ -28,6 +28,16 @@ def _save(fig: Any, path: Path) -> Path:
     return Path(path)
 
 
+def _save_floor(fig: Any, ax: Any, path: Path) -> Path:
+    """Finish a top-down picture of the floor (metres, equal axes) and write it."""
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
 def _box(ax: Any, pose: Pose2D, length_m: float, width_m: float, **style: Any) -> None:
     c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
     corners = np.array(
@@ -80,12 +90,7 @@ def write_run_png(
         or f"{result.spec.receiver}: {result.code}; coils {m.lateral_m * 1000:+.1f} mm, "
         f"{math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.1f} mm, {result.current_a:.3f} A"
     )
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return _save_floor(fig, ax, path)
 
 
 def write_trials_png(results: Sequence[Any], config: Any, path: Path) -> Path:
@@ -168,9 +173,4 @@ def write_log_png(log_path: Path, path: Path) -> Path:
     ax.set_title(
         f"{Path(log_path).name}: {end.get('code', 'incomplete')}: {end.get('reason', '')[:70]}"
     )
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    return _save(fig, path)
+    return _save_floor(fig, ax, path)

@@ -14,7 +14,7 @@ on it, so the world rehearses the real workflow:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import cv2
@@ -24,7 +24,16 @@ from tropha_cli import __version__
 from tropha_cli.dock.mount_file import mount_to_table
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world.render import Marker, RobotModel, Scene, pose_matrix, render, render_view
+from tropha_cli.sim.world.render import (
+    Marker,
+    RenderTruth,
+    RobotModel,
+    Scene,
+    pose_matrix,
+    render,
+    render_view,
+)
+from tropha_cli.vision.camera import CameraModel
 
 WORLD_FORMAT = "tropha-sim-world"
 WORLD_VERSION = 1
@@ -95,23 +104,41 @@ def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], No
     return path
 
 
-def _write_calibration_views(folder: Path) -> list[Path]:
-    """Chessboard views from seeded poses 0.3-0.5 m away, as a user waves a board at a camera."""
-    folder.mkdir(parents=True, exist_ok=True)
-    cols, rows, square = CALIB_BOARD
+def board_views(
+    camera: CameraModel,
+    count: int,
+    seed: int,
+    *,
+    board: tuple[int, int, float] = CALIB_BOARD,
+    blur_px: float = 0.7,
+    noise_sigma: float = 4.0,
+) -> Iterator[tuple[np.ndarray, RenderTruth]]:
+    """Rendered views of a free-standing chessboard 0.3-0.5 m away, as a user waves one at a camera.
+
+    board: (inner cols, inner rows, square m). Yields (BGR image, truth) for seeded poses.
+    """
+    cols, rows, square = board
     marker = Marker.chessboard(cols, rows, square)
+    # A free-standing board: a "robot" whose only face is the marker plate.
     target = RobotModel("target", (), (0.3, 0.2, 0.01)).with_marker(marker, np.eye(4))
     scene = Scene([(target, np.eye(4))], floor=False)
     centre = marker.object_points_m.mean(axis=0)
-    rng = np.random.default_rng(0)
-    paths = []
-    for i in range(CALIB_VIEWS):
+    rng = np.random.default_rng(seed)
+    for i in range(count):
         rot = cv2.Rodrigues(rng.uniform(-1, 1, 3) * np.array([0.5, 0.5, 0.3]))[0]
         aim = centre + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.0])
         position = aim - rot @ np.array([0.0, 0.0, rng.uniform(0.3, 0.5)])
-        image, _ = render(
-            scene, world.CAMERA, pose_matrix(rot, position), blur_px=0.7, noise_sigma=4.0, seed=i
-        )
+        yield render(
+            scene, camera, pose_matrix(rot, position), blur_px=blur_px, noise_sigma=noise_sigma,
+            seed=seed * 1000 + i,
+        )  # fmt: skip
+
+
+def _write_calibration_views(folder: Path) -> list[Path]:
+    """The calibration views of the transmitter's camera, as PNG files."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, (image, _) in enumerate(board_views(world.CAMERA, CALIB_VIEWS, seed=0)):
         path = folder / f"board{i:02d}.png"
         cv2.imwrite(str(path), image)
         paths.append(path)
