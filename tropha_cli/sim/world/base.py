@@ -31,7 +31,9 @@ class SimBase:
     """A base whose true pose drifts from its odometry by random errors on every move.
 
     ``turn_error_rad`` adds a fixed-size error of that sigma to every turn, on top of the
-    proportional one (0 by default), for stress tests of the alignment loop.
+    proportional one (0 by default), for stress tests of the alignment loop. ``turn_scale`` and
+    ``distance_scale`` make every true turn and drive that factor of the commanded one (1 by
+    default): a systematic odometry error (wrong wheel base or wheel diameter) to calibrate away.
     """
 
     pose: Pose2D = field(default_factory=Pose2D)
@@ -40,6 +42,8 @@ class SimBase:
     turn_error_frac: float = TURN_ERROR_FRAC
     turn_error_rad: float = 0.0
     drift_rad_per_m: float = DRIFT_RAD_PER_M
+    turn_scale: float = 1.0
+    distance_scale: float = 1.0
     odometry: Pose2D = field(default_factory=Pose2D)
     _rng: np.random.Generator = field(init=False, repr=False)
 
@@ -51,7 +55,9 @@ class SimBase:
         if angle_rad == 0.0:
             return
         sigma = self.turn_error_frac * abs(angle_rad) + self.turn_error_rad
-        self.pose = rotate(self.pose, angle_rad + float(self._rng.normal(0.0, sigma)))
+        self.pose = rotate(
+            self.pose, self.turn_scale * angle_rad + float(self._rng.normal(0.0, sigma))
+        )
         self.odometry = rotate(self.odometry, angle_rad)
 
     def drive(self, distance_m: float) -> None:
@@ -59,7 +65,7 @@ class SimBase:
         if distance_m == 0.0:
             return
         sigma = self.distance_error_frac * abs(distance_m)
-        driven = distance_m + float(self._rng.normal(0.0, sigma))
+        driven = self.distance_scale * distance_m + float(self._rng.normal(0.0, sigma))
         drift = float(self._rng.normal(0.0, self.drift_rad_per_m * abs(distance_m)))
         # The heading turns gradually along the way: half of it before, half after, the
         # midpoint rule for a path of constant curvature.

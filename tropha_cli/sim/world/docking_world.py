@@ -198,6 +198,9 @@ class DockingWorld:
     faults: Faults = Faults()
     camera_model: CameraModel = CAMERA
     mount: CameraMount = MOUNT
+    # The base's systematic odometry error (true / commanded), for the calibration tests.
+    turn_scale: float = 1.0
+    distance_scale: float = 1.0
     # Hardware in the loop: the base is another simulator (the Create 2's on a pty), whose
     # pose this gives (in the odom frame), and time is the host's (ns); None: the world's own.
     pose_source: Callable[[], Pose2D] | None = None
@@ -213,7 +216,12 @@ class DockingWorld:
     history: list[tuple[int, str, Pose2D]] = field(default_factory=list, init=False)
 
     def __post_init__(self) -> None:
-        self._base = SimBase(pose=Pose2D(), seed=self.seed)
+        self._base = SimBase(
+            pose=Pose2D(),
+            seed=self.seed,
+            turn_scale=self.turn_scale,
+            distance_scale=self.distance_scale,
+        )
         self._rng = np.random.default_rng([self.seed, 1])
         self.history.append((0, "start", self.start))
 
