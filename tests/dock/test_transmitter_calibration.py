@@ -132,7 +132,7 @@ def test_a_mount_2_deg_10_mm_off_is_recovered_within_0_3_deg_3_mm(files, seed: i
 @pytest.mark.parametrize("seed", [0, 1])
 def test_odometry_3_percent_off_is_recovered_within_0_5_percent(files, seed: int) -> None:
     sim = _world(seed)
-    obs = _observe(files, sim, ODOMETRY_MOTIONS, recentre=math.radians(5.0))
+    obs = _observe(files, sim, ODOMETRY_MOTIONS, recentre=math.radians(2.0))
     got = calibrate_odometry(obs, calibrated_mount(files, seed))
     assert got.turn_scale == pytest.approx(TURN_SCALE, abs=0.005)
     assert got.distance_scale == pytest.approx(DISTANCE_SCALE, abs=0.005)
@@ -173,7 +173,7 @@ def test_calibrated_files_restore_the_docking_of_the_correctly_measured_robot(fi
     # true motion is the commanded one again (to the calibration's residual).
     sim = _world(0)
     odo = calibrate_odometry(
-        _observe(files, sim, ODOMETRY_MOTIONS, math.radians(5.0)), calibrated_mount(files)
+        _observe(files, sim, ODOMETRY_MOTIONS, math.radians(2.0)), calibrated_mount(files)
     )
     residual = (TURN_SCALE / odo.turn_scale, DISTANCE_SCALE / odo.distance_scale)
     calibrated = _docking(files, calibrated_mount(files), residual, count)

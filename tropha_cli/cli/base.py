@@ -129,3 +129,46 @@ def move(base: Any, x_mm: float, y_mm: float, theta_deg: float, reverse: bool) -
         "straight_mm": plan.straight_m * 1000,
         "rotate2_deg": math.degrees(plan.rotate2_rad),
     }
+
+
+@base.command()
+@click.option(
+    "--profile", "profile_path", required=True, envvar="TROPHA_TRANSMITTER",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The transmitter profile (base, camera, mount file), e.g. rigs/transmitter-sim.toml.",
+)  # fmt: skip
+@click.option("--set", "settings", multiple=True, help="FIELD=VALUE override of the profile.")
+@click.option("--robot", help="The receiver whose marker is in view (default: [sim] receiver).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def calibrate(
+    profile_path: Path, settings: tuple[str, ...], robot: str | None, as_json: bool
+) -> None:
+    """The turn and distance scale factors from full turns and drives in front of a marker.
+
+    \b
+    Example (simulated, starting in front of the marker):
+      tropha base calibrate --profile rigs/transmitter-sim.toml --set sim.start=staging
+
+    Prints the corrected [base] wheel_base_mm and wheel_diameter_mm as --set lines; the
+    profile is not rewritten (its comments and layout are the user's).
+    """
+    from tropha_cli.dock.calibrate_transmitter import run_base_calibration
+    from tropha_cli.dock.profile import load_transmitter_profile
+
+    try:
+        result = run_base_calibration(load_transmitter_profile(profile_path, settings), robot)
+    except KeyboardInterrupt:
+        raise Interrupted("stopped: wheels stopped, base in Passive") from None
+    if as_json:
+        echo_json(result.to_json())
+        return
+    o = result.odometry
+    click.echo(
+        f"turn scale {o.turn_scale:.4f} ({o.turns} turns), "
+        f"distance scale {o.distance_scale:.4f} ({o.drives} drives)"
+    )
+    click.echo(
+        f"wheel_base_mm {result.wheel_base_mm[0]:.2f} -> {result.wheel_base_mm[1]:.2f}, "
+        f"wheel_diameter_mm {result.wheel_diameter_mm[0]:.3f} -> {result.wheel_diameter_mm[1]:.3f}"
+    )
+    click.echo("apply with: " + " ".join(f"--set {line}" for line in result.set_lines()))

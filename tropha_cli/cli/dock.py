@@ -404,3 +404,58 @@ def offset(
     click.echo(f"  rotate  {math.degrees(p.rotate1_rad):9.2f} deg")
     click.echo(f"  drive   {p.straight_m * 1000:9.1f} mm")
     click.echo(f"  rotate  {math.degrees(p.rotate2_rad):9.2f} deg")
+
+
+@dock.command("calibrate-mount")
+@click.option(
+    "--profile", "profile_file", required=True, envvar="TROPHA_TRANSMITTER",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The transmitter profile (its base and camera make the motions and take the pictures).",
+)  # fmt: skip
+@click.option("--set", "settings", multiple=True, help="FIELD=VALUE override of the profile.")
+@click.option("--robot", help="The receiver whose marker is in view (default: [sim] receiver).")
+@click.option(
+    "-o", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the calibrated mount file here (e.g. mount.toml).",
+)  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
+def calibrate_mount_command(
+    profile_file: Path, settings: tuple[str, ...], robot: str | None, out_file: Path | None,
+    as_json: bool,
+) -> None:  # fmt: skip
+    """The camera mount from small turns and drives in front of a marker (hand-eye).
+
+    \b
+    Example (simulated, starting in front of the marker):
+      tropha dock calibrate-mount --profile rigs/transmitter-sim.toml \\
+          --set sim.start=staging -o mount.toml
+
+    The robot must face the marker from 0.3-0.6 m; it turns +-20 deg and drives +-0.2 m.
+    The mount's height (z) cannot be seen from motions on the floor: it is kept from the
+    profile's mount file.
+    """
+    from tropha_cli.atomic import atomic_write
+    from tropha_cli.dock.calibrate_transmitter import mount_file_text, run_mount_calibration
+    from tropha_cli.dock.profile import load_transmitter_profile
+
+    if out_file is not None:
+        check_output_path(out_file)
+    result = run_mount_calibration(load_transmitter_profile(profile_file, settings), robot)
+    if out_file is not None:
+        with atomic_write(out_file, "w", what="mount file") as handle:
+            handle.write(mount_file_text(result))
+    if as_json:
+        echo_json(result.to_json())
+        return
+    j = result.to_json()
+    m = j["mount"]
+    click.echo(
+        f"mount: x {m['x_mm']:.1f} mm, y {m['y_mm']:.1f} mm, z {m['z_mm']:.1f} mm (kept), "
+        f"roll {m['roll_deg']:.2f} deg, pitch {m['pitch_deg']:.2f} deg, yaw {m['yaw_deg']:.2f} deg"
+    )
+    click.echo(
+        f"{j['observations']} motions, residual <= {j['translation_residual_mm_max']:.1f} mm / "
+        f"{j['rotation_residual_deg_max']:.2f} deg"
+    )
+    if out_file is not None:
+        click.echo(f"wrote {out_file}")

@@ -304,7 +304,7 @@ def marker_bearing(camera_T_marker: np.ndarray) -> float:
 def _must_see(pose: np.ndarray | None, when: str) -> np.ndarray:
     if pose is None:
         raise DataError(
-            f"mount calibration: the marker was not seen {when}",
+            f"calibration: the marker was not seen {when}",
             hint="start in front of the marker (0.3-0.6 m, facing it) and keep the motions small",
         )
     return pose

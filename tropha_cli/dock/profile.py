@@ -62,6 +62,9 @@ class WorldSetup:
     seed: int
     start_distance_m: float
     start_view_deg: float | None
+    # "random": 0.5-1.5 m at a bearing (docking trials); "staging": 0.4 m in front of the
+    # receiver's marker, facing it (where the calibration commands start).
+    start: str = "random"
 
 
 @dataclass(frozen=True)
@@ -169,6 +172,9 @@ def _sim(t: Table) -> WorldSetup:
         seed=t.integer("seed", 0),
         start_distance_m=t.positive("start_distance_m", 1.0),
         start_view_deg=view,
+        start=t.get("start", str, "random"),
     )
+    if out.start not in ("random", "staging"):
+        raise t.error("start", f"must be 'random' or 'staging', not {out.start!r}")
     t.done()
     return out

@@ -59,6 +59,10 @@ class BaseSimConfig:
     slip_frac: float = 0.01
     firmware_line: bool = True  # False: a unit that prints only the bootloader lines
     mode_offset: int = 0  # 1: a Wi-Fi unit that reports packet 35 one too high
+    # The simulated robot's TRUE wheel geometry, when it differs from what the profile believes
+    # (an uncalibrated robot, for 'tropha base calibrate'); None: the profile's.
+    wheel_diameter_mm: float | None = None
+    wheel_base_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,15 @@ class BaseConfig:
         """The wheel constants odometry uses."""
         return oi.WheelGeometry(self.wheel_diameter_mm, self.wheel_base_mm, self.counts_per_rev)
 
+    @property
+    def sim_geometry(self) -> oi.WheelGeometry:
+        """The wheel constants the simulator moves by: [base.sim]'s true ones, else the profile's."""
+        return oi.WheelGeometry(
+            self.sim.wheel_diameter_mm or self.wheel_diameter_mm,
+            self.sim.wheel_base_mm or self.wheel_base_mm,
+            self.counts_per_rev,
+        )
+
 
 def parse_base_table(t: Any) -> BaseConfig:
     """Build a :class:`BaseConfig` from a strict table reader (``tropha_cli.config.Table``)."""
@@ -113,6 +126,8 @@ def parse_base_table(t: Any) -> BaseConfig:
         slip_frac=s.positive("slip_frac", 0.01, allow_zero=True),
         firmware_line=s.get("firmware_line", bool, True),
         mode_offset=s.get("mode_offset", int, 0),
+        wheel_diameter_mm=s.optional_positive("wheel_diameter_mm"),
+        wheel_base_mm=s.optional_positive("wheel_base_mm"),
     )
     s.done()
     cfg = BaseConfig(
@@ -689,7 +704,9 @@ def open_base(config: BaseConfig, port: str | None = None) -> Iterator[Create2Ba
             from tropha_cli.sim.world.create2 import Create2Sim
 
             s = config.sim
-            sim = Create2Sim(s.seed, s.slip_frac, config.geometry, s.firmware_line, s.mode_offset)
+            sim = Create2Sim(
+                s.seed, s.slip_frac, config.sim_geometry, s.firmware_line, s.mode_offset
+            )
             server = stack.enter_context(PtyServer(sim, name="create2", time_scale=s.time_scale))
             url = server.path
             name = f"{SIM_URL} ({url})"

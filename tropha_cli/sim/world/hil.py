@@ -23,6 +23,9 @@ from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.create2 import Create2Sim
 
+# Where "[sim] start = 'staging'" puts the transmitter: this far back from its docking pose.
+STAGING_STANDOFF_M = 0.4
+
 
 class HilWorld:
     """The simulators a transmitter profile asks for; a context manager that serves them."""
@@ -42,10 +45,12 @@ class HilWorld:
         name, receiver_pose, start = world.random_trial(
             rng, (sim.receiver,), (sim.start_distance_m, sim.start_distance_m), view
         )
+        if sim.start == "staging":
+            start = receiver_pose.compose(world.dock_pose(receiver, STAGING_STANDOFF_M))
         self.create2: Create2Sim | None = None
         if profile.base.port == SIM_URL:
             b = profile.base
-            self.create2 = Create2Sim(b.sim.seed, b.sim.slip_frac, b.geometry)
+            self.create2 = Create2Sim(b.sim.seed, b.sim.slip_frac, b.sim_geometry)
         pose_source = self._create2_pose if self.create2 is not None else None
         self.world = world.DockingWorld(
             receiver, receiver_pose, start, sim.seed, pose_source=pose_source, clock=time.time_ns
