@@ -33,6 +33,7 @@ from tropha_cli.errors import DataError
 
 # Face the marker again when it is this far off the axis (a full turn's error adds to it).
 RECENTRE_RAD = math.radians(2.0)
+COARSE_MOTIONS = DEFAULT_MOTIONS[:5]  # +20, -40, +20 deg, +-0.2 m
 
 
 @contextmanager
@@ -125,7 +126,8 @@ def run_base_calibration(
 
     mount = load_mount_file(profile.camera.mount_file)
     with _motions(profile, robot) as run:
-        coarse = calibrate_odometry(run(DEFAULT_MOTIONS, None), mount)
+        # One round of the small motions: a coarse factor is all the full turns need.
+        coarse = calibrate_odometry(run(COARSE_MOTIONS, None), mount)
         motions = [
             (kind, amount / coarse.turn_scale if kind == "turn" else amount)
             for kind, amount in ODOMETRY_MOTIONS
