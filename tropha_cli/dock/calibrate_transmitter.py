@@ -7,7 +7,6 @@ simulated parts of ``rigs/transmitter-sim.toml`` set ``[sim] start = "staging"``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,15 +30,13 @@ from tropha_cli.dock.odometry_calibration import (
 from tropha_cli.dock.profile import TransmitterProfile
 from tropha_cli.errors import DataError
 
-# Face the marker again when it is this far off the axis (a full turn's error adds to it).
-RECENTRE_RAD = math.radians(2.0)
 COARSE_MOTIONS = DEFAULT_MOTIONS[:5]  # +20, -40, +20 deg, +-0.2 m
 
 
 @contextmanager
 def _motions(
     profile: TransmitterProfile, robot: str | None
-) -> Iterator[Callable[[Sequence[tuple[str, float]], float | None], list[MotionObservation]]]:
+) -> Iterator[Callable[[Sequence[tuple[str, float]]], list[MotionObservation]]]:
     """The profile's devices opened; yields a function that runs motions and observes them."""
     from tropha_cli.dock.files import load_reference
     from tropha_cli.hw.transmitter import open_transmitter
@@ -62,10 +59,8 @@ def _motions(
             found = estimate_marker_pose(to_gray8(camera.read().image), spec, camera_model)
             return found.camera_T_marker if found.found else None
 
-        def run(
-            motions: Sequence[tuple[str, float]], recentre: float | None
-        ) -> list[MotionObservation]:
-            return observe_motions(look, base.turn, base.drive, base.odometry, motions, recentre)
+        def run(motions: Sequence[tuple[str, float]]) -> list[MotionObservation]:
+            return observe_motions(look, base.turn, base.drive, base.odometry, motions)
 
         try:
             yield run
@@ -81,7 +76,7 @@ def run_mount_calibration(
 
     z_m = load_mount_file(profile.camera.mount_file).z_m
     with _motions(profile, robot) as run:
-        observations = run(DEFAULT_MOTIONS, None)
+        observations = run(DEFAULT_MOTIONS)
     return calibrate_mount(observations, z_m)
 
 
@@ -127,12 +122,12 @@ def run_base_calibration(
     mount = load_mount_file(profile.camera.mount_file)
     with _motions(profile, robot) as run:
         # One round of the small motions: a coarse factor is all the full turns need.
-        coarse = calibrate_odometry(run(COARSE_MOTIONS, None), mount)
+        coarse = calibrate_odometry(run(COARSE_MOTIONS), mount)
         motions = [
             (kind, amount / coarse.turn_scale if kind == "turn" else amount)
             for kind, amount in ODOMETRY_MOTIONS
         ]
-        obs = run(motions, RECENTRE_RAD)
+        obs = run(motions)
     odo = calibrate_odometry(obs, mount)
     b = profile.base
     base_mm, diameter_mm = b.wheel_base_mm, b.wheel_diameter_mm

@@ -152,16 +152,38 @@ def tilt_from_normal(normal_camera: np.ndarray) -> tuple[float, float]:
     return roll, pitch
 
 
+# An observation is an outlier (a marker pose flipped or misread) when its residual exceeds
+# this many times the median, and at least OUTLIER_MIN_MM.
+OUTLIER_FACTOR = 4.0
+OUTLIER_MIN_MM = 10.0
+
+
 def calibrate_mount(
     observations: Sequence[MotionObservation], z_m: float = 0.0
 ) -> MountCalibration:
     """The mount X = robot_T_camera solving A_i X = X B_i for planar base motions.
 
-    z_m: the mount's height, kept as given (planar motion does not observe it).
-    DataError when the motions cannot determine the mount (no turn, or no two independent
-    translation constraints).
+    z_m: the mount's height, kept as given (planar motion does not observe it). A motion
+    whose residual is far above the others' (a marker pose that flipped, one bad picture
+    spoils the motions into and out of it) is dropped and the mount solved again;
+    ``observations`` of the result counts those used. DataError when the motions cannot
+    determine the mount (no turn, or no two independent translation constraints).
     """
     obs = list(observations)
+    for _ in range(3):
+        first = _solve(obs, z_m)
+        limit = max(
+            OUTLIER_FACTOR * float(np.median(first.translation_residuals_mm)), OUTLIER_MIN_MM
+        )
+        kept = [o for o, r in zip(obs, first.translation_residuals_mm, strict=True) if r <= limit]
+        if len(kept) == len(obs):
+            return first
+        obs = kept
+    return _solve(obs, z_m)
+
+
+def _solve(obs: list[MotionObservation], z_m: float) -> MountCalibration:
+    """One least-squares solution over all of ``obs``."""
     normal = floor_normal(obs)
     roll, pitch = tilt_from_normal(normal)
     r_tilt = rpy_to_matrix(roll, pitch, 0.0) @ R_BODY_OPTICAL
@@ -255,7 +277,9 @@ _TURNS: tuple[tuple[str, float], ...] = (
     ("turn", math.radians(20.0)),
 )
 _DRIVES: tuple[tuple[str, float], ...] = (("drive", 0.2), ("drive", -0.2))
-DEFAULT_MOTIONS: tuple[tuple[str, float], ...] = (_TURNS + _DRIVES) * 6
+# Between rounds, face the marker again if the random errors turned the robot off it.
+FACE: tuple[tuple[str, float], ...] = (("face", math.radians(2.0)),)
+DEFAULT_MOTIONS: tuple[tuple[str, float], ...] = (_TURNS + _DRIVES + FACE) * 6
 
 
 def observe_motions(
@@ -264,18 +288,24 @@ def observe_motions(
     drive: Callable[[float], None],
     odometry: Callable[[], Pose2D],
     motions: Sequence[tuple[str, float]] = DEFAULT_MOTIONS,
-    recentre_rad: float | None = None,
 ) -> list[MotionObservation]:
     """Run ``motions`` ("turn", rad) / ("drive", m); the marker before and after each.
 
     look: camera_T_marker now, or None when the marker is not seen (a DataError then: the
-    motions must keep the marker in view). recentre_rad: after a motion that leaves the marker
-    more than this bearing off the optical axis, turn to face it again (not an observation),
-    so the random error of many full turns does not walk the marker out of view.
+    motions must keep the marker in view). ("face", rad): not an observation; if the marker is
+    more than that bearing off the optical axis, turn to face it again, so that the random
+    error of many motions does not walk the marker out of view.
     """
     out: list[MotionObservation] = []
     before = _must_see(look(), "at the start")
     for i, (kind, amount) in enumerate(motions):
+        when = f"after motion {i + 1} ({kind} {amount:+.3f})"
+        if kind == "face":
+            bearing = marker_bearing(before)
+            if abs(bearing) > amount:
+                turn(bearing)
+                before = _must_see(look(), when)
+            continue
         odo0 = odometry()
         if kind == "turn":
             turn(amount)
@@ -283,14 +313,9 @@ def observe_motions(
             drive(amount)
         else:
             raise ValueError(f"unknown motion {kind!r}")
-        when = f"after motion {i + 1} ({kind} {amount:+.3f})"
         after = _must_see(look(), when)
         out.append(MotionObservation(before, after, odometry().relative_to(odo0), kind, amount))
         before = after
-        bearing = marker_bearing(after)
-        if recentre_rad is not None and abs(bearing) > recentre_rad:
-            turn(bearing)
-            before = _must_see(look(), f"{when}, turned to face the marker again")
     return out
 
 

@@ -25,7 +25,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from tropha_cli.dock.mount_calibration import CALIBRATION_HINT, MotionObservation
+import numpy as np
+
+from tropha_cli.dock.mount_calibration import CALIBRATION_HINT, FACE, MotionObservation
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount, robot_motion
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
@@ -85,9 +87,19 @@ def calibrate_odometry(
     return OdometryCalibration(_ratio(turns), _ratio(drives), len(turns), len(drives))
 
 
+# A motion whose measured / commanded ratio is this far from the median is a misread marker
+# pose (a flipped board), not odometry: dropped.
+OUTLIER_FRAC = 0.03
+
+
 def _ratio(pairs: Sequence[tuple[float, float]]) -> float:
-    den = sum(c * c for _, c in pairs)
-    return sum(m * c for m, c in pairs) / den if den else math.nan
+    """Least-squares factor k in measured = k * commanded, over the motions near the median."""
+    if not pairs:
+        return math.nan
+    median = float(np.median([m / c for m, c in pairs]))
+    kept = [(m, c) for m, c in pairs if abs(m / c - median) <= OUTLIER_FRAC]
+    den = sum(c * c for _, c in kept)
+    return sum(m * c for m, c in kept) / den if den else math.nan
 
 
 FULL_TURN = 2.0 * math.pi
@@ -95,7 +107,10 @@ FULL_TURN = 2.0 * math.pi
 # marker stays in view; repeated, since each true move has its own random error.
 ODOMETRY_MOTIONS: tuple[tuple[str, float], ...] = (
     ("turn", FULL_TURN),
+    FACE[0],
     ("turn", -FULL_TURN),
+    FACE[0],
     ("drive", 0.2),
     ("drive", -0.2),
+    FACE[0],
 ) * 6
