@@ -178,3 +178,8 @@ def test_out_writes_the_replayed_decisions_beside_the_original_streams(
     # The copy is itself a docking log that replays.
     report = _replay(capsys, str(out), "--check")["results"][0]
     assert report["agrees"]
+
+
+def test_a_bad_override_is_an_error_not_a_traceback(logged_run: Path, capsys) -> None:
+    code, out = _main(["dock", "--replay", str(logged_run), "--threshold", "0.5"], capsys)
+    assert code == 2 and "--threshold 0.5" in out and "Traceback" not in out

@@ -24,15 +24,18 @@ IMAGE_FILE_TIMEOUT_MS = 2000.0
 
 
 def procedure_config(
-    threshold: float | None, retries: int | None, tolerance_from: Path | None
-):  # -> ProcedureConfig
-    """The procedure's settings from the command line's options."""
+    threshold: float | None,
+    retries: int | None,
+    tolerance_from: Path | None,
+    base: Any = None,
+) -> Any:  # ProcedureConfig (imported on use: --help must not load the procedure)
+    """The procedure's settings: ``base`` (default: today's defaults) with the options applied."""
     from dataclasses import replace
 
     from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.rig_tolerance import tolerance_from_run
 
-    config = ProcedureConfig()
+    config = ProcedureConfig() if base is None else base
     if threshold is not None:
         if not threshold >= 1.0:
             raise InputError(
@@ -261,11 +264,9 @@ def replay_one(
 
     out: write a copy of the log with the replayed decisions on /tropha/replay/event beside it.
     """
-    from dataclasses import replace
 
     from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.replay import replay
-    from tropha_cli.dock.rig_tolerance import tolerance_from_run
     from tropha_cli.dock.runner import Perception
     from tropha_cli.dock.setup import make_context
     from tropha_cli.dock.trace import TraceRecorder
@@ -274,17 +275,17 @@ def replay_one(
     started = time.perf_counter()
     log = read_dock_log(log_path)
     inputs = load_inputs(log, bank, refs)
-    config = ProcedureConfig.from_json(log.settings["procedure"])
-    overrides = []
-    if threshold is not None:
-        config = replace(config, threshold=threshold)
-        overrides.append(f"threshold {threshold:g}")
-    if retries is not None:
-        config = replace(config, retries=retries)
-        overrides.append(f"retries {retries}")
-    if tolerance_from is not None:
-        config = tolerance_from_run(tolerance_from).apply(config)
-        overrides.append(f"tolerance from {tolerance_from}")
+    logged = ProcedureConfig.from_json(log.settings["procedure"])
+    config = procedure_config(threshold, retries, tolerance_from, base=logged)
+    overrides = [
+        text
+        for value, text in (
+            (threshold, f"threshold {threshold:g}" if threshold is not None else ""),
+            (retries, f"retries {retries}"),
+            (tolerance_from, f"tolerance from {tolerance_from}"),
+        )
+        if value is not None
+    ]
     context = make_context(
         inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
         inputs.coil_x_m, inputs.gap_m, config,
