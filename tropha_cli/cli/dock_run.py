@@ -461,6 +461,7 @@ def perceive_bag(
     from tropha_cli.errors import DataError
     from tropha_cli.geometry.docking import CameraMount
     from tropha_cli.logs import foreign
+    from tropha_cli.logs.mcap_log import LogReader
     from tropha_cli.vision.camera_file import load_camera_file
 
     if bank_path is None:
@@ -472,7 +473,7 @@ def perceive_bag(
     bank = load_bank(bank_path)
     references = {name: load_reference(p) for name, p in refs.items()}
     started = time.perf_counter()
-    with foreign.open_bag(path) as reader:
+    with LogReader(path) as reader:
         streams = foreign.choose_topics(reader, image_topic, camera_info_topic, odom_topic)
         camera = (
             load_camera_file(camera_file) if camera_file else foreign.camera_of(reader, streams)

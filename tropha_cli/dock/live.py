@@ -72,6 +72,7 @@ def dock_live(
     """
     from tropha_cli.dock.trace import TraceRecorder
     from tropha_cli.hw.transmitter import open_transmitter
+    from tropha_cli.logs.dock_log import run_log
     from tropha_cli.sim.world import trials as sim_trials
     from tropha_cli.sim.world.docking_world import CoilMisalignment
     from tropha_cli.sim.world.world_file import sha256_of
@@ -80,40 +81,17 @@ def dock_live(
     with open_transmitter(profile) as (devices, hil):
         truth_text = hil.world.truth_text if hil is not None else None
         trace = TraceRecorder(emit or (lambda _l: None), truth_text)
-        recorders: list[Any] = [trace]
-        writer = None
-        late: list[Any] = []
-        if log is not None:
-            from tropha_cli.logs.dock_log import DockLogRecorder, write_inputs
-            from tropha_cli.logs.mcap_log import LogWriter
-
-            writer = LogWriter(log)
-            inputs = {role: (path, sha256_of(path)) for role, path in profile.input_files().items()}
-            settings = {
-                "procedure": config.to_json(),
-                "transmitter": {"coil_x_m": profile.dock.coil_x_m, "gap_m": profile.dock.gap_m},
-            }
-            run_info = {
-                "mode": "live",
-                "profile": str(profile.source),
-                "simulated": ",".join(profile.simulated_parts),
-            }
-            late = write_inputs(writer, inputs, settings, run_info)
-            truth = hil.truth if hil is not None else None
-            recorders.append(
-                DockLogRecorder(
-                    writer, context.transmitter.camera, context.transmitter.mount, truth
-                )
-            )
+        inputs = {role: (path, sha256_of(path)) for role, path in profile.input_files().items()}
+        run_info = {
+            "mode": "live",
+            "profile": str(profile.source),
+            "simulated": ",".join(profile.simulated_parts),
+        }
+        truth = hil.truth if hil is not None else None
         hook = (lambda cmd: on_command(cmd, hil)) if on_command is not None else None
-        try:
-            outcome = run(context, devices, perception, Recorders(*recorders), on_command=hook)
-        finally:
-            if writer is not None:
-                from tropha_cli.logs.dock_log import attach_late
-
-                attach_late(writer, late)
-                writer.close()
+        with run_log(log, context, inputs, run_info, truth) as log_recorder:
+            recorders = Recorders(trace, log_recorder)
+            outcome = run(context, devices, perception, recorders, on_command=hook)
         nan = math.nan
         misalignment = (
             hil.world.coil_misalignment() if hil is not None else CoilMisalignment(nan, nan, nan)

@@ -8,7 +8,7 @@ Pure: a read log and a context in, a report out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from tropha_cli.dock import procedure as proc
@@ -47,7 +47,6 @@ class ReplayReport:
     logged_result: dict[str, Any] | None = None
     replayed_result: dict[str, Any] | None = None
     incomplete: str | None = None  # the log ended early (truncated, killed run)
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def agrees(self) -> bool:

@@ -25,8 +25,9 @@ import hashlib
 import json
 import math
 import sys
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -231,6 +232,35 @@ def attach_late(writer: LogWriter, late: list[tuple[str, Path]]) -> None:
         writer.attach(f"{role}:{path.name}", path.read_bytes())
 
 
+@contextmanager
+def run_log(
+    path: Path | None,
+    context: proc.Context,
+    inputs: Mapping[str, tuple[Path, str]],
+    run: Mapping[str, Any],
+    truth: Any = None,
+) -> Iterator[DockLogRecorder | None]:
+    """The log of one docking run (``--sim`` or ``--live``): its recorder, or None without a path.
+
+    The inputs' hashes, the settings and the run are recorded at once, the small inputs
+    attached; the large ones are attached when the run ends, however it ends.
+    """
+    if path is None:
+        yield None
+        return
+    tx = context.transmitter
+    settings = {
+        "procedure": context.config.to_json(),
+        "transmitter": {"coil_x_m": tx.coil_x_m, "gap_m": tx.gap_m},
+    }
+    with LogWriter(path) as writer:
+        late = write_inputs(writer, inputs, settings, run)
+        try:
+            yield DockLogRecorder(writer, tx.camera, tx.mount, truth)
+        finally:
+            attach_late(writer, late)
+
+
 # -- reading -------------------------------------------------------------------------------
 @dataclass
 class LoggedStep:
@@ -253,7 +283,6 @@ class DockLog:
     run: dict[str, str]
     span_ns: tuple[int, int]
     damage: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def is_dock_log(path: Path) -> bool:

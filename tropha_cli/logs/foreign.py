@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -112,8 +111,3 @@ def clock_note(first: BagImage) -> str:
             "simulation time?)"
         )
     return "times are log times (when the recorder received each message)"
-
-
-def open_bag(path: Path) -> LogReader:
-    """Open a bag for reading (DataError naming it when it is not MCAP)."""
-    return LogReader(path)

@@ -217,8 +217,7 @@ def logged_trial(
     if log_path is None:
         return run_trial(spec, context, matcher, recorder, on_world=on_world)
     from tropha_cli.dock.runner import Recorders
-    from tropha_cli.logs.dock_log import DockLogRecorder, attach_late, write_inputs
-    from tropha_cli.logs.mcap_log import LogWriter
+    from tropha_cli.logs.dock_log import run_log
 
     holder: dict[str, world.DockingWorld] = {}
 
@@ -231,21 +230,9 @@ def logged_trial(
         w = holder["world"]
         return w.transmitter_pose, w.receiver_pose
 
-    settings = {
-        "procedure": context.config.to_json(),
-        "transmitter": {
-            "coil_x_m": context.transmitter.coil_x_m,
-            "gap_m": context.transmitter.gap_m,
-        },
-    }
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver}
-    with LogWriter(log_path) as writer:
-        late = write_inputs(writer, inputs, settings, run_info)
-        log = DockLogRecorder(writer, context.transmitter.camera, context.transmitter.mount, truth)
-        try:
-            return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
-        finally:
-            attach_late(writer, late)
+    with run_log(log_path, context, inputs, run_info, truth) as log:
+        return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
 
 
 def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
