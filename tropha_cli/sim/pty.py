@@ -76,8 +76,24 @@ class PtyServer:
                     pass
         self._master = self._slave = -1
 
-    def close(self) -> None:
-        """Stop serving and release the pty."""
+    def close(self, settle_s: float = 0.0) -> None:
+        """Stop serving and release the pty.
+
+        What the host wrote before the close still reaches the device (a real cable delivers
+        bytes already sent), and the device then runs ``settle_s`` more seconds of its own time:
+        a robot told to stop keeps ramping its wheels down after nobody listens any more. Without
+        this a loaded machine could freeze the simulator between a stop command and its effect.
+        """
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        if self._master >= 0:
+            pending = _read_pending(self._master)
+            with self.lock:
+                if pending:
+                    self.device.feed(pending)
+                if settle_s > 0.0:
+                    self.device.advance(settle_s)
         self.vanish()
 
     def _serve(self) -> None:
@@ -105,6 +121,20 @@ class PtyServer:
         except OSError as err:
             if not self._stop.is_set():
                 self.error = err
+
+
+def _read_pending(fd: int) -> bytes:
+    """Whatever can be read from ``fd`` right now, without waiting."""
+    chunks = []
+    while select.select([fd], [], [], 0)[0]:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    return b"".join(chunks)
 
 
 def _write_all(fd: int, data: bytes) -> None:

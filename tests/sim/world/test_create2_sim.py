@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 
 from tropha_cli.hw import create2_oi as oi
-from tropha_cli.sim.world.create2 import Create2Sim, frames_of
+from tropha_cli.sim.pty import PtyServer
+from tropha_cli.sim.world.create2 import STOP_RAMP_S, Create2Sim, frames_of
 
 
 def started(mode: int = oi.SAFE, **kwargs: object) -> Create2Sim:
@@ -190,3 +192,20 @@ def test_a_quarter_turn_takes_about_415_counts_per_wheel() -> None:
     while sim.heading_rad < math.pi / 2:
         sim.advance(0.001)
     assert oi.encoder_delta(sim.encoder("right"), 0) == pytest.approx(415, abs=3)
+
+
+def test_closing_the_pty_delivers_what_was_written_and_lets_the_wheels_ramp_down() -> None:
+    # The serving thread is never started: only close() can deliver the stop, as on a loaded
+    # machine where the harness shuts down right after the driver's last command.
+    sim = started()
+    sim.feed(oi.drive_direct(300, 300))
+    sim.advance(0.5)
+    server = PtyServer(sim, name="create2")
+    fd = os.open(server.path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        os.write(fd, oi.drive_direct(0, 0))
+        server.close(settle_s=STOP_RAMP_S)
+    finally:
+        os.close(fd)
+    assert sim.requested == (0, 0)
+    assert sim.wheels_stopped

@@ -32,6 +32,7 @@ from tropha_cli.hw import create2_oi as oi
 
 STEP_S = 0.001  # integration step of the wheel model
 WHEEL_ACCEL_MM_S2 = 2000.0  # the firmware's own speed ramp: a few tens of ms to full speed
+STOP_RAMP_S = oi.MAX_WHEEL_MM_S / WHEEL_ACCEL_MM_S2  # the longest a stop takes to stand still
 TIGHT_TURN_MM = 300  # p.7 says "backward with a tight turn", not how tight: our choice
 BATTERY_MV = 16000
 BATTERY_CAPACITY_MAH = 2696

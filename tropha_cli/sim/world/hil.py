@@ -21,7 +21,7 @@ from tropha_cli.errors import InputError
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world.create2 import Create2Sim
+from tropha_cli.sim.world.create2 import STOP_RAMP_S, Create2Sim
 
 # Where "[sim] start = 'staging'" puts the transmitter: this far back from its docking pose.
 STAGING_STANDOFF_M = 0.4
@@ -112,7 +112,7 @@ class HilWorld:
         """Stop serving (safe to call twice)."""
         servers, self._servers = self._servers, []
         for server in reversed(servers):
-            server.close()
+            server.close(settle_s=STOP_RAMP_S if server.device is self.create2 else 0.0)
 
     def unplug_base(self) -> None:
         """Fault injection: the base's serial port vanishes (its pty is closed under the driver)."""
