@@ -2,7 +2,8 @@
 
 The protocol (issue: unseen-view evaluation): bank 0:360:45 of objects 2..50 (390 images); queries
 every view at 5-degree steps that is not a bank image (3108); tracking fuses the views 45 degrees
-on. The settings were tuned on objects 2..25; the figures are reported for 26..50 and for all.
+on as the docking procedure does (up to a full turn; DoB 1.8 after at least two images). The
+settings were tuned on objects 2..25; the figures are reported for 26..50 and for all.
 Measured side by side in one process, on one core (OpenCV threads = 1):
 - tropha: RootSIFT, one FLANN index over the bank, votes, RANSAC on the shortlist, the continuous
   viewpoint (tropha_cli/estimate/viewpoint.py);

@@ -31,9 +31,7 @@ from tropha_cli.sim.world import trials as sim_trials
 def _replay(path: str) -> dict:
     from tropha_cli.cli.dock_run import replay_one
 
-    return replay_one(
-        Path(path), bank=None, refs={}, threshold=None, retries=None, tolerance_from=None
-    )
+    return replay_one(Path(path), bank=None, refs={})
 
 
 def main() -> None:

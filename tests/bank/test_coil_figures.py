@@ -1,7 +1,8 @@
 """The bank figures on the real COIL-100 images, on unseen views only (objects 2..50).
 
 Bank: views of objects 2..50 at 0, 45, ..., 315 (390 images). Queries: views at 5-degree steps that
-are not bank images; tracking fuses the views 45 degrees on (max 3, DoB 1.8). The full protocol
+are not bank images; tracking fuses the views 45 degrees on as the docking procedure does (up to a
+full turn, DoB 1.8 after at least two images). The full protocol
 (3108 queries) takes minutes: its figures are measured by benchmarks/bench_bank.py and in the
 README. Here, to stay within CI time, every third object (2, 5, ..., 50: 17 objects, whole orbits,
 so tracking has its next views), with bounds a little below what that subset measured. Speed is
@@ -34,18 +35,19 @@ pytestmark = pytest.mark.realdata
 PATTERN = "obj{robot}__{angle}.png"
 EVERY_5_DEG = [float(a) for a in range(0, 360, 5)]
 KERNEL_10_DEG = tuple(motion_kernel(10.0, 45.0))  # the CLI's default --motion-error-deg
-# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.999,
-# type + nearest view 0.910, near-grid 0.970, view error median 5.4 deg, p95 25.2 deg.
+# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.998,
+# type + nearest view 0.944, near-grid 0.996, view error median 4.0 deg, p95 20.4 deg (before
+# the second view was required and tracks could go a full turn: 0.999, 0.910, 0.970, 5.4, 25.2).
 SUBSET = {
     "single_type": 0.99,
     "single_view": 0.82,
-    "track_type": 0.998,
-    "track_view": 0.90,
-    "near_grid": 0.96,
-    "track_err_median": 6.5,
+    "track_type": 0.997,
+    "track_view": 0.93,
+    "near_grid": 0.99,
+    "track_err_median": 5.0,
     # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
     # stream, so the order of the queries moves it by a few degrees: a regression bound only.
-    "track_err_p95": 35.0,
+    "track_err_p95": 30.0,
 }
 
 
@@ -119,6 +121,7 @@ def test_accuracy_and_viewpoint_figures_on_unseen_views(coil_bank: Path, coil: P
     assert tracking["accuracy"] >= SUBSET["track_view"]
     assert tracking["near_grid_accuracy"] >= SUBSET["near_grid"]
     # The nearest bank view is 15 deg off at the median (25 at p95) on this subset.
+    assert tracking["mean_steps"] > 2.0  # every accepted track saw at least two images
     assert tracking["view_error_deg_median"] <= SUBSET["track_err_median"]
     assert tracking["view_error_deg_p95"] <= SUBSET["track_err_p95"]
 

@@ -80,6 +80,16 @@ def test_track_resolves_the_twins_within_three_steps(
     assert "Accepted at step" in table
 
 
+def test_track_accepts_no_sooner_than_min_views(demo_bank_file: Path, demo_bank_src: Path) -> None:
+    image = str(demo_bank_src / "R3" / "270.png")  # a bank image: clear on its own
+    args = ("bank", "track", str(demo_bank_file), image, image, image, "--step-deg", "0", "--json")
+    paper = json.loads(run(*args, "--min-views", "1"))
+    default = json.loads(run(*args))
+    assert paper["accepted_at_step"] == 1
+    assert default["accepted_at_step"] == 2 and default["min_views"] == 2
+    assert not default["steps"][0]["accepted"] and default["steps"][0]["degree_of_belief"] >= 1.8
+
+
 def test_eval_json_and_csv(
     demo_bank_file: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:

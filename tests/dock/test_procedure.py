@@ -73,15 +73,35 @@ def test_a_flat_view_orbits_and_a_full_turn_fails_recognition() -> None:
 
 def test_a_high_degree_of_belief_on_few_inliers_is_not_accepted() -> None:
     # One state with 8 inliers and the rest with 0: DoB 9, but too little evidence.
-    state, _ = proc.start(_context(min_inliers=12))
+    state, _ = proc.start(_context(min_inliers=12, min_views=1))
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 8, rest=0)))
     assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
     assert state.estimate is not None and not state.estimate.accepted
     assert "only 8 inliers" in cmd.reason
 
 
+def test_a_clear_first_view_is_confirmed_from_the_next_one() -> None:
+    state, _ = proc.start(_context())  # min_views 2, the default
+    state, cmd = proc.step(state, _sighting(0, _peaked(0, 0, 60)))
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
+    assert state.estimate is not None and not state.estimate.accepted
+    assert "confirmed from another view (1 of 2)" in cmd.reason
+    state, cmd = proc.step(state, proc.Moved(int(1e9), ORIGIN))
+    assert isinstance(cmd, proc.Look)
+    state, cmd = proc.step(state, _sighting(2, _peaked(0, 1, 60)))  # one view on, as predicted
+    assert state.estimate is not None and state.estimate.accepted and state.estimate.robot == "A"
+    assert state.phase == proc.COIL_SIDE
+
+
+def test_a_log_without_min_views_replays_with_the_old_rule() -> None:
+    data = proc.ProcedureConfig().to_json()
+    assert data["min_views"] == 2
+    del data["min_views"]
+    assert proc.ProcedureConfig.from_json(data).min_views == 1
+
+
 def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:
-    state, _ = proc.start(_context())
+    state, _ = proc.start(_context(min_views=1))
     # Robot A seen from viewpoint 0 (its right side); its coil is at 90: a quarter turn round.
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 0, 60)))
     assert state.estimate is not None and state.estimate.accepted and state.estimate.robot == "A"
@@ -92,7 +112,7 @@ def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:
 
 
 def test_marker_search_is_bounded_and_ends_in_marker_not_found() -> None:
-    ctx = _context(refine_looks=0)
+    ctx = _context(refine_looks=0, min_views=1)
     state, _ = proc.start(ctx)
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 60)))
     t = 1.0

@@ -67,6 +67,14 @@ def test_a_changed_setting_is_reported_where_it_first_changes_a_decision(
     assert "first divergence" in out and "threshold 1000" in out
 
 
+def test_min_views_is_a_replay_override_too(logged_run: Path, capsys) -> None:
+    # The logged run accepted before its eighth view: asking for eight must change that decision.
+    args = ["dock", "--replay", str(logged_run), "--min-views", "8", "--check"]
+    code, out = _main(args, capsys)
+    assert code == 5
+    assert "first divergence" in out and "min views 8" in out
+
+
 def test_a_truncated_log_replays_up_to_its_damage(
     logged_run: Path, sim_world: Path, tmp_path: Path, capsys
 ) -> None:

@@ -17,7 +17,22 @@ def test_first_update_is_the_normalised_likelihood() -> None:
     np.testing.assert_allclose(grid.posterior, lik / 20.0)
     assert (est.robot, est.view) == (1, 3)
     assert est.degree_of_belief == pytest.approx(10.0 / 4.0)
-    assert est.accepted
+    assert not est.accepted  # above the threshold, but one image is not enough (MIN_VIEWS = 2)
+    assert GridFilter(2, 4, min_views=1).update(lik).accepted  # the paper's rule alone
+
+
+def test_acceptance_waits_for_min_views_and_resume_keeps_the_count() -> None:
+    lik = np.array([[1.0, 1.0, 1.0, 10.0]])
+    grid = GridFilter(1, 4, min_views=3)
+    assert [grid.update(lik).accepted for _ in range(3)] == [False, False, True]
+    resumed = GridFilter(1, 4, min_views=3)
+    assert grid.posterior is not None
+    resumed.resume(grid.posterior, 2)
+    assert resumed.update(lik).accepted  # the third image: the count came along
+    with pytest.raises(ValueError, match="min_views"):
+        GridFilter(1, 4, min_views=0)
+    with pytest.raises(ValueError, match="shape"):
+        resumed.resume(np.ones((2, 4)), 1)
 
 
 def test_prediction_rolls_each_robot_ring_and_never_changes_type() -> None:
@@ -76,7 +91,9 @@ def test_paper_table_2_logic() -> None:
     step2[1, views.index(90)] = 2.0  # where the wrong hypothesis would now be
     step3 = floor.copy()
     step3[1, views.index(180)] = 8.0
-    trace = track([step1, step2, step3], step_views=-1, threshold=1.8, stop_when_accepted=False)
+    trace = track(
+        [step1, step2, step3], step_views=-1, threshold=1.8, min_views=1, stop_when_accepted=False
+    )
     assert [(s.robot, views[s.view]) for s in trace] == [(1, 135), (1, 225), (1, 180)]
     assert trace[0].degree_of_belief == pytest.approx(1.1818, abs=1e-4)
     assert [s.accepted for s in trace] == [False, True, True]
@@ -85,12 +102,13 @@ def test_paper_table_2_logic() -> None:
 def test_track_stops_when_accepted_and_bridges_missing_images() -> None:
     strong = np.ones((1, 4))
     strong[0, 0] = 10.0
-    assert len(track([strong, strong, strong], 1)) == 1
+    assert len(track([strong, strong, strong], 1, min_views=1)) == 1
+    assert len(track([strong, strong, strong], 0)) == 2  # confirmed from a second view
     weak = np.ones((1, 4))
     weak[0, 1] = 1.5
     later = np.ones((1, 4))
     later[0, 3] = 1.5  # two moves after view 1
-    trace = track([weak, None, later], 1)
+    trace = track([weak, None, later], 1, min_views=1)
     assert [s.step for s in trace] == [1, 3]
     assert trace[-1].view == 3
     assert trace[-1].degree_of_belief == pytest.approx(1.5 * 1.5)

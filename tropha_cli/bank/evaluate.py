@@ -19,7 +19,7 @@ from tropha_cli.bank.scoring import (
     best_state,
     likelihood_from_similarity,
 )
-from tropha_cli.estimate.grid_filter import degree_of_belief
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, degree_of_belief
 from tropha_cli.estimate.tracking import step_in_views, track
 from tropha_cli.estimate.viewpoint import ViewOffsets, image_view_deg, state_offsets
 
@@ -38,11 +38,16 @@ class LabelledImage:
 
 @dataclass(frozen=True)
 class EvalConfig:
-    """How queries are scored and tracked."""
+    """How queries are scored and tracked.
+
+    Tracking follows the docking procedure's identify phase: up to a full turn around the
+    receiver (``max_steps`` None: 360 / step_deg images), accepted as the procedure accepts.
+    """
 
     step_deg: float = 45.0
-    max_steps: int = 3
-    threshold: float = 1.8
+    max_steps: int | None = None
+    threshold: float = DOB_THRESHOLD
+    min_views: int = MIN_VIEWS
     kernel: tuple[float, ...] = (1.0,)
     floor: float = 1.0  # likelihood = inliers + floor
     exhaustive: bool = False  # score every bank image (the paper's method) instead of the index
@@ -143,6 +148,7 @@ def evaluate(
         if progress:
             progress(i + 1)
     step_views = step_in_views(config.step_deg, bank.view_spacing_deg)
+    max_steps = config.max_steps or full_turn_steps(config.step_deg)
     kernel = np.asarray(config.kernel)
     outcomes = []
     for q, (scores, elapsed_ms) in zip(queries, singles, strict=True):
@@ -151,11 +157,12 @@ def evaluate(
         s_est = image_view_deg(
             offsets[_key(q.robot, q.angle_deg)], bank.angles_deg, s_robot, s_view
         )
-        keys = [_key(q.robot, q.angle_deg + k * config.step_deg) for k in range(config.max_steps)]
+        keys = [_key(q.robot, q.angle_deg + k * config.step_deg) for k in range(max_steps)]
         trace = track(
             [likelihood.get(k) for k in keys],
             step_views,
             threshold=config.threshold,
+            min_views=config.min_views,
             kernel=kernel,
             offsets=[offsets.get(k) for k in keys],
             angles_deg=bank.angles_deg,
@@ -191,6 +198,11 @@ def evaluate(
             )
         )
     return outcomes
+
+
+def full_turn_steps(step_deg: float) -> int:
+    """Images in one turn around the receiver at ``step_deg`` apart (at least one)."""
+    return max(1, round(360.0 / abs(step_deg)))
 
 
 def _circular(angle_deg: float) -> float:

@@ -28,6 +28,13 @@ threshold_option = click.option(
     show_default=True,
     help="Degree of belief (largest / second-largest posterior) to accept an estimate; paper: 1.8.",
 )
+min_views_option = click.option(
+    "--min-views",
+    type=click.IntRange(min=1),
+    default=2,  # estimate.grid_filter.MIN_VIEWS (not imported here: filterpy takes a second)
+    show_default=True,
+    help="Images fused before an estimate may be accepted (1: the paper's rule; see README).",
+)
 motion_error_option = click.option(
     "--motion-error-deg",
     type=float,
@@ -300,8 +307,9 @@ def query(
     \b
     The score is the number of RANSAC homography inliers (5 px) among FLANN matches that pass
     the ratio test; the likelihood is inliers + 1, the probability its normalisation, and the
-    degree of belief the ratio of the two most probable states. Any image size or bit depth.
-    Example:
+    degree of belief the ratio of the two most probable states; "accepted" is the paper's test on
+    this image alone (tracking and docking also want --min-views images). Any image size or bit
+    depth. Example:
       tropha bank query robots.bank camera.png --top 3
     """
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
@@ -318,7 +326,7 @@ def query(
         scores.verified.size,
     )
     lik = likelihood_from_similarity(scores.similarity)
-    grid = GridFilter(b.n_robots, b.n_views, threshold=threshold)
+    grid = GridFilter(b.n_robots, b.n_views, threshold=threshold, min_views=1)
     est = grid.update(lik)
     assert grid.posterior is not None
     rows = sorted(_state_rows(b, scores, lik, grid.posterior), key=lambda row: -row["probability"])
@@ -357,6 +365,7 @@ def query(
     help="Move around the receiver between images, degrees counter-clockwise (negative = clockwise).",
 )
 @threshold_option
+@min_views_option
 @motion_error_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def track(
@@ -364,6 +373,7 @@ def track(
     images: tuple[Path, ...],
     step_deg: float,
     threshold: float,
+    min_views: int,
     motion_error_deg: float,
     as_json: bool,
 ) -> None:
@@ -371,7 +381,8 @@ def track(
 
     \b
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
-    whether it is accepted. All images are used; the first accepted step is reported. An
+    whether it is accepted (degree of belief at the threshold, and at least --min-views images
+    fused). All images are used; the first accepted step is reported. An
     unreadable image is skipped with a warning: the filter carries its belief over that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
@@ -405,6 +416,7 @@ def track(
         liks,
         steps,
         threshold=threshold,
+        min_views=min_views,
         kernel=kernel,
         stop_when_accepted=False,
         offsets=offsets,
@@ -430,6 +442,7 @@ def track(
                 "steps": rows,
                 "accepted_at_step": accepted_at,
                 "threshold": threshold,
+                "min_views": min_views,
                 "final": rows[-1],
             }
         )
@@ -442,7 +455,10 @@ def track(
             f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {row['image']}"
         )
     if accepted_at is None:
-        click.echo(f"No estimate reached a degree of belief of {threshold:g}: take more views.")
+        click.echo(
+            f"No estimate reached a degree of belief of {threshold:g} after at least "
+            f"{min_views} images: take more views."
+        )
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(
@@ -461,9 +477,9 @@ def track(
 @click.option(
     "--max-steps",
     type=click.IntRange(min=1),
-    default=3,
-    show_default=True,
-    help="Images fused at most per tracked query.",
+    default=None,
+    help="Images fused at most per tracked query [default: a full turn, 360 / step-deg, as "
+    "the docking procedure].",
 )
 @click.option(
     "--step-deg",
@@ -473,6 +489,7 @@ def track(
     help="Move between tracked images, degrees.",
 )
 @threshold_option
+@min_views_option
 @motion_error_option
 @exhaustive_option
 @click.option(
@@ -493,9 +510,10 @@ def eval_(
     query_src: Path,
     pattern: str,
     angles: str | None,
-    max_steps: int,
+    max_steps: int | None,
     step_deg: float,
     threshold: float,
+    min_views: int,
     motion_error_deg: float,
     exhaustive: bool,
     include_bank_images: bool,
@@ -509,8 +527,9 @@ def eval_(
     images (the same file, or the same robot and angle from the same folder), which are left
     out and counted. Single view: the best state against the truth (the bank viewpoint nearest
     the image's angle) and the continuous viewpoint's error in degrees. Tracking: from each
-    image, fuse the images at angle + k * step-deg until the degree of belief reaches the
-    threshold or max-steps images were used.
+    image, fuse the images at angle + k * step-deg until an estimate is accepted (as the
+    docking procedure accepts: degree of belief at the threshold after at least --min-views
+    images) or max-steps images were used.
       tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
     from tropha_cli.atomic import atomic_write
@@ -518,6 +537,7 @@ def eval_(
         EvalConfig,
         LabelledImage,
         evaluate,
+        full_turn_steps,
         outcome_rows,
         split_bank_images,
         summarise,
@@ -565,10 +585,12 @@ def eval_(
                 hint="evaluate on views the bank was not built from, "
                 "or pass --include-bank-images to score them anyway",
             )
+    max_steps = max_steps or full_turn_steps(step_deg)
     config = EvalConfig(
         step_deg=step_deg,
         max_steps=max_steps,
         threshold=threshold,
+        min_views=min_views,
         kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
         exhaustive=exhaustive,
     )

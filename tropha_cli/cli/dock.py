@@ -99,6 +99,11 @@ class DockGroup(click.Group):
     "--threshold", type=float, help="Degree-of-belief threshold (default 1.8, the paper's)."
 )
 @click.option(
+    "--min-views",
+    type=click.IntRange(min=1),
+    help="Images fused before the receiver's type may be accepted (default 2; 1: the paper's rule).",
+)
+@click.option(
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
 @click.option(
@@ -167,6 +172,7 @@ def dock(
     jobs: int | None,
     tolerance_from: Path | None,
     threshold: float | None,
+    min_views: int | None,
     retries: int | None,
     log_file: Path | None,
     log_dir: Path | None,
@@ -196,8 +202,10 @@ def dock(
     """
     if ctx.invoked_subcommand is not None:
         return
-    from tropha_cli.cli.dock_run import run_live, run_replay, run_sim
+    from tropha_cli.cli.dock_run import Overrides, run_live, run_replay, run_sim
     from tropha_cli.errors import InputError
+
+    overrides = Overrides(threshold, min_views, retries, tolerance_from)
 
     if sim_world is not None:
         run_sim(
@@ -208,9 +216,7 @@ def dock(
             start_distance=start_distance,
             faults=faults,
             jobs=jobs,
-            tolerance_from=tolerance_from,
-            threshold=threshold,
-            retries=retries,
+            overrides=overrides,
             plot_png=plot_png,
             as_json=as_json,
             log=log_file,
@@ -224,9 +230,7 @@ def dock(
             check=check,
             bank=bank_file,
             refs=ref_items,
-            threshold=threshold,
-            retries=retries,
-            tolerance_from=tolerance_from,
+            overrides=overrides,
             as_json=as_json,
             foreign={
                 "camera_file": camera_file,
@@ -248,9 +252,7 @@ def dock(
             profile_file,
             settings=settings,
             log=log_file,
-            tolerance_from=tolerance_from,
-            threshold=threshold,
-            retries=retries,
+            overrides=overrides,
             plot_png=plot_png,
             as_json=as_json,
         )

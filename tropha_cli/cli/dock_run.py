@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,30 +24,58 @@ MIN_START_M, MAX_START_M = 0.4, 2.5
 IMAGE_FILE_TIMEOUT_MS = 2000.0
 
 
-def procedure_config(
-    threshold: float | None,
-    retries: int | None,
-    tolerance_from: Path | None,
-    base: Any = None,
-) -> Any:  # ProcedureConfig (imported on use: --help must not load the procedure)
-    """The procedure's settings: ``base`` (default: today's defaults) with the options applied."""
-    from dataclasses import replace
+@dataclass(frozen=True)
+class Overrides:
+    """The procedure settings given on the command line (None: not given, keep the base's)."""
 
+    threshold: float | None = None
+    min_views: int | None = None
+    retries: int | None = None
+    tolerance_from: Path | None = None
+
+    def or_defaults(self, threshold: float | None, retries: int | None) -> Overrides:
+        """These, with a profile's ``threshold`` and ``retries`` where none was given."""
+        return replace(
+            self,
+            threshold=self.threshold if self.threshold is not None else threshold,
+            retries=self.retries if self.retries is not None else retries,
+        )
+
+    def describe(self) -> list[str]:
+        """The given overrides, for people ('threshold 2.5', ...)."""
+        given = {
+            "threshold": f"threshold {self.threshold:g}" if self.threshold is not None else None,
+            "min_views": f"min views {self.min_views}" if self.min_views is not None else None,
+            "retries": f"retries {self.retries}" if self.retries is not None else None,
+            "tolerance_from": (
+                f"tolerance from {self.tolerance_from}" if self.tolerance_from is not None else None
+            ),
+        }
+        return [text for text in given.values() if text is not None]
+
+
+def procedure_config(overrides: Overrides, base: Any = None) -> Any:
+    """The procedure's settings: ``base`` (default: today's defaults) with the overrides applied.
+
+    Returns a ProcedureConfig (imported on use: --help must not load the procedure).
+    """
     from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.rig_tolerance import tolerance_from_run
 
     config = ProcedureConfig() if base is None else base
-    if threshold is not None:
-        if not threshold >= 1.0:
+    if overrides.threshold is not None:
+        if not overrides.threshold >= 1.0:
             raise InputError(
-                f"--threshold {threshold:g} is below 1",
+                f"--threshold {overrides.threshold:g} is below 1",
                 hint="a degree of belief is >= 1; the paper uses 1.8",
             )
-        config = replace(config, threshold=threshold)
-    if retries is not None:
-        config = replace(config, retries=retries)
-    if tolerance_from is not None:
-        config = tolerance_from_run(tolerance_from).apply(config)
+        config = replace(config, threshold=overrides.threshold)
+    if overrides.min_views is not None:
+        config = replace(config, min_views=overrides.min_views)
+    if overrides.retries is not None:
+        config = replace(config, retries=overrides.retries)
+    if overrides.tolerance_from is not None:
+        config = tolerance_from_run(overrides.tolerance_from).apply(config)
     return config
 
 
@@ -77,9 +106,7 @@ def run_sim(
     start_distance: str,
     faults: tuple[str, ...],
     jobs: int | None,
-    tolerance_from: Path | None,
-    threshold: float | None,
-    retries: int | None,
+    overrides: Overrides,
     plot_png: Path | None,
     as_json: bool,
     log: Path | None = None,
@@ -91,7 +118,7 @@ def run_sim(
     from tropha_cli.sim.world import trials as sim_trials
     from tropha_cli.sim.world.world_file import load_world
 
-    config = procedure_config(threshold, retries, tolerance_from)
+    config = procedure_config(overrides)
     distance = _start_distance(start_distance)
     files = load_world(folder)  # checks the folder before any work
     bank_names = tuple(r.name for r in files.bank.robots)
@@ -254,9 +281,7 @@ def replay_one(
     *,
     bank: Path | None,
     refs: dict[str, Path],
-    threshold: float | None,
-    retries: int | None,
-    tolerance_from: Path | None,
+    overrides: Overrides = Overrides(),
     emit=None,
     out: Path | None = None,
 ) -> dict:
@@ -276,16 +301,7 @@ def replay_one(
     log = read_dock_log(log_path)
     inputs = load_inputs(log, bank, refs)
     logged = ProcedureConfig.from_json(log.settings["procedure"])
-    config = procedure_config(threshold, retries, tolerance_from, base=logged)
-    overrides = [
-        text
-        for value, text in (
-            (threshold, f"threshold {threshold:g}" if threshold is not None else ""),
-            (retries, f"retries {retries}"),
-            (tolerance_from, f"tolerance from {tolerance_from}"),
-        )
-        if value is not None
-    ]
+    config = procedure_config(overrides, base=logged)
     context = make_context(
         inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
         inputs.coil_x_m, inputs.gap_m, config,
@@ -323,7 +339,7 @@ def replay_one(
               "logged": div.logged, "replayed": div.replayed, "text": div.describe()},
         "incomplete": report.incomplete or log.damage,
         "result": report.logged_result,
-        "changed_inputs": inputs.changed + overrides,
+        "changed_inputs": inputs.changed + overrides.describe(),
         "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
         "log_span_s": span_s,
         "replay_s": wall,
@@ -338,9 +354,7 @@ def run_replay(
     check: bool,
     bank: Path | None,
     refs: tuple[str, ...],
-    threshold: float | None,
-    retries: int | None,
-    tolerance_from: Path | None,
+    overrides: Overrides,
     as_json: bool,
     foreign: dict[str, Any] | None = None,
     plot_png: Path | None = None,
@@ -371,9 +385,7 @@ def run_replay(
     options: dict[str, Any] = dict(
         bank=bank,
         refs=ref_paths,
-        threshold=threshold,
-        retries=retries,
-        tolerance_from=tolerance_from,
+        overrides=overrides,
     )
     started = time.perf_counter()
     if out is not None and len(logs) > 1:
@@ -542,9 +554,7 @@ def run_live(
     *,
     settings: tuple[str, ...],
     log: Path | None,
-    tolerance_from: Path | None,
-    threshold: float | None,
-    retries: int | None,
+    overrides: Overrides,
     plot_png: Path | None,
     as_json: bool,
 ) -> None:
@@ -555,11 +565,7 @@ def run_live(
     from tropha_cli.sim.world import trials as sim_trials
 
     profile = load_transmitter_profile(profile_path, settings)
-    config = procedure_config(
-        threshold if threshold is not None else profile.dock.threshold,
-        retries if retries is not None else profile.dock.retries,
-        tolerance_from,
-    )
+    config = procedure_config(overrides.or_defaults(profile.dock.threshold, profile.dock.retries))
     started = time.perf_counter()
     if not as_json:
         parts = ", ".join(profile.simulated_parts) or "none"

@@ -35,7 +35,7 @@ from tropha_cli.dock.alignment_step import Fail as AlignFail
 from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter, motion_kernel
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
@@ -87,6 +87,7 @@ class ProcedureConfig:
     """The procedure's settings; the defaults are the measured ones (README, docking)."""
 
     threshold: float = DOB_THRESHOLD
+    min_views: int = MIN_VIEWS  # images fused before accepting (estimate/grid_filter.py)
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
     motion_error_deg: float = 10.0
     # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
@@ -118,6 +119,7 @@ class ProcedureConfig:
         a = self.alignment
         return {
             "threshold": self.threshold,
+            "min_views": self.min_views,
             "step_deg": self.step_deg,
             "motion_error_deg": self.motion_error_deg,
             "min_inliers": self.min_inliers,
@@ -144,7 +146,9 @@ class ProcedureConfig:
     def from_json(cls, data: dict[str, Any]) -> ProcedureConfig:
         """The settings ``to_json`` wrote (a log's ``tropha.settings``).
 
-        A setting the log does not have (an older tropha wrote it) takes today's default.
+        A setting the log does not have (an older tropha wrote it) takes today's default, except
+        ``min_views``: before it existed every run accepted on one image, so an old log replays
+        with 1.
         """
         d = cls()
         a = d.alignment
@@ -164,6 +168,7 @@ class ProcedureConfig:
         )
         return cls(
             threshold=get("threshold", d.threshold),
+            min_views=int(get("min_views", 1)),
             step_deg=get("step_deg", d.step_deg),
             motion_error_deg=get("motion_error_deg", d.motion_error_deg),
             min_inliers=int(get("min_inliers", d.min_inliers)),
@@ -343,6 +348,7 @@ class State:
     phase_start_ns: int | None = None
     posterior: np.ndarray | None = field(default=None, repr=False)
     pending_views: int = 0  # orbit steps since the last fused image
+    views_fused: int = 0  # images the posterior holds
     orbited_rad: float = 0.0
     receiver_xy: tuple[float, float] | None = None  # the receiver's centre in odom
     estimate: Estimate | None = None
@@ -392,9 +398,10 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         *lik.shape,
         threshold=cfg.threshold,
         kernel=motion_kernel(cfg.motion_error_deg, math.degrees(ctx.spacing_rad)),
+        min_views=cfg.min_views,
     )
     if state.posterior is not None:
-        grid.posterior = state.posterior
+        grid.resume(state.posterior, state.views_fused)
         grid.predict(state.pending_views)
     est = grid.update(lik)
     assert grid.posterior is not None
@@ -413,7 +420,12 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         ahead = ctx.transmitter.mount.x_m + cfg.assumed_range_m
         xy = _to_odom(obs.odometry, (ahead, 0.0))
     state = replace(
-        state, posterior=grid.posterior.copy(), pending_views=0, receiver_xy=xy, estimate=estimate
+        state,
+        posterior=grid.posterior.copy(),
+        pending_views=0,
+        views_fused=grid.steps,
+        receiver_xy=xy,
+        estimate=estimate,
     )
     if accepted:
         return _accept(state, obs.odometry, receiver, view_rad)
@@ -429,12 +441,19 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         )
     step_views = max(1, round(step_rad / ctx.spacing_rad))
     state = replace(state, orbited_rad=state.orbited_rad + step_rad, pending_views=step_views)
-    why = (
-        f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
-        f"{est.degree_of_belief:.2f} < {cfg.threshold:g}"
-        if not est.accepted
-        else f"{estimate.robot} reached the threshold on only {inliers} inliers"
-    )
+    if est.degree_of_belief < cfg.threshold:
+        why = (
+            f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
+            f"{est.degree_of_belief:.2f} < {cfg.threshold:g}"
+        )
+    elif grid.steps < cfg.min_views:
+        why = (
+            f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
+            f"{est.degree_of_belief:.2f}, to be confirmed from another view "
+            f"({grid.steps} of {cfg.min_views})"
+        )
+    else:
+        why = f"{estimate.robot} reached the threshold on only {inliers} inliers"
     centre = _in_robot(obs.odometry, xy)
     return state, Move(IDENTIFY, f"orbit {cfg.step_deg:g} deg: {why}", orbit_plan(centre, step_rad))
 

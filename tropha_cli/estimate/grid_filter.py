@@ -7,7 +7,16 @@ Paper section 3.2.2, with the equations its text lost (docs/design.md, "Grid fil
   viewpoints is rolled by ``s`` and blurred by a circular motion kernel (the robot type never
   changes); an exact move is the paper's Kronecker delta;
 - update:     w_k|k = w_k|k-1 * L(z_k | x) / sum(w_k|k-1 * L(z_k | x));
-- degree of belief (DoB) = largest posterior / second largest; accept when DoB >= threshold.
+- degree of belief (DoB) = largest posterior / second largest; accept when DoB >= threshold,
+  and (tropha's addition) not before ``min_views`` images were fused.
+
+Why a second view (``MIN_VIEWS``): the paper accepts whenever the DoB reaches 1.8, which on
+COIL-100 happens after the first image on two thirds of the tracks; one image 20 degrees from two
+bank views then decides the viewpoint alone, and twins (the docking world's R1 and R2) look alike
+from one side. Chosen on COIL-100 objects 2..25 only (README, "Measured figures"): a second
+image raised tracking (type + nearest bank view) from 0.967 to 0.973 and near-grid tracking from
+0.997 to 1.000 (tracks of up to a full turn), for 0.7 more images per track on average; a third
+one added 0.001 for 0.9 more.
 
 filterpy's ``discrete_bayes`` is 1-D, so the prediction runs per robot type along its ring.
 """
@@ -21,6 +30,7 @@ from filterpy.discrete_bayes import predict as _predict_ring
 from filterpy.discrete_bayes import update as _update
 
 DOB_THRESHOLD = 1.8  # paper, section 4 (Table 2)
+MIN_VIEWS = 2  # images fused before an estimate may be accepted (see above)
 
 
 def motion_kernel(error_deg: float, spacing_deg: float, radius: int = 2) -> np.ndarray:
@@ -68,14 +78,28 @@ class GridFilter:
         *,
         threshold: float = DOB_THRESHOLD,
         kernel: np.ndarray | None = None,
+        min_views: int = MIN_VIEWS,
     ) -> None:
         if not threshold >= 1.0:  # also refuses nan
             raise ValueError(f"the degree-of-belief threshold must be >= 1 (got {threshold:g})")
+        if min_views < 1:
+            raise ValueError(f"min_views must be >= 1 (got {min_views})")
         self.shape = (n_robots, n_views)
         self.threshold = threshold
+        self.min_views = min_views
         self.kernel = np.array([1.0]) if kernel is None else np.asarray(kernel, dtype=np.float64)
         self.posterior: np.ndarray | None = None
         self.steps = 0
+
+    def resume(self, posterior: np.ndarray, steps: int) -> None:
+        """Carry on from a posterior that fused ``steps`` images (a stored filter's state)."""
+        posterior = np.asarray(posterior, dtype=np.float64)
+        if posterior.shape != self.shape:
+            raise ValueError(
+                f"posterior shape {posterior.shape} does not match the grid {self.shape}"
+            )
+        self.posterior = posterior.copy()
+        self.steps = steps
 
     def predict(self, step_views: int) -> np.ndarray:
         """Prior after moving ``step_views`` viewpoints around the receiver (counter-clockwise > 0)."""
@@ -104,10 +128,14 @@ class GridFilter:
         return self.estimate()
 
     def estimate(self) -> Estimate:
-        """The most probable state, its probability, the degree of belief and the acceptance."""
+        """The most probable state, its probability, the degree of belief and the acceptance.
+
+        Accepted: the degree of belief reached the threshold and ``min_views`` images were fused.
+        """
         if self.posterior is None:
             raise RuntimeError("estimate() before the first update()")
         flat = int(np.argmax(self.posterior))
         robot, view = divmod(flat, self.shape[1])
         dob = degree_of_belief(self.posterior)
-        return Estimate(robot, view, float(self.posterior.flat[flat]), dob, dob >= self.threshold)
+        accepted = dob >= self.threshold and self.steps >= self.min_views
+        return Estimate(robot, view, float(self.posterior.flat[flat]), dob, accepted)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, GridFilter
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter
 from tropha_cli.estimate.viewpoint import ViewOffsets, ViewpointFuser, continuous_view_deg
 
 
@@ -48,6 +48,7 @@ def track(
     step_views: int,
     *,
     threshold: float = DOB_THRESHOLD,
+    min_views: int = MIN_VIEWS,
     kernel: np.ndarray | None = None,
     stop_when_accepted: bool = True,
     offsets: Sequence[ViewOffsets | None] | None = None,
@@ -58,8 +59,9 @@ def track(
     ``None`` stands for a step without a usable image: the filter predicts the move and carries
     its belief on, with no update (a lost frame must not end the search).
 
-    With ``stop_when_accepted`` the trace ends at the first step whose degree of belief reaches the
-    threshold, as the robot would stop moving around the receiver there.
+    With ``stop_when_accepted`` the trace ends at the first accepted step (degree of belief at the
+    threshold, at least ``min_views`` images fused), as the robot would stop moving around the
+    receiver there.
 
     ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint;
     ``angles_deg`` are the bank's viewpoints (default: evenly from 0).
@@ -74,7 +76,7 @@ def track(
             continue
         lik = np.asarray(lik, dtype=np.float64)
         if grid is None or fuser is None:
-            grid = GridFilter(*lik.shape, threshold=threshold, kernel=kernel)
+            grid = GridFilter(*lik.shape, threshold=threshold, kernel=kernel, min_views=min_views)
             angles = angles_deg or [i * 360.0 / lik.shape[1] for i in range(lik.shape[1])]
             fuser = ViewpointFuser(angles)
         else:
