@@ -82,3 +82,18 @@ def test_a_missing_world_says_how_to_make_it(live_profile: Path, tmp_path: Path,
     shutil.copy(live_profile.parent / "tropha_charger.dbc", tmp_path)
     code, _, err = _main(["dock", "--live", "--profile", str(moved)], capsys)
     assert code == 3 and "tropha sim prepare" in err
+
+
+def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
+    live_profile: Path, capsys
+) -> None:
+    from tropha_cli.cli.dock_run import Overrides, procedure_config
+    from tropha_cli.dock.profile import load_transmitter_profile
+
+    dock = load_transmitter_profile(live_profile, ("dock.min_views=3", "dock.retries=1")).dock
+    assert (dock.min_views, dock.retries) == (3, 1)
+    config = procedure_config(Overrides(retries=2).or_profile(dock))
+    assert (config.min_views, config.retries) == (3, 2)  # the option wins over the profile
+    args = ["dock", "--live", "--profile", str(live_profile), "--set", "dock.min_views=0"]
+    code, _, err = _main(args, capsys)
+    assert code == 2 and "min_views" in err, err

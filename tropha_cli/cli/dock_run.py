@@ -33,12 +33,17 @@ class Overrides:
     retries: int | None = None
     tolerance_from: Path | None = None
 
-    def or_defaults(self, threshold: float | None, retries: int | None) -> Overrides:
-        """These, with a profile's ``threshold`` and ``retries`` where none was given."""
-        return replace(
-            self,
-            threshold=self.threshold if self.threshold is not None else threshold,
-            retries=self.retries if self.retries is not None else retries,
+    def or_profile(self, dock: Any) -> Overrides:
+        """These, with a profile's ``[dock]`` settings (DockFiles) where none was given."""
+
+        def pick(mine: Any, profile: Any) -> Any:
+            return mine if mine is not None else profile
+
+        return Overrides(
+            threshold=pick(self.threshold, dock.threshold),
+            min_views=pick(self.min_views, dock.min_views),
+            retries=pick(self.retries, dock.retries),
+            tolerance_from=self.tolerance_from,
         )
 
     def describe(self) -> list[str]:
@@ -565,7 +570,7 @@ def run_live(
     from tropha_cli.sim.world import trials as sim_trials
 
     profile = load_transmitter_profile(profile_path, settings)
-    config = procedure_config(overrides.or_defaults(profile.dock.threshold, profile.dock.retries))
+    config = procedure_config(overrides.or_profile(profile.dock))
     started = time.perf_counter()
     if not as_json:
         parts = ", ".join(profile.simulated_parts) or "none"
