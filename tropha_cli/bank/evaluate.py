@@ -53,6 +53,16 @@ class EvalConfig:
     exhaustive: bool = False  # score every bank image (the paper's method) instead of the index
     near_grid_deg: float = NEAR_GRID_DEG
 
+    @property
+    def track_images(self) -> int:
+        """Images a track fuses at most: ``max_steps``, or one full turn at ``step_deg``.
+
+        A step of 0 (no move between images) is one image: the same view again adds nothing.
+        """
+        if self.max_steps:
+            return self.max_steps
+        return max(1, round(360.0 / abs(self.step_deg))) if self.step_deg else 1
+
 
 @dataclass(frozen=True)
 class QueryOutcome:
@@ -125,8 +135,8 @@ def evaluate(
     reads no clock of its own and a test can give a fake one.
 
     Tracking from an image at angle a feeds the images at a + k * step_deg (k = 0, 1, ...) until
-    the degree of belief reaches the threshold or max_steps moves were made; a missing image is a
-    move without an update. The final estimate is judged against the last image's viewpoint.
+    an estimate is accepted (threshold and min_views) or ``config.track_images`` were used; a
+    missing image is a move without an update. The final estimate is judged against the last image's viewpoint.
     """
     matcher = matcher or BankMatcher(bank)
     if not config.exhaustive:
@@ -148,7 +158,6 @@ def evaluate(
         if progress:
             progress(i + 1)
     step_views = step_in_views(config.step_deg, bank.view_spacing_deg)
-    max_steps = config.max_steps or full_turn_steps(config.step_deg)
     kernel = np.asarray(config.kernel)
     outcomes = []
     for q, (scores, elapsed_ms) in zip(queries, singles, strict=True):
@@ -157,7 +166,9 @@ def evaluate(
         s_est = image_view_deg(
             offsets[_key(q.robot, q.angle_deg)], bank.angles_deg, s_robot, s_view
         )
-        keys = [_key(q.robot, q.angle_deg + k * config.step_deg) for k in range(max_steps)]
+        keys = [
+            _key(q.robot, q.angle_deg + k * config.step_deg) for k in range(config.track_images)
+        ]
         trace = track(
             [likelihood.get(k) for k in keys],
             step_views,
@@ -198,11 +209,6 @@ def evaluate(
             )
         )
     return outcomes
-
-
-def full_turn_steps(step_deg: float) -> int:
-    """Images in one turn around the receiver at ``step_deg`` apart (at least one)."""
-    return max(1, round(360.0 / abs(step_deg)))
 
 
 def _circular(angle_deg: float) -> float:

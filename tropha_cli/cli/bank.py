@@ -537,7 +537,6 @@ def eval_(
         EvalConfig,
         LabelledImage,
         evaluate,
-        full_turn_steps,
         outcome_rows,
         split_bank_images,
         summarise,
@@ -585,7 +584,6 @@ def eval_(
                 hint="evaluate on views the bank was not built from, "
                 "or pass --include-bank-images to score them anyway",
             )
-    max_steps = max_steps or full_turn_steps(step_deg)
     config = EvalConfig(
         step_deg=step_deg,
         max_steps=max_steps,
@@ -608,7 +606,7 @@ def eval_(
     if as_json:
         echo_json(summary)
         return
-    _print_summary(summary, outcomes, max_steps)
+    _print_summary(summary, outcomes, config.track_images)
 
 
 def _print_summary(summary: dict, outcomes, max_steps: int) -> None:

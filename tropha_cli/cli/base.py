@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from tropha_cli.cli.common import echo_json
+from tropha_cli.cli.common import echo_json, marker_motion_options
 from tropha_cli.errors import Interrupted
 
 
@@ -132,13 +132,9 @@ def move(base: Any, x_mm: float, y_mm: float, theta_deg: float, reverse: bool) -
 
 
 @base.command()
-@click.option(
-    "--profile", "profile_path", required=True, envvar="TROPHA_TRANSMITTER",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="The transmitter profile (base, camera, mount file), e.g. rigs/transmitter-sim.toml.",
-)  # fmt: skip
-@click.option("--set", "settings", multiple=True, help="FIELD=VALUE override of the profile.")
-@click.option("--robot", help="The receiver whose marker is in view (default: [sim] receiver).")
+@marker_motion_options(
+    "The transmitter profile (base, camera, mount file), e.g. rigs/transmitter-sim.toml."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def calibrate(
     profile_path: Path, settings: tuple[str, ...], robot: str | None, as_json: bool

@@ -1,5 +1,5 @@
 """Small helpers shared by the command modules: JSON output, range parsing, progress bars,
-output paths checked before the work."""
+output paths checked before the work, the options of commands that calibrate on a marker."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -168,3 +169,22 @@ def check_output_path(path: Path, option: str = "-o", what: str = "file") -> Non
         ) from err
     os.close(fd)
     Path(probe).unlink(missing_ok=True)
+
+
+def marker_motion_options(profile_help: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """The options of a command that moves the transmitter in front of a marker: the transmitter
+    profile (``profile_path``), its ``--set`` overrides (``settings``) and ``--robot``."""
+
+    def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
+        func = click.option(
+            "--robot", help="The receiver whose marker is in view (default: [sim] receiver)."
+        )(func)
+        func = click.option(
+            "--set", "settings", multiple=True, help="FIELD=VALUE override of the profile."
+        )(func)
+        return click.option(
+            "--profile", "profile_path", required=True, envvar="TROPHA_TRANSMITTER",
+            type=click.Path(dir_okay=False, path_type=Path), help=profile_help,
+        )(func)  # fmt: skip
+
+    return decorate

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from tropha_cli.cli.common import check_output_path, echo_json
+from tropha_cli.cli.common import check_output_path, echo_json, marker_motion_options
 from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, timeout_option, warn_if_symmetric
 
 
@@ -409,20 +409,16 @@ def offset(
 
 
 @dock.command("calibrate-mount")
-@click.option(
-    "--profile", "profile_file", required=True, envvar="TROPHA_TRANSMITTER",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="The transmitter profile (its base and camera make the motions and take the pictures).",
-)  # fmt: skip
-@click.option("--set", "settings", multiple=True, help="FIELD=VALUE override of the profile.")
-@click.option("--robot", help="The receiver whose marker is in view (default: [sim] receiver).")
+@marker_motion_options(
+    "The transmitter profile (its base and camera make the motions and take the pictures)."
+)
 @click.option(
     "-o", "out_file", type=click.Path(dir_okay=False, path_type=Path),
     help="Write the calibrated mount file here (e.g. mount.toml).",
 )  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def calibrate_mount_command(
-    profile_file: Path, settings: tuple[str, ...], robot: str | None, out_file: Path | None,
+    profile_path: Path, settings: tuple[str, ...], robot: str | None, out_file: Path | None,
     as_json: bool,
 ) -> None:  # fmt: skip
     """The camera mount from small turns and drives in front of a marker (hand-eye).
@@ -442,7 +438,7 @@ def calibrate_mount_command(
 
     if out_file is not None:
         check_output_path(out_file)
-    result = run_mount_calibration(load_transmitter_profile(profile_file, settings), robot)
+    result = run_mount_calibration(load_transmitter_profile(profile_path, settings), robot)
     if out_file is not None:
         with atomic_write(out_file, "w", what="mount file") as handle:
             handle.write(mount_file_text(result))

@@ -48,15 +48,16 @@ class Overrides:
 
     def describe(self) -> list[str]:
         """The given overrides, for people ('threshold 2.5', ...)."""
-        given = {
-            "threshold": f"threshold {self.threshold:g}" if self.threshold is not None else None,
-            "min_views": f"min views {self.min_views}" if self.min_views is not None else None,
-            "retries": f"retries {self.retries}" if self.retries is not None else None,
-            "tolerance_from": (
-                f"tolerance from {self.tolerance_from}" if self.tolerance_from is not None else None
-            ),
-        }
-        return [text for text in given.values() if text is not None]
+        given = []
+        if self.threshold is not None:
+            given.append(f"threshold {self.threshold:g}")
+        if self.min_views is not None:
+            given.append(f"min views {self.min_views}")
+        if self.retries is not None:
+            given.append(f"retries {self.retries}")
+        if self.tolerance_from is not None:
+            given.append(f"tolerance from {self.tolerance_from}")
+        return given
 
 
 def procedure_config(overrides: Overrides, base: Any = None) -> Any:

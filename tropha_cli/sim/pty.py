@@ -32,12 +32,22 @@ class ByteDevice(Protocol):
 
 
 class PtyServer:
-    """Run ``device`` behind a pty; ``path`` is the port name a serial driver opens."""
+    """Run ``device`` behind a pty; ``path`` is the port name a serial driver opens.
 
-    def __init__(self, device: ByteDevice, name: str = "sim", time_scale: float = 1.0) -> None:
+    settle_s: device time that still passes when the server closes (see :meth:`close`).
+    """
+
+    def __init__(
+        self,
+        device: ByteDevice,
+        name: str = "sim",
+        time_scale: float = 1.0,
+        settle_s: float = 0.0,
+    ) -> None:
         self.device = device
         self.name = name
         self.time_scale = time_scale
+        self.settle_s = settle_s
         self.lock = threading.Lock()  # held while the core runs; take it to touch the core
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
@@ -65,18 +75,10 @@ class PtyServer:
 
     def vanish(self) -> None:
         """Simulate an unplugged device: stop serving and close both ends of the pty."""
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
-        for fd in (self._master, self._slave):
-            if fd >= 0:
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
-        self._master = self._slave = -1
+        self._stop_serving()
+        self._release()
 
-    def close(self, settle_s: float = 0.0) -> None:
+    def close(self) -> None:
         """Stop serving and release the pty.
 
         What the host wrote before the close still reaches the device (a real cable delivers
@@ -84,17 +86,29 @@ class PtyServer:
         a robot told to stop keeps ramping its wheels down after nobody listens any more. Without
         this a loaded machine could freeze the simulator between a stop command and its effect.
         """
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        self._stop_serving()
         if self._master >= 0:
             pending = _read_pending(self._master)
             with self.lock:
                 if pending:
                     self.device.feed(pending)
-                if settle_s > 0.0:
-                    self.device.advance(settle_s)
-        self.vanish()
+                if self.settle_s > 0.0:
+                    self.device.advance(self.settle_s)
+        self._release()
+
+    def _stop_serving(self) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def _release(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._master = self._slave = -1
 
     def _serve(self) -> None:
         last = time.monotonic()

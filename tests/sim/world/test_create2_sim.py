@@ -200,11 +200,11 @@ def test_closing_the_pty_delivers_what_was_written_and_lets_the_wheels_ramp_down
     sim = started()
     sim.feed(oi.drive_direct(300, 300))
     sim.advance(0.5)
-    server = PtyServer(sim, name="create2")
+    server = PtyServer(sim, name="create2", settle_s=STOP_RAMP_S)
     fd = os.open(server.path, os.O_RDWR | os.O_NOCTTY)
     try:
         os.write(fd, oi.drive_direct(0, 0))
-        server.close(settle_s=STOP_RAMP_S)
+        server.close()
     finally:
         os.close(fd)
     assert sim.requested == (0, 0)

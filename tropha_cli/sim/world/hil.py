@@ -89,7 +89,10 @@ class HilWorld:
         try:
             if self.create2 is not None:
                 server = PtyServer(
-                    self.create2, name="create2", time_scale=self.profile.base.sim.time_scale
+                    self.create2,
+                    name="create2",
+                    time_scale=self.profile.base.sim.time_scale,
+                    settle_s=STOP_RAMP_S,  # a stop sent just before the close still takes effect
                 )
                 self._servers.append(server)
                 self.base_port = server.path
@@ -112,7 +115,7 @@ class HilWorld:
         """Stop serving (safe to call twice)."""
         servers, self._servers = self._servers, []
         for server in reversed(servers):
-            server.close(settle_s=STOP_RAMP_S if server.device is self.create2 else 0.0)
+            server.close()
 
     def unplug_base(self) -> None:
         """Fault injection: the base's serial port vanishes (its pty is closed under the driver)."""
