@@ -193,6 +193,14 @@ def main() -> None:
     ]
     for label, part, key in rows:
         print(f"{label:<40}" + "".join(f"{figures[n][part][key]:>8.3f}" for n in figures))
+    for label, key in [
+        ("tracking, settled: fraction", "fraction"),
+        ("tracking, settled: view error p95 deg", "view_error_deg_p95"),
+    ]:
+        print(
+            f"{label:<40}"
+            + "".join(f"{figures[n]['tracking']['settled'][key]:>8.3f}" for n in figures)
+        )
     print(
         f"median query ms on the sample: tropha {fast['timing']['query_ms_median']:.1f}, "
         f"baseline {baseline['timing']['query_ms_median']:.1f}: {speedup:.1f}x; "

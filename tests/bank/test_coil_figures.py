@@ -48,6 +48,9 @@ SUBSET = {
     # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
     # stream, so the order of the queries moves it by a few degrees: a regression bound only.
     "track_err_p95": 30.0,
+    # Tracks whose images agreed on the viewpoint (within 6 deg): 0.730 of them, p95 10.7 deg.
+    "settled_fraction": 0.65,
+    "settled_err_p95": 14.0,
 }
 
 
@@ -124,6 +127,10 @@ def test_accuracy_and_viewpoint_figures_on_unseen_views(coil_bank: Path, coil: P
     assert tracking["mean_steps"] > 2.0  # every accepted track saw at least two images
     assert tracking["view_error_deg_median"] <= SUBSET["track_err_median"]
     assert tracking["view_error_deg_p95"] <= SUBSET["track_err_p95"]
+    settled = tracking["settled"]
+    assert settled["fraction"] >= SUBSET["settled_fraction"]
+    assert settled["view_error_deg_p95"] <= SUBSET["settled_err_p95"]
+    assert settled["view_error_deg_p95"] < tracking["view_error_deg_p95"]  # the spread tells
 
 
 def test_shortlist_loses_no_accuracy_against_verifying_every_image(

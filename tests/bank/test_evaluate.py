@@ -74,6 +74,8 @@ def _outcome(**changes: object) -> QueryOutcome:
         "source": "q.png",
         "single_dob": 2.0,
         "track_steps": 1,
+        "track_view_spread_deg": 2.0,
+        "track_view_settled": True,
         "query_ms": 10.0,
     }
     return QueryOutcome(**{**base, **changes})
@@ -82,7 +84,13 @@ def _outcome(**changes: object) -> QueryOutcome:
 def test_summary_figures_against_values_worked_out_by_hand() -> None:
     outcomes = [
         _outcome(single_view_error_deg=2.0, track_view_error_deg=1.0, near_grid=True, query_ms=4.0),
-        _outcome(view_correct=False, single_view_error_deg=20.0, track_view_error_deg=3.0),
+        _outcome(
+            view_correct=False,
+            single_view_error_deg=20.0,
+            track_view_error_deg=3.0,
+            track_view_spread_deg=9.0,
+            track_view_settled=False,
+        ),
         _outcome(
             type_correct=False,
             view_correct=False,
@@ -120,6 +128,13 @@ def test_summary_figures_against_values_worked_out_by_hand() -> None:
     assert tracking["view_error_deg_median"] == pytest.approx(3.0)
     assert tracking["view_error_deg_p95"] == pytest.approx(27.3)
     assert tracking["mean_steps"] == pytest.approx(1.75)
+    # Of the three right tracked types, the second's images disagreed: 2 of 3 settled, errors 1
+    # and 30: median 15.5; p95 = 1 + 0.95 * 29 = 28.55.
+    assert tracking["settled"] == {
+        "fraction": pytest.approx(2 / 3),
+        "view_error_deg_median": pytest.approx(15.5),
+        "view_error_deg_p95": pytest.approx(28.55),
+    }
     # Times 4, 10, 40, 20: median 15; p95 = 20 + 0.85 * 20 = 37.
     assert figures["timing"] == {
         "query_ms_median": pytest.approx(15.0),

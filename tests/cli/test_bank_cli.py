@@ -353,3 +353,18 @@ def test_track_between_bank_views_reports_a_continuous_viewpoint(
     errors = [abs(s["view_est_deg"] - (20.0 + 45.0 * (s["step"] - 1))) for s in out["steps"]]
     assert out["final"]["robot"] == "R4"
     assert max(errors) < 10.0, errors
+    assert out["steps"][0]["view_spread_deg"] is None  # one image cannot disagree with itself
+    later = out["steps"][1:]
+    assert all(s["view_spread_deg"] < 6.0 and s["view_settled"] for s in later), later
+
+
+def test_track_says_when_the_images_disagree_on_the_viewpoint(
+    demo_bank_file: Path, tmp_path: Path
+) -> None:
+    """Views really 25 degrees apart, told as 45: each image puts the camera somewhere else."""
+    views = write_sequence(tmp_path, demo_robots()[3], 10.0, 25.0, 3)
+    args = ("bank", "track", str(demo_bank_file), *map(str, views), "--step-deg", "45")
+    out = json.loads(run(*args, "--json"))
+    assert out["accepted_at_step"] == 2  # the type and bank view are clear all the same
+    assert out["final"]["view_spread_deg"] > 6.0 and not out["final"]["view_settled"]
+    assert "The viewpoint is not settled: the images disagree by" in run(*args)

@@ -100,3 +100,40 @@ def test_tracking_carries_the_continuous_viewpoint() -> None:
     trace = track(liks, 1, threshold=1e9, offsets=offsets, angles_deg=ANGLES)
     assert [s.view for s in trace] == [2, 3, 4]
     assert [s.view_deg for s in trace] == pytest.approx([95.0, 140.0, 185.0])
+
+
+def test_the_spread_is_how_far_the_images_disagree_in_the_state() -> None:
+    fuser = ViewpointFuser(ANGLES)
+    first = np.zeros((1, 8))
+    first[0, 2] = 8.0
+    fuser.add(ViewOffsets(first, np.full((1, 8), 1.0)))
+    assert np.isnan(fuser.spread_deg(0, 2))  # one image cannot disagree with itself
+    fuser.move(1)
+    second = np.zeros((1, 8))
+    second[0, 3] = 16.0  # one view on, the state (0, 3) is where (0, 2) was
+    fuser.add(ViewOffsets(second, np.full((1, 8), 3.0)))
+    # Mean (8 * 1 + 16 * 3) / 4 = 14; spread sqrt((1 * 6^2 + 3 * 2^2) / 4) = sqrt(12).
+    assert fuser.offset_deg(0, 3) == pytest.approx(14.0)
+    assert fuser.spread_deg(0, 3) == pytest.approx(np.sqrt(12.0))
+    # Another state pairs other entries: (0, 4) reads first[0, 3] = 0 and second[0, 4] = 0.
+    assert fuser.spread_deg(0, 4) == pytest.approx(0.0)
+
+
+def test_a_track_is_settled_when_its_images_agree() -> None:
+    liks = [
+        np.tile(_profile(100.0 + 45.0 * k), (2, 1)) * np.array([[1.0], [0.5]]) for k in range(3)
+    ]
+    agreeing = [ViewOffsets(np.full((2, 8), 5.0), lik) for lik in liks]
+    trace = track(liks, 1, threshold=1e9, offsets=agreeing, angles_deg=ANGLES)
+    assert np.isnan(trace[0].view_spread_deg) and not trace[0].view_settled
+    assert [s.view_spread_deg for s in trace[1:]] == pytest.approx([0.0, 0.0])
+    assert all(s.view_settled for s in trace[1:])
+    # Images that put the camera 20 degrees either side of the same view do not settle it.
+    swinging = [ViewOffsets(np.full((2, 8), 20.0 * (-1) ** k), lik) for k, lik in enumerate(liks)]
+    trace = track(liks, 1, threshold=1e9, offsets=swinging, angles_deg=ANGLES)
+    assert trace[1].view_spread_deg == pytest.approx(20.0)
+    assert not any(s.view_settled for s in trace)
+    # Without offsets there is nothing to compare.
+    assert all(
+        np.isnan(s.view_spread_deg) for s in track(liks, 1, threshold=1e9, angles_deg=ANGLES)
+    )

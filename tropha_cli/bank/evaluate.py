@@ -69,7 +69,9 @@ class QueryOutcome:
     """One row of the per-query CSV.
 
     *_view_est_deg: the continuous viewpoint estimate; *_view_error_deg: its circular distance to
-    the image's true angle, NaN when the robot type was wrong.
+    the image's true angle, NaN when the robot type was wrong. track_view_spread_deg: how far the
+    track's images disagreed on the viewpoint (NaN for one image); track_view_settled: within
+    ``VIEW_SETTLED_DEG``.
     """
 
     source: str
@@ -87,6 +89,8 @@ class QueryOutcome:
     track_view_deg: float
     track_view_est_deg: float
     track_view_error_deg: float
+    track_view_spread_deg: float
+    track_view_settled: bool
     track_steps: int
     track_accepted: bool
     track_type_correct: bool
@@ -199,6 +203,8 @@ def evaluate(
                 track_view_deg=bank.angles_deg[last.view],
                 track_view_est_deg=last.view_deg,
                 track_view_error_deg=_error_deg(last.view_deg, last_angle, last.robot == q.robot),
+                track_view_spread_deg=last.view_spread_deg,
+                track_view_settled=last.view_settled,
                 track_steps=last.step,
                 track_accepted=last.accepted,
                 track_type_correct=last.robot == q.robot,
@@ -230,7 +236,8 @@ def summarise(
     """The evaluation figures as one JSON-ready dict (the schema of ``tropha bank eval --json``).
 
     An accuracy over no query (``on_grid_accuracy`` once the bank images are left out) is None.
-    View errors are over the queries whose robot type was right.
+    View errors are over the queries whose robot type was right; ``tracking.settled`` is the
+    part of those whose images agreed on the viewpoint (``fraction`` of them, and their errors).
     """
     n = len(outcomes)
 
@@ -242,6 +249,9 @@ def summarise(
 
     single_err = [o.single_view_error_deg for o in outcomes if o.type_correct]
     track_err = [o.track_view_error_deg for o in outcomes if o.track_type_correct]
+    settled_err = [
+        o.track_view_error_deg for o in outcomes if o.track_type_correct and o.track_view_settled
+    ]
     times = [o.query_ms for o in outcomes]
     return {
         "bank_images": bank_images,
@@ -261,6 +271,11 @@ def summarise(
             "view_error_deg_median": percentile(track_err, 50),
             "view_error_deg_p95": percentile(track_err, 95),
             "mean_steps": mean([o.track_steps for o in outcomes]),
+            "settled": {
+                "fraction": len(settled_err) / len(track_err) if track_err else None,
+                "view_error_deg_median": percentile(settled_err, 50),
+                "view_error_deg_p95": percentile(settled_err, 95),
+            },
         },
         "timing": {
             "query_ms_median": percentile(times, 50),

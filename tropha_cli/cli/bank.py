@@ -382,14 +382,15 @@ def track(
     \b
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
     whether it is accepted (degree of belief at the threshold, and at least --min-views images
-    fused). All images are used; the first accepted step is reported. An
+    fused), then the continuous viewpoint and how far the images disagree on it ("spread";
+    settled within 6 deg). All images are used; the first accepted step is reported. An
     unreadable image is skipped with a warning: the filter carries its belief over that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.tracking import track as run_track
-    from tropha_cli.estimate.viewpoint import ViewOffsets, state_offsets
+    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG, ViewOffsets, state_offsets
 
     _check_threshold(threshold)
     b = _load(bank_file)
@@ -430,6 +431,9 @@ def track(
             "robot": b.robots[s.robot].name,
             "view_deg": b.angles_deg[s.view],
             "view_est_deg": s.view_deg,
+            # None (JSON null) for one image: it cannot disagree with itself
+            "view_spread_deg": None if math.isnan(s.view_spread_deg) else s.view_spread_deg,
+            "view_settled": s.view_settled,
             "probability": s.probability,
             "degree_of_belief": s.degree_of_belief,
             "accepted": s.accepted,
@@ -447,12 +451,14 @@ def track(
             }
         )
         return
-    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  view deg  image")
+    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  view deg  spread  image")
     for row in rows:
         estimate = f"{row['robot']} / {row['view_deg']:g} deg"
+        spread = "-" if row["view_spread_deg"] is None else f"{row['view_spread_deg']:.1f}"
         click.echo(
             f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}  "
-            f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {row['image']}"
+            f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {spread:>6}  "
+            f"{row['image']}"
         )
     if accepted_at is None:
         click.echo(
@@ -465,6 +471,19 @@ def track(
             f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
             f"(continuous estimate {final['view_est_deg']:.1f} deg)."
         )
+        if not final["view_settled"]:
+            click.echo(
+                f"The viewpoint is not settled: {_disagreement(final['view_spread_deg'])} "
+                f"(settled within {VIEW_SETTLED_DEG:g} deg). A receiver that looks alike from "
+                "several sides does this, as do moves other than --step-deg. Take more views "
+                "before trusting the angle."
+            )
+
+
+def _disagreement(spread_deg: float | None) -> str:
+    if spread_deg is None:
+        return "one image cannot confirm it"
+    return f"the images disagree by {spread_deg:.1f} deg"
 
 
 @bank.command(name="eval")
@@ -626,6 +645,12 @@ def _print_summary(summary: dict, outcomes, max_steps: int) -> None:
         f"(near bank viewpoints {_fraction(tr['near_grid_accuracy'])})   "
         f"view error median {_deg(tr['view_error_deg_median'])}, p95 {_deg(tr['view_error_deg_p95'])}; "
         f"mean {tr['mean_steps']:.2f} of at most {max_steps} images"
+    )
+    st = tr["settled"]
+    click.echo(
+        f"  settled   : {_fraction(st['fraction'])} of the right types' tracks had images agreeing "
+        f"on the viewpoint; their view error median {_deg(st['view_error_deg_median'])}, "
+        f"p95 {_deg(st['view_error_deg_p95'])}"
     )
     click.echo(
         f"query time  : median {tm['query_ms_median']:.1f} ms, p95 {tm['query_ms_p95']:.1f} ms"

@@ -13,7 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter
-from tropha_cli.estimate.viewpoint import ViewOffsets, ViewpointFuser, continuous_view_deg
+from tropha_cli.estimate.viewpoint import (
+    VIEW_SETTLED_DEG,
+    ViewOffsets,
+    ViewpointFuser,
+    continuous_view_deg,
+)
 
 
 @dataclass(frozen=True)
@@ -22,6 +27,8 @@ class TrackStep:
 
     view_deg: the continuous viewpoint (degrees, 0..360) in the state (robot, view): from the
     images' offsets when they were given, else from the posterior's score profile alone.
+    view_spread_deg: how far the images disagree on it (:meth:`ViewpointFuser.spread_deg`; NaN
+    before two images with offsets); ``view_settled`` when within ``VIEW_SETTLED_DEG``.
     """
 
     step: int
@@ -31,6 +38,12 @@ class TrackStep:
     degree_of_belief: float
     accepted: bool
     view_deg: float
+    view_spread_deg: float = float("nan")
+
+    @property
+    def view_settled(self) -> bool:
+        """Whether at least two images agree on the viewpoint within ``VIEW_SETTLED_DEG``."""
+        return bool(self.view_spread_deg <= VIEW_SETTLED_DEG)  # False for NaN
 
 
 def step_in_views(step_deg: float, spacing_deg: float) -> int:
@@ -85,9 +98,11 @@ def track(
         pending_views = 0
         est = grid.update(lik)
         image_offsets = offsets[step - 1] if offsets is not None else None
+        spread_deg = float("nan")
         if image_offsets is not None:
             fuser.add(image_offsets)
             view_deg = fuser.view_deg(est.robot, est.view)
+            spread_deg = fuser.spread_deg(est.robot, est.view)
         else:
             assert grid.posterior is not None
             view_deg = continuous_view_deg(grid.posterior[est.robot], angles, updates=grid.steps)
@@ -100,6 +115,7 @@ def track(
                 est.degree_of_belief,
                 est.accepted,
                 view_deg,
+                spread_deg,
             )
         )
         if est.accepted and stop_when_accepted:

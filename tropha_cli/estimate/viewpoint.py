@@ -16,7 +16,13 @@ is trusted: on COIL-100 it is the right or the neighbouring view in > 99 % of th
 several images, a :class:`ViewpointFuser` averages the offsets each image gives for the state the
 filter holds now, moved back along the orbit, weighted by that state's likelihood.
 
-The three constants were tuned on COIL-100 objects 2..25 (README, "Measured figures").
+How far the images agree is the estimate's own check: ``ViewpointFuser.spread_deg``, the
+weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at least
+two images agree within ``VIEW_SETTLED_DEG``. On COIL-100 the tail of the viewpoint error is the
+tracks whose images disagree (rotation-symmetric objects above all, whose viewpoint their images
+do not show), so the spread tells a user, and the docking procedure, when not to trust the angle.
+
+The constants were tuned on COIL-100 objects 2..25 (README, "Measured figures").
 """
 
 from __future__ import annotations
@@ -29,6 +35,10 @@ import numpy as np
 SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (tuned, see above)
 SHIFT_PER_DEG = 0.008  # centre shift in object half-widths per degree of turn (tuned)
 HOMOGRAPHY_WEIGHT = 0.6  # weight of the homography cue against the score cue (tuned)
+# Images agreeing within this (weighted spread, degrees) settle the viewpoint. Chosen on objects
+# 2..25 as the largest of 3, 4, 6, 8, 10 deg whose settled tracks keep a p95 error <= 9 deg
+# (3 deg inside the 12 deg target): 6 deg, 82 % of those tracks settled, p95 8.7 deg.
+VIEW_SETTLED_DEG = 6.0
 
 
 @dataclass(frozen=True)
@@ -171,18 +181,38 @@ class ViewpointFuser:
         """One image's offsets, taken where the camera stands now."""
         self._images.append((0, offsets))
 
-    def offset_deg(self, robot: int, view: int) -> float:
-        """Weighted mean offset from bank view ``view`` now, over the images so far (0 if none)."""
+    @property
+    def images(self) -> int:
+        """Images added so far."""
+        return len(self._images)
+
+    def _state_offsets(self, robot: int, view: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each image's offset from bank view ``view`` in the state (robot, view), and its weight."""
         n = len(self.angles_deg)
         values, weights = [], []
         for moved, offs in self._images:
             then = (view - moved) % n  # where this state stood when the image was taken
             values.append(offs.offset_deg[robot, then])
             weights.append(offs.weight[robot, then])
-        total = float(np.sum(weights))
-        if not values or total <= 0:
+        return np.asarray(values, dtype=np.float64), np.asarray(weights, dtype=np.float64)
+
+    def offset_deg(self, robot: int, view: int) -> float:
+        """Weighted mean offset from bank view ``view`` now, over the images so far (0 if none)."""
+        values, weights = self._state_offsets(robot, view)
+        total = float(weights.sum())
+        if not values.size or total <= 0:
             return 0.0
         return float(np.dot(values, weights) / total)
+
+    def spread_deg(self, robot: int, view: int) -> float:
+        """How far the images disagree on the viewpoint in (robot, view): their weighted spread
+        (degrees) about :meth:`offset_deg`; NaN before two images (one image cannot disagree)."""
+        values, weights = self._state_offsets(robot, view)
+        total = float(weights.sum())
+        if values.size < 2 or total <= 0:
+            return float("nan")
+        mean = float(np.dot(values, weights) / total)
+        return float(np.sqrt(np.dot(weights, (values - mean) ** 2) / total))
 
     def view_deg(self, robot: int, view: int) -> float:
         """The continuous viewpoint (degrees, 0..360) now, in the state (robot, view)."""
