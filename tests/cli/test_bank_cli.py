@@ -86,6 +86,7 @@ def test_track_accepts_no_sooner_than_min_views(demo_bank_file: Path, demo_bank_
     paper = json.loads(run(*args, "--min-views", "1"))
     default = json.loads(run(*args))
     assert paper["accepted_at_step"] == 1
+    assert "The viewpoint rests on one image" in run(*args[:-1], "--min-views", "1")
     assert default["accepted_at_step"] == 2 and default["min_views"] == 2
     assert not default["steps"][0]["accepted"] and default["steps"][0]["degree_of_belief"] >= 1.8
 

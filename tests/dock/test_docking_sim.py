@@ -61,6 +61,10 @@ def test_the_same_seed_gives_the_same_trace(loaded) -> None:
         sim_trials.run_trial(_spec(seed=4), context, matcher, TraceRecorder(lines.append))
         traces.append(lines)
     assert traces[0] == traces[1] and len(traces[0]) > 5
+    estimates = [line for line in traces[0] if "identify   estimate" in line]
+    # The first estimate rests on one image; each later one says how far its images agree.
+    assert "spread" not in estimates[0] and len(estimates) >= 2
+    assert all(", spread " in line for line in estimates[1:]), estimates
 
 
 def test_a_covered_marker_is_marker_not_found_after_a_bounded_search(

@@ -93,11 +93,60 @@ def test_a_clear_first_view_is_confirmed_from_the_next_one() -> None:
     assert state.phase == proc.COIL_SIDE
 
 
-def test_a_log_without_min_views_replays_with_the_old_rule() -> None:
+def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> None:
     data = proc.ProcedureConfig().to_json()
-    assert data["min_views"] == 2
-    del data["min_views"]
-    assert proc.ProcedureConfig.from_json(data).min_views == 1
+    assert data["min_views"] == 2 and data["fuse_views"] is True
+    del data["min_views"], data["fuse_views"]
+    old = proc.ProcedureConfig.from_json(data)
+    assert old.min_views == 1 and not old.fuse_views
+
+
+def _two_views_with_offsets(
+    offsets_deg: tuple[float, float], **config: object
+) -> tuple[proc.State, proc.Command]:
+    """Robot A at view 0 and then view 1, the images putting the camera ``offsets_deg`` past them."""
+    state, cmd = proc.start(_context(**config))
+    for k, (t_s, offset_deg) in enumerate(zip((0.0, 2.0), offsets_deg, strict=True)):
+        sighting = _sighting(t_s, _peaked(0, k, 60))
+        offsets = np.full((2, N_VIEWS), offset_deg)
+        sighting = replace(sighting, receiver=replace(sighting.receiver, view_offset_deg=offsets))
+        state, cmd = proc.step(state, sighting)
+        if k == 0:
+            state, cmd = proc.step(state, proc.Moved(int(1e9), ORIGIN))
+    return state, cmd
+
+
+def test_the_viewpoint_is_fused_over_the_orbit_and_its_agreement_reported() -> None:
+    state, cmd = _two_views_with_offsets((4.0, 10.0))
+    est = state.estimate
+    assert est is not None and est.accepted and est.view_index == 1
+    # Both images weigh the state 61: the mean 7 deg past view 1, each 3 deg from it.
+    assert est.view_deg == pytest.approx(45.0 + 7.0)
+    assert est.view_spread_deg == pytest.approx(3.0)
+    assert (
+        isinstance(cmd, proc.Move)
+        and "seen from 52 deg (the images agree within 3 deg)" in cmd.reason
+    )
+    # Images 26 deg apart: accepted all the same (the type and view are clear), but not settled.
+    state, cmd = _two_views_with_offsets((-10.0, 16.0))
+    assert state.estimate is not None and state.estimate.view_spread_deg == pytest.approx(13.0)
+    assert isinstance(cmd, proc.Move)
+    assert "seen from 48 deg (not settled: the images disagree by 13 deg)" in cmd.reason
+
+
+def test_an_older_log_takes_the_accepted_images_own_viewpoint() -> None:
+    state, cmd = _two_views_with_offsets((4.0, 10.0), fuse_views=False)
+    est = state.estimate
+    assert est is not None and est.view_deg == pytest.approx(45.0 + 10.0)
+    assert math.isnan(est.view_spread_deg) and est.to_json()["view_spread_deg"] is None
+    assert isinstance(cmd, proc.Move)
+    assert "accepted A seen from 55 deg; coil side" in cmd.reason  # the reason as it was logged
+
+
+def test_a_malformed_fuse_views_setting_is_refused() -> None:
+    data = {**proc.ProcedureConfig().to_json(), "fuse_views": "false"}
+    with pytest.raises(ValueError, match="fuse_views must be true or false"):
+        proc.ProcedureConfig.from_json(data)
 
 
 def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:

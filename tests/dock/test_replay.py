@@ -191,3 +191,35 @@ def test_out_writes_the_replayed_decisions_beside_the_original_streams(
 def test_a_bad_override_is_an_error_not_a_traceback(logged_run: Path, capsys) -> None:
     code, out = _main(["dock", "--replay", str(logged_run), "--threshold", "0.5"], capsys)
     assert code == 2 and "--threshold 0.5" in out and "Traceback" not in out
+
+
+def _with_procedure_settings(source: Path, out: Path, change) -> Path:
+    """A copy of ``source`` whose tropha.settings procedure table went through ``change``."""
+    from tropha_cli.logs.dock_log import copy_log
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    with LogReader(source) as reader:
+        settings = json.loads(reader.metadata()["tropha.settings"]["json"])
+    change(settings["procedure"])
+    writer = LogWriter(out)
+    copy_log(source, writer, {"tropha.settings": {"json": json.dumps(settings, sort_keys=True)}})
+    writer.close()
+    return out
+
+
+def test_a_log_from_before_the_fused_viewpoint_replays_with_the_images_own(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    """Without fuse_views in its settings a log replays unfused: this fused run then diverges
+    where it accepted (its reason says how far the images agreed); a damaged value is named."""
+    older = _with_procedure_settings(
+        logged_run, tmp_path / "older.mcap", lambda p: p.pop("fuse_views")
+    )
+    code, out = _main(["dock", "--replay", str(older), "--check"], capsys)
+    assert code == 5 and "first divergence" in out and "the images agree within" in out
+    damaged = _with_procedure_settings(
+        logged_run, tmp_path / "damaged.mcap", lambda p: p.update(fuse_views="no")
+    )
+    code, out = _main(["dock", "--replay", str(damaged)], capsys)
+    assert code == 3 and "damaged.mcap" in out and "fuse_views" in out
+    assert "Traceback" not in out

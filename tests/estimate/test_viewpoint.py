@@ -119,6 +119,16 @@ def test_the_spread_is_how_far_the_images_disagree_in_the_state() -> None:
     assert fuser.spread_deg(0, 4) == pytest.approx(0.0)
 
 
+def test_an_image_that_barely_matched_the_state_does_not_confirm_it() -> None:
+    """Weights 1 (the likelihood's floor: no inlier) and 61: one image's worth, no spread."""
+    fuser = ViewpointFuser(ANGLES)
+    fuser.add(ViewOffsets(np.full((1, 8), -20.0), np.full((1, 8), 1.0)))
+    fuser.move(1)
+    fuser.add(ViewOffsets(np.full((1, 8), 10.0), np.full((1, 8), 61.0)))
+    assert np.isnan(fuser.spread_deg(0, 3))  # effective count 62^2 / (1 + 61^2) = 1.03
+    assert fuser.offset_deg(0, 3) == pytest.approx((-20.0 + 610.0) / 62)
+
+
 def test_a_track_is_settled_when_its_images_agree() -> None:
     liks = [
         np.tile(_profile(100.0 + 45.0 * k), (2, 1)) * np.array([[1.0], [0.5]]) for k in range(3)

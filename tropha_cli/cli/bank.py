@@ -383,7 +383,7 @@ def track(
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
     whether it is accepted (degree of belief at the threshold, and at least --min-views images
     fused), then the continuous viewpoint and how far the images disagree on it ("spread";
-    settled within 6 deg). All images are used; the first accepted step is reported. An
+    settled within 8 deg). All images are used; the first accepted step is reported. An
     unreadable image is skipped with a warning: the filter carries its belief over that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
@@ -471,19 +471,19 @@ def track(
             f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
             f"(continuous estimate {final['view_est_deg']:.1f} deg)."
         )
-        if not final["view_settled"]:
+        spread = final["view_spread_deg"]
+        if spread is None:
             click.echo(
-                f"The viewpoint is not settled: {_disagreement(final['view_spread_deg'])} "
-                f"(settled within {VIEW_SETTLED_DEG:g} deg). A receiver that looks alike from "
-                "several sides does this, as do moves other than --step-deg. Take more views "
-                "before trusting the angle."
+                "The viewpoint rests on one image: another view would confirm it (settled: "
+                f"two or more images within {VIEW_SETTLED_DEG:g} deg)."
             )
-
-
-def _disagreement(spread_deg: float | None) -> str:
-    if spread_deg is None:
-        return "one image cannot confirm it"
-    return f"the images disagree by {spread_deg:.1f} deg"
+        elif not final["view_settled"]:
+            click.echo(
+                f"The viewpoint is not settled: the images disagree by {spread:.1f} deg (settled "
+                f"within {VIEW_SETTLED_DEG:g} deg). A receiver that looks alike from several "
+                "sides does this, as do moves other than --step-deg. Take more views before "
+                "trusting the angle."
+            )
 
 
 @bank.command(name="eval")

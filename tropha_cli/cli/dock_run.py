@@ -15,7 +15,7 @@ from typing import Any
 import click
 
 from tropha_cli.cli.common import echo_json, progress_bar
-from tropha_cli.errors import InputError
+from tropha_cli.errors import DataError, InputError
 
 # The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
 # 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
@@ -306,7 +306,14 @@ def replay_one(
     started = time.perf_counter()
     log = read_dock_log(log_path)
     inputs = load_inputs(log, bank, refs)
-    logged = ProcedureConfig.from_json(log.settings["procedure"])
+    try:
+        logged = ProcedureConfig.from_json(log.settings["procedure"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(
+            f"{log_path}: the procedure settings in its tropha.settings record are unreadable "
+            f"({exc})",
+            hint="the log was changed or damaged; replay another copy of it",
+        ) from None
     config = procedure_config(overrides, base=logged)
     context = make_context(
         inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
@@ -371,7 +378,7 @@ def run_replay(
     foreign: for bags that tropha did not write: camera_file, image_topic, camera_info_topic,
     odom_topic (their perception runs, with ``bank``).
     """
-    from tropha_cli.errors import DataError, ProcedureError
+    from tropha_cli.errors import ProcedureError
     from tropha_cli.logs.dock_log import is_dock_log
 
     ref_paths = _parse_refs(refs)

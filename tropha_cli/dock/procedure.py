@@ -36,6 +36,7 @@ from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
+from tropha_cli.estimate.viewpoint import ViewOffsets, ViewpointFuser, is_settled
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
@@ -88,6 +89,9 @@ class ProcedureConfig:
 
     threshold: float = DOB_THRESHOLD
     min_views: int = MIN_VIEWS  # images fused before accepting (estimate/grid_filter.py)
+    # The viewpoint the coil side is reached by: fused over the orbit's images (as `bank track`,
+    # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
+    fuse_views: bool = True
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
     motion_error_deg: float = 10.0
     # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
@@ -120,6 +124,7 @@ class ProcedureConfig:
         return {
             "threshold": self.threshold,
             "min_views": self.min_views,
+            "fuse_views": self.fuse_views,
             "step_deg": self.step_deg,
             "motion_error_deg": self.motion_error_deg,
             "min_inliers": self.min_inliers,
@@ -148,7 +153,7 @@ class ProcedureConfig:
 
         A setting the log does not have (an older tropha wrote it) takes today's default, except
         ``min_views``: before it existed every run accepted on one image, so an old log replays
-        with 1.
+        with 1; and ``fuse_views``: before it existed the viewpoint was the accepted image's own.
         """
         d = cls()
         a = d.alignment
@@ -169,6 +174,7 @@ class ProcedureConfig:
         return cls(
             threshold=get("threshold", d.threshold),
             min_views=int(get("min_views", 1)),
+            fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
             step_deg=get("step_deg", d.step_deg),
             motion_error_deg=get("motion_error_deg", d.motion_error_deg),
             min_inliers=int(get("min_inliers", d.min_inliers)),
@@ -188,6 +194,12 @@ class ProcedureConfig:
             charge_timeout_s=get("charge_timeout_s", d.charge_timeout_s),
             timeouts=PhaseTimeouts(**timeouts),
         )
+
+
+def _flag(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"setting {key} must be true or false, not {value!r}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -319,7 +331,11 @@ Command = Look | Move | Charge | Finish
 
 @dataclass(frozen=True)
 class Estimate:
-    """The filter's estimate after an image: robot, viewpoint (bank index and continuous)."""
+    """The filter's estimate after an image: robot, viewpoint (bank index and continuous).
+
+    view_spread_deg: how far the images fused so far disagree on the viewpoint
+    (``ViewpointFuser.spread_deg``); NaN before two images, or when views are not fused.
+    """
 
     robot: str
     view_index: int
@@ -327,12 +343,15 @@ class Estimate:
     degree_of_belief: float
     inliers: int
     accepted: bool
+    view_spread_deg: float = float("nan")
 
     def to_json(self) -> dict[str, Any]:
+        spread = self.view_spread_deg
         return {
             "robot": self.robot,
             "view_index": self.view_index,
             "view_deg": self.view_deg,
+            "view_spread_deg": None if math.isnan(spread) else spread,
             "degree_of_belief": self.degree_of_belief,
             "inliers": self.inliers,
             "accepted": self.accepted,
@@ -347,6 +366,8 @@ class State:
     phase: str = IDENTIFY
     phase_start_ns: int | None = None
     posterior: np.ndarray | None = field(default=None, repr=False)
+    # The images' viewpoint offsets, each with the views moved since (ViewpointFuser.history)
+    view_history: tuple[tuple[int, ViewOffsets], ...] = field(default=(), repr=False)
     pending_views: int = 0  # orbit steps since the last fused image
     views_fused: int = 0  # images the posterior holds
     orbited_rad: float = 0.0
@@ -400,17 +421,33 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         kernel=motion_kernel(cfg.motion_error_deg, math.degrees(ctx.spacing_rad)),
         min_views=cfg.min_views,
     )
+    fuser = ViewpointFuser(ctx.view_angles_deg, state.view_history)
     if state.posterior is not None:
         grid.resume(state.posterior, state.views_fused)
         grid.predict(state.pending_views)
+        fuser.move(state.pending_views)
     est = grid.update(lik)
     assert grid.posterior is not None
     receiver = ctx.receivers[est.robot]
     inliers = int(obs.receiver.inliers[est.robot, est.view])
-    view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.spacing_rad)
+    spread_deg = float("nan")
+    if obs.receiver.view_offset_deg is not None:
+        # the weight of an image's offsets is its likelihood, as state_offsets gives them
+        fuser.add(ViewOffsets(obs.receiver.view_offset_deg, lik))
+    if cfg.fuse_views and obs.receiver.view_offset_deg is not None:
+        view_rad = math.radians(fuser.view_deg(est.robot, est.view))
+        spread_deg = fuser.spread_deg(est.robot, est.view)
+    else:
+        view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.view_angles_deg)
     accepted = est.accepted and inliers >= cfg.min_inliers
     estimate = Estimate(
-        receiver.name, est.view, math.degrees(view_rad), est.degree_of_belief, inliers, accepted
+        receiver.name,
+        est.view,
+        math.degrees(view_rad),
+        est.degree_of_belief,
+        inliers,
+        accepted,
+        spread_deg,
     )
     xy = state.receiver_xy
     if _plausible(obs.receiver, cfg):
@@ -422,6 +459,7 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     state = replace(
         state,
         posterior=grid.posterior.copy(),
+        view_history=fuser.history,
         pending_views=0,
         views_fused=grid.steps,
         receiver_xy=xy,
@@ -469,12 +507,14 @@ def _identify_moved(state: State, obs: Moved) -> tuple[State, Command]:
     return state, Look(IDENTIFY, "view from the next viewpoint", "receiver")
 
 
-def _view_rad(sighting: ReceiverSighting, robot: int, view: int, spacing_rad: float) -> float:
-    """The viewpoint (rad, 0..2 pi) between bank views: the bank view plus the image's offset."""
-    offset = 0.0
+def _view_rad(
+    sighting: ReceiverSighting, robot: int, view: int, angles_deg: tuple[float, ...]
+) -> float:
+    """The viewpoint (rad, 0..2 pi) between bank views: the bank view plus this image's offset."""
+    offset_deg = 0.0
     if sighting.view_offset_deg is not None:
-        offset = math.radians(float(sighting.view_offset_deg[robot, view]))
-    return (view * spacing_rad + offset) % (2 * math.pi)
+        offset_deg = float(sighting.view_offset_deg[robot, view])
+    return math.radians((angles_deg[view] + offset_deg) % 360.0)
 
 
 # -- go to the coil side -----------------------------------------------------------------------
@@ -499,9 +539,23 @@ def _accept(
     return _next_waypoint(
         state,
         odometry,
-        f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg; "
-        f"coil side at {receiver.coil_view_deg:g} deg",
+        f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg"
+        f"{_agreement(state.estimate.view_spread_deg)}; coil side at {receiver.coil_view_deg:g} deg",
     )
+
+
+def _agreement(spread_deg: float) -> str:
+    """How far the fused images agree on the viewpoint, for a reason text.
+
+    Nothing when the views were not fused (an older log's reasons must replay unchanged) or the
+    images amount to one. The wording is part of every logged decision: a change to it makes
+    earlier logs disagree on replay, so it is kept here, apart from the CLI's messages.
+    """
+    if math.isnan(spread_deg):
+        return ""
+    if is_settled(spread_deg):
+        return f" (the images agree within {spread_deg:.0f} deg)"
+    return f" (not settled: the images disagree by {spread_deg:.0f} deg)"
 
 
 def _route(
@@ -553,7 +607,7 @@ def _coil_side_sighting(state: State, obs: Sighting) -> tuple[State, Command]:
         or obs.receiver.best != (receiver.index, view)
     ):
         return _to_marker(state)
-    view_rad = _view_rad(obs.receiver, receiver.index, view, ctx.spacing_rad)
+    view_rad = _view_rad(obs.receiver, receiver.index, view, ctx.view_angles_deg)
     xy = _to_odom(obs.odometry, centre)
     camera_xy = _to_odom(obs.odometry, (ctx.transmitter.mount.x_m, ctx.transmitter.mount.y_m))
     pose = receiver_from_view(xy, camera_xy, view_rad)

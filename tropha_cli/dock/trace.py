@@ -35,9 +35,12 @@ class TraceRecorder:
             self._estimate = est
             self.estimates.append(est)
             word = "accepted" if est.accepted else "not accepted"
+            spread = (
+                "" if math.isnan(est.view_spread_deg) else f", spread {est.view_spread_deg:.0f} deg"
+            )
             self.emit(
                 f"{t}  {proc.IDENTIFY:<9}  estimate {est.robot} at {est.view_deg:.0f} deg "
-                f"(bank view {est.view_index}), degree of belief {est.degree_of_belief:.2f}, "
+                f"(bank view {est.view_index}{spread}), degree of belief {est.degree_of_belief:.2f}, "
                 f"{est.inliers} inliers: {word}"
             )
         if isinstance(cmd, proc.Finish):

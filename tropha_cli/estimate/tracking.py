@@ -14,10 +14,10 @@ import numpy as np
 
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter
 from tropha_cli.estimate.viewpoint import (
-    VIEW_SETTLED_DEG,
     ViewOffsets,
     ViewpointFuser,
     continuous_view_deg,
+    is_settled,
 )
 
 
@@ -42,8 +42,8 @@ class TrackStep:
 
     @property
     def view_settled(self) -> bool:
-        """Whether at least two images agree on the viewpoint within ``VIEW_SETTLED_DEG``."""
-        return bool(self.view_spread_deg <= VIEW_SETTLED_DEG)  # False for NaN
+        """Whether the images agree on the viewpoint within ``VIEW_SETTLED_DEG``."""
+        return is_settled(self.view_spread_deg)
 
 
 def step_in_views(step_deg: float, spacing_deg: float) -> int:
@@ -99,7 +99,7 @@ def track(
         est = grid.update(lik)
         image_offsets = offsets[step - 1] if offsets is not None else None
         spread_deg = float("nan")
-        if image_offsets is not None:
+        if image_offsets is not None:  # as the docking procedure: fused when the image has some
             fuser.add(image_offsets)
             view_deg = fuser.view_deg(est.robot, est.view)
             spread_deg = fuser.spread_deg(est.robot, est.view)

@@ -18,7 +18,7 @@ filter holds now, moved back along the orbit, weighted by that state's likelihoo
 
 How far the images agree is the estimate's own check: ``ViewpointFuser.spread_deg``, the
 weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at least
-two images agree within ``VIEW_SETTLED_DEG``. On COIL-100 the tail of the viewpoint error is the
+two images' worth agree within ``VIEW_SETTLED_DEG`` (:func:`is_settled`). On COIL-100 the tail of the viewpoint error is the
 tracks whose images disagree (rotation-symmetric objects above all, whose viewpoint their images
 do not show), so the spread tells a user, and the docking procedure, when not to trust the angle.
 
@@ -37,8 +37,17 @@ SHIFT_PER_DEG = 0.008  # centre shift in object half-widths per degree of turn (
 HOMOGRAPHY_WEIGHT = 0.6  # weight of the homography cue against the score cue (tuned)
 # Images agreeing within this (weighted spread, degrees) settle the viewpoint. Chosen on objects
 # 2..25 as the largest of 3, 4, 6, 8, 10 deg whose settled tracks keep a p95 error <= 9 deg
-# (3 deg inside the 12 deg target): 6 deg, 82 % of those tracks settled, p95 8.7 deg.
-VIEW_SETTLED_DEG = 6.0
+# (3 deg inside the 12 deg target): 8 deg, 84 % of those tracks settled, p95 9.0 deg.
+VIEW_SETTLED_DEG = 8.0
+# Images whose weights amount to fewer than this (Kish's effective count, (sum w)^2 / sum w^2)
+# cannot disagree: an image that barely matched a state (weight at the likelihood's floor) next
+# to one that matched it well is one image's worth of evidence, not two.
+MIN_EFFECTIVE_IMAGES = 1.5
+
+
+def is_settled(spread_deg: float) -> bool:
+    """Whether images that disagree by ``spread_deg`` settle the viewpoint (False for NaN)."""
+    return bool(spread_deg <= VIEW_SETTLED_DEG)
 
 
 @dataclass(frozen=True)
@@ -169,9 +178,17 @@ class ViewpointFuser:
     grid filter's prediction), and ask ``view_deg`` for the state the filter settled on.
     """
 
-    def __init__(self, angles_deg: Sequence[float]) -> None:
+    def __init__(
+        self, angles_deg: Sequence[float], history: Sequence[tuple[int, ViewOffsets]] = ()
+    ) -> None:
         self.angles_deg = [float(a) for a in angles_deg]
-        self._images: list[tuple[int, ViewOffsets]] = []  # (views moved since, offsets)
+        self._images: list[tuple[int, ViewOffsets]] = list(history)  # (views moved since, offsets)
+
+    @property
+    def history(self) -> tuple[tuple[int, ViewOffsets], ...]:
+        """The images so far, each with the views moved since: a fuser built from it carries on
+        (the docking procedure keeps it in its immutable state)."""
+        return tuple(self._images)
 
     def move(self, step_views: int) -> None:
         """The camera moved ``step_views`` bank views counter-clockwise around the receiver."""
@@ -180,11 +197,6 @@ class ViewpointFuser:
     def add(self, offsets: ViewOffsets) -> None:
         """One image's offsets, taken where the camera stands now."""
         self._images.append((0, offsets))
-
-    @property
-    def images(self) -> int:
-        """Images added so far."""
-        return len(self._images)
 
     def _state_offsets(self, robot: int, view: int) -> tuple[np.ndarray, np.ndarray]:
         """Each image's offset from bank view ``view`` in the state (robot, view), and its weight."""
@@ -199,21 +211,24 @@ class ViewpointFuser:
     def offset_deg(self, robot: int, view: int) -> float:
         """Weighted mean offset from bank view ``view`` now, over the images so far (0 if none)."""
         values, weights = self._state_offsets(robot, view)
-        total = float(weights.sum())
-        if not values.size or total <= 0:
-            return 0.0
-        return float(np.dot(values, weights) / total)
+        return _weighted_mean(values, weights)
 
     def spread_deg(self, robot: int, view: int) -> float:
         """How far the images disagree on the viewpoint in (robot, view): their weighted spread
-        (degrees) about :meth:`offset_deg`; NaN before two images (one image cannot disagree)."""
+        (degrees) about :meth:`offset_deg`; NaN while they amount to fewer than
+        ``MIN_EFFECTIVE_IMAGES`` (one image cannot disagree with itself)."""
         values, weights = self._state_offsets(robot, view)
         total = float(weights.sum())
-        if values.size < 2 or total <= 0:
+        if total <= 0 or total**2 / float(np.dot(weights, weights)) < MIN_EFFECTIVE_IMAGES:
             return float("nan")
-        mean = float(np.dot(values, weights) / total)
+        mean = _weighted_mean(values, weights)
         return float(np.sqrt(np.dot(weights, (values - mean) ** 2) / total))
 
     def view_deg(self, robot: int, view: int) -> float:
         """The continuous viewpoint (degrees, 0..360) now, in the state (robot, view)."""
         return float((self.angles_deg[view] + self.offset_deg(robot, view)) % 360.0)
+
+
+def _weighted_mean(values: np.ndarray, weights: np.ndarray) -> float:
+    total = float(weights.sum())
+    return float(np.dot(values, weights) / total) if values.size and total > 0 else 0.0

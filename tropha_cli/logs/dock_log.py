@@ -431,10 +431,13 @@ def load_inputs(
     )
 
 
-def copy_log(source: Path, writer: LogWriter) -> None:
-    """Copy every message, attachment and metadata record of ``source`` into ``writer``."""
+def copy_log(
+    source: Path, writer: LogWriter, metadata: Mapping[str, Mapping[str, str]] | None = None
+) -> None:
+    """Copy every message, attachment and metadata record of ``source`` into ``writer``;
+    ``metadata`` records replace the source's of the same name."""
     with LogReader(source) as reader:
-        for name, values in reader.metadata().items():
+        for name, values in {**reader.metadata(), **(metadata or {})}.items():
             writer.add_metadata(name, values)
         for a in reader.attachments():
             writer.attach(a.name, a.data, a.media_type, log_time_ns=a.log_time_ns)
