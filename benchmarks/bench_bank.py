@@ -10,7 +10,8 @@ Measured side by side in one process, on one core (OpenCV threads = 1):
 - baseline: SIFT as OpenCV ships it, each query matched against every bank image with FLANN,
   Lowe's ratio 0.7 and RANSAC 5 px (the paper's method with SIFT for SURF), likelihood = inliers + 1;
   with tropha's features verifying every image too; both on a sample of the queries (every
-  ``--speed-sample``-th), against tropha on the same sample;
+  ``--speed-sample``-th), against tropha on the same sample; the speed ratio from the two timed
+  back to back on each sample query (``paired_speed``);
 - scaling: the same sample on a bank 8x larger (COIL plus rendered synthetic robots);
 - build and load time of the 390-image bank.
 
@@ -41,6 +42,7 @@ from tropha_cli.bank.evaluate import (  # noqa: E402
 )
 from tropha_cli.bank.features import DetectorConfig  # noqa: E402
 from tropha_cli.bank.model import Bank, RobotInfo  # noqa: E402
+from tropha_cli.bank.scoring import BankMatcher  # noqa: E402
 from tropha_cli.bank.source import find_images, load_robots_file, read_image  # noqa: E402
 from tropha_cli.bank.store import load_bank, save_bank  # noqa: E402
 
@@ -87,6 +89,33 @@ def by_objects(bank: Bank, outcomes: list, objects: range, excluded: int) -> dic
     """The figures of the queries of COIL objects in ``objects`` (robot names are the numbers)."""
     part = [o for o in outcomes if int(o.robot_true) in objects]
     return summarise(part, len(bank.entries), excluded)
+
+
+def paired_speed(fast_bank: Bank, base_bank: Bank, queries: list[LabelledImage]) -> dict:
+    """Query time of tropha and of the baseline, the two timed back to back on each query.
+
+    The separate passes of ``run_eval`` time the two minutes apart; on a shared machine a busy
+    spell in one pass moved their ratio from 21x to 14x. Timed in pairs (which goes first
+    alternates), a spell slows both alike.
+    """
+    fast, base = BankMatcher(fast_bank), BankMatcher(base_bank)
+    fast.build_index()
+    fast_ms: list[float] = []
+    base_ms: list[float] = []
+    for i, q in enumerate(queries):
+        runs = [(fast, False, fast_ms), (base, True, base_ms)]
+        for matcher, exhaustive, times in runs if i % 2 == 0 else runs[::-1]:
+            t0 = time.perf_counter()
+            matcher.score_image(q.image, exhaustive=exhaustive)
+            times.append((time.perf_counter() - t0) * 1e3)
+    fast_median, base_median = float(np.median(fast_ms)), float(np.median(base_ms))
+    return {
+        "queries": len(queries),
+        "tropha_ms_median": fast_median,
+        "baseline_ms_median": base_median,
+        "speedup_median": base_median / fast_median,
+        "speedup_per_query_median": float(np.median(np.array(base_ms) / np.array(fast_ms))),
+    }
 
 
 def main() -> None:
@@ -157,7 +186,9 @@ def main() -> None:
     small_same, _ = run_eval(ours, sample)
     print(f"8x bank ({len(big.entries)} images): {scaled}", flush=True)
 
-    speedup = baseline["timing"]["query_ms_median"] / fast["timing"]["query_ms_median"]
+    paired = paired_speed(ours, baseline_bank, sample)
+    print(f"paired timing: {paired}", flush=True)
+    speedup = paired["speedup_median"]
     growth = scaled["timing"]["query_ms_median"] / small_same["timing"]["query_ms_median"]
     results = {
         "queries": len(queries),
@@ -171,6 +202,7 @@ def main() -> None:
             "tropha": fast,
             "tropha_exhaustive": exhaustive_same_features,
             "baseline": baseline,
+            "paired": paired,
             "speedup_median": speedup,
         },
         "bank_8x": {
@@ -202,8 +234,8 @@ def main() -> None:
             + "".join(f"{figures[n]['tracking']['settled'][key]:>8.3f}" for n in figures)
         )
     print(
-        f"median query ms on the sample: tropha {fast['timing']['query_ms_median']:.1f}, "
-        f"baseline {baseline['timing']['query_ms_median']:.1f}: {speedup:.1f}x; "
+        f"median query ms on the sample, timed in pairs: tropha {paired['tropha_ms_median']:.1f}, "
+        f"baseline {paired['baseline_ms_median']:.1f}: {speedup:.1f}x; "
         f"8x bank median growth: {growth:.2f}x; build {build_s:.1f} s; load {load_s * 1e3:.0f} ms"
     )
     print(f"wrote {write_results('bank', results)}")

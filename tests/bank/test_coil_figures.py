@@ -48,9 +48,9 @@ SUBSET = {
     # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
     # stream, so the order of the queries moves it by a few degrees: a regression bound only.
     "track_err_p95": 30.0,
-    # Tracks whose images agreed on the viewpoint (within 6 deg): 0.730 of them, p95 10.7 deg.
-    "settled_fraction": 0.65,
-    "settled_err_p95": 14.0,
+    # Tracks whose images agreed on the viewpoint (within 8 deg): 0.811 of them, p95 11.6 deg.
+    "settled_fraction": 0.75,
+    "settled_err_p95": 15.0,
 }
 
 
