@@ -334,7 +334,8 @@ class Estimate:
     """The filter's estimate after an image: robot, viewpoint (bank index and continuous).
 
     view_spread_deg: how far the images fused so far disagree on the viewpoint
-    (``ViewpointFuser.spread_deg``); NaN before two images, or when views are not fused.
+    (``ViewpointFuser.spread_deg``); NaN while they amount to one image, or when views are not
+    fused.
     """
 
     robot: str

@@ -28,7 +28,8 @@ class TrackStep:
     view_deg: the continuous viewpoint (degrees, 0..360) in the state (robot, view): from the
     images' offsets when they were given, else from the posterior's score profile alone.
     view_spread_deg: how far the images disagree on it (:meth:`ViewpointFuser.spread_deg`; NaN
-    before two images with offsets); ``view_settled`` when within ``VIEW_SETTLED_DEG``.
+    while the images with offsets amount to one); ``view_settled`` when within
+    ``VIEW_SETTLED_DEG``.
     """
 
     step: int

@@ -17,10 +17,11 @@ several images, a :class:`ViewpointFuser` averages the offsets each image gives 
 filter holds now, moved back along the orbit, weighted by that state's likelihood.
 
 How far the images agree is the estimate's own check: ``ViewpointFuser.spread_deg``, the
-weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at least
-two images' worth agree within ``VIEW_SETTLED_DEG`` (:func:`is_settled`). On COIL-100 the tail of the viewpoint error is the
-tracks whose images disagree (rotation-symmetric objects above all, whose viewpoint their images
-do not show), so the spread tells a user, and the docking procedure, when not to trust the angle.
+weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at
+least two images' worth agree within ``VIEW_SETTLED_DEG`` (:func:`is_settled`). On COIL-100 the
+tail of the viewpoint error is the tracks whose images disagree (rotation-symmetric objects above
+all, whose viewpoint their images do not show), so the spread tells a user (and the docking
+procedure's reasons) when not to trust the angle.
 
 The constants were tuned on COIL-100 objects 2..25 (README, "Measured figures").
 """
