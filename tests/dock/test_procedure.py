@@ -138,7 +138,7 @@ def test_an_older_log_takes_the_accepted_images_own_viewpoint() -> None:
     state, cmd = _two_views_with_offsets((4.0, 10.0), fuse_views=False)
     est = state.estimate
     assert est is not None and est.view_deg == pytest.approx(45.0 + 10.0)
-    assert math.isnan(est.view_spread_deg) and est.to_json()["view_spread_deg"] is None
+    assert math.isnan(est.view_spread_deg)
     assert isinstance(cmd, proc.Move)
     assert "accepted A seen from 55 deg; coil side" in cmd.reason  # the reason as it was logged
 

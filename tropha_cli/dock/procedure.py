@@ -346,18 +346,6 @@ class Estimate:
     accepted: bool
     view_spread_deg: float = float("nan")
 
-    def to_json(self) -> dict[str, Any]:
-        spread = self.view_spread_deg
-        return {
-            "robot": self.robot,
-            "view_index": self.view_index,
-            "view_deg": self.view_deg,
-            "view_spread_deg": None if math.isnan(spread) else spread,
-            "degree_of_belief": self.degree_of_belief,
-            "inliers": self.inliers,
-            "accepted": self.accepted,
-        }
-
 
 @dataclass(frozen=True)
 class State:
