@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -12,6 +13,7 @@ from tropha_cli.dock import procedure as proc
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.dock.reference import DockReference
+from tropha_cli.estimate.viewpoint import FIXED_WEIGHT_CUES, ViewCues
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.vision.camera import CameraModel
@@ -96,9 +98,29 @@ def test_a_clear_first_view_is_confirmed_from_the_next_one() -> None:
 def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> None:
     data = proc.ProcedureConfig().to_json()
     assert data["min_views"] == 2 and data["fuse_views"] is True
-    del data["min_views"], data["fuse_views"]
+    del data["min_views"], data["fuse_views"], data["view_cues"]
     old = proc.ProcedureConfig.from_json(data)
     assert old.min_views == 1 and not old.fuse_views
+    assert old.view_cues == FIXED_WEIGHT_CUES and old.view_cues.half_inliers is None
+
+
+def test_the_view_cues_travel_with_the_settings() -> None:
+    cues = ViewCues(score_spread_deg=12.0, shift_per_deg=0.02, half_inliers=7.0, settled_deg=5.0)
+    data = json.loads(json.dumps(proc.ProcedureConfig(view_cues=cues).to_json()))
+    assert proc.ProcedureConfig.from_json(data).view_cues == cues
+    data["view_cues"]["shift_per_deg"] = "fast"
+    with pytest.raises(ValueError, match="view_cues.shift_per_deg must be a number"):
+        proc.ProcedureConfig.from_json(data)
+
+
+def test_the_cues_say_when_the_images_settle_the_viewpoint() -> None:
+    # Offsets 18 deg apart: a spread of 9 deg, settled today (10 deg), not by the older cues (8).
+    _, cmd = _two_views_with_offsets((-2.0, 16.0))
+    assert isinstance(cmd, proc.Move) and "(the images agree within 9 deg)" in cmd.reason
+    _, cmd = _two_views_with_offsets((-2.0, 16.0), view_cues=FIXED_WEIGHT_CUES)
+    assert (
+        isinstance(cmd, proc.Move) and "(not settled: the images disagree by 9 deg)" in cmd.reason
+    )
 
 
 def _two_views_with_offsets(

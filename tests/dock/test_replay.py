@@ -223,3 +223,21 @@ def test_a_log_from_before_the_fused_viewpoint_replays_with_the_images_own(
     code, out = _main(["dock", "--replay", str(damaged)], capsys)
     assert code == 3 and "damaged.mcap" in out and "fuse_views" in out
     assert "Traceback" not in out
+
+
+def test_a_log_from_before_the_inlier_weighted_cues_replays_with_the_fixed_weight(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    """Without view_cues in its settings a log reads its images' viewpoints with the fixed
+    homography weight: this run then places the camera elsewhere and diverges."""
+    older = _with_procedure_settings(
+        logged_run, tmp_path / "older.mcap", lambda p: p.pop("view_cues")
+    )
+    code, out = _main(["dock", "--replay", str(older), "--check"], capsys)
+    assert code == 5 and "first divergence" in out
+    damaged = _with_procedure_settings(
+        logged_run, tmp_path / "damaged.mcap", lambda p: p["view_cues"].update(settled_deg=None)
+    )
+    code, out = _main(["dock", "--replay", str(damaged)], capsys)
+    assert code == 3 and "damaged.mcap" in out and "view_cues.settled_deg" in out
+    assert "Traceback" not in out

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from tropha_cli.estimate.tracking import track
 from tropha_cli.estimate.viewpoint import (
+    ViewCues,
     ViewOffsets,
     ViewpointFuser,
     continuous_view_deg,
@@ -62,18 +65,37 @@ def test_homography_offset_from_the_shift_of_the_bank_centre() -> None:
 
 def test_state_offsets_mix_the_two_cues_and_clip() -> None:
     lik = np.tile(_profile(100.0), (2, 1))
+    inliers = np.full((2, 8), 20)
     homographies = np.full((2, 8, 3, 3), np.nan)
     homographies[0, 2] = np.array([[1.0, 0.0, 4.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     extents = np.tile([60.0, 50.0, 50.0], (2, 8, 1))
-    offs = state_offsets(lik, homographies, extents, 45.0, homography_weight=0.5)
+    cues = ViewCues(shift_per_deg=0.008, half_inliers=20.0)  # 20 inliers: the cues weigh alike
+    offs = state_offsets(lik, inliers, homographies, extents, 45.0, cues=cues)
     # Robot 1 has no homography: the score cue alone, 10 degrees past view 2 (90).
     assert offs.offset_deg[1, 2] == pytest.approx(10.0)
     # Robot 0: homography cue 4/50/0.008 = 10 degrees, score cue 10: the mix is 10.
     assert offs.offset_deg[0, 2] == pytest.approx(10.0)
     homographies[0, 2, 0, 2] = 40.0  # 100 degrees: clipped with the score cue to +22.5
-    offs = state_offsets(lik, homographies, extents, 45.0, homography_weight=0.5)
+    offs = state_offsets(lik, inliers, homographies, extents, 45.0, cues=cues)
     assert offs.offset_deg[0, 2] == pytest.approx(22.5)
     np.testing.assert_array_equal(offs.weight, lik)
+
+
+def test_the_homography_weighs_more_the_more_inliers_it_has() -> None:
+    lik = np.tile(_profile(100.0), (1, 1))  # the score cue: 10 deg past view 2
+    homographies = np.full((1, 8, 3, 3), np.nan)
+    homographies[0, 2] = np.array([[1.0, 0.0, -2.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    extents = np.tile([60.0, 50.0, 50.0], (1, 8, 1))  # homography cue: -2/50/0.008 = -5 deg
+    cues = ViewCues(shift_per_deg=0.008, half_inliers=10.0)
+    few, many = (
+        state_offsets(lik, np.full((1, 8), n), homographies, extents, 45.0, cues=cues)
+        for n in (5, 90)
+    )
+    assert few.offset_deg[0, 2] == pytest.approx(10.0 - 15.0 * 5 / 15)  # weight 1/3
+    assert many.offset_deg[0, 2] == pytest.approx(10.0 - 15.0 * 90 / 100)  # weight 0.9
+    fixed = replace(cues, half_inliers=None, fixed_weight=0.6)  # the older logs' rule
+    assert fixed.homography_weight(5) == fixed.homography_weight(90) == 0.6
+    assert cues.homography_weight(0) == 0.0
 
 
 def test_the_fuser_carries_offsets_along_the_moves() -> None:

@@ -157,7 +157,7 @@ def evaluate(
         lik = likelihood_from_similarity(scores.similarity, floor=config.floor)
         likelihood[_key(q.robot, q.angle_deg)] = lik
         offsets[_key(q.robot, q.angle_deg)] = state_offsets(
-            lik, scores.homographies, extents, bank.view_spacing_deg
+            lik, scores.inliers, scores.homographies, extents, bank.view_spacing_deg
         )
         if progress:
             progress(i + 1)

@@ -272,7 +272,9 @@ def info(bank_file: Path, as_json: bool) -> None:
 def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
     from tropha_cli.estimate.viewpoint import state_offsets
 
-    offsets = state_offsets(likelihood, scores.homographies, b.view_extents(), b.view_spacing_deg)
+    offsets = state_offsets(
+        likelihood, scores.inliers, scores.homographies, b.view_extents(), b.view_spacing_deg
+    )
     rows = []
     for r, robot in enumerate(b.robots):
         for v, angle in enumerate(b.angles_deg):
@@ -410,7 +412,9 @@ def track(
         log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
         lik = likelihood_from_similarity(scores.similarity)
         liks.append(lik)
-        offsets.append(state_offsets(lik, scores.homographies, extents, b.view_spacing_deg))
+        offsets.append(
+            state_offsets(lik, scores.inliers, scores.homographies, extents, b.view_spacing_deg)
+        )
     if all(lik is None for lik in liks):
         raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
     trace = run_track(

@@ -319,7 +319,7 @@ def replay_one(
         inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
         inputs.coil_x_m, inputs.gap_m, config,
     )  # fmt: skip
-    perception = Perception(_matcher(inputs.bank), config.marker_timeout_ms)
+    perception = Perception.of(_matcher(inputs.bank), config)
     recorder: Any = TraceRecorder(emit) if emit is not None else None
     writer = None
     if out is not None:

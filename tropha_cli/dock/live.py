@@ -55,7 +55,7 @@ def load_context(
         bank, str(profile.dock.bank), references, camera, mount, profile.dock.coil_x_m,
         profile.dock.gap_m, config,
     )  # fmt: skip
-    return context, Perception(BankMatcher(bank), config.marker_timeout_ms)
+    return context, Perception.of(BankMatcher(bank), config)
 
 
 def dock_live(

@@ -20,7 +20,7 @@ from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.estimate.viewpoint import state_offsets
+from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues, state_offsets
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, parse_marker_spec
 
 # A homography whose scale is outside this range is a bad match, not a receiver 100x nearer.
@@ -67,8 +67,13 @@ def sight_receiver(
     matcher: BankMatcher,
     receivers: list[ReceiverType],
     transmitter: Transmitter,
+    *,
+    cues: ViewCues = DEFAULT_VIEW_CUES,
 ) -> ReceiverSighting:
-    """Score ``image`` against the bank and locate the best match's receiver."""
+    """Score ``image`` against the bank and locate the best match's receiver.
+
+    cues: how the viewpoint offsets are read from the scores (a log's settings keep them).
+    """
     # Grey first, as the log keeps it: a replay of the logged grey image must see these pixels.
     gray = to_gray8(image)
     factor = 1.0
@@ -79,7 +84,7 @@ def sight_receiver(
         size = (round(gray.shape[1] * factor), round(gray.shape[0] * factor))
         small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
     scores = matcher.score_image(small)
-    return sighting_from_scores(scores, matcher.bank, receivers, transmitter, factor)
+    return sighting_from_scores(scores, matcher.bank, receivers, transmitter, factor, cues=cues)
 
 
 def sighting_from_scores(
@@ -88,6 +93,8 @@ def sighting_from_scores(
     receivers: list[ReceiverType],
     transmitter: Transmitter,
     factor: float = 1.0,
+    *,
+    cues: ViewCues = DEFAULT_VIEW_CUES,
 ) -> ReceiverSighting:
     """The sighting of one image from its bank scores (see ``sight_receiver``).
 
@@ -96,7 +103,12 @@ def sighting_from_scores(
     likelihood = likelihood_from_similarity(scores.similarity)
     inliers = np.asarray(scores.inliers)
     offsets = state_offsets(
-        likelihood, scores.homographies, bank.view_extents(), bank.view_spacing_deg
+        likelihood,
+        inliers,
+        scores.homographies,
+        bank.view_extents(),
+        bank.view_spacing_deg,
+        cues=cues,
     ).offset_deg
     centre = None
     if inliers.size and inliers.max() > 0:

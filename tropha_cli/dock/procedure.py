@@ -36,7 +36,13 @@ from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
-from tropha_cli.estimate.viewpoint import ViewOffsets, ViewpointFuser, is_settled
+from tropha_cli.estimate.viewpoint import (
+    FIXED_WEIGHT_CUES,
+    ViewCues,
+    ViewOffsets,
+    ViewpointFuser,
+    is_settled,
+)
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
@@ -92,6 +98,8 @@ class ProcedureConfig:
     # The viewpoint the coil side is reached by: fused over the orbit's images (as `bank track`,
     # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
     fuse_views: bool = True
+    # How each image's viewpoint offsets are read from its bank scores (estimate/viewpoint.py).
+    view_cues: ViewCues = ViewCues()
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
     motion_error_deg: float = 10.0
     # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
@@ -125,6 +133,7 @@ class ProcedureConfig:
             "threshold": self.threshold,
             "min_views": self.min_views,
             "fuse_views": self.fuse_views,
+            "view_cues": self.view_cues.to_json(),
             "step_deg": self.step_deg,
             "motion_error_deg": self.motion_error_deg,
             "min_inliers": self.min_inliers,
@@ -153,7 +162,8 @@ class ProcedureConfig:
 
         A setting the log does not have (an older tropha wrote it) takes today's default, except
         ``min_views``: before it existed every run accepted on one image, so an old log replays
-        with 1; and ``fuse_views``: before it existed the viewpoint was the accepted image's own.
+        with 1; ``fuse_views``: before it existed the viewpoint was the accepted image's own;
+        and ``view_cues``: before them the homography cue had a fixed weight.
         """
         d = cls()
         a = d.alignment
@@ -175,6 +185,9 @@ class ProcedureConfig:
             threshold=get("threshold", d.threshold),
             min_views=int(get("min_views", 1)),
             fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
+            view_cues=(
+                ViewCues.from_json(data["view_cues"]) if "view_cues" in data else FIXED_WEIGHT_CUES
+            ),
             step_deg=get("step_deg", d.step_deg),
             motion_error_deg=get("motion_error_deg", d.motion_error_deg),
             min_inliers=int(get("min_inliers", d.min_inliers)),
@@ -529,11 +542,11 @@ def _accept(
         state,
         odometry,
         f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg"
-        f"{_agreement(state.estimate.view_spread_deg)}; coil side at {receiver.coil_view_deg:g} deg",
+        f"{_agreement(state.estimate.view_spread_deg, ctx.config.view_cues)}; coil side at {receiver.coil_view_deg:g} deg",
     )
 
 
-def _agreement(spread_deg: float) -> str:
+def _agreement(spread_deg: float, cues: ViewCues) -> str:
     """How far the fused images agree on the viewpoint, for a reason text.
 
     Nothing when the views were not fused (an older log's reasons must replay unchanged) or the
@@ -542,7 +555,7 @@ def _agreement(spread_deg: float) -> str:
     """
     if math.isnan(spread_deg):
         return ""
-    if is_settled(spread_deg):
+    if is_settled(spread_deg, cues.settled_deg):
         return f" (the images agree within {spread_deg:.0f} deg)"
     return f" (not settled: the images disagree by {spread_deg:.0f} deg)"
 

@@ -19,6 +19,7 @@ from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock import procedure as proc
 from tropha_cli.dock.perception import sight_marker, sight_receiver
 from tropha_cli.errors import DeviceError
+from tropha_cli.estimate.viewpoint import ViewCues
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.hw.base import Base
 from tropha_cli.hw.camera_source import CameraSource, Frame
@@ -66,10 +67,17 @@ class Recorder(Protocol):
 
 @dataclass
 class Perception:
-    """Turns an image into an observation: the bank matcher and the marker's time budget."""
+    """Turns an image into an observation: the bank matcher, the marker's time budget and how
+    viewpoints are read from the bank scores (the procedure's settings give both)."""
 
     matcher: BankMatcher
     marker_timeout_ms: float
+    view_cues: ViewCues = ViewCues()
+
+    @classmethod
+    def of(cls, matcher: BankMatcher, config: proc.ProcedureConfig) -> Perception:
+        """The perception a run with these settings uses."""
+        return cls(matcher, config.marker_timeout_ms, config.view_cues)
 
     def observe(
         self, context: proc.Context, state: proc.State, target: str, frame: Frame, odometry: Pose2D
@@ -77,7 +85,11 @@ class Perception:
         """The observation of ``frame`` for a ``Look(target)``."""
         if target == "receiver":
             sighting = sight_receiver(
-                frame.image, self.matcher, list(context.receivers), context.transmitter
+                frame.image,
+                self.matcher,
+                list(context.receivers),
+                context.transmitter,
+                cues=self.view_cues,
             )
             return proc.Sighting(frame.t_ns, odometry, sighting)
         assert state.receiver is not None

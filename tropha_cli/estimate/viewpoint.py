@@ -12,7 +12,10 @@ query 20 degrees off is a coin toss. Two cues say where between two bank views t
   ``SHIFT_PER_DEG * d`` object half-widths from where the bank view has it.
 
 Both give an offset from one bank view, clipped to half the spacing (the filter's choice of view
-is trusted: on COIL-100 it is the right or the neighbouring view in > 99 % of the cases). Over
+is trusted: on COIL-100 it is the right or the neighbouring view in > 99 % of the cases). The
+homography cue's weight grows with its RANSAC inliers, n / (n + ``HOMOGRAPHY_HALF_INLIERS``): a
+homography fitted to many inliers (a camera near the bank view) places the camera better than
+the score profile, one fitted to a dozen (a camera 20 degrees off) worse. Over
 several images, a :class:`ViewpointFuser` averages the offsets each image gives for the state the
 filter holds now, moved back along the orbit, weighted by that state's likelihood.
 
@@ -34,21 +37,25 @@ from dataclasses import dataclass
 import numpy as np
 
 SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (tuned, see above)
-SHIFT_PER_DEG = 0.008  # centre shift in object half-widths per degree of turn (tuned)
-HOMOGRAPHY_WEIGHT = 0.6  # weight of the homography cue against the score cue (tuned)
+SHIFT_PER_DEG = 0.010  # centre shift in object half-widths per degree of turn (tuned)
+# RANSAC inliers at which the homography cue weighs as much as the score cue (tuned). The three
+# constants were chosen together, on objects 2..25, as the grid point (10..40 inliers, spread
+# 14..18 deg, shift 0.008..0.012) with the fewest tracks more than 12 deg off.
+HOMOGRAPHY_HALF_INLIERS = 10.0
 # Images agreeing within this (weighted spread, degrees) settle the viewpoint. Chosen on objects
 # 2..25 as the largest of 3, 4, 6, 8, 10 deg whose settled tracks keep a p95 error <= 9 deg
-# (3 deg inside the 12 deg target): 8 deg, 84 % of those tracks settled, p95 9.0 deg.
-VIEW_SETTLED_DEG = 8.0
+# (3 deg inside the 12 deg target): 10 deg, 88 % of those tracks settled, p95 8.8 deg (with the
+# cues before the inlier weight, the same rule gave 8 deg).
+VIEW_SETTLED_DEG = 10.0
 # Images whose weights amount to fewer than this (Kish's effective count, (sum w)^2 / sum w^2)
 # cannot disagree: an image that barely matched a state (weight at the likelihood's floor) next
 # to one that matched it well is one image's worth of evidence, not two.
 MIN_EFFECTIVE_IMAGES = 1.5
 
 
-def is_settled(spread_deg: float) -> bool:
+def is_settled(spread_deg: float, settled_deg: float = VIEW_SETTLED_DEG) -> bool:
     """Whether images that disagree by ``spread_deg`` settle the viewpoint (False for NaN)."""
-    return bool(spread_deg <= VIEW_SETTLED_DEG)
+    return bool(spread_deg <= settled_deg)
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,69 @@ class ViewOffsets:
 
     offset_deg: np.ndarray
     weight: np.ndarray
+
+
+@dataclass(frozen=True)
+class ViewCues:
+    """How one image's offsets are read from its scores, and when images agree: the constants.
+
+    A docking log keeps them with its settings, so that a log replays with the cues it was run
+    with. ``half_inliers`` None is the fixed ``fixed_weight`` of the homography cue, as tropha
+    had it before the weight grew with the inliers (:data:`FIXED_WEIGHT_CUES`).
+    """
+
+    score_spread_deg: float = SCORE_SPREAD_DEG
+    shift_per_deg: float = SHIFT_PER_DEG
+    half_inliers: float | None = HOMOGRAPHY_HALF_INLIERS
+    fixed_weight: float = 0.6
+    settled_deg: float = VIEW_SETTLED_DEG
+
+    def to_json(self) -> dict[str, float | None]:
+        return {
+            "score_spread_deg": self.score_spread_deg,
+            "shift_per_deg": self.shift_per_deg,
+            "homography_half_inliers": self.half_inliers,
+            "homography_fixed_weight": self.fixed_weight,
+            "settled_deg": self.settled_deg,
+        }
+
+    @classmethod
+    def from_json(cls, data: object) -> ViewCues:
+        """The cues ``to_json`` wrote; ValueError naming the field when one is not a number.
+
+        A field it lacks takes today's default (a later tropha may add some).
+        """
+        if not isinstance(data, dict):
+            raise ValueError(f"setting view_cues must be a table of numbers, not {data!r}")
+        d = cls()
+
+        def number(key: str, default: float) -> float:
+            value = data.get(key, default)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+                raise ValueError(f"setting view_cues.{key} must be a number >= 0, not {value!r}")
+            return float(value)
+
+        half = data.get("homography_half_inliers", d.half_inliers)
+        return cls(
+            score_spread_deg=number("score_spread_deg", d.score_spread_deg),
+            shift_per_deg=number("shift_per_deg", d.shift_per_deg),
+            half_inliers=None if half is None else number("homography_half_inliers", 0.0),
+            fixed_weight=number("homography_fixed_weight", d.fixed_weight),
+            settled_deg=number("settled_deg", d.settled_deg),
+        )
+
+    def homography_weight(self, inliers: float) -> float:
+        """The homography cue's weight (0..1) against the score cue, for a state with ``inliers``."""
+        if self.half_inliers is None:
+            return self.fixed_weight
+        return inliers / (inliers + self.half_inliers) if inliers > 0 else 0.0
+
+
+DEFAULT_VIEW_CUES = ViewCues()
+# The cues before the homography's weight grew with its inliers (logs without ``view_cues``).
+FIXED_WEIGHT_CUES = ViewCues(
+    score_spread_deg=16.0, shift_per_deg=0.008, half_inliers=None, settled_deg=8.0
+)
 
 
 def score_offsets_deg(
@@ -114,28 +184,33 @@ def homography_offset_deg(
 
 def state_offsets(
     likelihood: np.ndarray,
+    inliers: np.ndarray,
     homographies: np.ndarray,
     extents: np.ndarray,
     spacing_deg: float,
     *,
-    homography_weight: float = HOMOGRAPHY_WEIGHT,
+    cues: ViewCues = DEFAULT_VIEW_CUES,
 ) -> ViewOffsets:
     """Both cues combined for every state of one image.
 
-    likelihood: (n_robots, n_views) positive. homographies: (n_robots, n_views, 3, 3), NaN where
-    a state was not verified. extents: (n_robots, n_views, 3) the bank views' object centre x, y
-    and half width in px (NaN for a missing view; :meth:`Bank.view_extents`).
+    likelihood: (n_robots, n_views) positive. inliers: (n_robots, n_views) the RANSAC inliers
+    behind each homography. homographies: (n_robots, n_views, 3, 3), NaN where a state was not
+    verified. extents: (n_robots, n_views, 3) the bank views' object centre x, y and half width
+    in px (NaN for a missing view; :meth:`Bank.view_extents`).
     """
     lik = np.asarray(likelihood, dtype=np.float64)
-    offsets = score_offsets_deg(lik, spacing_deg)
+    offsets = score_offsets_deg(lik, spacing_deg, spread_deg=cues.score_spread_deg)
     half = spacing_deg / 2.0
     for r, v in zip(*np.nonzero(np.isfinite(homographies).all(axis=(2, 3))), strict=True):
         x0, y0, half_width = extents[r, v]
         if not np.isfinite(half_width):
             continue
-        cue = homography_offset_deg(homographies[r, v], (x0, y0), half_width)
+        cue = homography_offset_deg(
+            homographies[r, v], (x0, y0), half_width, shift_per_deg=cues.shift_per_deg
+        )
         if cue is not None:
-            mixed = homography_weight * cue + (1.0 - homography_weight) * offsets[r, v]
+            weight = cues.homography_weight(float(inliers[r, v]))
+            mixed = weight * cue + (1.0 - weight) * offsets[r, v]
             offsets[r, v] = float(np.clip(mixed, -half, half))
     return ViewOffsets(offsets, lik)
 

@@ -124,7 +124,7 @@ def run_trial(
     if on_world is not None:
         on_world(sim)
     devices = Devices(base=sim, camera=sim, charger=sim, clock=sim)
-    perception = Perception(matcher, context.config.marker_timeout_ms)
+    perception = Perception.of(matcher, context.config)
     outcome = run(context, devices, perception, recorder, on_command=on_command)
     state = outcome.state
     accepted = state.receiver.name if state.receiver is not None else None
