@@ -83,10 +83,12 @@ def test_track_resolves_the_twins_within_three_steps(
 def test_track_accepts_no_sooner_than_min_views(demo_bank_file: Path, demo_bank_src: Path) -> None:
     image = str(demo_bank_src / "R3" / "270.png")  # a bank image: clear on its own
     args = ("bank", "track", str(demo_bank_file), image, image, image, "--step-deg", "0", "--json")
-    paper = json.loads(run(*args, "--min-views", "1"))
+    paper = json.loads(run(*args, "--min-views", "1", "--no-settle"))
     default = json.loads(run(*args))
-    assert paper["accepted_at_step"] == 1
-    assert "The viewpoint rests on one image" in run(*args[:-1], "--min-views", "1")
+    assert paper["accepted_at_step"] == 1 and not paper["settle_views"]
+    assert "The viewpoint rests on one image" in run(*args[:-1], "--min-views", "1", "--no-settle")
+    # One image cannot settle its viewpoint: with --min-views 1 the second image confirms it.
+    assert json.loads(run(*args, "--min-views", "1"))["accepted_at_step"] == 2
     assert default["accepted_at_step"] == 2 and default["min_views"] == 2
     assert not default["steps"][0]["accepted"] and default["steps"][0]["degree_of_belief"] >= 1.8
 
@@ -366,6 +368,23 @@ def test_track_says_when_the_images_disagree_on_the_viewpoint(
     views = write_sequence(tmp_path, demo_robots()[3], 10.0, 25.0, 3)
     args = ("bank", "track", str(demo_bank_file), *map(str, views), "--step-deg", "45")
     out = json.loads(run(*args, "--json"))
-    assert out["accepted_at_step"] == 2  # the type and bank view are clear all the same
-    assert out["final"]["view_spread_deg"] > 6.0 and not out["final"]["view_settled"]
+    # The type and bank view are clear at the second image; the viewpoint never settles, so the
+    # last image accepts it, and says so.
+    assert out["steps"][1]["degree_of_belief"] >= 1.8 and not out["steps"][1]["accepted"]
+    assert out["accepted_at_step"] == 3
+    assert out["final"]["view_spread_deg"] > 10.0 and not out["final"]["view_settled"]
     assert "The viewpoint is not settled: the images disagree by" in run(*args)
+    assert json.loads(run(*args, "--no-settle", "--json"))["accepted_at_step"] == 2
+
+
+def test_the_cli_defaults_are_the_measured_constants() -> None:
+    """The options spell their defaults out (importing the filter at start-up costs a second)."""
+    from tropha_cli.cli.bank import bank
+    from tropha_cli.estimate.grid_filter import MIN_VIEWS
+    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG
+
+    for name in ("track", "eval"):
+        params = {p.name: p for p in bank.commands[name].params}
+        assert params["min_views"].default == MIN_VIEWS
+        help_text = getattr(params["settle_views"], "help", "") or ""
+        assert f"within {VIEW_SETTLED_DEG:g} deg" in help_text

@@ -98,9 +98,9 @@ def test_a_clear_first_view_is_confirmed_from_the_next_one() -> None:
 def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> None:
     data = proc.ProcedureConfig().to_json()
     assert data["min_views"] == 2 and data["fuse_views"] is True
-    del data["min_views"], data["fuse_views"], data["view_cues"]
+    del data["min_views"], data["fuse_views"], data["view_cues"], data["settle_views"]
     old = proc.ProcedureConfig.from_json(data)
-    assert old.min_views == 1 and not old.fuse_views
+    assert old.min_views == 1 and not old.fuse_views and not old.settle_views
     assert old.view_cues == FIXED_WEIGHT_CUES and old.view_cues.half_inliers is None
 
 
@@ -117,25 +117,34 @@ def test_the_cues_say_when_the_images_settle_the_viewpoint() -> None:
     # Offsets 18 deg apart: a spread of 9 deg, settled today (10 deg), not by the older cues (8).
     _, cmd = _two_views_with_offsets((-2.0, 16.0))
     assert isinstance(cmd, proc.Move) and "(the images agree within 9 deg)" in cmd.reason
-    _, cmd = _two_views_with_offsets((-2.0, 16.0), view_cues=FIXED_WEIGHT_CUES)
+    # (the older cues come with the older acceptance, on the degree of belief alone)
+    _, cmd = _two_views_with_offsets((-2.0, 16.0), view_cues=FIXED_WEIGHT_CUES, settle_views=False)
     assert (
         isinstance(cmd, proc.Move) and "(not settled: the images disagree by 9 deg)" in cmd.reason
     )
 
 
-def _two_views_with_offsets(
-    offsets_deg: tuple[float, float], **config: object
+def _views_with_offsets(
+    offsets_deg: tuple[float, ...], **config: object
 ) -> tuple[proc.State, proc.Command]:
-    """Robot A at view 0 and then view 1, the images putting the camera ``offsets_deg`` past them."""
+    """Robot A at views 0, 1, 2, ... in turn, the images putting the camera ``offsets_deg`` past
+    them; stops early if the procedure accepts."""
     state, cmd = proc.start(_context(**config))
-    for k, (t_s, offset_deg) in enumerate(zip((0.0, 2.0), offsets_deg, strict=True)):
-        sighting = _sighting(t_s, _peaked(0, k, 60))
+    for k, offset_deg in enumerate(offsets_deg):
+        sighting = _sighting(2.0 * k, _peaked(0, k % N_VIEWS, 60))
         offsets = np.full((2, N_VIEWS), offset_deg)
         sighting = replace(sighting, receiver=replace(sighting.receiver, view_offset_deg=offsets))
         state, cmd = proc.step(state, sighting)
-        if k == 0:
-            state, cmd = proc.step(state, proc.Moved(int(1e9), ORIGIN))
+        if state.phase != proc.IDENTIFY or k == len(offsets_deg) - 1:
+            break
+        state, cmd = proc.step(state, proc.Moved(int((2.0 * k + 1) * 1e9), ORIGIN))
     return state, cmd
+
+
+def _two_views_with_offsets(
+    offsets_deg: tuple[float, float], **config: object
+) -> tuple[proc.State, proc.Command]:
+    return _views_with_offsets(offsets_deg, **config)
 
 
 def test_the_viewpoint_is_fused_over_the_orbit_and_its_agreement_reported() -> None:
@@ -149,11 +158,34 @@ def test_the_viewpoint_is_fused_over_the_orbit_and_its_agreement_reported() -> N
         isinstance(cmd, proc.Move)
         and "seen from 52 deg (the images agree within 3 deg)" in cmd.reason
     )
-    # Images 26 deg apart: accepted all the same (the type and view are clear), but not settled.
+
+
+def test_images_that_disagree_on_the_viewpoint_are_confirmed_from_another_view() -> None:
+    # Images 26 deg apart: the type is clear, the viewpoint is not; one more view agrees.
     state, cmd = _two_views_with_offsets((-10.0, 16.0))
-    assert state.estimate is not None and state.estimate.view_spread_deg == pytest.approx(13.0)
+    assert state.estimate is not None and not state.estimate.accepted
+    assert state.estimate.view_spread_deg == pytest.approx(13.0)
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
+    assert "to be settled from another view (the images disagree by 13 deg)" in cmd.reason
+    state, cmd = _views_with_offsets((-10.0, 16.0, 3.0))  # mean 3, spread 10.6 deg: not yet
+    assert state.phase == proc.IDENTIFY
+    state, cmd = _views_with_offsets((-10.0, 16.0, 3.0, 3.0))  # spread 9.2 deg: settled
+    assert state.estimate is not None and state.estimate.accepted
+    assert isinstance(cmd, proc.Move) and "(the images agree within 9 deg)" in cmd.reason
+    # On the degree of belief alone (a log from before settle_views): accepted at once.
+    state, cmd = _two_views_with_offsets((-10.0, 16.0), settle_views=False)
+    assert state.estimate is not None and state.estimate.accepted
     assert isinstance(cmd, proc.Move)
     assert "seen from 48 deg (not settled: the images disagree by 13 deg)" in cmd.reason
+
+
+def test_a_viewpoint_that_never_settles_is_accepted_at_the_last_view_of_the_turn() -> None:
+    # Offsets alternating 40 deg apart never settle; the ninth view (the full turn) accepts.
+    state, cmd = _views_with_offsets((-20.0, 20.0) * 5)
+    assert state.estimate is not None and state.estimate.accepted
+    assert state.views_fused == 9
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.COIL_SIDE
+    assert "(not settled: the images disagree by 20 deg)" in cmd.reason
 
 
 def test_an_older_log_takes_the_accepted_images_own_viewpoint() -> None:

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tropha_cli.estimate.tracking import track
+from tropha_cli.estimate.tracking import accepts, track
 from tropha_cli.estimate.viewpoint import (
     ViewCues,
     ViewOffsets,
@@ -169,3 +169,37 @@ def test_a_track_is_settled_when_its_images_agree() -> None:
     assert all(
         np.isnan(s.view_spread_deg) for s in track(liks, 1, threshold=1e9, angles_deg=ANGLES)
     )
+
+
+def test_a_confident_estimate_waits_for_its_viewpoint_to_settle() -> None:
+    nan = float("nan")
+    assert accepts(True, False, 4.0, last_view=False)
+    assert not accepts(True, False, 14.0, last_view=False)  # the images disagree: look again
+    assert not accepts(True, True, nan, last_view=False)  # one image's worth: look again
+    assert accepts(True, True, 14.0, last_view=True)  # no view left to settle it
+    assert accepts(False, True, 14.0, last_view=True)  # the type was decided earlier
+    assert not accepts(False, False, 4.0, last_view=True)  # never confident: not accepted
+    assert not accepts(False, True, 4.0, last_view=False)
+    assert accepts(True, False, 9.0, last_view=False, settled_deg=10.0)
+    assert not accepts(True, False, 9.0, last_view=False, settled_deg=8.0)
+
+
+def test_tracking_orbits_on_until_the_images_agree_on_the_viewpoint() -> None:
+    liks = [np.tile(_profile(90.0 + 45.0 * k), (2, 1)) * np.array([[1.0], [0.2]]) for k in range(4)]
+    offs = [
+        ViewOffsets(np.full((2, 8), d), lik) for d, lik in zip((-10, 14, 2, 2), liks, strict=True)
+    ]
+    # Equal weights. The type is clear at the second image, the viewpoint is not (spread 12 deg);
+    # the third image settles it (offsets -12, +12, 0 about their mean: sqrt(288 / 3) = 9.8 deg).
+    trace = track(liks, 1, threshold=1.8, offsets=offs, angles_deg=ANGLES)
+    assert [s.accepted for s in trace] == [False, False, True]
+    assert trace[1].degree_of_belief >= 1.8 and trace[1].view_spread_deg == pytest.approx(12.0)
+    assert trace[2].view_spread_deg == pytest.approx(np.sqrt(96.0)) and trace[2].view_settled
+    # On the degree of belief alone, the paper's rule: accepted at the second image.
+    paper = track(liks, 1, threshold=1.8, offsets=offs, angles_deg=ANGLES, settle_views=False)
+    assert [s.step for s in paper] == [1, 2] and paper[-1].accepted
+    # Images that never agree: accepted at the last one, as the turn ends.
+    swinging = [ViewOffsets(np.full((2, 8), 20.0 * (-1) ** k), lik) for k, lik in enumerate(liks)]
+    trace = track(liks, 1, threshold=1.8, offsets=swinging, angles_deg=ANGLES)
+    assert [s.accepted for s in trace] == [False, False, False, True]
+    assert not trace[-1].view_settled

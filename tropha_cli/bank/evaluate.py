@@ -51,6 +51,9 @@ class EvalConfig:
     kernel: tuple[float, ...] = (1.0,)
     floor: float = 1.0  # likelihood = inliers + floor
     exhaustive: bool = False  # score every bank image (the paper's method) instead of the index
+    # Accept once the images also agree on the viewpoint (estimate/tracking.py, ``accepts``);
+    # False: on the degree of belief alone, the paper's rule.
+    settle_views: bool = True
     near_grid_deg: float = NEAR_GRID_DEG
 
     @property
@@ -181,6 +184,7 @@ def evaluate(
             kernel=kernel,
             offsets=[offsets.get(k) for k in keys],
             angles_deg=bank.angles_deg,
+            settle_views=config.settle_views,
         )
         last = trace[-1]
         last_angle = q.angle_deg + (last.step - 1) * config.step_deg

@@ -35,6 +35,14 @@ min_views_option = click.option(
     show_default=True,
     help="Images fused before an estimate may be accepted (1: the paper's rule; see README).",
 )
+settle_option = click.option(
+    "--settle/--no-settle",
+    "settle_views",
+    default=True,
+    show_default=True,
+    help="Accept only once the images also agree on the viewpoint (within 10 deg), or at the "
+    "last image; --no-settle: on the degree of belief alone, the paper's rule.",
+)
 motion_error_option = click.option(
     "--motion-error-deg",
     type=float,
@@ -368,6 +376,7 @@ def query(
 )
 @threshold_option
 @min_views_option
+@settle_option
 @motion_error_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
 def track(
@@ -376,6 +385,7 @@ def track(
     step_deg: float,
     threshold: float,
     min_views: int,
+    settle_views: bool,
     motion_error_deg: float,
     as_json: bool,
 ) -> None:
@@ -383,10 +393,11 @@ def track(
 
     \b
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
-    whether it is accepted (degree of belief at the threshold, and at least --min-views images
-    fused), then the continuous viewpoint and how far the images disagree on it ("spread";
-    settled within 8 deg). All images are used; the first accepted step is reported. An
-    unreadable image is skipped with a warning: the filter carries its belief over that move.
+    whether it is accepted (degree of belief at the threshold after at least --min-views
+    images, and the images agreeing on the viewpoint or no image left), then the continuous
+    viewpoint and how far the images disagree on it ("spread"; settled within 10 deg). All
+    images are used; the first accepted step is reported. An unreadable image is skipped with
+    a warning: the filter carries its belief over that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
@@ -426,6 +437,7 @@ def track(
         stop_when_accepted=False,
         offsets=offsets,
         angles_deg=b.angles_deg,
+        settle_views=settle_views,
     )
     accepted_at = next((s.step for s in trace if s.accepted), None)
     rows = [
@@ -451,6 +463,7 @@ def track(
                 "accepted_at_step": accepted_at,
                 "threshold": threshold,
                 "min_views": min_views,
+                "settle_views": settle_views,
                 "final": rows[-1],
             }
         )
@@ -513,6 +526,7 @@ def track(
 )
 @threshold_option
 @min_views_option
+@settle_option
 @motion_error_option
 @exhaustive_option
 @click.option(
@@ -537,6 +551,7 @@ def eval_(
     step_deg: float,
     threshold: float,
     min_views: int,
+    settle_views: bool,
     motion_error_deg: float,
     exhaustive: bool,
     include_bank_images: bool,
@@ -552,7 +567,8 @@ def eval_(
     the image's angle) and the continuous viewpoint's error in degrees. Tracking: from each
     image, fuse the images at angle + k * step-deg until an estimate is accepted (as the
     docking procedure accepts: degree of belief at the threshold after at least --min-views
-    images) or max-steps images were used.
+    images, and the images agreeing on the viewpoint unless --no-settle) or max-steps images
+    were used.
       tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
     from tropha_cli.atomic import atomic_write
@@ -614,6 +630,7 @@ def eval_(
         min_views=min_views,
         kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
         exhaustive=exhaustive,
+        settle_views=settle_views,
     )
     with progress_bar(len(queries), "Scoring queries") as bar:
         outcomes = evaluate(

@@ -36,6 +36,7 @@ from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
+from tropha_cli.estimate.tracking import accepts
 from tropha_cli.estimate.viewpoint import (
     FIXED_WEIGHT_CUES,
     ViewCues,
@@ -98,6 +99,9 @@ class ProcedureConfig:
     # The viewpoint the coil side is reached by: fused over the orbit's images (as `bank track`,
     # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
     fuse_views: bool = True
+    # Accept once the images also agree on the viewpoint, or at the last view of the turn
+    # (estimate/tracking.py, ``accepts``); False: on the degree of belief alone (older logs).
+    settle_views: bool = True
     # How each image's viewpoint offsets are read from its bank scores (estimate/viewpoint.py).
     view_cues: ViewCues = ViewCues()
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
@@ -133,6 +137,7 @@ class ProcedureConfig:
             "threshold": self.threshold,
             "min_views": self.min_views,
             "fuse_views": self.fuse_views,
+            "settle_views": self.settle_views,
             "view_cues": self.view_cues.to_json(),
             "step_deg": self.step_deg,
             "motion_error_deg": self.motion_error_deg,
@@ -163,7 +168,8 @@ class ProcedureConfig:
         A setting the log does not have (an older tropha wrote it) takes today's default, except
         ``min_views``: before it existed every run accepted on one image, so an old log replays
         with 1; ``fuse_views``: before it existed the viewpoint was the accepted image's own;
-        and ``view_cues``: before them the homography cue had a fixed weight.
+        ``settle_views``: before it the degree of belief alone accepted; and ``view_cues``:
+        before them the homography cue had a fixed weight.
         """
         d = cls()
         a = d.alignment
@@ -185,6 +191,7 @@ class ProcedureConfig:
             threshold=get("threshold", d.threshold),
             min_views=int(get("min_views", 1)),
             fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
+            settle_views=_flag(data.get("settle_views", False), "settle_views"),
             view_cues=(
                 ViewCues.from_json(data["view_cues"]) if "view_cues" in data else FIXED_WEIGHT_CUES
             ),
@@ -372,6 +379,9 @@ class State:
     view_history: tuple[tuple[int, ViewOffsets], ...] = field(default=(), repr=False)
     pending_views: int = 0  # orbit steps since the last fused image
     views_fused: int = 0  # images the posterior holds
+    was_confident: bool = (
+        False  # an estimate of this search reached the threshold (tracking.accepts)
+    )
     orbited_rad: float = 0.0
     receiver_xy: tuple[float, float] | None = None  # the receiver's centre in odom
     estimate: Estimate | None = None
@@ -441,7 +451,19 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         spread_deg = fuser.spread_deg(est.robot, est.view)
     else:
         view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.view_angles_deg)
-    accepted = est.accepted and inliers >= cfg.min_inliers
+    confident = est.accepted and inliers >= cfg.min_inliers
+    step_rad = math.radians(cfg.step_deg)
+    last_view = state.orbited_rad + step_rad > 2 * math.pi + 1e-9
+    settling = cfg.settle_views and cfg.fuse_views and obs.receiver.view_offset_deg is not None
+    accepted = confident
+    if settling:
+        accepted = accepts(
+            confident,
+            state.was_confident,
+            spread_deg,
+            last_view=last_view,
+            settled_deg=cfg.view_cues.settled_deg,
+        )
     estimate = Estimate(
         receiver.name,
         est.view,
@@ -464,13 +486,13 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         view_history=fuser.history,
         pending_views=0,
         views_fused=grid.steps,
+        was_confident=state.was_confident or confident,
         receiver_xy=xy,
         estimate=estimate,
     )
     if accepted:
         return _accept(state, obs.odometry, receiver, view_rad)
-    step_rad = math.radians(cfg.step_deg)
-    if state.orbited_rad + step_rad > 2 * math.pi + 1e-9:
+    if last_view:
         return state, Finish(
             IDENTIFY,
             "recognition_failed",
@@ -492,8 +514,18 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
             f"{est.degree_of_belief:.2f}, to be confirmed from another view "
             f"({grid.steps} of {cfg.min_views})"
         )
-    else:
+    elif not confident:
         why = f"{estimate.robot} reached the threshold on only {inliers} inliers"
+    else:  # confident, but the images do not agree on the viewpoint yet
+        why = (
+            f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
+            f"{est.degree_of_belief:.2f}, its viewpoint to be settled from another view "
+            + (
+                "(it rests on one image)"
+                if math.isnan(spread_deg)
+                else f"(the images disagree by {spread_deg:.0f} deg)"
+            )
+        )
     centre = _in_robot(obs.odometry, xy)
     return state, Move(IDENTIFY, f"orbit {cfg.step_deg:g} deg: {why}", orbit_plan(centre, step_rad))
 

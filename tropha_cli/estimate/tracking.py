@@ -14,6 +14,7 @@ import numpy as np
 
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter
 from tropha_cli.estimate.viewpoint import (
+    VIEW_SETTLED_DEG,
     ViewOffsets,
     ViewpointFuser,
     continuous_view_deg,
@@ -67,15 +68,17 @@ def track(
     stop_when_accepted: bool = True,
     offsets: Sequence[ViewOffsets | None] | None = None,
     angles_deg: Sequence[float] | None = None,
+    settle_views: bool = True,
 ) -> list[TrackStep]:
     """Fuse the likelihoods of images taken ``step_views`` viewpoints apart; one TrackStep each.
 
     ``None`` stands for a step without a usable image: the filter predicts the move and carries
     its belief on, with no update (a lost frame must not end the search).
 
-    With ``stop_when_accepted`` the trace ends at the first accepted step (degree of belief at the
-    threshold, at least ``min_views`` images fused), as the robot would stop moving around the
-    receiver there.
+    With ``stop_when_accepted`` the trace ends at the first accepted step, as the robot would stop
+    moving around the receiver there. An estimate is *confident* at the degree of belief's
+    threshold after at least ``min_views`` images; with ``settle_views`` it is accepted once the
+    images also settle its viewpoint, or at the last image (:func:`accepts`), else when confident.
 
     ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint;
     ``angles_deg`` are the bank's viewpoints (default: evenly from 0).
@@ -84,6 +87,8 @@ def track(
     grid: GridFilter | None = None
     pending_views = 0  # moves made since the last image
     fuser: ViewpointFuser | None = None
+    likelihoods = list(likelihoods)
+    was_confident = False
     for step, lik in enumerate(likelihoods, start=1):
         if lik is None:
             pending_views += step_views
@@ -107,6 +112,11 @@ def track(
         else:
             assert grid.posterior is not None
             view_deg = continuous_view_deg(grid.posterior[est.robot], angles, updates=grid.steps)
+        accepted = est.accepted
+        if settle_views and image_offsets is not None:
+            last = step == len(likelihoods)
+            accepted = accepts(est.accepted, was_confident, spread_deg, last_view=last)
+        was_confident = was_confident or est.accepted
         trace.append(
             TrackStep(
                 step,
@@ -114,11 +124,35 @@ def track(
                 est.view,
                 est.probability,
                 est.degree_of_belief,
-                est.accepted,
+                accepted,
                 view_deg,
                 spread_deg,
             )
         )
-        if est.accepted and stop_when_accepted:
+        if accepted and stop_when_accepted:
             break
     return trace
+
+
+def accepts(
+    confident: bool,
+    was_confident: bool,
+    spread_deg: float,
+    *,
+    last_view: bool,
+    settled_deg: float = VIEW_SETTLED_DEG,
+) -> bool:
+    """Whether an estimate is accepted when its viewpoint must settle too.
+
+    confident: its degree of belief is at the threshold after enough images (and, for the
+    docking procedure, on enough inliers); was_confident: an earlier estimate of this search was.
+    A confident estimate is accepted once the images agree on its viewpoint (``spread_deg``
+    within ``settled_deg``). While they disagree the search looks again, up to its last view
+    (a full turn); there it accepts whatever the images say of the viewpoint, if any estimate of
+    the search was confident: the type was decided, and no view is left to settle the angle.
+    On COIL-100 (objects 2..25) this took the tracked viewpoint's p95 from 11.2 to 9.9 deg for
+    0.23 more images per track (README, "Measured figures").
+    """
+    if confident and is_settled(spread_deg, settled_deg):
+        return True
+    return last_view and (confident or was_confident)
