@@ -35,9 +35,10 @@ pytestmark = pytest.mark.realdata
 PATTERN = "obj{robot}__{angle}.png"
 EVERY_5_DEG = [float(a) for a in range(0, 360, 5)]
 KERNEL_10_DEG = tuple(motion_kernel(10.0, 45.0))  # the CLI's default --motion-error-deg
-# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.998,
-# type + nearest view 0.944, near-grid 0.996, view error median 4.0 deg, p95 20.4 deg (before
-# the second view was required and tracks could go a full turn: 0.999, 0.910, 0.970, 5.4, 25.2).
+# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.999,
+# type + nearest view 0.948, near-grid 0.996, view error median 3.4 deg, p95 17.1 deg, 3.09
+# images per track (accepting on the degree of belief alone, with the fixed homography weight:
+# 0.998, 0.944, 0.996, 4.0, 20.4; before the second view: 0.999, 0.910, 0.970, 5.4, 25.2).
 SUBSET = {
     "single_type": 0.99,
     "single_view": 0.82,
@@ -48,7 +49,7 @@ SUBSET = {
     # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
     # stream, so the order of the queries moves it by a few degrees: a regression bound only.
     "track_err_p95": 30.0,
-    # Tracks whose images agreed on the viewpoint (within 8 deg): 0.811 of them, p95 11.6 deg.
+    # Tracks whose images agreed on the viewpoint (within 10 deg): 0.894 of them, p95 10.9 deg.
     "settled_fraction": 0.75,
     "settled_err_p95": 15.0,
 }
