@@ -38,6 +38,7 @@ from tropha_cli.dock.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
 from tropha_cli.estimate.tracking import accepts
 from tropha_cli.estimate.viewpoint import (
+    DEFAULT_VIEW_CUES,
     FIXED_WEIGHT_CUES,
     ViewCues,
     ViewOffsets,
@@ -103,7 +104,7 @@ class ProcedureConfig:
     # (estimate/tracking.py, ``accepts``); False: on the degree of belief alone (older logs).
     settle_views: bool = True
     # How each image's viewpoint offsets are read from its bank scores (estimate/viewpoint.py).
-    view_cues: ViewCues = ViewCues()
+    view_cues: ViewCues = DEFAULT_VIEW_CUES
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
     motion_error_deg: float = 10.0
     # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
@@ -379,9 +380,8 @@ class State:
     view_history: tuple[tuple[int, ViewOffsets], ...] = field(default=(), repr=False)
     pending_views: int = 0  # orbit steps since the last fused image
     views_fused: int = 0  # images the posterior holds
-    was_confident: bool = (
-        False  # an estimate of this search reached the threshold (tracking.accepts)
-    )
+    # Whether an estimate of this search was confident already (estimate/tracking.py, accepts)
+    was_confident: bool = False
     orbited_rad: float = 0.0
     receiver_xy: tuple[float, float] | None = None  # the receiver's centre in odom
     estimate: Estimate | None = None
@@ -570,11 +570,12 @@ def _accept(
         route=route,
     )
     assert state.estimate is not None
+    agreement = _agreement(state.estimate.view_spread_deg, ctx.config.view_cues)
     return _next_waypoint(
         state,
         odometry,
-        f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg"
-        f"{_agreement(state.estimate.view_spread_deg, ctx.config.view_cues)}; coil side at {receiver.coil_view_deg:g} deg",
+        f"accepted {receiver.name} seen from {state.estimate.view_deg:.0f} deg{agreement}; "
+        f"coil side at {receiver.coil_view_deg:g} deg",
     )
 
 

@@ -19,7 +19,7 @@ from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock import procedure as proc
 from tropha_cli.dock.perception import sight_marker, sight_receiver
 from tropha_cli.errors import DeviceError
-from tropha_cli.estimate.viewpoint import ViewCues
+from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.hw.base import Base
 from tropha_cli.hw.camera_source import CameraSource, Frame
@@ -72,7 +72,7 @@ class Perception:
 
     matcher: BankMatcher
     marker_timeout_ms: float
-    view_cues: ViewCues = ViewCues()
+    view_cues: ViewCues = DEFAULT_VIEW_CUES
 
     @classmethod
     def of(cls, matcher: BankMatcher, config: proc.ProcedureConfig) -> Perception:

@@ -40,7 +40,8 @@ SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (
 SHIFT_PER_DEG = 0.010  # centre shift in object half-widths per degree of turn (tuned)
 # RANSAC inliers at which the homography cue weighs as much as the score cue (tuned). The three
 # constants were chosen together, on objects 2..25, as the grid point (10..40 inliers, spread
-# 14..18 deg, shift 0.008..0.012) with the fewest tracks more than 12 deg off.
+# 14..18 deg, shift 0.008..0.012) with the fewest tracks more than 12 deg off. 10 is the grid's
+# low edge; 5, tried with the older shift of 0.008, was worse than 10 there.
 HOMOGRAPHY_HALF_INLIERS = 10.0
 # Images agreeing within this (weighted spread, degrees) settle the viewpoint. Chosen on objects
 # 2..25 as the largest of 3, 4, 6, 8, 10 deg whose settled tracks keep a p95 error <= 9 deg
@@ -75,8 +76,9 @@ class ViewCues:
     """How one image's offsets are read from its scores, and when images agree: the constants.
 
     A docking log keeps them with its settings, so that a log replays with the cues it was run
-    with. ``half_inliers`` None is the fixed ``fixed_weight`` of the homography cue, as tropha
-    had it before the weight grew with the inliers (:data:`FIXED_WEIGHT_CUES`).
+    with. ``half_inliers`` None gives the homography cue the fixed weight ``fixed_weight`` (used
+    only then), as tropha had it before the weight grew with the inliers
+    (:data:`FIXED_WEIGHT_CUES`).
     """
 
     score_spread_deg: float = SCORE_SPREAD_DEG
