@@ -11,7 +11,7 @@ Measured side by side in one process, on one core (OpenCV threads = 1):
   Lowe's ratio 0.7 and RANSAC 5 px (the paper's method with SIFT for SURF), likelihood = inliers + 1;
   with tropha's features verifying every image too; both on a sample of the queries (every
   ``--speed-sample``-th), against tropha on the same sample; the speed ratio from the two timed
-  back to back on each sample query (``paired_speed``);
+  in turns on the same blocks of sample queries (``paired_speed``);
 - scaling: the same sample on a bank 8x larger (COIL plus rendered synthetic robots);
 - build and load time of the 390-image bank.
 
@@ -91,26 +91,38 @@ def by_objects(bank: Bank, outcomes: list, objects: range, excluded: int) -> dic
     return summarise(part, len(bank.entries), excluded)
 
 
-def paired_speed(fast_bank: Bank, base_bank: Bank, queries: list[LabelledImage]) -> dict:
-    """Query time of tropha and of the baseline, the two timed back to back on each query.
+PAIRED_BLOCK = 16  # sample queries timed per method before the other takes its turn
 
-    The separate passes of ``run_eval`` time the two minutes apart; on a shared machine a busy
-    spell in one pass moved their ratio from 21x to 14x. Timed in pairs (which goes first
-    alternates), a spell slows both alike.
+
+def paired_speed(
+    fast_bank: Bank, base_bank: Bank, queries: list[LabelledImage], block: int = PAIRED_BLOCK
+) -> dict:
+    """Query time of tropha and of the baseline, timed in turns on the same blocks of queries.
+
+    Timed in separate passes minutes apart, a busy spell on a shared machine moved the ratio from
+    21x to 14x. Timed back to back on each query, tropha ran in the baseline's wake: its 390
+    per-image FLANN builds evict tropha's index from the caches (on 160 sample queries tropha's
+    median was 12.7 ms between baseline queries, 10.2-11.2 ms with its queries back to back,
+    two passes). So each method answers a block of
+    ``block`` queries in a row (as each would in use), the other then the same block (which goes
+    first alternates): a busy spell of more than a few seconds still slows both alike.
     """
     fast, base = BankMatcher(fast_bank), BankMatcher(base_bank)
     fast.build_index()
     fast_ms: list[float] = []
     base_ms: list[float] = []
-    for i, q in enumerate(queries):
+    for start in range(0, len(queries), block):
+        chunk = queries[start : start + block]
         runs = [(fast, False, fast_ms), (base, True, base_ms)]
-        for matcher, exhaustive, times in runs if i % 2 == 0 else runs[::-1]:
-            t0 = time.perf_counter()
-            matcher.score_image(q.image, exhaustive=exhaustive)
-            times.append((time.perf_counter() - t0) * 1e3)
+        for matcher, exhaustive, times in runs if (start // block) % 2 == 0 else runs[::-1]:
+            for q in chunk:
+                t0 = time.perf_counter()
+                matcher.score_image(q.image, exhaustive=exhaustive)
+                times.append((time.perf_counter() - t0) * 1e3)
     fast_median, base_median = float(np.median(fast_ms)), float(np.median(base_ms))
     return {
         "queries": len(queries),
+        "block": block,
         "tropha_ms_median": fast_median,
         "baseline_ms_median": base_median,
         "speedup_median": base_median / fast_median,
@@ -234,7 +246,7 @@ def main() -> None:
             + "".join(f"{figures[n]['tracking']['settled'][key]:>8.3f}" for n in figures)
         )
     print(
-        f"median query ms on the sample, timed in pairs: tropha {paired['tropha_ms_median']:.1f}, "
+        f"median query ms on the sample, timed in turns: tropha {paired['tropha_ms_median']:.1f}, "
         f"baseline {paired['baseline_ms_median']:.1f}: {speedup:.1f}x; "
         f"8x bank median growth: {growth:.2f}x; build {build_s:.1f} s; load {load_s * 1e3:.0f} ms"
     )
