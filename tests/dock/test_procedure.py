@@ -115,10 +115,10 @@ def test_the_view_cues_travel_with_the_settings() -> None:
 
 def test_the_cues_say_when_the_images_settle_the_viewpoint() -> None:
     # Offsets 18 deg apart: a spread of 9 deg, settled today (10 deg), not by the older cues (8).
-    _, cmd = _two_views_with_offsets((-2.0, 16.0))
+    _, cmd = _views_with_offsets((-2.0, 16.0))
     assert isinstance(cmd, proc.Move) and "(the images agree within 9 deg)" in cmd.reason
     # (the older cues come with the older acceptance, on the degree of belief alone)
-    _, cmd = _two_views_with_offsets((-2.0, 16.0), view_cues=FIXED_WEIGHT_CUES, settle_views=False)
+    _, cmd = _views_with_offsets((-2.0, 16.0), view_cues=FIXED_WEIGHT_CUES, settle_views=False)
     assert (
         isinstance(cmd, proc.Move) and "(not settled: the images disagree by 9 deg)" in cmd.reason
     )
@@ -141,14 +141,8 @@ def _views_with_offsets(
     return state, cmd
 
 
-def _two_views_with_offsets(
-    offsets_deg: tuple[float, float], **config: object
-) -> tuple[proc.State, proc.Command]:
-    return _views_with_offsets(offsets_deg, **config)
-
-
 def test_the_viewpoint_is_fused_over_the_orbit_and_its_agreement_reported() -> None:
-    state, cmd = _two_views_with_offsets((4.0, 10.0))
+    state, cmd = _views_with_offsets((4.0, 10.0))
     est = state.estimate
     assert est is not None and est.accepted and est.view_index == 1
     # Both images weigh the state 61: the mean 7 deg past view 1, each 3 deg from it.
@@ -162,7 +156,7 @@ def test_the_viewpoint_is_fused_over_the_orbit_and_its_agreement_reported() -> N
 
 def test_images_that_disagree_on_the_viewpoint_are_confirmed_from_another_view() -> None:
     # Images 26 deg apart: the type is clear, the viewpoint is not; one more view agrees.
-    state, cmd = _two_views_with_offsets((-10.0, 16.0))
+    state, cmd = _views_with_offsets((-10.0, 16.0))
     assert state.estimate is not None and not state.estimate.accepted
     assert state.estimate.view_spread_deg == pytest.approx(13.0)
     assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
@@ -173,7 +167,7 @@ def test_images_that_disagree_on_the_viewpoint_are_confirmed_from_another_view()
     assert state.estimate is not None and state.estimate.accepted
     assert isinstance(cmd, proc.Move) and "(the images agree within 9 deg)" in cmd.reason
     # On the degree of belief alone (a log from before settle_views): accepted at once.
-    state, cmd = _two_views_with_offsets((-10.0, 16.0), settle_views=False)
+    state, cmd = _views_with_offsets((-10.0, 16.0), settle_views=False)
     assert state.estimate is not None and state.estimate.accepted
     assert isinstance(cmd, proc.Move)
     assert "seen from 48 deg (not settled: the images disagree by 13 deg)" in cmd.reason
@@ -189,7 +183,7 @@ def test_a_viewpoint_that_never_settles_is_accepted_at_the_last_view_of_the_turn
 
 
 def test_an_older_log_takes_the_accepted_images_own_viewpoint() -> None:
-    state, cmd = _two_views_with_offsets((4.0, 10.0), fuse_views=False)
+    state, cmd = _views_with_offsets((4.0, 10.0), fuse_views=False)
     est = state.estimate
     assert est is not None and est.view_deg == pytest.approx(45.0 + 10.0)
     assert math.isnan(est.view_spread_deg)

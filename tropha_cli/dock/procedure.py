@@ -443,10 +443,12 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     receiver = ctx.receivers[est.robot]
     inliers = int(obs.receiver.inliers[est.robot, est.view])
     spread_deg = float("nan")
-    if obs.receiver.view_offset_deg is not None:
+    offsets_deg = obs.receiver.view_offset_deg
+    if offsets_deg is not None:
         # the weight of an image's offsets is its likelihood, as state_offsets gives them
-        fuser.add(ViewOffsets(obs.receiver.view_offset_deg, lik))
-    if cfg.fuse_views and obs.receiver.view_offset_deg is not None:
+        fuser.add(ViewOffsets(offsets_deg, lik))
+    fused = cfg.fuse_views and offsets_deg is not None
+    if fused:
         view_rad = math.radians(fuser.view_deg(est.robot, est.view))
         spread_deg = fuser.spread_deg(est.robot, est.view)
     else:
@@ -454,9 +456,8 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
     confident = est.accepted and inliers >= cfg.min_inliers
     step_rad = math.radians(cfg.step_deg)
     last_view = state.orbited_rad + step_rad > 2 * math.pi + 1e-9
-    settling = cfg.settle_views and cfg.fuse_views and obs.receiver.view_offset_deg is not None
     accepted = confident
-    if settling:
+    if cfg.settle_views and fused:
         accepted = accepts(
             confident,
             state.was_confident,
