@@ -83,13 +83,17 @@ def test_track_resolves_the_twins_within_three_steps(
 def test_track_accepts_no_sooner_than_min_views(demo_bank_file: Path, demo_bank_src: Path) -> None:
     image = str(demo_bank_src / "R3" / "270.png")  # a bank image: clear on its own
     args = ("bank", "track", str(demo_bank_file), image, image, image, "--step-deg", "0", "--json")
-    paper = json.loads(run(*args, "--min-views", "1", "--no-settle"))
+    paper = json.loads(run(*args, "--min-views", "1", "--side-odds", "0", "--no-settle"))
     default = json.loads(run(*args))
     assert paper["accepted_at_step"] == 1 and not paper["settle_views"]
-    assert "The viewpoint rests on one image" in run(*args[:-1], "--min-views", "1", "--no-settle")
+    paper_text = run(*args[:-1], "--min-views", "1", "--side-odds", "0", "--no-settle")
+    assert "The viewpoint rests on one image" in paper_text
     # One image cannot settle its viewpoint: with --min-views 1 the second image confirms it.
     assert json.loads(run(*args, "--min-views", "1"))["accepted_at_step"] == 2
     assert default["accepted_at_step"] == 2 and default["min_views"] == 2
+    assert paper["min_side_odds"] == 0 and default["min_side_odds"] == 19
+    odds = default["steps"][1]["side_odds"]  # accepted: its side at least 19 times as likely
+    assert odds is None or odds >= 19
     assert not default["steps"][0]["accepted"] and default["steps"][0]["degree_of_belief"] >= 1.8
 
 
@@ -380,11 +384,12 @@ def test_track_says_when_the_images_disagree_on_the_viewpoint(
 def test_the_cli_defaults_are_the_measured_constants() -> None:
     """The options spell their defaults out (importing the filter at start-up costs a second)."""
     from tropha_cli.cli.bank import bank
-    from tropha_cli.estimate.grid_filter import MIN_VIEWS
+    from tropha_cli.estimate.grid_filter import MIN_VIEWS, SIDE_ODDS
     from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG
 
     for name in ("track", "eval"):
         params = {p.name: p for p in bank.commands[name].params}
         assert params["min_views"].default == MIN_VIEWS
+        assert params["min_side_odds"].default == SIDE_ODDS
         help_text = getattr(params["settle_views"], "help", "") or ""
         assert f"within {VIEW_SETTLED_DEG:g} deg" in help_text

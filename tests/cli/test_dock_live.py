@@ -90,10 +90,13 @@ def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
     from tropha_cli.cli.dock_run import Overrides, procedure_config
     from tropha_cli.dock.profile import load_transmitter_profile
 
-    dock = load_transmitter_profile(live_profile, ("dock.min_views=3", "dock.retries=1")).dock
-    assert (dock.min_views, dock.retries) == (3, 1)
+    sets = ("dock.min_views=3", "dock.retries=1", "dock.side_odds=5")
+    dock = load_transmitter_profile(live_profile, sets).dock
+    assert (dock.min_views, dock.retries, dock.min_side_odds) == (3, 1, 5.0)
     config = procedure_config(Overrides(retries=2).or_profile(dock))
     assert (config.min_views, config.retries) == (3, 2)  # the option wins over the profile
+    assert config.min_side_odds == 5.0
+    assert procedure_config(Overrides(min_side_odds=0.0).or_profile(dock)).min_side_odds == 0.0
     args = ["dock", "--live", "--profile", str(live_profile), "--set", "dock.min_views=0"]
     code, _, err = _main(args, capsys)
     assert code == 2 and "min_views" in err, err

@@ -115,9 +115,12 @@ def test_the_demo_docks_after_a_wrong_first_view_and_its_log_replays(
     demo([str(tmp_path / "demo"), str(log)])
     out = capsys.readouterr().out
     estimates = [line for line in out.splitlines() if " estimate " in line]
-    first, second = estimates[0], estimates[1]
+    first, second, third = estimates[:3]
     assert "not accepted" in first, "the first view alone must not settle the twins"
-    assert "R1 at" in second and ": accepted" in second
+    # R1 from the second view, but its twin R2's side still fits: a third view decides
+    assert "R1 at" in second and "not accepted" in second
+    assert "but another side of a receiver still fits" in out
+    assert "R1 at" in third and ": accepted" in third
     assert "DOCKED" in out and "agrees" in out and log.is_file()
     assert (tmp_path / "demo" / "run.png").is_file()
 

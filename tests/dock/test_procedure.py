@@ -75,7 +75,7 @@ def test_a_flat_view_orbits_and_a_full_turn_fails_recognition() -> None:
 
 def test_a_high_degree_of_belief_on_few_inliers_is_not_accepted() -> None:
     # One state with 8 inliers and the rest with 0: DoB 9, but too little evidence.
-    state, _ = proc.start(_context(min_inliers=12, min_views=1))
+    state, _ = proc.start(_context(min_inliers=12, min_views=1, min_side_odds=0))
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 8, rest=0)))
     assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
     assert state.estimate is not None and not state.estimate.accepted
@@ -95,12 +95,38 @@ def test_a_clear_first_view_is_confirmed_from_the_next_one() -> None:
     assert state.phase == proc.COIL_SIDE
 
 
+def test_a_receiver_alike_from_two_sides_orbits_until_one_side_wins() -> None:
+    # A at view 0 with 30 inliers and at view 4 with 15, in both images: DoB (31/16)^2 = 3.8 after
+    # two, but the far side still weighs 258 against 963: (961 + 1 + 1) / (1 + 256 + 1) = 3.7.
+    two_sided = _flat(0)
+    two_sided[0, [0, 4]] = [30, 15]
+    state, cmd = proc.start(_context())
+    state, cmd = proc.step(state, _sighting(0, two_sided))
+    state, cmd = proc.step(state, proc.Moved(int(1e9), ORIGIN))
+    state, cmd = proc.step(state, _sighting(2, np.roll(two_sided, 1, axis=1)))
+    assert state.estimate is not None and not state.estimate.accepted
+    assert state.estimate.degree_of_belief == pytest.approx(
+        (31 / 16) ** 2, abs=0.01
+    )  # blurred moves
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.IDENTIFY
+    assert "but another side of a receiver still fits; its side 3.7 times" in cmd.reason
+    assert "(at least 19)" in cmd.reason
+    # Without the test (an older log's settings) the same images are accepted.
+    state, _ = proc.start(_context(min_side_odds=0))
+    state, _ = proc.step(state, _sighting(0, two_sided))
+    state, _ = proc.step(state, proc.Moved(int(1e9), ORIGIN))
+    state, cmd = proc.step(state, _sighting(2, np.roll(two_sided, 1, axis=1)))
+    assert state.estimate is not None and state.estimate.accepted
+
+
 def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> None:
     data = proc.ProcedureConfig().to_json()
     assert data["min_views"] == 2 and data["fuse_views"] is True
     del data["min_views"], data["fuse_views"], data["view_cues"], data["settle_views"]
+    del data["min_side_odds"]
     old = proc.ProcedureConfig.from_json(data)
     assert old.min_views == 1 and not old.fuse_views and not old.settle_views
+    assert old.min_side_odds == 0.0
     assert old.view_cues == FIXED_WEIGHT_CUES and old.view_cues.half_inliers is None
 
 
@@ -198,7 +224,7 @@ def test_a_malformed_fuse_views_setting_is_refused() -> None:
 
 
 def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:
-    state, _ = proc.start(_context(min_views=1))
+    state, _ = proc.start(_context(min_views=1, min_side_odds=0))
     # Robot A seen from viewpoint 0 (its right side); its coil is at 90: a quarter turn round.
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 0, 60)))
     assert state.estimate is not None and state.estimate.accepted and state.estimate.robot == "A"
@@ -209,7 +235,7 @@ def test_an_accepted_estimate_goes_round_to_the_coil_side() -> None:
 
 
 def test_marker_search_is_bounded_and_ends_in_marker_not_found() -> None:
-    ctx = _context(refine_looks=0, min_views=1)
+    ctx = _context(refine_looks=0, min_views=1, min_side_odds=0)
     state, _ = proc.start(ctx)
     state, cmd = proc.step(state, _sighting(0, _peaked(0, 2, 60)))
     t = 1.0

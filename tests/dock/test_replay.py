@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -73,6 +74,14 @@ def test_min_views_is_a_replay_override_too(logged_run: Path, capsys) -> None:
     code, out = _main(args, capsys)
     assert code == 5
     assert "first divergence" in out and "min views 8" in out
+
+
+def test_the_side_odds_are_a_replay_override_too(logged_run: Path, capsys) -> None:
+    # Odds of a million are not reached: where the run accepted, the replay orbits on.
+    args = ["dock", "--replay", str(logged_run), "--side-odds", "1000000", "--check"]
+    code, out = _main(args, capsys)
+    assert code == 5
+    assert "first divergence" in out and "side odds 1e+06" in out
 
 
 def test_a_truncated_log_replays_up_to_its_damage(
@@ -210,13 +219,16 @@ def _with_procedure_settings(source: Path, out: Path, change) -> Path:
 def test_a_log_from_before_the_fused_viewpoint_replays_with_the_images_own(
     logged_run: Path, tmp_path: Path, capsys
 ) -> None:
-    """Without fuse_views in its settings a log replays unfused: this fused run then diverges
-    where it accepted (its reason says how far the images agreed); a damaged value is named."""
+    """Without fuse_views in its settings a log replays unfused: this fused run then diverges at
+    the first reason that gives the fused viewpoint; a damaged value is named."""
     older = _with_procedure_settings(
         logged_run, tmp_path / "older.mcap", lambda p: p.pop("fuse_views")
     )
     code, out = _main(["dock", "--replay", str(older), "--check"], capsys)
-    assert code == 5 and "first divergence" in out and "the images agree within" in out
+    assert code == 5 and "first divergence" in out
+    divergence = out[out.index("first divergence") :].splitlines()[0]
+    logged, replayed = re.findall(r" at (\d+) deg", divergence)[:2]
+    assert "reason: logged" in divergence and logged != replayed
     damaged = _with_procedure_settings(
         logged_run, tmp_path / "damaged.mcap", lambda p: p.update(fuse_views="no")
     )

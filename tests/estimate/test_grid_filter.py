@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tropha_cli.estimate.grid_filter import GridFilter, degree_of_belief, motion_kernel
+from tropha_cli.estimate.grid_filter import (
+    GridFilter,
+    degree_of_belief,
+    motion_kernel,
+    side_odds,
+)
 from tropha_cli.estimate.tracking import step_in_views, track
 
 
@@ -18,7 +23,9 @@ def test_first_update_is_the_normalised_likelihood() -> None:
     assert (est.robot, est.view) == (1, 3)
     assert est.degree_of_belief == pytest.approx(10.0 / 4.0)
     assert not est.accepted  # above the threshold, but one image is not enough (MIN_VIEWS = 2)
-    assert GridFilter(2, 4, min_views=1).update(lik).accepted  # the paper's rule alone
+    assert (
+        GridFilter(2, 4, min_views=1, min_side_odds=0).update(lik).accepted
+    )  # the paper's rule alone
 
 
 def test_acceptance_waits_for_min_views_and_resume_keeps_the_count() -> None:
@@ -92,7 +99,12 @@ def test_paper_table_2_logic() -> None:
     step3 = floor.copy()
     step3[1, views.index(180)] = 8.0
     trace = track(
-        [step1, step2, step3], step_views=-1, threshold=1.8, min_views=1, stop_when_accepted=False
+        [step1, step2, step3],
+        step_views=-1,
+        threshold=1.8,
+        min_views=1,
+        min_side_odds=0,  # the paper's rule
+        stop_when_accepted=False,
     )
     assert [(s.robot, views[s.view]) for s in trace] == [(1, 135), (1, 225), (1, 180)]
     assert trace[0].degree_of_belief == pytest.approx(1.1818, abs=1e-4)
@@ -100,15 +112,18 @@ def test_paper_table_2_logic() -> None:
 
 
 def test_track_stops_when_accepted_and_bridges_missing_images() -> None:
+    # the side odds are off: on a ring of four views every side overlaps the others (tested below)
     strong = np.ones((1, 4))
     strong[0, 0] = 10.0
-    assert len(track([strong, strong, strong], 1, min_views=1)) == 1
-    assert len(track([strong, strong, strong], 0)) == 2  # confirmed from a second view
+    assert len(track([strong, strong, strong], 1, min_views=1, min_side_odds=0)) == 1
+    assert (
+        len(track([strong, strong, strong], 0, min_side_odds=0)) == 2
+    )  # confirmed from a second view
     weak = np.ones((1, 4))
     weak[0, 1] = 1.5
     later = np.ones((1, 4))
     later[0, 3] = 1.5  # two moves after view 1
-    trace = track([weak, None, later], 1, min_views=1)
+    trace = track([weak, None, later], 1, min_views=1, min_side_odds=0)
     assert [s.step for s in trace] == [1, 3]
     assert trace[-1].view == 3
     assert trace[-1].degree_of_belief == pytest.approx(1.5 * 1.5)
@@ -121,3 +136,35 @@ def test_step_in_views() -> None:
         step_in_views(30.0, 45.0)
     with pytest.raises(ValueError, match="whole number"):
         step_in_views(float("inf"), 45.0)
+
+
+def test_side_odds_weigh_sides_not_states() -> None:
+    p = np.zeros((1, 8))
+    p[0, [0, 1, 4]] = [0.5, 0.45, 0.05]  # the runner-up is the neighbour: the same side
+    assert degree_of_belief(p) == pytest.approx(0.5 / 0.45)
+    assert side_odds(p, 0, 0) == pytest.approx(0.95 / 0.05)
+    p[0, [1, 4]] = [0.05, 0.45]  # the runner-up is the far side: a receiver alike from both
+    assert side_odds(p, 0, 0) == pytest.approx(0.55 / 0.45)
+    # The rival is the best window of three views elsewhere, here 3..5 of robot 0 (0.35); a
+    # window overlapping the estimate's side counts only its views outside it.
+    p = np.zeros((2, 8))
+    p[0, [0, 2, 3, 5]] = [0.4, 0.1, 0.2, 0.15]
+    p[1, 0] = 0.15  # another robot's side counts too
+    assert side_odds(p, 0, 0) == pytest.approx(0.4 / 0.35)
+    assert side_odds(np.array([[0.7, 0.3]]), 0, 0) == float("inf")  # two views: one side
+
+
+def test_a_receiver_alike_from_two_sides_waits_for_the_side_odds() -> None:
+    two_sided = np.ones((1, 8))
+    two_sided[0, [0, 4]] = [20.0, 10.0]  # DoB 2 after one image, the far side half as likely
+    est = GridFilter(1, 8, min_views=1).update(two_sided)
+    assert est.degree_of_belief == pytest.approx(2.0) and not est.accepted
+    assert est.side_odds == pytest.approx(22.0 / 12.0)
+    assert GridFilter(1, 8, min_views=1, min_side_odds=0).update(two_sided).accepted
+    # The same view again (step 0): side odds (20^k + 2) / (10^k + 2) reach 19 at k = 5.
+    trace = track([two_sided] * 8, 0, settle_views=False)
+    assert [s.step for s in trace] == [1, 2, 3, 4, 5] and trace[-1].accepted
+    assert trace[3].side_odds == pytest.approx(160002 / 10002)
+    assert track([two_sided] * 8, 0, settle_views=False, min_side_odds=0)[-1].step == 2
+    with pytest.raises(ValueError, match="side odds"):
+        GridFilter(1, 8, min_side_odds=float("nan"))

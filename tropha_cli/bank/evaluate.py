@@ -19,7 +19,12 @@ from tropha_cli.bank.scoring import (
     best_state,
     likelihood_from_similarity,
 )
-from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, degree_of_belief
+from tropha_cli.estimate.grid_filter import (
+    DOB_THRESHOLD,
+    MIN_VIEWS,
+    SIDE_ODDS,
+    degree_of_belief,
+)
 from tropha_cli.estimate.tracking import step_in_views, track
 from tropha_cli.estimate.viewpoint import ViewOffsets, image_view_deg, state_offsets
 
@@ -48,6 +53,7 @@ class EvalConfig:
     max_steps: int | None = None
     threshold: float = DOB_THRESHOLD
     min_views: int = MIN_VIEWS
+    min_side_odds: float = SIDE_ODDS  # the grid filter's side test (0: off)
     kernel: tuple[float, ...] = (1.0,)
     floor: float = 1.0  # likelihood = inliers + floor
     exhaustive: bool = False  # score every bank image (the paper's method) instead of the index
@@ -181,6 +187,7 @@ def evaluate(
             step_views,
             threshold=config.threshold,
             min_views=config.min_views,
+            min_side_odds=config.min_side_odds,
             kernel=kernel,
             offsets=[offsets.get(k) for k in keys],
             angles_deg=bank.angles_deg,

@@ -41,7 +41,18 @@ settle_option = click.option(
     default=True,
     show_default=True,
     help="Accept only once the images also agree on the viewpoint (within 10 deg), or at the "
-    "last image; --no-settle: on the degree of belief alone, the paper's rule.",
+    "last image; --no-settle: without that (--min-views 1 --side-odds 0 --no-settle is the "
+    "paper's rule).",
+)
+side_odds_option = click.option(
+    "--side-odds",
+    "min_side_odds",
+    type=click.FloatRange(min=0),
+    default=19.0,  # estimate.grid_filter.SIDE_ODDS
+    show_default=True,
+    help="Accept only once the estimate's side of the receiver (its view and the two beside it) "
+    "is this many times as likely as any other side: a receiver that looks alike from two sides "
+    "is otherwise taken from the wrong one (0: off; see README).",
 )
 motion_error_option = click.option(
     "--motion-error-deg",
@@ -336,7 +347,8 @@ def query(
         scores.verified.size,
     )
     lik = likelihood_from_similarity(scores.similarity)
-    grid = GridFilter(b.n_robots, b.n_views, threshold=threshold, min_views=1)
+    # The paper's test on one image: no second view, no side odds (they are tracking's)
+    grid = GridFilter(b.n_robots, b.n_views, threshold=threshold, min_views=1, min_side_odds=0.0)
     est = grid.update(lik)
     assert grid.posterior is not None
     rows = sorted(_state_rows(b, scores, lik, grid.posterior), key=lambda row: -row["probability"])
@@ -376,6 +388,7 @@ def query(
 )
 @threshold_option
 @min_views_option
+@side_odds_option
 @settle_option
 @motion_error_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON for scripts.")
@@ -385,6 +398,7 @@ def track(
     step_deg: float,
     threshold: float,
     min_views: int,
+    min_side_odds: float,
     settle_views: bool,
     motion_error_deg: float,
     as_json: bool,
@@ -394,7 +408,8 @@ def track(
     \b
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
     whether it is accepted (degree of belief at the threshold after at least --min-views
-    images, and the images agreeing on the viewpoint or no image left), then the continuous
+    images, its side --side-odds times as likely as any other, and the images agreeing on the
+    viewpoint or no image left), then the continuous
     viewpoint and how far the images disagree on it ("spread"; settled within 10 deg). All
     images are used; the first accepted step is reported. An unreadable image is skipped with
     a warning: the filter carries its belief over that move.
@@ -433,6 +448,7 @@ def track(
         steps,
         threshold=threshold,
         min_views=min_views,
+        min_side_odds=min_side_odds,
         kernel=kernel,
         stop_when_accepted=False,
         offsets=offsets,
@@ -452,6 +468,8 @@ def track(
             "view_settled": s.view_settled,
             "probability": s.probability,
             "degree_of_belief": s.degree_of_belief,
+            # None (JSON null) when no other side has any weight left
+            "side_odds": None if math.isinf(s.side_odds) else s.side_odds,
             "accepted": s.accepted,
         }
         for s in trace
@@ -463,24 +481,29 @@ def track(
                 "accepted_at_step": accepted_at,
                 "threshold": threshold,
                 "min_views": min_views,
+                "min_side_odds": min_side_odds,
                 "settle_views": settle_views,
                 "final": rows[-1],
             }
         )
         return
-    click.echo(f"{'step':>4}  {'estimate':<20}{'DoB':>8}  accepted  view deg  spread  image")
+    click.echo(
+        f"{'step':>4}  {'estimate':<20}{'DoB':>8}{'side odds':>11}  accepted  view deg  spread  image"
+    )
     for row in rows:
         estimate = f"{row['robot']} / {row['view_deg']:g} deg"
         spread = "-" if row["view_spread_deg"] is None else f"{row['view_spread_deg']:.1f}"
+        odds = "inf" if row["side_odds"] is None else f"{row['side_odds']:.1f}"
         click.echo(
-            f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}  "
+            f"{row['step']:>4}  {estimate:<20}{row['degree_of_belief']:>8.3f}{odds:>11}  "
             f"{'yes' if row['accepted'] else 'no':<8}  {row['view_est_deg']:>8.1f}  {spread:>6}  "
             f"{row['image']}"
         )
     if accepted_at is None:
         click.echo(
             f"No estimate reached a degree of belief of {threshold:g} after at least "
-            f"{min_views} images: take more views."
+            f"{min_views} images with its side {min_side_odds:g} times as likely as any other: "
+            "take more views."
         )
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
@@ -526,6 +549,7 @@ def track(
 )
 @threshold_option
 @min_views_option
+@side_odds_option
 @settle_option
 @motion_error_option
 @exhaustive_option
@@ -551,6 +575,7 @@ def eval_(
     step_deg: float,
     threshold: float,
     min_views: int,
+    min_side_odds: float,
     settle_views: bool,
     motion_error_deg: float,
     exhaustive: bool,
@@ -567,7 +592,8 @@ def eval_(
     the image's angle) and the continuous viewpoint's error in degrees. Tracking: from each
     image, fuse the images at angle + k * step-deg until an estimate is accepted (as the
     docking procedure accepts: degree of belief at the threshold after at least --min-views
-    images, and the images agreeing on the viewpoint unless --no-settle) or max-steps images
+    images, its side --side-odds times as likely as any other, and the images agreeing on the
+    viewpoint unless --no-settle) or max-steps images
     were used.
       tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
@@ -628,6 +654,7 @@ def eval_(
         max_steps=max_steps,
         threshold=threshold,
         min_views=min_views,
+        min_side_odds=min_side_odds,
         kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
         exhaustive=exhaustive,
         settle_views=settle_views,

@@ -104,6 +104,13 @@ class DockGroup(click.Group):
     help="Images fused before the receiver's type may be accepted (default 2; 1: the paper's rule).",
 )
 @click.option(
+    "--side-odds",
+    "min_side_odds",
+    type=click.FloatRange(min=0),
+    help="How many times as likely the receiver's side must be as any other side before it is "
+    "accepted (default 19; 0: off, as logs from before the test).",
+)
+@click.option(
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
 @click.option(
@@ -173,6 +180,7 @@ def dock(
     tolerance_from: Path | None,
     threshold: float | None,
     min_views: int | None,
+    min_side_odds: float | None,
     retries: int | None,
     log_file: Path | None,
     log_dir: Path | None,
@@ -205,7 +213,7 @@ def dock(
     from tropha_cli.cli.dock_run import Overrides, run_live, run_replay, run_sim
     from tropha_cli.errors import InputError
 
-    overrides = Overrides(threshold, min_views, retries, tolerance_from)
+    overrides = Overrides(threshold, min_views, retries, tolerance_from, min_side_odds)
 
     if sim_world is not None:
         run_sim(

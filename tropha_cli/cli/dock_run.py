@@ -32,6 +32,7 @@ class Overrides:
     min_views: int | None = None
     retries: int | None = None
     tolerance_from: Path | None = None
+    min_side_odds: float | None = None
 
     def or_profile(self, dock: Any) -> Overrides:
         """These, with a profile's ``[dock]`` settings (DockFiles) where none was given."""
@@ -44,6 +45,7 @@ class Overrides:
             min_views=pick(self.min_views, dock.min_views),
             retries=pick(self.retries, dock.retries),
             tolerance_from=self.tolerance_from,
+            min_side_odds=pick(self.min_side_odds, dock.min_side_odds),
         )
 
     def describe(self) -> list[str]:
@@ -53,6 +55,8 @@ class Overrides:
             given.append(f"threshold {self.threshold:g}")
         if self.min_views is not None:
             given.append(f"min views {self.min_views}")
+        if self.min_side_odds is not None:
+            given.append(f"side odds {self.min_side_odds:g}")
         if self.retries is not None:
             given.append(f"retries {self.retries}")
         if self.tolerance_from is not None:
@@ -78,6 +82,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
         config = replace(config, threshold=overrides.threshold)
     if overrides.min_views is not None:
         config = replace(config, min_views=overrides.min_views)
+    if overrides.min_side_odds is not None:
+        config = replace(config, min_side_odds=overrides.min_side_odds)
     if overrides.retries is not None:
         config = replace(config, retries=overrides.retries)
     if overrides.tolerance_from is not None:

@@ -35,7 +35,13 @@ from tropha_cli.dock.alignment_step import Fail as AlignFail
 from tropha_cli.dock.alignment_step import step as align_step
 from tropha_cli.dock.perception import ReceiverSighting
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter, motion_kernel
+from tropha_cli.estimate.grid_filter import (
+    DOB_THRESHOLD,
+    MIN_VIEWS,
+    SIDE_ODDS,
+    GridFilter,
+    motion_kernel,
+)
 from tropha_cli.estimate.tracking import accepts
 from tropha_cli.estimate.viewpoint import (
     DEFAULT_VIEW_CUES,
@@ -97,6 +103,9 @@ class ProcedureConfig:
 
     threshold: float = DOB_THRESHOLD
     min_views: int = MIN_VIEWS  # images fused before accepting (estimate/grid_filter.py)
+    # The estimate's side against the likeliest other before accepting (estimate/grid_filter.py;
+    # 0: off, as in older logs)
+    min_side_odds: float = SIDE_ODDS
     # The viewpoint the coil side is reached by: fused over the orbit's images (as `bank track`,
     # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
     fuse_views: bool = True
@@ -137,6 +146,7 @@ class ProcedureConfig:
         return {
             "threshold": self.threshold,
             "min_views": self.min_views,
+            "min_side_odds": self.min_side_odds,
             "fuse_views": self.fuse_views,
             "settle_views": self.settle_views,
             "view_cues": self.view_cues.to_json(),
@@ -169,8 +179,9 @@ class ProcedureConfig:
         A setting the log does not have (an older tropha wrote it) takes today's default, except
         ``min_views``: before it existed every run accepted on one image, so an old log replays
         with 1; ``fuse_views``: before it existed the viewpoint was the accepted image's own;
-        ``settle_views``: before it the degree of belief alone accepted; and ``view_cues``:
-        before them the homography cue had a fixed weight.
+        ``settle_views``: before it the degree of belief alone accepted; ``view_cues``:
+        before them the homography cue had a fixed weight; and ``min_side_odds``: before it no
+        side test (0).
         """
         d = cls()
         a = d.alignment
@@ -191,6 +202,7 @@ class ProcedureConfig:
         return cls(
             threshold=get("threshold", d.threshold),
             min_views=int(get("min_views", 1)),
+            min_side_odds=get("min_side_odds", 0.0),
             fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
             settle_views=_flag(data.get("settle_views", False), "settle_views"),
             view_cues=(
@@ -432,6 +444,7 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         threshold=cfg.threshold,
         kernel=motion_kernel(cfg.motion_error_deg, math.degrees(ctx.spacing_rad)),
         min_views=cfg.min_views,
+        min_side_odds=cfg.min_side_odds,
     )
     fuser = ViewpointFuser(ctx.view_angles_deg, state.view_history)
     if state.posterior is not None:
@@ -500,7 +513,7 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
             f"no estimate accepted after a full turn around the receiver ({grid.steps} views); "
             f"the best was {receiver.name} at {estimate.view_deg:.0f} deg with degree of belief "
             f"{est.degree_of_belief:.2f} (threshold {cfg.threshold:g}) and {inliers} inliers "
-            f"(at least {cfg.min_inliers} needed)",
+            f"(at least {cfg.min_inliers} needed)" + _side_odds_text(est.side_odds, cfg),
         )
     step_views = max(1, round(step_rad / ctx.spacing_rad))
     state = replace(state, orbited_rad=state.orbited_rad + step_rad, pending_views=step_views)
@@ -514,6 +527,12 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
             f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
             f"{est.degree_of_belief:.2f}, to be confirmed from another view "
             f"({grid.steps} of {cfg.min_views})"
+        )
+    elif est.side_odds < cfg.min_side_odds:
+        why = (
+            f"{estimate.robot} at {estimate.view_deg:.0f} deg, degree of belief "
+            f"{est.degree_of_belief:.2f}, but another side of a receiver still fits"
+            + _side_odds_text(est.side_odds, cfg)
         )
     elif not confident:
         why = f"{estimate.robot} reached the threshold on only {inliers} inliers"
@@ -529,6 +548,14 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         )
     centre = _in_robot(obs.odometry, xy)
     return state, Move(IDENTIFY, f"orbit {cfg.step_deg:g} deg: {why}", orbit_plan(centre, step_rad))
+
+
+def _side_odds_text(odds: float, cfg: ProcedureConfig) -> str:
+    """The side odds for a reason text; nothing when the test is off (an older log's reasons
+    must replay unchanged)."""
+    if cfg.min_side_odds <= 0:
+        return ""
+    return f"; its side {odds:.1f} times as likely as any other (at least {cfg.min_side_odds:g})"
 
 
 def _plausible(sighting: ReceiverSighting, cfg: ProcedureConfig) -> bool:

@@ -10,7 +10,7 @@ overrides) names every part, each swappable for a real device by changing one fi
   the charger node behind an SLCAN adapter on a pty, its current from the coil physics);
 - ``[dock]``: the ``bank``, the dock reference of each robot type (``[dock.refs]``), where the
   transmitter coil is (``coil_x_mm`` ahead of the base centre) and the coils' ``gap_mm``;
-  optional ``threshold``, ``min_views`` and ``retries`` for the procedure;
+  optional ``threshold``, ``min_views``, ``side_odds`` and ``retries`` for the procedure;
 - ``[sim]``: for the simulated parts only: the receiver type, its start distance and viewpoint,
   the seed (how fast the simulated base runs is its ``[base.sim] time_scale``).
 
@@ -53,6 +53,7 @@ class DockFiles:
     threshold: float | None
     min_views: int | None
     retries: int | None
+    min_side_odds: float | None = None
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,7 @@ def _dock(t: Table, folder: Path) -> DockFiles:
         threshold=threshold,
         min_views=t.integer("min_views", None, minimum=1),
         retries=t.integer("retries", None, minimum=0),
+        min_side_odds=t.positive("side_odds", None, allow_zero=True),
     )
     t.done()
     return out

@@ -8,7 +8,8 @@ Paper section 3.2.2, with the equations its text lost (docs/design.md, "Grid fil
   changes); an exact move is the paper's Kronecker delta;
 - update:     w_k|k = w_k|k-1 * L(z_k | x) / sum(w_k|k-1 * L(z_k | x));
 - degree of belief (DoB) = largest posterior / second largest; accept when DoB >= threshold,
-  and (tropha's addition) not before ``min_views`` images were fused.
+  and (tropha's additions) not before ``min_views`` images were fused, and not while another
+  side of a robot is still nearly as likely (``side_odds``, below).
 
 Why a second view (``MIN_VIEWS``): the paper accepts whenever the DoB reaches 1.8, which on
 COIL-100 happens after the first image on two thirds of the tracks; one image 20 degrees from two
@@ -17,6 +18,17 @@ from one side. Chosen on COIL-100 objects 2..25 only (README, "Measured figures"
 image raised tracking (type + nearest bank view) from 0.967 to 0.973 and near-grid tracking from
 0.997 to 1.000 (tracks of up to a full turn), for 0.7 more images per track on average; a third
 one added 0.001 for 0.9 more.
+
+Why the side odds (``SIDE_ODDS``): the DoB compares single states, and the runner-up is most often
+the best view's neighbour, the same side of the receiver seen from between two bank views. A
+receiver that looks alike from two sides (a can printed twice, a mirror-symmetric part) can pass
+the DoB test with the wrong side, and the coil side reached from it is wrong by 90 degrees or
+more. :func:`side_odds` weighs sides instead: the estimate's view with its two neighbours against
+the likeliest three neighbouring views elsewhere (any robot). The threshold is 19, a side at
+least 95 % likely against its rival: the viewpoint target (p95) allows 5 % of the estimates to
+miss, so a rival side more likely than that is not settled. This was set from that reasoning,
+not fitted; on COIL-100 objects 2..25 it cut the tracks more than 12 deg off from 41 to 34 for
+0.5 more images per track (README, "Measured figures"). 0 turns the test off (older logs).
 
 filterpy's ``discrete_bayes`` is 1-D, so the prediction runs per robot type along its ring.
 """
@@ -31,6 +43,7 @@ from filterpy.discrete_bayes import update as _update
 
 DOB_THRESHOLD = 1.8  # paper, section 4 (Table 2)
 MIN_VIEWS = 2  # images fused before an estimate may be accepted (see above)
+SIDE_ODDS = 19.0  # the estimate's side against the likeliest other side (see above)
 
 
 def motion_kernel(error_deg: float, spacing_deg: float, radius: int = 2) -> np.ndarray:
@@ -57,6 +70,23 @@ def degree_of_belief(posterior: np.ndarray) -> float:
     return float("inf") if second <= 0 else float(best / second)
 
 
+def side_odds(posterior: np.ndarray, robot: int, view: int) -> float:
+    """Odds of the side (``view`` and its two neighbours) of ``robot`` against the likeliest other.
+
+    posterior: (n_robots, n_views) weights. The rival is the largest sum of three neighbouring
+    views (of any robot) once the estimate's own three are left out; inf when nothing is left.
+    """
+    p = np.asarray(posterior, dtype=np.float64)
+    n_views = p.shape[1]
+    shifts = sorted({-1 % n_views, 0, 1 % n_views})  # fewer than three views: each once
+    own = [(view + s) % n_views for s in shifts]
+    others = p.copy()
+    others[robot, own] = 0.0
+    rival = float(sum(np.roll(others, s, axis=1) for s in shifts).max())
+    mine = float(p[robot, own].sum())
+    return float("inf") if rival <= 0 else mine / rival
+
+
 @dataclass(frozen=True)
 class Estimate:
     """The filter's best state after a step."""
@@ -66,6 +96,7 @@ class Estimate:
     probability: float
     degree_of_belief: float
     accepted: bool
+    side_odds: float = float("inf")  # :func:`side_odds` of the best state
 
 
 class GridFilter:
@@ -79,14 +110,18 @@ class GridFilter:
         threshold: float = DOB_THRESHOLD,
         kernel: np.ndarray | None = None,
         min_views: int = MIN_VIEWS,
+        min_side_odds: float = SIDE_ODDS,
     ) -> None:
         if not threshold >= 1.0:  # also refuses nan
             raise ValueError(f"the degree-of-belief threshold must be >= 1 (got {threshold:g})")
         if min_views < 1:
             raise ValueError(f"min_views must be >= 1 (got {min_views})")
+        if not min_side_odds >= 0.0:
+            raise ValueError(f"the side odds must be >= 0 (got {min_side_odds:g})")
         self.shape = (n_robots, n_views)
         self.threshold = threshold
         self.min_views = min_views
+        self.min_side_odds = min_side_odds
         self.kernel = np.array([1.0]) if kernel is None else np.asarray(kernel, dtype=np.float64)
         self.posterior: np.ndarray | None = None
         self.steps = 0
@@ -130,12 +165,16 @@ class GridFilter:
     def estimate(self) -> Estimate:
         """The most probable state, its probability, the degree of belief and the acceptance.
 
-        Accepted: the degree of belief reached the threshold and ``min_views`` images were fused.
+        Accepted: the degree of belief reached the threshold, ``min_views`` images were fused
+        and the side odds reached ``min_side_odds``.
         """
         if self.posterior is None:
             raise RuntimeError("estimate() before the first update()")
         flat = int(np.argmax(self.posterior))
         robot, view = divmod(flat, self.shape[1])
         dob = degree_of_belief(self.posterior)
-        accepted = dob >= self.threshold and self.steps >= self.min_views
-        return Estimate(robot, view, float(self.posterior.flat[flat]), dob, accepted)
+        odds = side_odds(self.posterior, robot, view)
+        accepted = (
+            dob >= self.threshold and self.steps >= self.min_views and odds >= self.min_side_odds
+        )
+        return Estimate(robot, view, float(self.posterior.flat[flat]), dob, accepted, odds)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, GridFilter
+from tropha_cli.estimate.grid_filter import DOB_THRESHOLD, MIN_VIEWS, SIDE_ODDS, GridFilter
 from tropha_cli.estimate.viewpoint import (
     VIEW_SETTLED_DEG,
     ViewOffsets,
@@ -30,7 +30,8 @@ class TrackStep:
     images' offsets when they were given, else from the posterior's score profile alone.
     view_spread_deg: how far the images disagree on it (:meth:`ViewpointFuser.spread_deg`; NaN
     while the images with offsets amount to one); ``view_settled`` when within
-    ``VIEW_SETTLED_DEG``.
+    ``VIEW_SETTLED_DEG``. side_odds: the estimate's side against the likeliest other
+    (:func:`~tropha_cli.estimate.grid_filter.side_odds`).
     """
 
     step: int
@@ -41,6 +42,7 @@ class TrackStep:
     accepted: bool
     view_deg: float
     view_spread_deg: float = float("nan")
+    side_odds: float = float("inf")
 
     @property
     def view_settled(self) -> bool:
@@ -64,6 +66,7 @@ def track(
     *,
     threshold: float = DOB_THRESHOLD,
     min_views: int = MIN_VIEWS,
+    min_side_odds: float = SIDE_ODDS,
     kernel: np.ndarray | None = None,
     stop_when_accepted: bool = True,
     offsets: Sequence[ViewOffsets | None] | None = None,
@@ -77,7 +80,8 @@ def track(
 
     With ``stop_when_accepted`` the trace ends at the first accepted step, as the robot would stop
     moving around the receiver there. An estimate is *confident* at the degree of belief's
-    threshold after at least ``min_views`` images; with ``settle_views`` it is accepted once the
+    threshold after at least ``min_views`` images, its side at ``min_side_odds`` against any other
+    (:class:`~tropha_cli.estimate.grid_filter.GridFilter`); with ``settle_views`` it is accepted once the
     images also settle its viewpoint, or at the last image (:func:`accepts`), else when confident.
 
     ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint;
@@ -95,7 +99,13 @@ def track(
             continue
         lik = np.asarray(lik, dtype=np.float64)
         if grid is None or fuser is None:
-            grid = GridFilter(*lik.shape, threshold=threshold, kernel=kernel, min_views=min_views)
+            grid = GridFilter(
+                *lik.shape,
+                threshold=threshold,
+                kernel=kernel,
+                min_views=min_views,
+                min_side_odds=min_side_odds,
+            )
             angles = angles_deg or [i * 360.0 / lik.shape[1] for i in range(lik.shape[1])]
             fuser = ViewpointFuser(angles)
         else:
@@ -127,6 +137,7 @@ def track(
                 accepted,
                 view_deg,
                 spread_deg,
+                est.side_odds,
             )
         )
         if accepted and stop_when_accepted:
