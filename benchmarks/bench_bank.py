@@ -5,8 +5,8 @@ every view at 5-degree steps that is not a bank image (3108); tracking fuses the
 on as the docking procedure does (up to a full turn; DoB 1.8 after at least two images). The
 settings were tuned on objects 2..25; the figures are reported for 26..50 and for all.
 Measured side by side in one process, on one core (OpenCV threads = 1):
-- tropha: RootSIFT, one FLANN index over the bank, votes, RANSAC on the shortlist, the continuous
-  viewpoint (tropha_cli/estimate/viewpoint.py);
+- tropha: RootSIFT, one FLANN index over the bank, votes, USAC (RANSAC with local optimisation) on
+  the shortlist, the continuous viewpoint (tropha_cli/estimate/viewpoint.py);
 - baseline: SIFT as OpenCV ships it, each query matched against every bank image with FLANN,
   Lowe's ratio 0.7 and RANSAC 5 px (the paper's method with SIFT for SURF), likelihood = inliers + 1;
   with tropha's features verifying every image too; both on a sample of the queries (every

@@ -10,7 +10,7 @@ import pytest
 
 from tropha_cli.bank.features import DetectorConfig, FeatureExtractor, Features, to_gray8
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo
-from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
+from tropha_cli.bank.scoring import BankMatcher, MatchConfig, likelihood_from_similarity
 from tropha_cli.bank.store import load_bank
 from tropha_cli.sim.world.demo import DEMO_CAMERA, demo_robots
 from tropha_cli.sim.world.render import render_view
@@ -76,6 +76,39 @@ def test_fast_and_exhaustive_scoring_find_the_true_state(
     assert full.verified.all()
     # The fast path verifies the best state with the same correspondences quality: similar inliers.
     assert fast.inliers[robot, view] >= 0.7 * full.inliers[robot, view]
+
+
+def test_the_shortlist_verification_is_a_setting_and_the_paper_s_stays_classic(
+    demo_bank_file: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    bank = load_bank(demo_bank_file)
+    usac = BankMatcher(bank)
+    assert usac.config.ransac == "usac_fast"
+    classic = usac.configured(MatchConfig(ransac="ransac"))
+    assert classic._index is usac._index  # one FLANN index for both
+    assert usac.configured(MatchConfig()) is usac
+    feats = FeatureExtractor(bank.detector).extract(_view_image(2, 250))
+    fast_usac, fast_classic = usac.score(feats), classic.score(feats)
+    assert np.array_equal(fast_usac.verified, fast_classic.verified)  # the same shortlist
+    # verified otherwise: the same inliers on this clean view, other homographies
+    assert np.array_equal(fast_usac.inliers > 0, fast_classic.inliers > 0)
+    assert not np.allclose(fast_usac.homographies, fast_classic.homographies, equal_nan=True)
+    # The paper's method verifies every image with classic RANSAC, whatever the setting.
+    methods = []
+    find = cv2.findHomography
+
+    def spy(src, dst, method, *args):
+        methods.append(method)
+        return find(src, dst, method, *args)
+
+    monkeypatch.setattr(cv2, "findHomography", spy)
+    usac.score_exhaustive(feats)
+    assert methods and set(methods) == {cv2.RANSAC}
+    methods.clear()
+    usac.score(feats)
+    assert methods and set(methods) == {cv2.USAC_FAST}
+    with pytest.raises(ValueError, match="unknown RANSAC method 'lmeds'"):
+        MatchConfig(ransac="lmeds")
 
 
 def test_twins_are_ambiguous_from_their_shared_side(demo_bank_file: Path) -> None:

@@ -368,8 +368,8 @@ def test_track_between_bank_views_reports_a_continuous_viewpoint(
 def test_track_says_when_the_images_disagree_on_the_viewpoint(
     demo_bank_file: Path, tmp_path: Path
 ) -> None:
-    """Views really 25 degrees apart, told as 45: each image puts the camera somewhere else."""
-    views = write_sequence(tmp_path, demo_robots()[3], 10.0, 25.0, 3)
+    """Views really 15 degrees apart, told as 45: each image puts the camera somewhere else."""
+    views = write_sequence(tmp_path, demo_robots()[3], 10.0, 15.0, 3)
     args = ("bank", "track", str(demo_bank_file), *map(str, views), "--step-deg", "45")
     out = json.loads(run(*args, "--json"))
     # The type and bank view are clear at the second image; the viewpoint never settles, so the

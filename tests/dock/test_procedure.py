@@ -123,10 +123,12 @@ def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> N
     data = proc.ProcedureConfig().to_json()
     assert data["min_views"] == 2 and data["fuse_views"] is True
     del data["min_views"], data["fuse_views"], data["view_cues"], data["settle_views"]
-    del data["min_side_odds"]
+    del data["min_side_odds"], data["ransac"]
     old = proc.ProcedureConfig.from_json(data)
     assert old.min_views == 1 and not old.fuse_views and not old.settle_views
-    assert old.min_side_odds == 0.0
+    assert old.min_side_odds == 0.0 and old.ransac == "ransac"
+    with pytest.raises(ValueError, match="setting ransac must be one of ransac, usac_fast"):
+        proc.ProcedureConfig.from_json({**data, "ransac": "magsac"})
     assert old.view_cues == FIXED_WEIGHT_CUES and old.view_cues.half_inliers is None
 
 

@@ -76,6 +76,21 @@ def test_min_views_is_a_replay_override_too(logged_run: Path, capsys) -> None:
     assert "first divergence" in out and "min views 8" in out
 
 
+def test_a_log_replays_with_the_ransac_it_ran_with(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    """A log without the setting was verified by classic RANSAC and replays so: this run (USAC)
+    then diverges; a damaged value is named."""
+    older = _with_procedure_settings(logged_run, tmp_path / "older.mcap", lambda p: p.pop("ransac"))
+    code, out = _main(["dock", "--replay", str(older), "--check"], capsys)
+    assert code == 5 and "first divergence" in out
+    damaged = _with_procedure_settings(
+        logged_run, tmp_path / "damaged.mcap", lambda p: p.update(ransac="magsac")
+    )
+    code, out = _main(["dock", "--replay", str(damaged)], capsys)
+    assert code == 3 and "damaged.mcap" in out and "ransac" in out and "Traceback" not in out
+
+
 def test_the_side_odds_are_a_replay_override_too(logged_run: Path, capsys) -> None:
     # Odds of a million are not reached: where the run accepted, the replay orbits on.
     args = ["dock", "--replay", str(logged_run), "--side-odds", "1000000", "--check"]

@@ -8,13 +8,14 @@ Two paths give the same kind of score (homography RANSAC inliers, the paper's se
   Its cost barely grows with the bank: the search visits a fixed number of FLANN leaves
   (``checks``) and RANSAC runs on a fixed shortlist.
 - :meth:`BankMatcher.score_exhaustive` is the paper's method: a FLANN match, ratio test and
-  RANSAC against every bank image in turn. It is the baseline the fast path is measured against.
+  (classic) RANSAC against every bank image in turn. It is the baseline the fast path is measured against.
 
 A score is a similarity, not a probability: :func:`likelihood_from_similarity` maps it to one.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import cv2
@@ -29,6 +30,14 @@ MIN_MATCHES = 4  # a homography needs four correspondences
 FLANN_INDEX_KDTREE = 1
 FLANN_INDEX_LSH = 6
 FLANN_SEED = 0
+# How a shortlisted bank image is verified: cv2.findHomography's method. "usac_fast" is OpenCV's
+# USAC framework with its fast settings (RANSAC with local optimisation); "ransac" the classic
+# RANSAC that tropha used before, and the paper's method (``score_exhaustive``) always uses.
+# Chosen on COIL-100 objects 2..25: the same single-view type accuracy, more right nearest views
+# (0.908 against 0.904), a tracked viewpoint p95 of 9.0 deg against 9.3, and about 1 ms less per
+# query (README, "Measured figures"). Both are deterministic (the same inliers in every process
+# and with any number of OpenCV threads, checked on 400 COIL-100 queries).
+RANSAC_METHODS = {"ransac": cv2.RANSAC, "usac_fast": cv2.USAC_FAST}
 
 
 @dataclass(frozen=True)
@@ -40,6 +49,13 @@ class MatchConfig:
     shortlist: int = 20  # bank images verified geometrically per query
     neighbours: int = 10  # nearest bank descriptors retrieved per query descriptor
     checks: int = 64  # FLANN leaves visited per search: the speed / recall trade-off
+    ransac: str = "usac_fast"  # the shortlist's verification (RANSAC_METHODS)
+
+    def __post_init__(self) -> None:
+        if self.ransac not in RANSAC_METHODS:
+            raise ValueError(
+                f"unknown RANSAC method {self.ransac!r}; choose one of {', '.join(RANSAC_METHODS)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -127,6 +143,15 @@ class BankMatcher:
         self._pair_matcher: cv2.DescriptorMatcher | None = None
         self._extractor = FeatureExtractor(bank.detector)
 
+    def configured(self, config: MatchConfig) -> BankMatcher:
+        """This matcher with other settings, sharing the bank's FLANN index (built once)."""
+        if config == self.config:
+            return self
+        self.build_index()
+        other = copy.copy(self)
+        other.config = config
+        return other
+
     def score_image(self, image: np.ndarray, *, exhaustive: bool = False) -> Scores:
         """Extract the features of ``image`` with the bank's detector and score them.
 
@@ -194,7 +219,7 @@ class BankMatcher:
             src = query.points_px[good]
             dst = self._points[idx[rows, k1][good]]
             state = self._states[entry]
-            inliers[state], homographies[state] = self._ransac(src, dst)
+            inliers[state], homographies[state] = self._ransac(src, dst, cfg.ransac)
             verified[state] = True
         return self._scores(inliers, verified, state_votes, n, homographies)
 
@@ -219,17 +244,23 @@ class BankMatcher:
             ]
             src = query.points_px[[g.queryIdx for g in good]]
             dst = train.points_px[[g.trainIdx for g in good]]
-            inliers[state], homographies[state] = self._ransac(src, dst)
+            inliers[state], homographies[state] = self._ransac(src, dst, "ransac")
         return self._scores(inliers, verified, np.zeros(inliers.shape), len(query), homographies)
 
     # -- shared ------------------------------------------------------------------------------
-    def _ransac(self, src: np.ndarray, dst: np.ndarray) -> tuple[int, np.ndarray]:
-        """RANSAC inliers of the query -> bank correspondences, and their homography (or NaN)."""
+    def _ransac(self, src: np.ndarray, dst: np.ndarray, method: str) -> tuple[int, np.ndarray]:
+        """RANSAC inliers of the query -> bank correspondences, and their homography (or NaN).
+
+        method: a key of ``RANSAC_METHODS``.
+        """
         none = np.full((3, 3), np.nan)
         if len(src) < MIN_MATCHES:
             return 0, none
         h, mask = cv2.findHomography(
-            src.reshape(-1, 1, 2), dst.reshape(-1, 1, 2), cv2.RANSAC, self.config.ransac_px
+            src.reshape(-1, 1, 2),
+            dst.reshape(-1, 1, 2),
+            RANSAC_METHODS[method],
+            self.config.ransac_px,
         )
         if mask is None or h is None:
             return 0, none

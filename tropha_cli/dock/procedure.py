@@ -24,11 +24,13 @@ Phases:
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from tropha_cli.bank.scoring import RANSAC_METHODS
 from tropha_cli.dock.alignment_step import DockConfig, DockState
 from tropha_cli.dock.alignment_step import Done as AlignDone
 from tropha_cli.dock.alignment_step import Fail as AlignFail
@@ -114,6 +116,9 @@ class ProcedureConfig:
     settle_views: bool = True
     # How each image's viewpoint offsets are read from its bank scores (estimate/viewpoint.py).
     view_cues: ViewCues = DEFAULT_VIEW_CUES
+    # How the bank match verifies its shortlist (bank/scoring.py, RANSAC_METHODS): a log replays
+    # with the method it ran with ("ransac" before the setting existed).
+    ransac: str = "usac_fast"
     step_deg: float = 45.0  # the orbit step while identifying (paper: 45 degrees)
     motion_error_deg: float = 10.0
     # Acceptance needs this many RANSAC inliers for the estimate in the image that reached the
@@ -150,6 +155,7 @@ class ProcedureConfig:
             "fuse_views": self.fuse_views,
             "settle_views": self.settle_views,
             "view_cues": self.view_cues.to_json(),
+            "ransac": self.ransac,
             "step_deg": self.step_deg,
             "motion_error_deg": self.motion_error_deg,
             "min_inliers": self.min_inliers,
@@ -180,8 +186,8 @@ class ProcedureConfig:
         ``min_views``: before it existed every run accepted on one image, so an old log replays
         with 1; ``fuse_views``: before it existed the viewpoint was the accepted image's own;
         ``settle_views``: before it the degree of belief alone accepted; ``view_cues``:
-        before them the homography cue had a fixed weight; and ``min_side_odds``: before it no
-        side test (0).
+        before them the homography cue had a fixed weight; ``min_side_odds``: before it no
+        side test (0); and ``ransac``: before it the classic RANSAC verified the bank matches.
         """
         d = cls()
         a = d.alignment
@@ -208,6 +214,7 @@ class ProcedureConfig:
             view_cues=(
                 ViewCues.from_json(data["view_cues"]) if "view_cues" in data else FIXED_WEIGHT_CUES
             ),
+            ransac=_choice(data.get("ransac", "ransac"), "ransac", RANSAC_METHODS),
             step_deg=get("step_deg", d.step_deg),
             motion_error_deg=get("motion_error_deg", d.motion_error_deg),
             min_inliers=int(get("min_inliers", d.min_inliers)),
@@ -227,6 +234,12 @@ class ProcedureConfig:
             charge_timeout_s=get("charge_timeout_s", d.charge_timeout_s),
             timeouts=PhaseTimeouts(**timeouts),
         )
+
+
+def _choice(value: Any, key: str, choices: Mapping[str, Any]) -> str:
+    if value not in choices:
+        raise ValueError(f"setting {key} must be one of {', '.join(choices)}, not {value!r}")
+    return str(value)
 
 
 def _flag(value: Any, key: str) -> bool:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from tropha_cli.bank.features import to_gray8
@@ -76,8 +76,9 @@ class Perception:
 
     @classmethod
     def of(cls, matcher: BankMatcher, config: proc.ProcedureConfig) -> Perception:
-        """The perception a run with these settings uses."""
-        return cls(matcher, config.marker_timeout_ms, config.view_cues)
+        """The perception a run with these settings uses (the matcher verifying as they say)."""
+        verifying = matcher.configured(replace(matcher.config, ransac=config.ransac))
+        return cls(verifying, config.marker_timeout_ms, config.view_cues)
 
     def observe(
         self, context: proc.Context, state: proc.State, target: str, frame: Frame, odometry: Pose2D
