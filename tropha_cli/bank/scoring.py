@@ -8,7 +8,8 @@ Two paths give the same kind of score (homography RANSAC inliers, the paper's se
   Its cost barely grows with the bank: the search visits a fixed number of FLANN leaves
   (``checks``) and RANSAC runs on a fixed shortlist.
 - :meth:`BankMatcher.score_exhaustive` is the paper's method: a FLANN match, ratio test and
-  (classic) RANSAC against every bank image in turn. It is the baseline the fast path is measured against.
+  (classic) RANSAC against every bank image in turn. It is the baseline the fast path is
+  measured against.
 
 A score is a similarity, not a probability: :func:`likelihood_from_similarity` maps it to one.
 """

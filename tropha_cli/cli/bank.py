@@ -409,9 +409,9 @@ def track(
     Prints, like the paper's Table 2, the estimate after each image, its degree of belief and
     whether it is accepted (degree of belief at the threshold after at least --min-views
     images, its side --side-odds times as likely as any other, and the images agreeing on the
-    viewpoint or no image left), then the continuous
-    viewpoint and how far the images disagree on it ("spread"; settled within 10 deg). All
-    images are used; the first accepted step is reported. An unreadable image is skipped with
+    viewpoint or no image left), then the continuous viewpoint and how far the images disagree
+    on it ("spread"; settled within 10 deg). All images are used; the first accepted step is
+    reported. An unreadable image is skipped with
     a warning: the filter carries its belief over that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
@@ -593,8 +593,7 @@ def eval_(
     image, fuse the images at angle + k * step-deg until an estimate is accepted (as the
     docking procedure accepts: degree of belief at the threshold after at least --min-views
     images, its side --side-odds times as likely as any other, and the images agreeing on the
-    viewpoint unless --no-settle) or max-steps images
-    were used.
+    viewpoint unless --no-settle) or max-steps images were used.
       tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
     from tropha_cli.atomic import atomic_write

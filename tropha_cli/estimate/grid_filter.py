@@ -27,8 +27,9 @@ more. :func:`side_odds` weighs sides instead: the estimate's view with its two n
 the likeliest three neighbouring views elsewhere (any robot). The threshold is 19, a side at
 least 95 % likely against its rival: the viewpoint target (p95) allows 5 % of the estimates to
 miss, so a rival side more likely than that is not settled. This was set from that reasoning,
-not fitted; on COIL-100 objects 2..25 it cut the tracks more than 12 deg off from 41 to 34 for
-0.5 more images per track (README, "Measured figures"). 0 turns the test off (older logs).
+not fitted; on COIL-100 objects 2..25 it cut the tracks more than 12 deg off from 39 to 27 for
+0.45 more images per track, on 26..50 from 148 to 129 (README, "Measured figures"). 0 turns the
+test off (older logs).
 
 filterpy's ``discrete_bayes`` is 1-D, so the prediction runs per robot type along its ring.
 """
