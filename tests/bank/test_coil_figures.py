@@ -35,23 +35,26 @@ pytestmark = pytest.mark.realdata
 PATTERN = "obj{robot}__{angle}.png"
 EVERY_5_DEG = [float(a) for a in range(0, 360, 5)]
 KERNEL_10_DEG = tuple(motion_kernel(10.0, 45.0))  # the CLI's default --motion-error-deg
-# Measured on this subset: single view type 0.992, nearest view 0.836; tracking type 0.999,
-# type + nearest view 0.948, near-grid 0.996, view error median 3.4 deg, p95 17.1 deg, 3.09
-# images per track (accepting on the degree of belief alone, with the fixed homography weight:
-# 0.998, 0.944, 0.996, 4.0, 20.4; before the second view: 0.999, 0.910, 0.970, 5.4, 25.2).
+# Measured on this subset (side odds 19, the shortlist verified by USAC): single view type
+# 0.992, nearest view 0.843; tracking type 1.000, type + nearest view 0.951, near-grid 1.000,
+# view error median 3.3 deg, p95 16.6 deg, 3.62 images per track (with classic RANSAC and no
+# side odds: 0.999, 0.948, 0.996, 3.4, 17.1, 3.09 images; accepting on the degree of belief
+# alone, with the fixed homography weight: 0.998, 0.944, 0.996, 4.0, 20.4; before the second
+# view: 0.999, 0.910, 0.970, 5.4, 25.2).
 SUBSET = {
     "single_type": 0.99,
-    "single_view": 0.82,
-    "track_type": 0.997,
-    "track_view": 0.93,
-    "near_grid": 0.99,
-    "track_err_median": 5.0,
-    # The tail is near-symmetric objects, and OpenCV's RANSAC draws from one global random
-    # stream, so the order of the queries moves it by a few degrees: a regression bound only.
+    "single_view": 0.83,
+    "track_type": 0.998,
+    "track_view": 0.94,
+    "near_grid": 0.995,
+    "track_err_median": 4.5,
+    # The tail is near-symmetric objects, whose estimate a few inliers more or less move by
+    # tens of degrees (and classic RANSAC drew from one global random stream, so the order of
+    # the queries moved it): a regression bound only.
     "track_err_p95": 30.0,
-    # Tracks whose images agreed on the viewpoint (within 10 deg): 0.894 of them, p95 10.9 deg.
-    "settled_fraction": 0.75,
-    "settled_err_p95": 15.0,
+    # Tracks whose images agreed on the viewpoint (within 10 deg): 0.898 of them, p95 10.0 deg.
+    "settled_fraction": 0.85,
+    "settled_err_p95": 13.0,
 }
 
 
