@@ -149,32 +149,17 @@ class ProcedureConfig:
     def to_json(self) -> dict[str, Any]:
         a = self.alignment
         return {
-            "threshold": self.threshold,
+            **{key: getattr(self, key) for key in _PLAIN_NUMBERS},
             "min_views": self.min_views,
             "min_side_odds": self.min_side_odds,
             "fuse_views": self.fuse_views,
             "settle_views": self.settle_views,
             "view_cues": self.view_cues.to_json(),
             "ransac": self.ransac,
-            "step_deg": self.step_deg,
-            "motion_error_deg": self.motion_error_deg,
-            "min_inliers": self.min_inliers,
-            "assumed_range_m": self.assumed_range_m,
-            "min_range_m": self.min_range_m,
-            "max_range_m": self.max_range_m,
-            "max_orbit_step_deg": self.max_orbit_step_deg,
-            "staging_m": self.staging_m,
-            "refine_looks": self.refine_looks,
             "refine_tol_mm": self.refine_tol_m * 1000,
-            "refine_tol_deg": self.refine_tol_deg,
-            "retries": self.retries,
-            "marker_timeout_ms": self.marker_timeout_ms,
             "position_tol_mm": a.position_tol_m * 1000,
             "heading_tol_deg": math.degrees(a.heading_tol_rad),
             "max_moves": a.max_moves,
-            "min_current_a": self.min_current_a,
-            "charge_settle_s": self.charge_settle_s,
-            "charge_timeout_s": self.charge_timeout_s,
             "timeouts_s": {p: self.timeouts.of(p) for p in PHASES},
         }
 
@@ -205,8 +190,9 @@ class ProcedureConfig:
         timeouts.update(
             {p: float(v) for p, v in data.get("timeouts_s", {}).items() if p in timeouts}
         )
+        plain = {key: type(getattr(d, key))(get(key, getattr(d, key))) for key in _PLAIN_NUMBERS}
         return cls(
-            threshold=get("threshold", d.threshold),
+            **plain,
             min_views=int(get("min_views", 1)),
             min_side_odds=get("min_side_odds", 0.0),
             fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
@@ -215,25 +201,33 @@ class ProcedureConfig:
                 ViewCues.from_json(data["view_cues"]) if "view_cues" in data else FIXED_WEIGHT_CUES
             ),
             ransac=_choice(data.get("ransac", "ransac"), "ransac", RANSAC_METHODS),
-            step_deg=get("step_deg", d.step_deg),
-            motion_error_deg=get("motion_error_deg", d.motion_error_deg),
-            min_inliers=int(get("min_inliers", d.min_inliers)),
-            assumed_range_m=get("assumed_range_m", d.assumed_range_m),
-            min_range_m=get("min_range_m", d.min_range_m),
-            max_range_m=get("max_range_m", d.max_range_m),
-            max_orbit_step_deg=get("max_orbit_step_deg", d.max_orbit_step_deg),
-            staging_m=get("staging_m", d.staging_m),
-            refine_looks=int(get("refine_looks", d.refine_looks)),
             refine_tol_m=get("refine_tol_mm", d.refine_tol_m * 1000) / 1000,
-            refine_tol_deg=get("refine_tol_deg", d.refine_tol_deg),
-            retries=int(get("retries", d.retries)),
-            marker_timeout_ms=get("marker_timeout_ms", d.marker_timeout_ms),
             alignment=alignment,
-            min_current_a=get("min_current_a", d.min_current_a),
-            charge_settle_s=get("charge_settle_s", d.charge_settle_s),
-            charge_timeout_s=get("charge_timeout_s", d.charge_timeout_s),
             timeouts=PhaseTimeouts(**timeouts),
         )
+
+
+# The settings a log keeps under their own names, as plain numbers (int or float as the field):
+# one a log lacks takes today's default. The others (older logs' defaults differ from today's,
+# or the log keeps them in other units) are written and read one by one.
+_PLAIN_NUMBERS = (
+    "threshold",
+    "step_deg",
+    "motion_error_deg",
+    "min_inliers",
+    "assumed_range_m",
+    "min_range_m",
+    "max_range_m",
+    "max_orbit_step_deg",
+    "staging_m",
+    "refine_looks",
+    "refine_tol_deg",
+    "retries",
+    "marker_timeout_ms",
+    "min_current_a",
+    "charge_settle_s",
+    "charge_timeout_s",
+)
 
 
 def _choice(value: Any, key: str, choices: Mapping[str, Any]) -> str:
