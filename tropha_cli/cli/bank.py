@@ -411,8 +411,8 @@ def track(
     images, its side --side-odds times as likely as any other, and the images agreeing on the
     viewpoint or no image left), then the continuous viewpoint and how far the images disagree
     on it ("spread"; settled within 10 deg). All images are used; the first accepted step is
-    reported. An unreadable image is skipped with
-    a warning: the filter carries its belief over that move.
+    reported. An unreadable image is skipped with a warning: the filter carries its belief over
+    that move.
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
