@@ -40,8 +40,9 @@ SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (
 SHIFT_PER_DEG = 0.010  # centre shift in object half-widths per degree of turn (tuned)
 # RANSAC inliers at which the homography cue weighs as much as the score cue (tuned). The three
 # constants were chosen together, on objects 2..25, as the grid point (10..40 inliers, spread
-# 14..18 deg, shift 0.008..0.012) with the fewest tracks more than 12 deg off. 10 is the grid's
-# low edge; 5, tried with the older shift of 0.008, was worse than 10 there.
+# 14..18 deg, shift 0.008..0.012) with the fewest tracks more than 12 deg off. Re-run on the
+# scores of the USAC verification, with the side odds, it picks the same point (27 tracks), and
+# extended below the grid's edge 7.5 inliers ties with it (27) and 5 is worse (29): 10 stays.
 HOMOGRAPHY_HALF_INLIERS = 10.0
 # Images agreeing within this (weighted spread, degrees) settle the viewpoint. Chosen on objects
 # 2..25 as the largest of 3, 4, 6, 8, 10 deg whose settled tracks keep a p95 error <= 9 deg
