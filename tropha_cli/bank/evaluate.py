@@ -26,7 +26,7 @@ from tropha_cli.estimate.grid_filter import (
     degree_of_belief,
 )
 from tropha_cli.estimate.tracking import step_in_views, track
-from tropha_cli.estimate.viewpoint import ViewOffsets, image_view_deg, state_offsets
+from tropha_cli.estimate.viewpoint import ViewOffsets, image_view_deg
 
 NEAR_GRID_DEG = 5.0  # "near-grid" queries: within this of a bank viewpoint (issue: unseen views)
 
@@ -154,7 +154,6 @@ def evaluate(
     matcher = matcher or BankMatcher(bank)
     if not config.exhaustive:
         matcher.build_index()  # not part of any query's time
-    extents = bank.view_extents()
     likelihood: dict[tuple[int, float], np.ndarray] = {}
     offsets: dict[tuple[int, float], ViewOffsets] = {}
     singles: list[tuple[Scores, float]] = []
@@ -165,9 +164,7 @@ def evaluate(
         singles.append((scores, elapsed_ms))
         lik = likelihood_from_similarity(scores.similarity, floor=config.floor)
         likelihood[_key(q.robot, q.angle_deg)] = lik
-        offsets[_key(q.robot, q.angle_deg)] = state_offsets(
-            lik, scores.inliers, scores.homographies, extents, bank.view_spacing_deg
-        )
+        offsets[_key(q.robot, q.angle_deg)] = matcher.view_offsets(scores, lik)
         if progress:
             progress(i + 1)
     step_views = step_in_views(config.step_deg, bank.view_spacing_deg)

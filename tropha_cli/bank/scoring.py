@@ -24,6 +24,7 @@ import numpy as np
 
 from tropha_cli.bank.features import FeatureExtractor, Features
 from tropha_cli.bank.model import Bank
+from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues, ViewOffsets, state_offsets
 
 RANSAC_REPROJ_PX = 5.0  # paper, section 4
 LOWE_RATIO = 0.7  # Lowe's ratio test, as in the paper's FLANN matching
@@ -143,6 +144,7 @@ class BankMatcher:
         self._index: cv2.flann_Index | None = None
         self._pair_matcher: cv2.DescriptorMatcher | None = None
         self._extractor = FeatureExtractor(bank.detector)
+        self._extents: np.ndarray | None = None  # Bank.view_extents, computed on first use
 
     def configured(self, config: MatchConfig) -> BankMatcher:
         """This matcher with other settings, sharing the bank's FLANN index (built once)."""
@@ -152,6 +154,22 @@ class BankMatcher:
         other = copy.copy(self)
         other.config = config
         return other
+
+    def view_offsets(
+        self, scores: Scores, likelihood: np.ndarray, *, cues: ViewCues = DEFAULT_VIEW_CUES
+    ) -> ViewOffsets:
+        """Where between the bank views each state puts the camera, for one image's ``scores``
+        and their ``likelihood`` (:func:`~tropha_cli.estimate.viewpoint.state_offsets`)."""
+        if self._extents is None:
+            self._extents = self.bank.view_extents()
+        return state_offsets(
+            likelihood,
+            scores.inliers,
+            scores.homographies,
+            self._extents,
+            self.bank.view_spacing_deg,
+            cues=cues,
+        )
 
     def score_image(self, image: np.ndarray, *, exhaustive: bool = False) -> Scores:
         """Extract the features of ``image`` with the bank's detector and score them.

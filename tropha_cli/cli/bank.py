@@ -288,12 +288,9 @@ def info(bank_file: Path, as_json: bool) -> None:
         click.echo(f"{r.name:<{width}}{cells}   {coil}")
 
 
-def _state_rows(b, scores, likelihood, posterior) -> list[dict[str, Any]]:
-    from tropha_cli.estimate.viewpoint import state_offsets
-
-    offsets = state_offsets(
-        likelihood, scores.inliers, scores.homographies, b.view_extents(), b.view_spacing_deg
-    )
+def _state_rows(matcher, scores, likelihood, posterior) -> list[dict[str, Any]]:
+    b = matcher.bank
+    offsets = matcher.view_offsets(scores, likelihood)
     rows = []
     for r, robot in enumerate(b.robots):
         for v, angle in enumerate(b.angles_deg):
@@ -338,7 +335,8 @@ def query(
 
     _check_threshold(threshold)
     b = _load(bank_file)
-    scores = BankMatcher(b).score_image(_read_query(image), exhaustive=exhaustive)
+    matcher = BankMatcher(b)
+    scores = matcher.score_image(_read_query(image), exhaustive=exhaustive)
     log.info(
         "%s: %d features, %d of %d bank states verified geometrically",
         image,
@@ -351,7 +349,9 @@ def query(
     grid = GridFilter(b.n_robots, b.n_views, threshold=threshold, min_views=1, min_side_odds=0.0)
     est = grid.update(lik)
     assert grid.posterior is not None
-    rows = sorted(_state_rows(b, scores, lik, grid.posterior), key=lambda row: -row["probability"])
+    rows = sorted(
+        _state_rows(matcher, scores, lik, grid.posterior), key=lambda row: -row["probability"]
+    )
     if as_json:
         echo_json(
             {
@@ -418,14 +418,13 @@ def track(
     """
     from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
     from tropha_cli.estimate.tracking import track as run_track
-    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG, ViewOffsets, state_offsets
+    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG, ViewOffsets
 
     _check_threshold(threshold)
     b = _load(bank_file)
     steps = _step_views(step_deg, b.view_spacing_deg)
     kernel = _kernel(motion_error_deg, b.view_spacing_deg)
     matcher = BankMatcher(b)
-    extents = b.view_extents()
     liks: list[np.ndarray | None] = []
     offsets: list[ViewOffsets | None] = []
     for path in images:
@@ -438,9 +437,7 @@ def track(
         log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
         lik = likelihood_from_similarity(scores.similarity)
         liks.append(lik)
-        offsets.append(
-            state_offsets(lik, scores.inliers, scores.homographies, extents, b.view_spacing_deg)
-        )
+        offsets.append(matcher.view_offsets(scores, lik))
     if all(lik is None for lik in liks):
         raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
     trace = run_track(

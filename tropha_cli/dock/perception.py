@@ -17,10 +17,9 @@ import cv2
 import numpy as np
 
 from tropha_cli.bank.features import to_gray8
-from tropha_cli.bank.model import Bank
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
 from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues, state_offsets
+from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, parse_marker_spec
 
 # A homography whose scale is outside this range is a bad match, not a receiver 100x nearer.
@@ -84,12 +83,12 @@ def sight_receiver(
         size = (round(gray.shape[1] * factor), round(gray.shape[0] * factor))
         small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
     scores = matcher.score_image(small)
-    return sighting_from_scores(scores, matcher.bank, receivers, transmitter, factor, cues=cues)
+    return sighting_from_scores(scores, matcher, receivers, transmitter, factor, cues=cues)
 
 
 def sighting_from_scores(
     scores: Scores,
-    bank: Bank,
+    matcher: BankMatcher,
     receivers: list[ReceiverType],
     transmitter: Transmitter,
     factor: float = 1.0,
@@ -102,19 +101,12 @@ def sighting_from_scores(
     """
     likelihood = likelihood_from_similarity(scores.similarity)
     inliers = np.asarray(scores.inliers)
-    offsets = state_offsets(
-        likelihood,
-        inliers,
-        scores.homographies,
-        bank.view_extents(),
-        bank.view_spacing_deg,
-        cues=cues,
-    ).offset_deg
+    offsets = matcher.view_offsets(scores, likelihood, cues=cues).offset_deg
     centre = None
     if inliers.size and inliers.max() > 0:
         r, v = divmod(int(np.argmax(inliers)), inliers.shape[1])
         centre = _receiver_centre(
-            scores.homographies[r, v], bank.image_size, receivers[r], transmitter, factor
+            scores.homographies[r, v], matcher.bank.image_size, receivers[r], transmitter, factor
         )
     return ReceiverSighting(likelihood, inliers, scores.n_features, centre, offsets)
 

@@ -81,8 +81,9 @@ def track(
     With ``stop_when_accepted`` the trace ends at the first accepted step, as the robot would stop
     moving around the receiver there. An estimate is *confident* at the degree of belief's
     threshold after at least ``min_views`` images, its side at ``min_side_odds`` against any other
-    (:class:`~tropha_cli.estimate.grid_filter.GridFilter`); with ``settle_views`` it is accepted once the
-    images also settle its viewpoint, or at the last image (:func:`accepts`), else when confident.
+    (:class:`~tropha_cli.estimate.grid_filter.GridFilter`); with ``settle_views`` it is accepted
+    once the images also settle its viewpoint, or at the last image (:func:`accepts`), else when
+    confident.
 
     ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint;
     ``angles_deg`` are the bank's viewpoints (default: evenly from 0).
