@@ -121,11 +121,12 @@ def test_a_receiver_alike_from_two_sides_orbits_until_one_side_wins() -> None:
 
 def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> None:
     data = proc.ProcedureConfig().to_json()
-    assert data["min_views"] == 2 and data["fuse_views"] is True
+    assert data["min_views"] == 2 and data["fuse_views"] is True and data["view_side_mean"]
     del data["min_views"], data["fuse_views"], data["view_cues"], data["settle_views"]
-    del data["min_side_odds"], data["ransac"]
+    del data["min_side_odds"], data["ransac"], data["view_side_mean"]
     old = proc.ProcedureConfig.from_json(data)
     assert old.min_views == 1 and not old.fuse_views and not old.settle_views
+    assert not old.view_side_mean
     assert old.min_side_odds == 0.0 and old.ransac == "ransac"
     with pytest.raises(ValueError, match="setting ransac must be one of ransac, usac_fast"):
         proc.ProcedureConfig.from_json({**data, "ransac": "magsac"})

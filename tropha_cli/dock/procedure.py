@@ -111,6 +111,9 @@ class ProcedureConfig:
     # The viewpoint the coil side is reached by: fused over the orbit's images (as `bank track`,
     # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
     fuse_views: bool = True
+    # The fused viewpoint is the posterior's mean over the estimate's side (ViewpointFuser.
+    # side_view_deg, as `bank track`); False: the estimate's own state's (older logs).
+    view_side_mean: bool = True
     # Accept once the images also agree on the viewpoint, or at the last view of the turn
     # (estimate/tracking.py, ``accepts``); False: on the degree of belief alone (older logs).
     settle_views: bool = True
@@ -153,6 +156,7 @@ class ProcedureConfig:
             "min_views": self.min_views,
             "min_side_odds": self.min_side_odds,
             "fuse_views": self.fuse_views,
+            "view_side_mean": self.view_side_mean,
             "settle_views": self.settle_views,
             "view_cues": self.view_cues.to_json(),
             "ransac": self.ransac,
@@ -170,6 +174,7 @@ class ProcedureConfig:
         A setting the log does not have (an older tropha wrote it) takes today's default, except
         ``min_views``: before it existed every run accepted on one image, so an old log replays
         with 1; ``fuse_views``: before it existed the viewpoint was the accepted image's own;
+        ``view_side_mean``: before it the fused viewpoint was the estimate's own state's;
         ``settle_views``: before it the degree of belief alone accepted; ``view_cues``:
         before them the homography cue had a fixed weight; ``min_side_odds``: before it no
         side test (0); and ``ransac``: before it the classic RANSAC verified the bank matches.
@@ -196,6 +201,7 @@ class ProcedureConfig:
             min_views=int(get("min_views", 1)),
             min_side_odds=get("min_side_odds", 0.0),
             fuse_views=_flag(data.get("fuse_views", False), "fuse_views"),
+            view_side_mean=_flag(data.get("view_side_mean", False), "view_side_mean"),
             settle_views=_flag(data.get("settle_views", False), "settle_views"),
             view_cues=(
                 ViewCues.from_json(data["view_cues"]) if "view_cues" in data else FIXED_WEIGHT_CUES
@@ -469,7 +475,12 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         fuser.add(ViewOffsets(offsets_deg, lik))
     fused = cfg.fuse_views and offsets_deg is not None
     if fused:
-        view_rad = math.radians(fuser.view_deg(est.robot, est.view))
+        view_deg = (
+            fuser.side_view_deg(grid.posterior, est.robot, est.view)
+            if cfg.view_side_mean
+            else fuser.view_deg(est.robot, est.view)
+        )
+        view_rad = math.radians(view_deg)
         spread_deg = fuser.spread_deg(est.robot, est.view)
     else:
         view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.view_angles_deg)

@@ -72,6 +72,7 @@ def track(
     offsets: Sequence[ViewOffsets | None] | None = None,
     angles_deg: Sequence[float] | None = None,
     settle_views: bool = True,
+    side_mean: bool = True,
 ) -> list[TrackStep]:
     """Fuse the likelihoods of images taken ``step_views`` viewpoints apart; one TrackStep each.
 
@@ -85,7 +86,9 @@ def track(
     once the images also settle its viewpoint, or at the last image (:func:`accepts`), else when
     confident.
 
-    ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint;
+    ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint:
+    with ``side_mean`` the posterior's mean over the estimate's side
+    (:meth:`ViewpointFuser.side_view_deg`), else the estimate's own state's.
     ``angles_deg`` are the bank's viewpoints (default: evenly from 0).
     """
     trace: list[TrackStep] = []
@@ -114,14 +117,18 @@ def track(
             fuser.move(pending_views + step_views)
         pending_views = 0
         est = grid.update(lik)
+        assert grid.posterior is not None
         image_offsets = offsets[step - 1] if offsets is not None else None
         spread_deg = float("nan")
         if image_offsets is not None:  # as the docking procedure: fused when the image has some
             fuser.add(image_offsets)
-            view_deg = fuser.view_deg(est.robot, est.view)
+            view_deg = (
+                fuser.side_view_deg(grid.posterior, est.robot, est.view)
+                if side_mean
+                else fuser.view_deg(est.robot, est.view)
+            )
             spread_deg = fuser.spread_deg(est.robot, est.view)
         else:
-            assert grid.posterior is not None
             view_deg = continuous_view_deg(grid.posterior[est.robot], angles, updates=grid.steps)
         accepted = est.accepted
         if settle_views and image_offsets is not None:

@@ -307,6 +307,34 @@ class ViewpointFuser:
         """The continuous viewpoint (degrees, 0..360) now, in the state (robot, view)."""
         return float((self.angles_deg[view] + self.offset_deg(robot, view)) % 360.0)
 
+    def side_view_deg(self, posterior: np.ndarray, robot: int, view: int) -> float:
+        """The viewpoint now (degrees, 0..360): the posterior's mean over the side of (robot, view).
+
+        posterior: (n_robots, n_views), the grid filter's after the images so far. The view and
+        its two neighbours each place the camera at their own :meth:`view_deg`; the estimate is
+        the circular mean of the three, weighted by the posterior. Why: a state's offset is
+        clipped to half the spacing, so the best state's :meth:`view_deg` can never place the
+        camera past the midpoint towards a neighbour, and when the filter's best state is the
+        neighbour of the right one (a camera near the midpoint) the estimate stays on the wrong
+        half. With fewer than two images it is :meth:`view_deg` of the state: one image's
+        likelihood is broad, and its score cue has already read the neighbours' likelihoods.
+
+        Chosen on COIL-100 objects 2..25 (README, "Measured figures"): tracks more than 12 deg
+        off went from 27 to 20 (all on the right bank view now; 9 had the neighbour), against 21
+        over five views, 23 over the whole ring and 57 with the posterior tempered by the number
+        of images; for single images the mean over the side was worse (159 against 118).
+        """
+        if len(self._images) < 2:
+            return self.view_deg(robot, view)
+        n = len(self.angles_deg)
+        side = sorted({(view + s) % n for s in (-1, 0, 1)})
+        weights = np.asarray(posterior, dtype=np.float64)[robot, side]
+        if not weights.sum() > 0:
+            return self.view_deg(robot, view)
+        angles_rad = np.radians([self.view_deg(robot, u) for u in side])
+        mean_rad = np.angle(np.dot(weights, np.exp(1j * angles_rad)))
+        return float(np.degrees(mean_rad) % 360.0)
+
 
 def _weighted_mean(values: np.ndarray, weights: np.ndarray) -> float:
     total = float(weights.sum())
