@@ -35,9 +35,10 @@ pytestmark = pytest.mark.realdata
 PATTERN = "obj{robot}__{angle}.png"
 EVERY_5_DEG = [float(a) for a in range(0, 360, 5)]
 KERNEL_10_DEG = tuple(motion_kernel(10.0, 45.0))  # the CLI's default --motion-error-deg
-# Measured on this subset (side odds 19, the shortlist verified by USAC): single view type
-# 0.992, nearest view 0.843; tracking type 1.000, type + nearest view 0.951, near-grid 1.000,
-# view error median 3.3 deg, p95 16.6 deg, 3.62 images per track (with classic RANSAC and no
+# Measured on this subset (side odds 19, the shortlist verified by USAC, the viewpoint over the
+# estimate's side): single view type 0.992, nearest view 0.843; tracking type 1.000, type +
+# nearest view 0.951, near-grid 1.000, view error median 3.1 deg, p95 15.9 deg, 3.62 images per
+# track (the best state's own viewpoint: median 3.3, p95 16.6; with classic RANSAC and no
 # side odds: 0.999, 0.948, 0.996, 3.4, 17.1, 3.09 images; accepting on the degree of belief
 # alone, with the fixed homography weight: 0.998, 0.944, 0.996, 4.0, 20.4; before the second
 # view: 0.999, 0.910, 0.970, 5.4, 25.2).
@@ -52,7 +53,7 @@ SUBSET = {
     # tens of degrees (and classic RANSAC drew from one global random stream, so the order of
     # the queries moved it): a regression bound only.
     "track_err_p95": 30.0,
-    # Tracks whose images agreed on the viewpoint (within 10 deg): 0.898 of them, p95 10.0 deg.
+    # Tracks whose images agreed on the viewpoint (within 10 deg): 0.898 of them, p95 9.6 deg.
     "settled_fraction": 0.85,
     "settled_err_p95": 13.0,
 }
