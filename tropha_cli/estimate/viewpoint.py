@@ -17,7 +17,9 @@ homography cue's weight grows with its RANSAC inliers, n / (n + ``HOMOGRAPHY_HAL
 homography fitted to many inliers (a camera near the bank view) places the camera better than
 the score profile, one fitted to a dozen (a camera 20 degrees off) worse. Over
 several images, a :class:`ViewpointFuser` averages the offsets each image gives for the state the
-filter holds now, moved back along the orbit, weighted by that state's likelihood.
+filter holds now, moved back along the orbit, weighted by that state's likelihood; the
+viewpoint a track reports is the posterior's mean over that state's side
+(:meth:`ViewpointFuser.side_view_deg`).
 
 How far the images agree is the estimate's own check: ``ViewpointFuser.spread_deg``, the
 weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at
