@@ -234,6 +234,22 @@ def test_bad_ranges_are_refused_naming_the_problem(
     assert not run_dir.exists()  # refused before anything was opened
 
 
+def test_a_grid_finer_than_a_motor_step_is_refused_before_any_motion(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The simulated rotary axis has 8.889 steps per degree: 0.4 and 0.5 deg are one step."""
+    run_dir = tmp_path / "r"
+    args = ["rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", str(run_dir)]
+    code, err = fail(capsys, *args, "--yaw", "0:1:0.1")
+    assert code == 2 and "--yaw: 0.4 and 0.5 deg stop at the same motor step" in err, err
+    assert "one step is 0.1125 deg" in err and "nothing was moved" in err
+    assert "at least 0.1125 deg" in err.split("Hint:")[1]
+    assert not (run_dir / "results.csv").exists()
+    code, out = run(*args, "--yaw", "0:1:0.25", "--settle-ms", "0", "--samples", "1")
+    assert code == 0, out  # a quarter degree is two or three whole steps
+    assert len(read_results(run_dir).rows) == 5
+
+
 def test_a_range_on_its_grid_keeps_both_ends() -> None:
     from tropha_cli.cli.common import parse_range
 

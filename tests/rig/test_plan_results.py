@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from tropha_cli.errors import DataError, InputError
-from tropha_cli.rig.plan import check_plan, point_key, remaining, serpentine, travel
+from tropha_cli.rig.plan import (
+    check_plan,
+    check_resolution,
+    point_key,
+    remaining,
+    serpentine,
+    travel,
+)
 from tropha_cli.rig.profile import load_profile
 from tropha_cli.rig.results import (
     COLUMNS,
@@ -212,3 +219,19 @@ def test_a_sweep_on_the_simulator_measures_what_the_physics_says(tmp_path: Path)
     reached = {r["yaw_deg"]: r["reached_yaw_deg"] for r in rows}
     assert reached == pytest.approx({-20.0: -20.024, 0.0: 0.001, 25.0: 24.976}, abs=1e-9)
     assert all(r["reached_lateral_mm"] == r["lateral_mm"] for r in rows)  # 400 steps/mm: exact
+
+
+def test_values_one_motor_step_merges_are_refused() -> None:
+    step = 0.125  # 8 steps per degree, origin on a step
+
+    def stop_at(dof: str, value: float) -> float | None:
+        return round(value / step) * step if dof == "yaw_deg" else None
+
+    def step_size(dof: str) -> float | None:
+        return step
+
+    check_resolution({"yaw_deg": [0.0, 0.25, 0.5]}, stop_at, step_size)  # two steps apart
+    check_resolution({"lateral_mm": [0.0, 0.01]}, stop_at, step_size)  # steps unknown: no verdict
+    # 0.3 / 0.125 = 2.4 and 0.35 / 0.125 = 2.8: steps 2 and 3, apart; 0.4: 3.2, step 3 again.
+    with pytest.raises(InputError, match=r"--yaw: 0.35 and 0.4 deg stop at the same motor step"):
+        check_resolution({"yaw_deg": [0.3, 0.35, 0.4]}, stop_at, step_size)

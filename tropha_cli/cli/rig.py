@@ -126,7 +126,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
 
     from tropha_cli import __version__
     from tropha_cli.logs.rig_samples import SampleLog, samples_path
-    from tropha_cli.rig.plan import check_plan, remaining, serpentine
+    from tropha_cli.rig.plan import check_plan, check_resolution, remaining, serpentine
     from tropha_cli.rig.results import ResultsWriter, grid_text
     from tropha_cli.rig.session import open_rig
     from tropha_cli.rig.sweep import run_sweep
@@ -149,6 +149,13 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         )
     with open_rig(profile) as rig_:
         stage, charger = rig_.stage, rig_.charger
+        # The motor steps are known once connected ($100..$102): refuse values one step merges.
+        planned = {"lateral_mm": lateral_mm, "yaw_deg": yaw_deg, "gap_mm": gap_mm or []}
+        check_resolution(
+            {dof: values for dof, values in planned.items() if dof in profile.stage.axes},
+            stage.stop_at,
+            stage.step_size,
+        )
         if home_first:
             stage.home()
         if gap_mm is None:

@@ -389,6 +389,16 @@ class GrblStage:
         per_unit = self.steps_per_unit.get(axis.axis)
         return 1 / per_unit / abs(axis.scale) if per_unit else None
 
+    def stop_at(self, dof: str, value: float) -> float | None:
+        """Where a move to ``value`` (dof units) stops: on the whole motor step Grbl plans to
+        (:func:`step_rounded` of the coordinate sent); None when the controller did not say its
+        steps per unit."""
+        axis = self.config.axes[dof]
+        per_unit = self.steps_per_unit.get(axis.axis)
+        if not per_unit:
+            return None
+        return axis.from_machine(step_rounded(machine_word(axis, value), per_unit))
+
     def _check_travel(self) -> None:
         for axis in self.config.axes.values():
             travel = float(self.settings.get(Setting.MAX_TRAVEL.of_axis(axis.axis), "0") or 0)
@@ -467,7 +477,7 @@ class GrblStage:
             log.debug(
                 "%s arrived at %.6g for %g, %.3g %s off: within one step (Grbl stops on the "
                 "nearest whole step, here %.6g)", dof, value, target, off / abs(axis.scale),
-                axis.unit(), axis.from_machine(step_rounded(sent, per_unit)),
+                axis.unit(), self.stop_at(dof, target),
             )  # fmt: skip
             return
         else:
