@@ -191,8 +191,19 @@ def test_peak_off_centre_and_noisy_plateau() -> None:
     assert (tol.peak_lateral_mm, tol.peak_yaw_deg) == (6.0, -10.0)  # curves go through the peak
     assert tol.lateral_tolerance_mm == pytest.approx(np.sqrt(-20 * np.log(0.9)), abs=0.1)
     noisy = [(x, y, g, c + float(rng.normal(0, 0.004))) for x, y, g, c in plateau_rows(8.0, 10.0)]
-    tol = analyse(to_grid(noisy))
+    grid = to_grid(noisy)
+    tol = analyse(grid)
     assert (tol.peak_lateral_mm, tol.peak_yaw_deg) == (0.0, 0.0)  # not wherever noise put the max
+    # Both places are told, each with its own current (the peak current is where noise put it).
+    x, y = tol.highest_lateral_mm, tol.highest_yaw_deg
+    assert (x, y) != (0.0, 0.0)
+    at = {(r[0], r[1]): r[3] for r in noisy}
+    assert tol.peak_current_a == pytest.approx(at[(x, y)]) == pytest.approx(max(at.values()))
+    assert tol.peak_point_current_a == pytest.approx(at[(0.0, 0.0)])
+    assert tol.peak_point_current_a < tol.peak_current_a
+    report = tol.as_dict()
+    assert report["peak_at"]["current_a"] == tol.peak_point_current_a  # type: ignore[index]
+    assert report["highest_at"] == {"lateral_mm": x, "yaw_deg": y, "gap_mm": grid.gap_mm}
     assert tol.lateral_tolerance_mm == pytest.approx(8.4, abs=0.3)
 
 

@@ -444,8 +444,11 @@ def report(
         return
     paper = out["paper"]
     assert isinstance(paper, dict)
-    click.echo(f"peak current   {tol.peak_current_a:.3f} A at lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
+    click.echo(f"peak current   {tol.peak_current_a:.3f} A at lateral {tol.highest_lateral_mm:g} mm, yaw {tol.highest_yaw_deg:g} deg "
                f"(gap {tol.gap_mm:g} mm, {tol.points} points)")  # fmt: skip
+    if (tol.highest_lateral_mm, tol.highest_yaw_deg) != (tol.peak_lateral_mm, tol.peak_yaw_deg):
+        click.echo(f"  on a plateau: measured from lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
+                   f"({tol.peak_point_current_a:.3f} A), its point nearest the origin")  # fmt: skip
     click.echo(f"tolerance      current >= {fraction:.0%} of peak ({tol.threshold_a:.3f} A)")
     click.echo(
         f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {'ok' if paper['lateral_ok'] else 'NOT met'})"

@@ -29,7 +29,7 @@ def write_report_png(grid: Grid, tol: Tolerance, path: Path, title: str = "") ->
                      colors="white", linewidths=1.5)  # fmt: skip
     heat.add_patch(
         Rectangle(
-            (tol.ref_lateral_mm - PAPER_LATERAL_MM, tol.ref_yaw_deg - PAPER_YAW_DEG),
+            (tol.peak_lateral_mm - PAPER_LATERAL_MM, tol.peak_yaw_deg - PAPER_YAW_DEG),
             2 * PAPER_LATERAL_MM,
             2 * PAPER_YAW_DEG,
             fill=False,
@@ -44,13 +44,13 @@ def write_report_png(grid: Grid, tol: Tolerance, path: Path, title: str = "") ->
     heat.set_title(f"current at gap {grid.gap_mm:g} mm; white: {tol.fraction:.0%} of peak")
     heat.legend(loc="lower right", fontsize=8)
 
-    ry = int(np.argmin(np.abs(grid.yaw_deg - tol.ref_yaw_deg)))
-    rx = int(np.argmin(np.abs(grid.lateral_mm - tol.ref_lateral_mm)))
+    ry = int(np.argmin(np.abs(grid.yaw_deg - tol.peak_yaw_deg)))
+    rx = int(np.argmin(np.abs(grid.lateral_mm - tol.peak_lateral_mm)))
     for ax, xs, ys, ref, reach, paper, label in (
-        (lat_ax, grid.lateral_mm, grid.current_a[ry, :], tol.ref_lateral_mm, tol.lateral_reach_mm, PAPER_LATERAL_MM,
-         f"lateral offset (mm) at yaw {tol.ref_yaw_deg:g} deg"),
-        (yaw_ax, grid.yaw_deg, grid.current_a[:, rx], tol.ref_yaw_deg, tol.yaw_reach_deg, PAPER_YAW_DEG,
-         f"yaw (deg) at lateral {tol.ref_lateral_mm:g} mm"),
+        (lat_ax, grid.lateral_mm, grid.current_a[ry, :], tol.peak_lateral_mm, tol.lateral_reach_mm, PAPER_LATERAL_MM,
+         f"lateral offset (mm) at yaw {tol.peak_yaw_deg:g} deg"),
+        (yaw_ax, grid.yaw_deg, grid.current_a[:, rx], tol.peak_yaw_deg, tol.yaw_reach_deg, PAPER_YAW_DEG,
+         f"yaw (deg) at lateral {tol.peak_lateral_mm:g} mm"),
     ):  # fmt: skip
         ax.plot(xs, ys, "o-", markersize=3)
         ax.axhline(

@@ -1,8 +1,10 @@
 """Tolerance analysis of a sweep: peak current, and how far lateral offset and yaw may go.
 
-Pure numpy. The peak is where the current is highest; on a plateau (points within 3 % of the
-highest current) it is the plateau point nearest lateral 0, yaw 0, so that noise does not
-decide it. The tolerance along one degree of freedom is the largest misalignment from the peak
+Pure numpy. The peak current is the highest current measured. The peak, where the tolerances
+are measured from, is where it was measured; on a plateau (points within 3 % of the highest
+current) it is the plateau point nearest lateral 0, yaw 0, so that noise does not decide it (the
+result then gives both places, and the current at each). The tolerance along one degree of
+freedom is the largest misalignment from the peak
 that keeps the current at or above ``fraction`` of the peak current on the straight line
 through the peak, with the crossing interpolated linearly between grid points; the smaller of
 the two sides counts.
@@ -83,11 +85,15 @@ def line_tolerance(
 class Tolerance:
     """The result of the analysis (JSON-ready through ``as_dict``)."""
 
-    peak_current_a: float
+    peak_current_a: float  # the highest current measured (the threshold is a fraction of it)
+    # The peak: where the tolerances are measured from (the plateau point nearest the origin,
+    # see the module's docstring), and the current measured there.
     peak_lateral_mm: float
     peak_yaw_deg: float
-    ref_lateral_mm: float
-    ref_yaw_deg: float
+    peak_point_current_a: float
+    # Where the highest current was measured (on a plateau, where noise put it).
+    highest_lateral_mm: float
+    highest_yaw_deg: float
     fraction: float
     threshold_a: float
     lateral_reach_mm: tuple[float, float]
@@ -118,6 +124,12 @@ class Tolerance:
             "peak_at": {
                 "lateral_mm": self.peak_lateral_mm,
                 "yaw_deg": self.peak_yaw_deg,
+                "gap_mm": self.gap_mm,
+                "current_a": self.peak_point_current_a,
+            },
+            "highest_at": {
+                "lateral_mm": self.highest_lateral_mm,
+                "yaw_deg": self.highest_yaw_deg,
                 "gap_mm": self.gap_mm,
             },
             "fraction": self.fraction,
@@ -152,6 +164,7 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     peak = float(np.nanmax(current))
     threshold = fraction * peak
     ry, rx = _peak_index(grid, peak)
+    hy, hx = np.unravel_index(int(np.nanargmax(current)), current.shape)
     ref_x, ref_y = float(grid.lateral_mm[rx]), float(grid.yaw_deg[ry])
     lat = line_tolerance(grid.lateral_mm, current[ry, :], ref_x, threshold)
     yaw = line_tolerance(grid.yaw_deg, current[:, rx], ref_y, threshold)
@@ -172,8 +185,9 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
         peak_current_a=peak,
         peak_lateral_mm=ref_x,
         peak_yaw_deg=ref_y,
-        ref_lateral_mm=ref_x,
-        ref_yaw_deg=ref_y,
+        peak_point_current_a=float(current[ry, rx]),
+        highest_lateral_mm=float(grid.lateral_mm[hx]),
+        highest_yaw_deg=float(grid.yaw_deg[hy]),
         fraction=fraction,
         threshold_a=threshold,
         lateral_reach_mm=lat,
