@@ -247,7 +247,8 @@ class Table:
             return default
         value = self.number(key)
         if value < 0 or (value == 0 and not allow_zero):
-            raise self.error(key, f"field '{self.field(key)}' must be positive, not {value:g}")
+            want = ">= 0" if allow_zero else "positive"
+            raise self.error(key, f"field '{self.field(key)}' must be {want}, not {value:g}")
         return value
 
     def optional_positive(self, key: str) -> float | None:

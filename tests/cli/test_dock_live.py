@@ -65,7 +65,7 @@ def test_profile_mistakes_name_the_field_or_the_option(
     code, _, err = _main(
         ["dock", "--live", "--profile", str(live_profile), "--set", "dock.gap_mm=-1"], capsys
     )
-    assert code == 2 and "--set dock.gap_mm=-1" in err and "must be positive" in err
+    assert code == 2 and "--set dock.gap_mm=-1" in err and "must be >= 0" in err
     code, _, err = _main(
         ["dock", "--live", "--profile", str(live_profile), "--set", "sim.receiver=R9"], capsys
     )

@@ -48,7 +48,7 @@ def test_sim_profile_loads() -> None:
         ('current = { message = "CHG_Status", signal = "CHG_Current" }', 'current = { message = "CHG_Status" }',
          "missing field 'charger.current.signal'"),
         ("min = -40.0", "min = 50.0", "field 'stage.axes.lateral.min' (50.0) is above max"),
-        ("noise_a = 0.002", "noise_a = -1", "field 'sim.noise_a' must be positive"),
+        ("noise_a = 0.002", "noise_a = -1", "field 'sim.noise_a' must be >= 0"),
     ],
 )  # fmt: skip
 def test_bad_fields_are_named(tmp_path: Path, old: str, new: str, message: str) -> None:
@@ -78,7 +78,8 @@ def test_set_overrides_any_field_and_is_checked(tmp_path: Path) -> None:
     [
         ("stage.settle_ms=abc", "--set stage.settle_ms=abc: field 'stage.settle_ms' must be a number, not 'abc'"),
         ("stage.homing=1", "--set stage.homing=1: field 'stage.homing' must be true or false"),
-        ("sim.noise_a=-1", "--set sim.noise_a=-1: field 'sim.noise_a' must be positive"),
+        ("sim.noise_a=-1", "--set sim.noise_a=-1: field 'sim.noise_a' must be >= 0"),
+        ("stage.settle_ms=-5", "--set stage.settle_ms=-5: field 'stage.settle_ms' must be >= 0"),
         ("charger.enable.signal=7", "--set charger.enable.signal=7: field 'charger.enable.signal' must be a string"),
         ("stage.axes.yaw.axis=A", "--set stage.axes.yaw.axis=A: field 'stage.axes.yaw.axis' is 'A'"),
         ("charger.current={ message = 'CHG_Status' }", "missing field 'charger.current.signal'"),

@@ -81,7 +81,7 @@ def tropha(ctx: click.Context, verbose: int, debug: bool) -> None:
       tropha dock --sim out/world                       # the whole docking procedure
       tropha dock --replay run.mcap --check             # a logged run, every decision
       tropha dock --live --profile rigs/transmitter-sim.toml   # on a robot (here: simulators)
-      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
+      tropha rig sweep --rig sim --lateral -20:20:1 --yaw -30:30:5 -o run/
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug

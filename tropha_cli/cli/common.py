@@ -38,7 +38,7 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def parse_range(text: str, option: str) -> list[float]:
+def parse_range(text: str, option: str, example: str = "-20:20:1") -> list[float]:
     """Parse ``start:stop:step`` (both ends included, as in MATLAB) or a comma list of numbers.
 
     ``-20:20:1`` -> 41 values -20 .. 20; ``-30:30:5`` -> 13 values; ``5`` -> [5].
@@ -52,8 +52,8 @@ def parse_range(text: str, option: str) -> list[float]:
     a typo than a wish (values equal to 1e-6 are one point, as a sweep's resume keys them).
     """
     usage = (
-        f"write start:stop:step (both ends included), e.g. {option} 0:360:45, "
-        "or a list like 0,90,180"
+        f"write start:stop:step (both ends included), e.g. {option} {example}, "
+        "or a list like 0,5,10"
     )
     try:
         if ":" in text:
@@ -123,7 +123,7 @@ def _unique(values: list[float]) -> list[float]:
 
 def parse_angles(text: str, option: str) -> list[float]:
     """Parse an angle range in degrees, each in 0..360; 360 is the same view as 0 and is dropped."""
-    values = parse_range(text, option)
+    values = parse_range(text, option, example="0:360:45")
     bad = [v for v in values if not 0.0 <= v <= 360.0]
     if bad:
         raise InputError(

@@ -25,7 +25,7 @@ def _profile_options(func: Callable[..., Any]) -> Callable[..., Any]:
 
     @click.option(
         "--rig", "rig_path", required=True, envvar="TROPHA_RIG", type=click.Path(path_type=Path),
-        help="Rig profile (.toml), e.g. rigs/sim.toml. Env: TROPHA_RIG.",
+        help="Rig profile (.toml), or sim: the built-in simulated rig (rigs/sim.toml in a clone). Env: TROPHA_RIG.",
     )  # fmt: skip
     @click.option("--stage-port", help="Override [stage] port (device, pty or pyserial URL).")
     @click.option(
@@ -61,7 +61,7 @@ def rig() -> None:
     A rig profile (rigs/*.toml) names the GRBL stage's serial port, how its axes map onto
     lateral offset (mm), yaw (deg) and gap (mm), and the charger's CAN bus and DBC.
     "sim://" as port or channel runs the built-in simulator:
-      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
+      tropha rig sweep --rig sim --lateral -20:20:1 --yaw -30:30:5 -o run/
       tropha rig report run/
     """
 
@@ -111,14 +111,15 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
     """Measure the current over a grid of lateral offsets and yaw angles.
 
     The grid is visited in serpentine order and refused before any motion if a point is
-    outside the profile's soft limits. Per point: move, wait until Idle, settle, take
+    outside the profile's soft limits, or two values fall on one motor step (the stage
+    stops on whole steps, $100..$102). Per point: move, wait until Idle, settle, take
     --samples fresh readings; each row is flushed to RUN/results.csv at once (raw samples
     in RUN/samples-NNN.mcap). Ctrl-C stops motion, disables charging and keeps the results;
     --resume measures only what is missing.
 
     \b
-      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/
-      tropha rig sweep --rig rigs/sim.toml --lateral -20:20:1 --yaw -30:30:5 -o run/ --resume
+      tropha rig sweep --rig sim --lateral -20:20:1 --yaw -30:30:5 -o run/
+      tropha rig sweep --rig sim --lateral -20:20:1 --yaw -30:30:5 -o run/ --resume
       tropha rig report run/
     """
     import hashlib
@@ -246,7 +247,7 @@ def status(profile: Any, as_json: bool) -> None:
     """Show the stage's state and pose and the charger's latest values.
 
     \b
-      tropha rig status --rig rigs/sim.toml --json
+      tropha rig status --rig sim --json
       tropha rig status --rig my_rig.toml --stage-port /dev/ttyACM0 --can-channel can1
     """
     from tropha_cli.rig.session import open_rig
@@ -329,7 +330,7 @@ def move(
     """Move the stage to a pose and wait until it is there (dofs not given stay put).
 
     \b
-      tropha rig move --rig rigs/sim.toml --lateral 5 --yaw 10
+      tropha rig move --rig sim --lateral 5 --yaw 10
       tropha rig move --rig my_rig.toml --lateral 0 --unlock   # rig without homing switches
     """
     from tropha_cli.rig.profile import check_pose
