@@ -114,7 +114,7 @@ def test_a_search_cut_short_says_so_and_how_to_fix_it(
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
     assert out["found"] is False and out["timed_out"] is True and out["timeout_ms"] == 80
-    assert "--timeout-ms" in out["hint"]
+    assert "e.g. --timeout-ms 2000;" in out["hint"]  # 4 x 80 ms, but at least an image's 2 s
     text = CliRunner().invoke(tropha, args, catch_exceptions=False)
     assert text.exit_code == 0
     assert "within the 80 ms budget (search cut short)" in text.output

@@ -38,7 +38,7 @@ from tropha_cli.vision.boards import (
     refine_corners,
     search_board,
 )
-from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS
 from tropha_cli.vision.camera import CameraModel
 
 # A planar pose counts as ambiguous when the second IPPE solution reprojects less than this many
@@ -194,9 +194,15 @@ def format_marker_spec(spec: MarkerSpec) -> str:
 
 
 def timed_out_hint(timeout_ms: float) -> str:
-    """What to do when a marker search ran out of time: give it more."""
+    """What to do when a marker search ran out of time: give it more.
+
+    The suggestion is four times the budget, and at least an image file's budget (2 s, which
+    covers every detector stage of a 1280 x 960 image): a 1 ms budget raised to 4 ms still
+    times out, and a user should not have to climb there in steps.
+    """
+    suggested_ms = max(4 * timeout_ms, IMAGE_FILE_TIMEOUT_MS)
     return (
-        f"raise --timeout-ms (now {timeout_ms:g}), e.g. --timeout-ms {4 * timeout_ms:g}; "
+        f"raise --timeout-ms (now {timeout_ms:g}), e.g. --timeout-ms {suggested_ms:g}; "
         "the slower detector stages only run when the budget leaves room for them"
     )
 
