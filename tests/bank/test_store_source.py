@@ -124,13 +124,20 @@ def test_records_that_disagree_with_each_other_are_a_damaged_bank(tmp_path: Path
     save_bank(_bank(), good)
     with np.load(good) as archive:
         meta = json.loads(archive["meta"].tobytes())
-    for change in [
-        {"entries": [{**e, "view": 9} for e in meta["entries"]]},  # a viewpoint the bank lacks
-        {"entries": [1, 2]},
-        {"robots": ["A", "B"]},
-        {"angles_deg": []},
-        {"angles_deg": [0, 10]},  # not evenly spaced
+    for change, field in [
+        ({"entries": [{**e, "view": 9} for e in meta["entries"]]}, "entries"),  # no such view
+        ({"entries": [1, 2]}, "entries"),
+        ({"entries": [{**e, "count": "x"} for e in meta["entries"]]}, "entries"),
+        ({"robots": ["A", "B"]}, "robots"),
+        ({"angles_deg": ["x", 90]}, "angles_deg"),
+        ({"image_size": [640]}, "image_size"),
+        ({"detector": [1]}, "detector"),
     ]:
+        path = _zip_with_meta(tmp_path / "bad.bank", _json_npy({**meta, **change}))
+        with pytest.raises(DataError, match="bad.bank is a damaged tropha bank") as err:
+            load_bank(path)
+        assert f"meta field '{field}'" in str(err.value), err.value  # names the field
+    for change in [{"angles_deg": []}, {"angles_deg": [0, 10]}]:  # none, or not evenly spaced
         path = _zip_with_meta(tmp_path / "bad.bank", _json_npy({**meta, **change}))
         with pytest.raises(DataError, match="bad.bank is a damaged tropha bank"):
             load_bank(path)

@@ -12,7 +12,9 @@ import logging
 import tempfile
 import tokenize
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -21,6 +23,7 @@ from tropha_cli.bank.features import DetectorConfig, Features
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo, check_even_spacing
 from tropha_cli.errors import DataError
 
+T = TypeVar("T")
 log = logging.getLogger(__name__)
 
 FORMAT = "tropha-bank"
@@ -176,25 +179,61 @@ def _read_records(path: Path, hint: str) -> tuple[dict, np.ndarray, np.ndarray]:
     return meta, records["points"], records["descriptors"]
 
 
-def _bank_from_records(meta: dict, points: np.ndarray, descriptors: np.ndarray) -> Bank:
-    """The bank the records describe; ValueError (or KeyError, TypeError) where they disagree."""
+def _field(name: str, read: Callable[[], T]) -> T:
+    """``read()`` of the meta record's field ``name``; a ValueError naming the field if it fails."""
+    try:
+        return read()
+    except KeyError as err:
+        raise ValueError(f"meta field {name!r}: no {err.args[0]!r}") from err
+    except (TypeError, ValueError, AttributeError, IndexError) as err:
+        raise ValueError(f"meta field {name!r}: {err}") from err
+
+
+def _detector(meta: dict) -> DetectorConfig:
     if not isinstance(meta["detector"], dict):
         raise TypeError("the detector settings are not a record")
-    detector = DetectorConfig.from_dict(meta["detector"])
-    angles = [float(a) for a in meta["angles_deg"]]
+    return DetectorConfig.from_dict(meta["detector"])
+
+
+def _bank_from_records(meta: dict, points: np.ndarray, descriptors: np.ndarray) -> Bank:
+    """The bank the records describe; ValueError (or KeyError, TypeError) where they disagree."""
+    detector = _field("detector", lambda: _detector(meta))
+    angles = _field("angles_deg", lambda: [float(a) for a in meta["angles_deg"]])
     check_even_spacing(angles)
-    robots = [
-        RobotInfo(r["name"], r.get("label", ""), r.get("coil_view_deg"), r.get("extra", {}))
-        for r in meta["robots"]
-    ]
+    robots = _field(
+        "robots",
+        lambda: [
+            RobotInfo(r["name"], r.get("label", ""), r.get("coil_view_deg"), r.get("extra", {}))
+            for r in meta["robots"]
+        ],
+    )
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"keypoints of shape {points.shape}, not (N, 2)")
     width = 32 if detector.binary else 128
     if descriptors.ndim != 2 or descriptors.shape[1] != width:
         raise ValueError(f"descriptors of shape {descriptors.shape}, not (N, {width})")
+    entries = _field(
+        "entries", lambda: _entries(meta["entries"], points, descriptors, robots, angles)
+    )
+    return Bank(
+        detector=detector,
+        robots=robots,
+        angles_deg=angles,
+        entries=entries,
+        image_size=_field(
+            "image_size", lambda: (int(meta["image_size"][0]), int(meta["image_size"][1]))
+        ),
+        created=str(meta.get("created", "")),
+    )
+
+
+def _entries(
+    records: list, points: np.ndarray, descriptors: np.ndarray, robots: list, angles: list
+) -> list[BankEntry]:
+    """The bank images the ``entries`` records describe, each with its slice of the features."""
     entries = []
     offset = 0
-    for e in meta["entries"]:
+    for e in records:
         n, robot, view = int(e["count"]), int(e["robot"]), int(e["view"])
         if n < 0 or not 0 <= robot < len(robots) or not 0 <= view < len(angles):
             raise ValueError(f"entry {e!r} is outside the bank's robots and viewpoints")
@@ -203,11 +242,4 @@ def _bank_from_records(meta: dict, points: np.ndarray, descriptors: np.ndarray) 
         offset += n
     if offset != len(points) or len(points) != len(descriptors):
         raise ValueError("feature arrays do not match the entry counts")
-    return Bank(
-        detector=detector,
-        robots=robots,
-        angles_deg=angles,
-        entries=entries,
-        image_size=(int(meta["image_size"][0]), int(meta["image_size"][1])),
-        created=str(meta.get("created", "")),
-    )
+    return entries
