@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -12,7 +13,9 @@ from click.testing import CliRunner
 from dock_images import write_blank, write_camera, write_view
 
 from tropha_cli.cli import main, tropha
+from tropha_cli.cli.marker import board_size_notes
 from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
+from tropha_cli.vision.boards import ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
 
 # A camera of the size of Bouguet's calib_example images; detection needs no more than that.
@@ -132,6 +135,48 @@ def test_bouguets_image1_is_found_with_the_default_budget(real_data: Path, tmp_p
     assert found["found"] is True and found["points"] == 13 * 12
     short = CliRunner().invoke(tropha, [*args, "--timeout-ms", "80"], catch_exceptions=False)
     assert json.loads(short.output)["timed_out"] is True
+
+
+def test_a_board_of_another_size_is_named(files: dict) -> None:
+    """The rendered board has 7 x 6 inner corners. Asked for 6 x 6, the part-of-a-board guard
+    refuses the part (a clean margin) and the result names the board's size; a pose found from
+    such a part (real photos let some through) would carry a warning."""
+    part = CliRunner().invoke(
+        tropha, pose_args(files, "view.png", "--marker", "chessboard:6x6:30", "--json"),
+        catch_exceptions=False,
+    )  # fmt: skip
+    out = json.loads(part.stdout)
+    assert out["found"] is False and "warning" not in out
+    # A square spec says nothing of the board's orientation: either way round is its size.
+    assert re.search(r"a (7x6|6x7) board is in the image: --marker chessboard:\1:30", out["hint"])
+    gray = cv2.imread(str(files["root"] / "view.png"), cv2.IMREAD_GRAYSCALE)
+    warning, hint = board_size_notes(gray, ChessboardSpec(6, 6, 0.03), True, 2000.0)
+    assert hint is None and warning and "a 7x6 grid is in the image too" in warning
+    assert board_size_notes(gray, ChessboardSpec(7, 6, 0.03), True, 2000.0) == (None, None)
+    whole = CliRunner().invoke(
+        tropha, pose_args(files, "view.png", "--marker", "chessboard:7x6:30", "--json"),
+        catch_exceptions=False,
+    )  # fmt: skip
+    whole_out = json.loads(whole.stdout)
+    assert whole_out["found"] is True and "warning" not in whole_out and "hint" not in whole_out
+
+
+@pytest.mark.realdata
+def test_real_boards_of_another_size_are_named(real_data: Path, tmp_path: Path) -> None:
+    camera = write_camera(tmp_path / "cam.yaml", BOUGUET_SIZE_CAMERA)
+
+    def pose_json(image: Path, marker: str) -> dict:
+        args = ["marker", "pose", str(image), "--camera-file", str(camera), "--marker", marker]
+        return json.loads(CliRunner().invoke(tropha, [*args, "--json"]).stdout)
+
+    # Squares counted instead of inner corners on Bouguet's 13 x 12 board: not found, named.
+    bouguet = pose_json(real_data / "calib" / "bouguet" / "Image1.tif", "chessboard:14x13:30")
+    assert bouguet["found"] is False and bouguet["timed_out"] is False
+    assert "a 13x12 board is in the image: --marker chessboard:13x12:30" in bouguet["hint"]
+    # One column short on OpenCV's 9 x 6 left01.jpg: the part-of-a-board guard lets it through.
+    left01 = real_data / "calib" / "opencv_samples" / "left01.jpg"
+    assert "a 9x6 grid is in the image too" in pose_json(left01, "chessboard:8x6:25")["warning"]
+    assert "warning" not in pose_json(left01, "chessboard:9x6:25")
 
 
 @pytest.mark.parametrize(

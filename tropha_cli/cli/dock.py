@@ -8,7 +8,13 @@ from pathlib import Path
 import click
 
 from tropha_cli.cli.common import check_output_path, echo_json, marker_motion_options
-from tropha_cli.cli.marker import MARKER_HELP, camera_file_option, timeout_option, warn_if_symmetric
+from tropha_cli.cli.marker import (
+    MARKER_HELP,
+    board_size_notes,
+    camera_file_option,
+    timeout_option,
+    warn_if_symmetric,
+)
 
 
 class DockGroup(click.Group):
@@ -308,12 +314,16 @@ def train(
     from tropha_cli.vision.camera_file import load_camera_file
     from tropha_cli.vision.marker import parse_marker_spec
 
-    warn_if_symmetric(parse_marker_spec(marker_text))  # a bad spec fails before any file is read
+    spec = parse_marker_spec(marker_text)  # a bad spec fails before any file is read
+    warn_if_symmetric(spec)
     check_output_path(output, what="dock reference")
     camera = load_camera_file(camera_file)
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
     ref, pose = train_reference(gray, marker_text, camera, mount, str(image), timeout_ms=timeout_ms)
+    part_warning, _ = board_size_notes(gray, spec, True, timeout_ms)
+    if part_warning:  # every offset would be measured against a pose whole squares off
+        click.echo(f"Warning: {part_warning}", err=True)
     if pose.ambiguous:
         click.echo(
             f"Warning: the marker pose in {image} is ambiguous (two planar solutions fit almost "

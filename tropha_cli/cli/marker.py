@@ -71,6 +71,39 @@ def not_found_json(result: dict[str, Any], timeout_ms: float) -> dict[str, Any]:
     return result
 
 
+def board_size_notes(
+    gray: Any, spec: MarkerSpec, found: bool, timeout_ms: float
+) -> tuple[str | None, str | None]:
+    """(warning, hint) about the chessboard's size in an image file; None where there is none.
+
+    Found: a warning when a grid one row or column larger is in the image too (the pose may be
+    of a part of the board, off by whole squares). Not found: a hint naming the size of the
+    board that is in the image (the size search of ``tropha calibrate``). Other markers: none.
+    """
+    from tropha_cli.vision.boards import ChessboardSpec, find_size_mistake, larger_grid_seen
+    from tropha_cli.vision.marker import format_marker_spec
+
+    if not isinstance(spec, ChessboardSpec):
+        return None, None
+    if found:
+        larger = larger_grid_seen(gray, spec)
+        if larger is None:
+            return None, None
+        return (
+            f"a {larger.cols}x{larger.rows} grid is in the image too: if the board is larger "
+            f"than {spec.cols}x{spec.rows} inner corners, this pose is of a part of it and off by "
+            f"whole squares (count the inner corners; --marker {format_marker_spec(larger)})",
+            None,
+        )
+    mistake = find_size_mistake(gray, spec, timeout_ms=timeout_ms)
+    if mistake is None:
+        return None, None
+    return None, (
+        f"a {mistake.cols}x{mistake.rows} board is in the image: "
+        f"--marker {format_marker_spec(mistake)} (inner corners)"
+    )
+
+
 @click.group("marker")
 def marker() -> None:
     """Docking marker: detection and pose in the camera frame."""
@@ -107,11 +140,20 @@ def pose(
     gray = read_gray_image(image)
     _check_image_size(gray.shape, camera.image_size, image, camera_file)
     result = estimate_marker_pose(gray, spec, camera, timeout_ms=timeout_ms)
+    warning, size_hint = (None, None)
+    if not result.timed_out:
+        warning, size_hint = board_size_notes(gray, spec, result.found, timeout_ms)
     if as_json:
-        echo_json(not_found_json(result.to_json(), timeout_ms))
+        out = not_found_json(result.to_json(), timeout_ms)
+        notes = {"warning": warning, "hint": size_hint}
+        echo_json({**out, **{key: text for key, text in notes.items() if text}})
         return
+    if warning:
+        click.echo(f"Warning: {warning}", err=True)
     if not result.found:
         echo_not_found(image, spec.describe(), result, timeout_ms)
+        if size_hint:
+            click.echo(f"Hint: {size_hint}", err=True)
         return
     t_mm = result.translation_m * 1000
     click.echo(f"{image}: {spec.describe()}")

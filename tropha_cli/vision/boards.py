@@ -265,6 +265,20 @@ def find_size_mistake(
     return None
 
 
+def larger_grid_seen(gray: np.ndarray, spec: ChessboardSpec) -> ChessboardSpec | None:
+    """A grid one column or one row larger than ``spec``'s, if the quick detector sees one.
+
+    For a warning beside a pose found with ``spec``: the part-of-a-board guard
+    (:func:`continues_beyond`) refuses the clear cases only, and a pose from a part of a larger
+    board is off by whole squares (an 8 x 6 grid is found on OpenCV's 9 x 6 left01.jpg).
+    """
+    gray = _check_gray(gray)
+    for size in ((spec.cols + 1, spec.rows), (spec.cols, spec.rows + 1)):
+        if _grid_seen(gray, size):
+            return ChessboardSpec(*size, spec.square_m)
+    return None
+
+
 def _orient_like(size: tuple[int, int], like: tuple[int, int]) -> tuple[int, int]:
     """``size`` turned so that its longer count is where ``like`` has its longer one."""
     if (size[0] > size[1] and like[0] < like[1]) or (size[0] < size[1] and like[0] > like[1]):
