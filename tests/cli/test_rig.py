@@ -244,8 +244,8 @@ def test_a_grid_finer_than_a_motor_step_is_refused_before_any_motion(
     args = ["rig", "sweep", "--rig", SIM, "--lateral", "0", "-o", str(run_dir)]
     code, err = fail(capsys, *args, "--yaw", "0:1:0.1")
     assert code == 2 and "--yaw: 0.4 and 0.5 deg stop at the same motor step" in err, err
-    assert "one step is 0.1125 deg" in err and "nothing was moved" in err
-    assert "at least 0.1125 deg" in err.split("Hint:")[1]
+    assert "nothing was moved" in err
+    assert "at least 0.115 deg" in err.split("Hint:")[1]  # a step, 0.1125, and a word's 0.001
     assert not (run_dir / "results.csv").exists()
     code, out = run(*args, "--yaw", "0:1:0.25", "--settle-ms", "0", "--samples", "1")
     assert code == 0, out  # a quarter degree is two or three whole steps

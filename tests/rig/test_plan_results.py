@@ -238,11 +238,31 @@ def test_values_one_motor_step_merges_are_refused() -> None:
     def stop_at(dof: str, value: float) -> float | None:
         return round(value / step) * step if dof == "yaw_deg" else None
 
-    def step_size(dof: str) -> float | None:
-        return step
+    def min_grid_step(dof: str) -> float | None:
+        return 0.13
 
-    check_resolution({"yaw_deg": [0.0, 0.25, 0.5]}, stop_at, step_size)  # two steps apart
-    check_resolution({"lateral_mm": [0.0, 0.01]}, stop_at, step_size)  # steps unknown: no verdict
+    check_resolution({"yaw_deg": [0.0, 0.25, 0.5]}, stop_at, min_grid_step)  # two steps apart
+    check_resolution({"lateral_mm": [0.0, 0.01]}, stop_at, min_grid_step)  # steps unknown
     # 0.3 / 0.125 = 2.4 and 0.35 / 0.125 = 2.8: steps 2 and 3, apart; 0.4: 3.2, step 3 again.
-    with pytest.raises(InputError, match=r"--yaw: 0.35 and 0.4 deg stop at the same motor step"):
-        check_resolution({"yaw_deg": [0.3, 0.35, 0.4]}, stop_at, step_size)
+    with pytest.raises(InputError, match=r"--yaw: 0.35 and 0.4 deg stop at the same") as err:
+        check_resolution({"yaw_deg": [0.3, 0.35, 0.4]}, stop_at, min_grid_step)
+    assert "--yaw step of at least 0.13 deg" in (err.value.hint or "")
+
+
+def test_the_suggested_grid_step_never_shares_a_motor_step() -> None:
+    """On the simulated stage (8.889 steps per degree, 3-decimal G-code words, Grbl's rounding):
+    a step above one motor step can still merge two values through the words' rounding; the
+    step the refusal suggests never does, wherever the grid starts."""
+    with open_rig(PROFILE, charger=False) as rig:
+        stage = rig.stage
+        suggested = stage.min_grid_step("yaw_deg")
+        assert stage.step_size("yaw_deg") < 0.1126 < suggested == 0.115
+        with pytest.raises(InputError, match="16.1446 and 16.2572 deg stop at the same"):
+            check_resolution(
+                {"yaw_deg": [-20 + k * 0.1126 for k in range(401)]},
+                stage.stop_at,
+                stage.min_grid_step,
+            )
+        for start in np.linspace(-30.0, -29.0, 41):
+            grid = [float(start + k * suggested) for k in range(500)]
+            check_resolution({"yaw_deg": grid}, stage.stop_at, stage.min_grid_step)

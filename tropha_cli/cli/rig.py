@@ -155,7 +155,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         check_resolution(
             {dof: values for dof, values in planned.items() if dof in profile.stage.axes},
             stage.stop_at,
-            stage.step_size,
+            stage.min_grid_step,
         )
         if home_first:
             stage.home()

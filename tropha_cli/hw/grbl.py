@@ -10,6 +10,7 @@ and then a status report must say ``Idle`` at the target before anything is meas
 from __future__ import annotations
 
 import logging
+import math
 import re
 import time
 from collections import deque
@@ -29,6 +30,7 @@ from tropha_cli.hw.grbl_protocol import (
     Setting,
     describe_alarm,
     describe_error,
+    read_float,
     step_rounded,
 )
 from tropha_cli.hw.serial_port import open_serial
@@ -171,9 +173,15 @@ def _code(text: str) -> int:
         return -1
 
 
+WORD_DECIMALS = 3  # the decimals of a coordinate in the G-code blocks this driver sends
+
+
 def machine_word(axis: AxisMap, value: float) -> float:
-    """The machine coordinate sent for a dof value: 3 decimals, as in the G-code block."""
-    return float(f"{axis.to_machine(value):.3f}")
+    """The machine coordinate sent for a dof value as Grbl reads it: the block's 3-decimal word
+    (:func:`move_line`) parsed as the firmware's ``read_float`` does."""
+    parsed = read_float(f"{axis.to_machine(value):.{WORD_DECIMALS}f}")
+    assert parsed is not None  # a formatted number always has digits
+    return parsed
 
 
 def move_line(axes: Mapping[str, AxisMap], pose: Mapping[str, float]) -> str:
@@ -388,6 +396,18 @@ class GrblStage:
         axis = self.config.axes[dof]
         per_unit = self.steps_per_unit.get(axis.axis)
         return 1 / per_unit / abs(axis.scale) if per_unit else None
+
+    def min_grid_step(self, dof: str) -> float | None:
+        """The smallest grid step (dof units) whose values never share a motor step, if the
+        controller said its steps per unit: one step plus a G-code word's last decimal (both
+        ends of a step are rounded to it before Grbl rounds to steps), 1 % more, rounded up to
+        three significant digits (0.115 deg for 8.889 steps per degree)."""
+        step = self.step_size(dof)
+        if step is None:
+            return None
+        least = (step + 10.0**-WORD_DECIMALS / abs(self.config.axes[dof].scale)) * 1.01
+        digits = 2 - math.floor(math.log10(least))
+        return math.ceil(least * 10.0**digits) / 10.0**digits
 
     def stop_at(self, dof: str, value: float) -> float | None:
         """Where a move to ``value`` (dof units) stops: on the whole motor step Grbl plans to

@@ -188,6 +188,50 @@ def lround(value: float) -> int:
     return int(math.copysign(math.floor(abs(value) + 0.5), value))
 
 
+MAX_INT_DIGITS = 8  # nuts_bolts.h: digits read_float keeps; later ones only scale the value
+
+
+def read_float(text: str) -> float | None:
+    """A G-code number as Grbl 1.1's ``read_float`` (nuts_bolts.c) parses it; None if no digits.
+
+    Not the correctly rounded value Python's float() gives: the digits become an integer, then
+    that integer, converted to single precision, is scaled by 0.01 (twice at most for the usual
+    E0 to E-4) and 0.1, each product rounded to single precision (AVR's double is a float). For
+    about 0.2 % of 3-decimal words this is one unit in the last place away from float32(float(),
+    and near a half step that moves the planned step by one (``-179.154`` at 8.889 steps per
+    unit: step -1592 on Grbl, -1593 from the correctly rounded value).
+    """
+    sign, digits = 1.0, text.strip()
+    if digits[:1] in "+-" and digits:
+        sign, digits = (-1.0 if digits[0] == "-" else 1.0), digits[1:]
+    intval, exp, ndigit, decimal = 0, 0, 0, False
+    for c in digits:
+        if c.isdigit():
+            ndigit += 1
+            if ndigit <= MAX_INT_DIGITS:
+                exp -= decimal
+                intval = intval * 10 + int(c)
+            elif not decimal:
+                exp += 1  # overflow digits dropped, their place kept
+        elif c == "." and not decimal:
+            decimal = True
+        else:
+            break
+    if not ndigit:
+        return None
+    value = float32(float(intval))
+    if value != 0:
+        while exp <= -2:
+            value = float32(value * float32(0.01))
+            exp += 2
+        if exp < 0:
+            value = float32(value * float32(0.1))
+        while exp > 0:
+            value = float32(value * 10.0)
+            exp -= 1
+    return sign * value
+
+
 def target_steps(target: float, steps_per_unit: float) -> int:
     """The whole motor step Grbl plans a target to.
 

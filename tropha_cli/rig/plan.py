@@ -52,14 +52,14 @@ def check_plan(stage: StageConfig, points: Iterable[Pose]) -> None:
 def check_resolution(
     grid: Mapping[str, Sequence[float]],
     stop_at: Callable[[str, float], float | None],
-    step_size: Callable[[str], float | None],
+    min_grid_step: Callable[[str], float | None],
 ) -> None:
     """Refuse grid values of one dof that the stage stops at the same place (before any motion).
 
     grid: dof -> its values. stop_at(dof, value): where a move there stops (a stepper stops on
-    whole motor steps; None when unknown); step_size(dof): one motor step. A grid finer than a
-    step (``--yaw 0:1:0.1`` on a rotary axis of 8.889 steps per degree) would measure one
-    position twice under two names, and the report would read noise as a trend.
+    whole motor steps; None when unknown); min_grid_step(dof): the step to suggest instead. A
+    grid finer than a step (``--yaw 0:1:0.1`` on a rotary axis of 8.889 steps per degree) would
+    measure one position twice under two names, and the report would read noise as a trend.
     """
     for dof, values in grid.items():
         first_at: dict[float, float] = {}
@@ -70,13 +70,13 @@ def check_resolution(
             other = first_at.setdefault(round(stop, KEY_DECIMALS), value)
             if other != value:
                 unit = dof.rsplit("_", 1)[1]
-                step = step_size(dof) or 0.0
                 option = "--" + dof.rsplit("_", 1)[0]
                 raise InputError(
-                    f"{option}: {other:g} and {value:g} {unit} stop at the same motor step "
-                    f"({stop:.6g} {unit}; one step is {step:.4g} {unit} on this stage), so one "
-                    "position would be measured twice; nothing was moved",
-                    hint=f"use a {option} step of at least {step:.4g} {unit}",
+                    f"{option}: {other:g} and {value:g} {unit} stop at the same motor step of "
+                    f"the stage ({stop:.6g} {unit}), so one position would be measured twice; "
+                    "nothing was moved",
+                    hint=f"use a {option} step of at least {min_grid_step(dof) or 0:g} {unit} "
+                    "(one motor step and the last decimal of a G-code coordinate)",
                 )
 
 

@@ -7,7 +7,14 @@ import math
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.hw.grbl_protocol import RX_BUFFER_BYTES, lround, target_steps
+from tropha_cli.hw.grbl_protocol import (
+    RX_BUFFER_BYTES,
+    float32,
+    lround,
+    read_float,
+    steps_to_position,
+    target_steps,
+)
 from tropha_cli.sim.rig.grbl import BANNER, GrblSettings, GrblSim
 
 
@@ -207,6 +214,23 @@ def test_half_a_step_rounds_away_from_zero_and_less_than_a_step_does_not_move() 
     assert lines(sim.feed(b"G53 G0 X-0.4\n")) == ["ok"]  # step -0.8 -> -1: where it is already
     assert sim.state == "Idle" and sim.position[0] == -0.5  # an empty block plans nothing
     assert target_steps(-0.0001, 400.0) == 0
+
+
+def test_numbers_are_read_as_the_firmware_reads_them() -> None:
+    """nuts_bolts.c's read_float: the digits as an integer, scaled by 0.01 and 0.1 in single
+    precision. -179.154 then lies on the other side of a half step than the correctly rounded
+    value: at 8.889 steps per degree Grbl plans step -1592, float() would give -1593."""
+    assert read_float("-179.154") != float32(-179.154)
+    assert target_steps(read_float("-179.154") or 0.0, 8.889) == -1592
+    assert target_steps(float32(-179.154), 8.889) == -1593
+    assert [read_float(t) for t in ("12", "+0.5", ".25", "-", "7x")] == [12.0, 0.5, 0.25, None, 7.0]
+    assert read_float("123456789") == float32(123456780.0)  # 8 digits kept, the ninth scales
+    sim = idle_sim()
+    assert lines(sim.feed(b"$101=8.889\n")) == ["ok"]
+    sim.feed(b"G53 G0 Y-179.154\n")
+    run_until_idle(sim)
+    assert sim.position[1] == pytest.approx(steps_to_position(-1592, 8.889), abs=1e-4)
+    assert lines(sim.feed(b"G53 G0 Y1.2.3\n")) == ["error:2"]  # still a bad number format
 
 
 def test_relative_moves_add_up_on_the_parser_position_not_on_the_rounded_steps() -> None:

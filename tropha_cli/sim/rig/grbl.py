@@ -35,6 +35,7 @@ from tropha_cli.hw.grbl_protocol import (
     error_line,
     float32,
     format_float,
+    read_float,
     steps_to_position,
     target_steps,
 )
@@ -408,10 +409,10 @@ class GrblSim:
     def _set_setting(self, line: str) -> int:
         """Store ``$N=value``; returns 0 or the error code (settings.c, settings_store_global_setting)."""
         key, _, text = line[1:].partition("=")
-        try:
-            num, val = int(key), float32(float(text))
-        except ValueError:
+        parsed = read_float(text)  # system.c reads the value with read_float too
+        if not key.isdigit() or parsed is None or not _is_number(text):
             return GrblError.BAD_NUMBER_FORMAT
+        num, val = int(key), parsed
         if val < 0:
             return GrblError.NEGATIVE_VALUE
         s = self.settings
@@ -788,10 +789,19 @@ def _words(line: str) -> tuple[list[tuple[str, float]], int]:
         j = i + 1
         while j < len(line) and (line[j].isdigit() or line[j] in ".-+"):
             j += 1
-        try:
-            value = float(line[i + 1 : j])
-        except ValueError:
+        text = line[i + 1 : j]
+        value = read_float(text)
+        if value is None or not _is_number(text):
             return [], GrblError.BAD_NUMBER_FORMAT
-        words.append((letter, value))
+        words.append((letter, value))  # the value as the firmware's read_float has it
         i = j
     return words, 0
+
+
+def _is_number(text: str) -> bool:
+    """Whether a word's characters are one number (``1.2.3`` and ``--5`` are not)."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
