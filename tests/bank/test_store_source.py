@@ -137,6 +137,10 @@ def test_records_that_disagree_with_each_other_are_a_damaged_bank(tmp_path: Path
         with pytest.raises(DataError, match="bad.bank is a damaged tropha bank") as err:
             load_bank(path)
         assert f"meta field '{field}'" in str(err.value), err.value  # names the field
+    without = {key: value for key, value in meta.items() if key != "angles_deg"}
+    path = _zip_with_meta(tmp_path / "bad.bank", _json_npy(without))
+    with pytest.raises(DataError, match="meta field 'angles_deg' is missing"):
+        load_bank(path)
     for change in [{"angles_deg": []}, {"angles_deg": [0, 10]}]:  # none, or not evenly spaced
         path = _zip_with_meta(tmp_path / "bad.bank", _json_npy({**meta, **change}))
         with pytest.raises(DataError, match="bad.bank is a damaged tropha bank"):

@@ -17,6 +17,7 @@ from tropha_cli.cli.marker import board_size_notes
 from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
 from tropha_cli.vision.boards import ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
+from tropha_cli.vision.marker import timed_out_hint
 
 # A camera of the size of Bouguet's calib_example images; detection needs no more than that.
 BOUGUET_SIZE_CAMERA = CameraModel.from_fov(640, 480, 657.5)
@@ -118,6 +119,7 @@ def test_a_search_cut_short_says_so_and_how_to_fix_it(
     out = json.loads(result.output)
     assert out["found"] is False and out["timed_out"] is True and out["timeout_ms"] == 80
     assert "e.g. --timeout-ms 2000;" in out["hint"]  # 4 x 80 ms, but at least an image's 2 s
+    assert "e.g. --timeout-ms 60000;" in timed_out_hint(30_000)  # not beyond what it takes
     text = CliRunner().invoke(tropha, args, catch_exceptions=False)
     assert text.exit_code == 0
     assert "within the 80 ms budget (search cut short)" in text.output

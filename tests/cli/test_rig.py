@@ -219,6 +219,7 @@ def test_command_line_overrides_are_recorded(
         ("--yaw", "0:10:0", "has step 0", "0:10:1"),
         # Not an angle option: the example is a sweep's, not a bank's 0:360:45.
         ("--lateral", "1:2", "is not a range", "e.g. --lateral -20:20:1,"),
+        ("--gap", "2-10", "is not a range", "e.g. --gap 2:10:2,"),  # a gap is never negative
     ],
 )
 def test_bad_ranges_are_refused_naming_the_problem(

@@ -133,6 +133,34 @@ def test_a_log_without_min_views_or_fuse_views_replays_with_the_old_rules() -> N
     assert old.view_cues == FIXED_WEIGHT_CUES and old.view_cues.half_inliers is None
 
 
+def test_the_viewpoint_is_the_side_mean_unless_the_log_predates_it() -> None:
+    """Two images of robot A between two bank views, one orbit step (one view) apart: the filter
+    holds the nearer view, whose offset is clipped at +22.5; the next view reads 15 deg short
+    of itself and holds some of the posterior, so the side mean lies past the midpoint. A log
+    from before the setting keeps the best state's own viewpoint."""
+    inliers = _peaked(0, 1, 30)
+    inliers[0, 2] = 24
+    offsets = np.zeros((2, N_VIEWS))
+    offsets[0, 1], offsets[0, 2] = 22.5, -15.0
+
+    def view_deg(**config: object) -> float:
+        state, _ = proc.start(_context(min_side_odds=0, **config))
+        for k in range(2):  # the second image after one orbit step: every state one view on
+            seen = np.roll(inliers, k, axis=1)
+            sighting = ReceiverSighting(
+                seen.astype(float) + 1.0, seen, 500, (1.0, 0.0), np.roll(offsets, k, axis=1)
+            )
+            state, cmd = proc.step(state, proc.Sighting(int(k * 20e9), ORIGIN, sighting))
+            if k == 0:
+                assert isinstance(cmd, proc.Move)
+                state, _ = proc.step(state, proc.Moved(int(10e9), ORIGIN))
+        assert state.estimate is not None and state.estimate.view_index == 2
+        return state.estimate.view_deg
+
+    assert 90.0 + 22.5 < view_deg() < 135.0 - 15.0
+    assert view_deg(view_side_mean=False) == pytest.approx(90.0 + 22.5)
+
+
 def test_the_view_cues_travel_with_the_settings() -> None:
     cues = ViewCues(score_spread_deg=12.0, shift_per_deg=0.02, half_inliers=7.0, settled_deg=5.0)
     data = json.loads(json.dumps(proc.ProcedureConfig(view_cues=cues).to_json()))

@@ -119,14 +119,16 @@ def test_tracking_carries_the_continuous_viewpoint() -> None:
     # No offsets given: the posterior's score profile, read with its update count.
     assert [round(s.view_deg, 6) for s in trace] == [100.0, 145.0, 190.0]
     offsets = [ViewOffsets(np.full((2, 8), 5.0), lik) for lik in liks]
-    # The best state's own fused viewpoint (every state's images say 5 degrees short of it).
+    # The best state's own fused viewpoint: every image says 5 deg past each bank view, the
+    # camera is 10 deg past (100, 145, 190).
     trace = track(liks, 1, threshold=1e9, offsets=offsets, angles_deg=ANGLES, side_mean=False)
     assert [s.view for s in trace] == [2, 3, 4]
     assert [s.view_deg for s in trace] == pytest.approx([95.0, 140.0, 185.0])
-    # Over the side, from the second image on, the neighbours (also 5 short of theirs) pull it.
+    # Over the side, from the second image on: the next view (5 past it is 40 deg on) holds
+    # more of the posterior than the one before, so the estimate moves towards the camera.
     side = track(liks, 1, threshold=1e9, offsets=offsets, angles_deg=ANGLES)
     assert side[0].view_deg == pytest.approx(95.0)
-    assert [s.view_deg for s in side[1:]] != pytest.approx([140.0, 185.0], abs=0.1)
+    assert 140.1 < side[1].view_deg < 145.0 and 185.01 < side[2].view_deg < 190.0
 
 
 def _between_views_1_and_2(images: int) -> ViewpointFuser:
@@ -146,18 +148,22 @@ def test_the_side_mean_can_cross_the_midpoint_the_best_state_cannot() -> None:
     posterior[0, 1], posterior[0, 2] = 0.55, 0.45  # the filter's best: view 1 (45 deg)
     assert fuser.view_deg(0, 1) == pytest.approx(67.5)
     # By hand: 67.5 + atan2(0.45 sin 7.5, 0.55 + 0.45 cos 7.5) = 67.5 + 3.375 deg.
-    assert fuser.side_view_deg(posterior, 0, 1) == pytest.approx(70.875, abs=0.01)
+    assert fuser.fused_view_deg(posterior, 0, 1) == pytest.approx(70.875, abs=0.01)
     # The far neighbour (view 0) has no weight; a view outside the side is never read.
     posterior[0, 4] = 10.0
-    assert fuser.side_view_deg(posterior, 0, 1) == pytest.approx(70.875, abs=0.01)
+    assert fuser.fused_view_deg(posterior, 0, 1) == pytest.approx(70.875, abs=0.01)
+    # Older logs, and a side without weight (none, or NaN): the state's own viewpoint.
+    assert fuser.fused_view_deg(posterior, 0, 1, side_mean=False) == pytest.approx(67.5)
+    assert fuser.fused_view_deg(np.zeros((1, 8)), 0, 1) == pytest.approx(67.5)
+    assert fuser.fused_view_deg(np.full((1, 8), np.nan), 0, 1) == pytest.approx(67.5)
 
 
 def test_the_side_mean_of_one_image_is_its_state() -> None:
     fuser = _between_views_1_and_2(images=1)
     posterior = np.zeros((1, 8))
     posterior[0, 1], posterior[0, 2] = 0.55, 0.45
-    assert fuser.side_view_deg(posterior, 0, 1) == pytest.approx(67.5)
-    assert fuser.side_view_deg(np.zeros((1, 8)), 0, 1) == pytest.approx(67.5)  # no weight
+    assert fuser.fused_view_deg(posterior, 0, 1) == pytest.approx(67.5)
+    assert fuser.fused_view_deg(np.zeros((1, 8)), 0, 1) == pytest.approx(67.5)  # no weight
 
 
 def test_the_spread_is_how_far_the_images_disagree_in_the_state() -> None:

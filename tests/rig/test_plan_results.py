@@ -207,6 +207,15 @@ def test_peak_off_centre_and_noisy_plateau() -> None:
     assert tol.lateral_tolerance_mm == pytest.approx(8.4, abs=0.3)
 
 
+def test_a_flat_plateau_s_highest_is_its_peak() -> None:
+    """Readings quantised by the charger tie at the highest across the plateau: the place of
+    the highest is then the peak itself, not the first tie in the grid's order."""
+    tol = analyse(to_grid(plateau_rows(8.0, 10.0)))
+    assert (tol.peak_lateral_mm, tol.peak_yaw_deg) == (0.0, 0.0)
+    assert (tol.highest_lateral_mm, tol.highest_yaw_deg) == (0.0, 0.0)
+    assert tol.peak_point_current_a == tol.peak_current_a
+
+
 def test_line_tolerance_is_the_reach_per_side() -> None:
     axis = np.array([-3.0, -2.0, -1.0, 0.0, 1.0, 2.0])
     values = np.array([0.0, 0.5, 1.0, 1.0, 1.0, 0.0])

@@ -184,7 +184,10 @@ def _field(name: str, read: Callable[[], T]) -> T:
     try:
         return read()
     except KeyError as err:
-        raise ValueError(f"meta field {name!r}: no {err.args[0]!r}") from err
+        missing = err.args[0] if err.args else name
+        if missing == name:
+            raise ValueError(f"meta field {name!r} is missing") from err
+        raise ValueError(f"meta field {name!r}: no {missing!r}") from err
     except (TypeError, ValueError, AttributeError, IndexError) as err:
         raise ValueError(f"meta field {name!r}: {err}") from err
 

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from tropha_cli.cli.common import echo_json
-from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS
+from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS, MAX_TIMEOUT_MS
 
 if TYPE_CHECKING:
     from tropha_cli.vision.marker import MarkerPose, MarkerSpec
@@ -38,7 +38,7 @@ def timeout_option() -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """The ``--timeout-ms`` option of the commands that search an image file for the marker."""
     return click.option(
         "--timeout-ms",
-        type=click.FloatRange(1, 60_000),
+        type=click.FloatRange(1, MAX_TIMEOUT_MS),
         default=IMAGE_FILE_TIMEOUT_MS,
         show_default=True,
         help="Bound on the marker search in the image file; a search cut short says so "

@@ -135,7 +135,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
     lateral_mm = parse_range(lateral, "--lateral")
     yaw_deg = parse_range(yaw, "--yaw")
     settle_s = (profile.stage.settle_ms if settle_ms is None else settle_ms) / 1000.0
-    gap_mm = parse_range(gap, "--gap") if gap is not None else None
+    gap_mm = parse_range(gap, "--gap", example="2:10:2") if gap is not None else None
     if gap_mm is None and "gap_mm" in profile.stage.park:
         gap_mm = [profile.stage.park["gap_mm"]]
     if gap_mm is None and "gap_mm" in profile.stage.fixed:

@@ -112,7 +112,7 @@ class ProcedureConfig:
     # estimate/viewpoint.py's ViewpointFuser), or the accepted image's own (older logs).
     fuse_views: bool = True
     # The fused viewpoint is the posterior's mean over the estimate's side (ViewpointFuser.
-    # side_view_deg, as `bank track`); False: the estimate's own state's (older logs).
+    # fused_view_deg, as `bank track`); False: the estimate's own state's (older logs).
     view_side_mean: bool = True
     # Accept once the images also agree on the viewpoint, or at the last view of the turn
     # (estimate/tracking.py, ``accepts``); False: on the degree of belief alone (older logs).
@@ -475,12 +475,9 @@ def _identify(state: State, obs: Sighting) -> tuple[State, Command]:
         fuser.add(ViewOffsets(offsets_deg, lik))
     fused = cfg.fuse_views and offsets_deg is not None
     if fused:
-        view_deg = (
-            fuser.side_view_deg(grid.posterior, est.robot, est.view)
-            if cfg.view_side_mean
-            else fuser.view_deg(est.robot, est.view)
+        view_rad = math.radians(
+            fuser.fused_view_deg(grid.posterior, est.robot, est.view, side_mean=cfg.view_side_mean)
         )
-        view_rad = math.radians(view_deg)
         spread_deg = fuser.spread_deg(est.robot, est.view)
     else:
         view_rad = _view_rad(obs.receiver, est.robot, est.view, ctx.view_angles_deg)

@@ -26,10 +26,12 @@ from tropha_cli.estimate.viewpoint import (
 class TrackStep:
     """The filter's estimate after one image (step counts from 1).
 
-    view_deg: the continuous viewpoint (degrees, 0..360) in the state (robot, view): from the
-    images' offsets when they were given, else from the posterior's score profile alone.
-    view_spread_deg: how far the images disagree on it (:meth:`ViewpointFuser.spread_deg`; NaN
-    while the images with offsets amount to one); ``view_settled`` when within
+    view_deg: the continuous viewpoint (degrees, 0..360): from the images' offsets when they
+    were given (from the second image on the posterior's mean over the side of (robot, view),
+    :meth:`ViewpointFuser.fused_view_deg`), else from the posterior's score profile alone.
+    view_spread_deg: how far the images disagree on the viewpoint in the state (robot, view)
+    itself (:meth:`ViewpointFuser.spread_deg`; NaN while the images with offsets amount to
+    one); ``view_settled`` when within
     ``VIEW_SETTLED_DEG``. side_odds: the estimate's side against the likeliest other
     (:func:`~tropha_cli.estimate.grid_filter.side_odds`).
     """
@@ -88,7 +90,7 @@ def track(
 
     ``offsets`` (one per likelihood, None where there is none) feed the continuous viewpoint:
     with ``side_mean`` the posterior's mean over the estimate's side
-    (:meth:`ViewpointFuser.side_view_deg`), else the estimate's own state's.
+    (:meth:`ViewpointFuser.fused_view_deg`), else the estimate's own state's.
     ``angles_deg`` are the bank's viewpoints (default: evenly from 0).
     """
     trace: list[TrackStep] = []
@@ -122,10 +124,8 @@ def track(
         spread_deg = float("nan")
         if image_offsets is not None:  # as the docking procedure: fused when the image has some
             fuser.add(image_offsets)
-            view_deg = (
-                fuser.side_view_deg(grid.posterior, est.robot, est.view)
-                if side_mean
-                else fuser.view_deg(est.robot, est.view)
+            view_deg = fuser.fused_view_deg(
+                grid.posterior, est.robot, est.view, side_mean=side_mean
             )
             spread_deg = fuser.spread_deg(est.robot, est.view)
         else:

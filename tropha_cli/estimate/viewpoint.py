@@ -19,7 +19,7 @@ the score profile, one fitted to a dozen (a camera 20 degrees off) worse. Over
 several images, a :class:`ViewpointFuser` averages the offsets each image gives for the state the
 filter holds now, moved back along the orbit, weighted by that state's likelihood; the
 viewpoint a track reports is the posterior's mean over that state's side
-(:meth:`ViewpointFuser.side_view_deg`).
+(:meth:`ViewpointFuser.fused_view_deg`).
 
 How far the images agree is the estimate's own check: ``ViewpointFuser.spread_deg``, the
 weighted spread of the images' viewpoints about their mean. A viewpoint is *settled* once at
@@ -309,9 +309,12 @@ class ViewpointFuser:
         """The continuous viewpoint (degrees, 0..360) now, in the state (robot, view)."""
         return float((self.angles_deg[view] + self.offset_deg(robot, view)) % 360.0)
 
-    def side_view_deg(self, posterior: np.ndarray, robot: int, view: int) -> float:
+    def fused_view_deg(
+        self, posterior: np.ndarray, robot: int, view: int, *, side_mean: bool = True
+    ) -> float:
         """The viewpoint now (degrees, 0..360): the posterior's mean over the side of (robot, view).
 
+        ``side_mean`` False: :meth:`view_deg` of the state alone (docking logs from before).
         posterior: (n_robots, n_views), the grid filter's after the images so far. The view and
         its two neighbours each place the camera at their own :meth:`view_deg`; the estimate is
         the circular mean of the three, weighted by the posterior. Why: a state's offset is
@@ -326,7 +329,7 @@ class ViewpointFuser:
         over five views, 23 over the whole ring and 57 with the posterior tempered by the number
         of images; for single images the mean over the side was worse (159 against 118).
         """
-        if len(self._images) < 2:
+        if not side_mean or len(self._images) < 2:
             return self.view_deg(robot, view)
         n = len(self.angles_deg)
         side = sorted({(view + s) % n for s in (-1, 0, 1)})

@@ -164,7 +164,13 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     peak = float(np.nanmax(current))
     threshold = fraction * peak
     ry, rx = _peak_index(grid, peak)
-    hy, hx = np.unravel_index(int(np.nanargmax(current)), current.shape)
+    # Where the highest current was measured: the peak itself when it measured that much (the
+    # charger's readings are quantised, so several points often tie at the highest).
+    hy, hx = (
+        (ry, rx)
+        if current[ry, rx] == peak
+        else np.unravel_index(int(np.nanargmax(current)), current.shape)
+    )
     ref_x, ref_y = float(grid.lateral_mm[rx]), float(grid.yaw_deg[ry])
     lat = line_tolerance(grid.lateral_mm, current[ry, :], ref_x, threshold)
     yaw = line_tolerance(grid.yaw_deg, current[:, rx], ref_y, threshold)

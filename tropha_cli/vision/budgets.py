@@ -10,3 +10,4 @@ from __future__ import annotations
 
 IMAGE_FILE_TIMEOUT_MS = 2000.0
 FRAME_TIMEOUT_MS = 80.0
+MAX_TIMEOUT_MS = 60_000.0  # the largest --timeout-ms a command takes

@@ -38,7 +38,7 @@ from tropha_cli.vision.boards import (
     refine_corners,
     search_board,
 )
-from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS
+from tropha_cli.vision.budgets import FRAME_TIMEOUT_MS, IMAGE_FILE_TIMEOUT_MS, MAX_TIMEOUT_MS
 from tropha_cli.vision.camera import CameraModel
 
 # A planar pose counts as ambiguous when the second IPPE solution reprojects less than this many
@@ -200,7 +200,7 @@ def timed_out_hint(timeout_ms: float) -> str:
     covers every detector stage of a 1280 x 960 image): a 1 ms budget raised to 4 ms still
     times out, and a user should not have to climb there in steps.
     """
-    suggested_ms = max(4 * timeout_ms, IMAGE_FILE_TIMEOUT_MS)
+    suggested_ms = min(max(4 * timeout_ms, IMAGE_FILE_TIMEOUT_MS), MAX_TIMEOUT_MS)
     return (
         f"raise --timeout-ms (now {timeout_ms:g}), e.g. --timeout-ms {suggested_ms:g}; "
         "the slower detector stages only run when the budget leaves room for them"
