@@ -239,3 +239,23 @@ def test_train_refuses_an_unwritable_output_before_the_search(
     args[args.index("-o") + 1] = str(files["mount"] / "ref.toml")  # under a file
     code, err = invoke_error(args, capsys)
     assert code == 3 and "cannot write dock reference" in err and "Hint: give -o" in err
+
+
+@pytest.mark.realdata
+def test_training_on_a_part_of_the_board_is_warned_about(
+    files: dict[str, Path], real_data: Path, tmp_path: Path
+) -> None:
+    """One column short on OpenCV's 9 x 6 left01.jpg: the part-of-a-board guard lets the 8 x 6
+    grid through, and every offset would be measured against a reference one square off."""
+    camera = write_camera(tmp_path / "cam.yaml", CameraModel.from_fov(640, 480, 530.0))
+    image = real_data / "calib" / "opencv_samples" / "left01.jpg"
+
+    def train(marker: str) -> str:
+        args = ["dock", "train", str(image), "--camera-file", str(camera), "--marker", marker]
+        args += ["--mount", str(files["mount"]), "-o", str(tmp_path / "ref.toml")]
+        result = CliRunner().invoke(tropha, args, catch_exceptions=False)
+        assert result.exit_code == 0, result.output
+        return result.stderr
+
+    assert "a 9x6 grid is in the image too" in train("chessboard:8x6:25")
+    assert "grid is in the image too" not in train("chessboard:9x6:25")
