@@ -415,7 +415,10 @@ def report(
     """Heatmap, curves and tolerance of a sweep, against the paper's 1 cm and 20 degrees.
 
     The tolerance along lateral offset and yaw is how far from the peak the current stays
-    at or above --fraction of the peak current (the smaller side counts).
+    at or above --fraction of the peak current (the smaller side counts). The peak current is
+    the highest measured (highest_at in the JSON); the peak the tolerances start from
+    (peak_at) is where it was measured, or on a plateau (within 3 % of it) the plateau point
+    nearest lateral 0, yaw 0, so that noise does not move it.
 
     \b
       tropha rig report run/ --json
