@@ -212,6 +212,19 @@ def test_out_writes_the_replayed_decisions_beside_the_original_streams(
     assert report["agrees"]
 
 
+def test_out_never_overwrites_the_log_being_replayed(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    copy = tmp_path / "run.mcap"
+    copy.write_bytes(logged_run.read_bytes())
+    link = tmp_path / "link.mcap"
+    link.symlink_to(copy)
+    for out in (copy, link):
+        code, text = _main(["dock", "--replay", str(copy), "--out", str(out)], capsys)
+        assert code == 2 and "is the log being replayed" in text, text
+    assert copy.read_bytes() == logged_run.read_bytes()
+
+
 def test_a_bad_override_is_an_error_not_a_traceback(logged_run: Path, capsys) -> None:
     code, out = _main(["dock", "--replay", str(logged_run), "--threshold", "0.5"], capsys)
     assert code == 2 and "--threshold 0.5" in out and "Traceback" not in out

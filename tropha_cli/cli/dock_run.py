@@ -409,6 +409,11 @@ def run_replay(
     started = time.perf_counter()
     if out is not None and len(logs) > 1:
         raise InputError("--out writes one replayed log", hint="replay one log with --out")
+    if out is not None and out.exists() and os.path.samefile(out, logs[0]):
+        raise InputError(
+            f"--out {out} is the log being replayed: writing it would destroy the log",
+            hint="give --out a new file, e.g. replayed.mcap",
+        )
     if len(logs) == 1:
         emit = None if as_json else click.echo
         reports = [replay_one(logs[0], emit=emit, out=out, **options)]
