@@ -158,6 +158,22 @@ def test_grid_refused_before_connecting_when_the_gap_is_the_stage_s(
     assert read_results(tmp_path / "r").header["grid"].endswith("gap_mm=5")  # the stage's gap
 
 
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("charger.enable.on=7", "charger.enable.on = 7 is outside what signal CHG_Enable carries (0..1)"),
+        ("charger.command.CHG_CurrentLimit=20", "CHG_CurrentLimit carries (0..10 A)"),  # the DBC's [0|10]
+        ("charger.command.CHG_CurrentLimit=100", "CHG_CurrentLimit carries (0..10 A)"),  # beyond its bits
+    ],
+)  # fmt: skip
+def test_a_value_the_dbc_signal_cannot_carry_is_refused_before_sending(
+    capsys: pytest.CaptureFixture[str], setting: str, message: str
+) -> None:
+    code, err = fail(capsys, "rig", "status", "--rig", SIM, "--set", setting)
+    assert code == 3 and message in err and "Traceback" not in err, err
+    assert "--set" in err.split("Hint:")[1]
+
+
 def test_bad_dbc_names_file_and_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     dbc = tmp_path / "broken.dbc"
     dbc.write_text(

@@ -256,9 +256,14 @@ def cycle_s(given_ms: float | None, message: Any, dbc: Path, profile_field: str)
 
 
 def _physical(signal: Any, value: float | str, field_name: str, dbc: Path) -> float:
-    """A profile value as the signal's physical value: a number, or a name of its value table."""
+    """A profile value as the signal's physical value: a number, or a name of its value table.
+
+    A number the signal cannot carry (beyond its bits, or outside the DBC's minimum..maximum)
+    is refused here, when the rig opens: sent, it was a traceback from the encoder, or (within
+    the bits) a current limit beyond what the DBC allows, on its way to a real charger.
+    """
     if not isinstance(value, str):
-        return float(value)
+        return _in_range(signal, float(value), field_name, dbc)
     for raw, name in (signal.choices or {}).items():
         if str(name) == value:
             return float(raw * signal.scale + signal.offset)
@@ -267,6 +272,27 @@ def _physical(signal: Any, value: float | str, field_name: str, dbc: Path) -> fl
         f"DBC file {dbc}: signal {signal.name} has no value named {value!r} (profile field {field_name})",
         hint=f"its value names: {names}; or give the number",
     )
+
+
+def _in_range(signal: Any, value: float, field_name: str, dbc: Path) -> float:
+    """``value`` if the signal can carry it (its raw bits, the DBC's minimum / maximum)."""
+    bits = signal.length
+    raw_lo, raw_hi = (
+        (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signal.is_signed else (0, 2**bits - 1)
+    )
+    lo, hi = sorted((raw_lo * signal.scale + signal.offset, raw_hi * signal.scale + signal.offset))
+    if signal.minimum is not None:
+        lo = max(lo, float(signal.minimum))
+    if signal.maximum is not None:
+        hi = min(hi, float(signal.maximum))
+    if not lo - 1e-9 <= value <= hi + 1e-9:
+        unit = f" {signal.unit}" if signal.unit else ""
+        raise DataError(
+            f"DBC file {dbc}: {field_name} = {value:g} is outside what signal {signal.name} "
+            f"carries ({lo:g}..{hi:g}{unit})",
+            hint=f"give {field_name} a value in {lo:g}..{hi:g} (in the rig profile, or with --set)",
+        )
+    return value
 
 
 def _define_signal(db: Any, ref: SignalRef, field_name: str, dbc: Path) -> None:
