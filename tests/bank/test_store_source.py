@@ -62,8 +62,9 @@ def test_truncated_foreign_and_newer_files_are_clear_errors(tmp_path: Path) -> N
     with pytest.raises(DataError, match="not a tropha bank"):
         load_bank(tmp_path / "other.npz")
     (tmp_path / "text.bank").write_text("hello")
-    with pytest.raises(DataError, match="not a readable tropha bank"):
+    with pytest.raises(DataError, match="text.bank is not a tropha bank: it is a text file") as err:
         load_bank(tmp_path / "text.bank")
+    assert "text.bank" not in (err.value.hint or ""), "no advice to build over another file"
     with np.load(path) as archive:
         arrays = {k: archive[k] for k in archive.files}
     meta = json.loads(arrays["meta"].tobytes())

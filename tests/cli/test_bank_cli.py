@@ -157,7 +157,13 @@ def test_bad_inputs_are_named(
     code, err = fail(capsys, "bank", "info", str(demo_bank_src))
     assert code == 3 and "is a folder, not a bank file" in err
     code, err = fail(capsys, "bank", "info", image)
-    assert code == 3 and "0.png is not a readable tropha bank" in err and "pickle" not in err
+    assert code == 3 and "0.png is not a tropha bank: it is a PNG image" in err
+    assert "pickle" not in err
+    camera = tmp_path / "camera.yaml"
+    camera.write_text("%YAML:1.0\n---\nimage_width: 640\n")
+    code, err = fail(capsys, "bank", "build", str(demo_bank_src), "-o", str(camera))
+    assert code == 3 and "exists and is a YAML file (a camera file?)" in err, err
+    assert camera.read_text().startswith("%YAML"), "the camera file is kept"
 
 
 def test_bad_option_values_are_named(

@@ -103,6 +103,12 @@ def load_bank(path: Path) -> Bank:
     # np.load of a file that is no zip archive tries pickle and suggests allow_pickle=True:
     # not advice to pass on for a file that is no bank at all.
     if not zipfile.is_zipfile(path):
+        kind = file_kind(path)
+        if kind is not None:  # another kind of file: rebuilding over it would destroy it
+            raise DataError(
+                f"{path} is not a tropha bank: it is {kind}",
+                hint="give the .bank file that 'tropha bank build SRC -o FILE' wrote",
+            )
         raise DataError(
             f"{path} is not a readable tropha bank (not an .npz archive: truncated, or another kind of file)",
             hint=hint,
@@ -129,6 +135,44 @@ def load_bank(path: Path) -> Bank:
         bank.detector.name,
     )
     return bank
+
+
+# The first bytes of the files a user may give in place of a bank, and what they are.
+_MAGIC = (
+    (b"\x89PNG", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"II*\x00", "a TIFF image"),
+    (b"MM\x00*", "a TIFF image"),
+    (b"\x89MCAP", "an MCAP log"),
+    (b"%YAML", "a YAML file (a camera file?)"),
+)
+
+
+def file_kind(path: Path) -> str | None:
+    """What a file that is not a bank is, from its first bytes (None: unknown, or empty)."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(512)
+    except OSError:
+        return None
+    for magic, kind in _MAGIC:
+        if head.startswith(magic):
+            return kind
+    if head and all(32 <= b < 127 or b in b"\t\r\n" for b in head):
+        return "a text file"
+    return None
+
+
+def refuse_to_overwrite_foreign(path: Path, option: str = "-o") -> None:
+    """DataError if ``path`` is a file that is not a tropha bank (an image, a log, a camera
+    file): ``bank build -o`` replaced a camera file with a bank without a word."""
+    path = Path(path)
+    if path.is_file() and path.stat().st_size and not zipfile.is_zipfile(path):
+        kind = file_kind(path) or "not a tropha bank"
+        raise DataError(
+            f"{option} {path} exists and is {kind}, not a tropha bank: refusing to overwrite it",
+            hint=f"give {option} a new path (e.g. robots.bank), or remove that file first",
+        )
 
 
 def _read_records(path: Path, hint: str) -> tuple[dict, np.ndarray, np.ndarray]:

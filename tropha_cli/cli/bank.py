@@ -201,13 +201,14 @@ def build(
     from tropha_cli.bank.features import DetectorConfig
     from tropha_cli.bank.model import check_even_spacing
     from tropha_cli.bank.source import find_images, load_robots_file, read_image
-    from tropha_cli.bank.store import check_writable, save_bank
+    from tropha_cli.bank.store import check_writable, refuse_to_overwrite_foreign, save_bank
 
     if output.is_dir():
         raise InputError(
             f"-o {output} is a folder", hint="give the bank file to write, e.g. -o robots.bank"
         )
     check_writable(output)  # now, not after every feature was extracted
+    refuse_to_overwrite_foreign(output)
     wanted = parse_angles(angles, "--angles") if angles else None
     images = find_images(src, pattern, wanted)
     view_angles = sorted(wanted if wanted else {im.angle_deg for im in images})
