@@ -115,6 +115,17 @@ def test_a_truncated_log_replays_up_to_its_damage(
     assert report["agreed"] == report["decisions"]  # what is there agrees
 
 
+def test_a_reason_that_only_reads_differently_is_not_a_divergence(capsys) -> None:
+    """A threshold a hair above the logged one is quoted in the demo's first orbit reason; the
+    decisions (the moves, the acceptance) stay the same, so the replay agrees and says what
+    was reworded."""
+    demo = str(ROOT / "logs" / "demo.mcap")
+    report = _replay(capsys, demo, "--threshold", "1.801", "--check")["results"][0]
+    assert report["agrees"] and report["divergence"] is None
+    assert report["reworded"] >= 1 and "< 1.801" in report["first_rewording"]["text"]
+    assert "< 1.8'" in report["first_rewording"]["text"]  # the logged wording, quoted
+
+
 def test_the_shipped_demo_log_replays_with_check(capsys) -> None:
     report = _replay(capsys, str(ROOT / "logs" / "demo.mcap"), "--check")["results"][0]
     assert report["agrees"] and report["result"]["code"] == "docked"
@@ -254,9 +265,12 @@ def test_a_log_from_before_the_fused_viewpoint_replays_with_the_images_own(
     )
     code, out = _main(["dock", "--replay", str(older), "--check"], capsys)
     assert code == 5 and "first divergence" in out
+    # Its reasons quote the other viewpoint first (reworded, the same decisions); the move to
+    # the coil side taken from it is the first decision that differs.
+    assert "give their reason in other words" in out
     divergence = out[out.index("first divergence") :].splitlines()[0]
-    logged, replayed = re.findall(r" at (\d+) deg", divergence)[:2]
-    assert "reason: logged" in divergence and logged != replayed
+    assert "phase coil_side" in divergence
+    assert re.search(r"(rotate\d_deg|straight_mm): logged", divergence), divergence
     damaged = _with_procedure_settings(
         logged_run, tmp_path / "damaged.mcap", lambda p: p.update(fuse_views="no")
     )

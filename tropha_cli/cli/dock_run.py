@@ -346,7 +346,7 @@ def replay_one(
             writer.close()
     wall = time.perf_counter() - started
     span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
-    div = report.divergence
+    div, reworded = report.divergence, report.first_rewording
     return {
         "log": str(log_path),
         "decisions": report.decisions,
@@ -356,6 +356,11 @@ def replay_one(
         if div is None
         else {"index": div.index, "t_s": (div.t_ns - log.span_ns[0]) / 1e9, "phase": div.phase,
               "logged": div.logged, "replayed": div.replayed, "text": div.describe()},
+        "reworded": report.reworded,
+        "first_rewording": None
+        if reworded is None
+        else {"index": reworded.index, "t_s": (reworded.t_ns - log.span_ns[0]) / 1e9,
+              "text": reworded.describe()},
         "incomplete": report.incomplete or log.damage,
         "result": report.logged_result,
         "changed_inputs": inputs.changed + overrides.describe(),
@@ -450,7 +455,7 @@ def run_replay(
         )
     else:
         for r in reports:
-            word = "agrees" if r["agrees"] else "DIFFERS"
+            word = "agrees" if r["agrees"] else "DIFFERS" if r["divergence"] else "INCOMPLETE"
             click.echo(
                 f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged; "
                 f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
@@ -458,6 +463,12 @@ def run_replay(
             if r["divergence"] is not None:
                 click.echo(
                     f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
+                )
+            if r["first_rewording"] is not None:
+                first = r["first_rewording"]
+                click.echo(
+                    f"  {r['reworded']} agreeing decisions give their reason in other words; the "
+                    f"first at {first['t_s']:.1f} s: {first['text']}"
                 )
             if r["incomplete"]:
                 click.echo(f"  incomplete: {r['incomplete']}")
@@ -467,8 +478,10 @@ def run_replay(
             click.echo(f"{agreed} of {len(reports)} logs agree")
     if check and agreed < len(reports):
         raise ProcedureError(
-            f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was logged",
-            hint="the first divergence of each is printed above",
+            f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was "
+            "logged, or end before their result",
+            hint="the first divergence of each is in the report"
+            + (" (JSON)" if as_json else " above"),
         )
 
 

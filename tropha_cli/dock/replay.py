@@ -3,7 +3,9 @@
 Nothing moves: the logged robot moved as it was commanded then. Each logged observation is
 rebuilt (perception runs again on the logged image, so a changed bank or setting can be tried
 on an old run) and fed to ``procedure.step``; the command it gives must equal the logged one.
-Pure: a read log and a context in, a report out.
+A command's ``reason`` is text for people: one that only reads differently (an override's
+threshold quoted in it, a degree of belief a digit off) is the same decision, counted apart as
+reworded. Pure: a read log and a context in, a report out.
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ class ReplayReport:
     logged_result: dict[str, Any] | None = None
     replayed_result: dict[str, Any] | None = None
     incomplete: str | None = None  # the log ended early (truncated, killed run)
+    reworded: int = 0  # decisions that agree but whose reason reads differently
+    first_rewording: Divergence | None = None
 
     @property
     def agrees(self) -> bool:
@@ -65,9 +69,15 @@ def replay(
         report.decisions += 1
         if recorder is not None:
             recorder.command(t_ns, cmd, state)
-        if replayed != logged.command:
+        if _decision(replayed) != _decision(logged.command):
             report.divergence = Divergence(index, t_ns, state.phase, logged.command, replayed)
             return report
+        if replayed != logged.command:
+            report.reworded += 1
+            if report.first_rewording is None:
+                report.first_rewording = Divergence(
+                    index, t_ns, state.phase, logged.command, replayed
+                )
         report.agreed += 1
         if isinstance(cmd, proc.Finish):
             report.logged_result = logged.command
@@ -83,6 +93,14 @@ def replay(
         state, cmd = proc.step(state, obs)
     report.incomplete = f"the log ends after {len(log.steps)} commands, before a result"
     return report
+
+
+TEXT_KEYS = ("reason",)  # what a command says for people, not what it decides
+
+
+def _decision(command: dict[str, Any]) -> dict[str, Any]:
+    """A command without its text: what the robot is told to do."""
+    return {key: value for key, value in command.items() if key not in TEXT_KEYS}
 
 
 def _observation(
