@@ -60,6 +60,11 @@ def test_several_trials_on_two_processes(sim_world: Path, capsys, tmp_path: Path
 def test_a_failed_docking_is_exit_code_5(sim_world: Path, capsys) -> None:
     code, out, err = _main(["dock", "--sim", str(sim_world), "--fault", "marker-covered"], capsys)
     assert code == 5 and "marker_not_found" in err
+    # Several trials: the summary, then exit 5 when any did not dock (a script can tell).
+    args = ["dock", "--sim", str(sim_world), "--fault", "marker-covered", "--trials", "2"]
+    code, out, err = _main([*args, "--jobs", "2", "--json"], capsys)
+    assert code == 5 and json.loads(out)["success_rate"] == 0.0
+    assert "2 of 2 trials did not dock (marker_not_found)" in err
 
 
 @pytest.mark.parametrize(

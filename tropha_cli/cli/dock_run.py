@@ -187,10 +187,17 @@ def run_sim(
         _print_summary(summary, results)
         if plot_png is not None:
             click.echo(f"picture      {plot_png}")
-    if trials == 1 and not results[0].docked:
+    failed = [r for r in results if not r.docked]
+    if failed:
         from tropha_cli.errors import ProcedureError
 
-        raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
+        if trials == 1:
+            raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
+        codes = ", ".join(sorted({r.code for r in failed}))
+        raise ProcedureError(
+            f"{len(failed)} of {trials} trials did not dock ({codes})",
+            hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
+        )
 
 
 def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
