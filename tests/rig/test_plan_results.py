@@ -178,6 +178,12 @@ def test_a_grid_too_small_for_the_paper_box_says_so() -> None:
     assert single.edge_limited and single.box_ok is None
     narrow = analyse(to_grid([r for r in plateau_rows(2.0, 10.0) if abs(r[0]) <= 6]))
     assert narrow.box_ok is False  # a point in the box below threshold: a definite no
+    # A reach that ends at the grid's edge below the paper's figure is not a "no".
+    small = analyse(to_grid([r for r in plateau_rows(12.0, 35.0) if abs(r[0]) <= 4]))
+    paper = small.as_dict()["paper"]
+    assert small.lateral_tolerance_mm == 4.0 and paper["lateral_ok"] is None  # type: ignore[index]
+    assert paper["yaw_ok"] is True  # type: ignore[index]  # a lower bound that meets it
+    assert narrow.as_dict()["paper"]["lateral_ok"] is False  # type: ignore[index]  # a real edge
 
 
 def test_peak_off_centre_and_noisy_plateau() -> None:

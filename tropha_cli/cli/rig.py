@@ -454,11 +454,12 @@ def report(
         click.echo(f"  on a plateau: measured from lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
                    f"({tol.peak_point_current_a:.3f} A), its point nearest the origin")  # fmt: skip
     click.echo(f"tolerance      current >= {fraction:.0%} of peak ({tol.threshold_a:.3f} A)")
+    verdict = {True: "ok", False: "NOT met", None: "unknown: the grid ends first, sweep wider"}
     click.echo(
-        f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {'ok' if paper['lateral_ok'] else 'NOT met'})"
+        f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {verdict[paper['lateral_ok']]})"
     )
     click.echo(
-        f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {'ok' if paper['yaw_ok'] else 'NOT met'})"
+        f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {verdict[paper['yaw_ok']]})"
     )
     box = {True: "yes", False: "no", None: "unknown (the grid does not cover it)"}[paper["box_ok"]]
     click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")

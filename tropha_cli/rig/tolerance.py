@@ -106,6 +106,9 @@ class Tolerance:
     edge_limited: (
         bool  # a reach ended at the edge of the grid (or the peak is on it): a lower bound
     )
+    # Per axis, whether its smaller side's reach ended at the grid's edge (a lower bound).
+    lateral_edge_limited: bool = False
+    yaw_edge_limited: bool = False
 
     @property
     def lateral_tolerance_mm(self) -> float:
@@ -145,8 +148,10 @@ class Tolerance:
             "paper": {
                 "lateral_mm": PAPER_LATERAL_MM,
                 "yaw_deg": PAPER_YAW_DEG,
-                "lateral_ok": self.lateral_tolerance_mm >= PAPER_LATERAL_MM,
-                "yaw_ok": self.yaw_tolerance_deg >= PAPER_YAW_DEG,
+                "lateral_ok": _verdict(
+                    self.lateral_tolerance_mm >= PAPER_LATERAL_MM, self.lateral_edge_limited
+                ),
+                "yaw_ok": _verdict(self.yaw_tolerance_deg >= PAPER_YAW_DEG, self.yaw_edge_limited),
                 "box_ok": self.box_ok,
             },
             "gap_mm": self.gap_mm,
@@ -177,6 +182,8 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
     span_x = (ref_x - grid.lateral_mm[0], grid.lateral_mm[-1] - ref_x)
     span_y = (ref_y - grid.yaw_deg[0], grid.yaw_deg[-1] - ref_y)
     edge = any(math.isclose(r, s) for r, s in zip(lat + yaw, span_x + span_y, strict=True))
+    lat_edge = math.isclose(min(lat), span_x[int(np.argmin(lat))])
+    yaw_edge = math.isclose(min(yaw), span_y[int(np.argmin(yaw))])
     in_box = (np.abs(grid.lateral_mm - ref_x) <= PAPER_LATERAL_MM + 1e-9)[None, :] & (
         np.abs(grid.yaw_deg - ref_y) <= PAPER_YAW_DEG + 1e-9
     )[:, None]
@@ -202,7 +209,17 @@ def analyse(grid: Grid, fraction: float = DEFAULT_FRACTION) -> Tolerance:
         gap_mm=grid.gap_mm,
         points=int(np.sum(~np.isnan(current))),
         edge_limited=edge,
+        lateral_edge_limited=lat_edge,
+        yaw_edge_limited=yaw_edge,
     )
+
+
+def _verdict(met: bool, lower_bound: bool) -> bool | None:
+    """Whether a paper figure is met: True, False, or None when the tolerance found is only a
+    lower bound (the grid ended first) below it."""
+    if met:
+        return True
+    return None if lower_bound else False
 
 
 def _peak_index(grid: Grid, peak: float) -> tuple[int, int]:
