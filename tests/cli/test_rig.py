@@ -185,6 +185,11 @@ def test_bad_dbc_names_file_and_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert code == 3 and "broken.dbc does not parse" in err and "line " in err
 
 
+def test_a_missing_dbc_is_a_missing_file(capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = fail(capsys, "rig", "status", "--rig", SIM, "--dbc", "nosuch.dbc")
+    assert code == 3 and "DBC file nosuch.dbc not found" in err and "--dbc" in err
+
+
 def test_missing_stage_port(capsys: pytest.CaptureFixture[str]) -> None:
     code, err = fail(capsys, "rig", "home", "--rig", SIM, "--stage-port", "/dev/ttyNOPE0")
     assert code == 4 and "cannot open stage port /dev/ttyNOPE0" in err and "Hint:" in err

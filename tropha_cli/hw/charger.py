@@ -78,7 +78,7 @@ def load_dbc(path: Path, refs: dict[str, SignalRef]) -> Any:
 
     path = Path(path)
     if not path.is_file():
-        raise InputError(
+        raise DataError(
             f"DBC file {path} not found", hint="check [charger] dbc in the rig profile or --dbc"
         )
     try:
