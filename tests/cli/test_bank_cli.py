@@ -37,6 +37,17 @@ def sequence(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     return write_sequence(tmp_path_factory.mktemp("seq"), demo_robots()[0], 0.0, 45.0, 3)
 
 
+def test_track_says_which_test_an_unaccepted_estimate_failed(
+    demo_bank_file: Path, demo_bank_src: Path
+) -> None:
+    """R1's own bank views from its twin's side: the degree of belief passes, the side does not."""
+    images = [str(demo_bank_src / "R1" / f"{a}.png") for a in (0, 45, 90)]
+    out = run("bank", "track", str(demo_bank_file), *images)
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("Not accepted: at the last image, its side only"), out
+    assert "degree of belief" not in last and "(< 19)" in last
+
+
 def test_info_json(demo_bank_file: Path) -> None:
     info = json.loads(run("bank", "info", str(demo_bank_file), "--json"))
     assert [r["name"] for r in info["robots"]] == ["R1", "R2", "R3", "R4"]

@@ -498,11 +498,7 @@ def track(
             f"{row['image']}"
         )
     if accepted_at is None:
-        click.echo(
-            f"No estimate reached a degree of belief of {threshold:g} after at least "
-            f"{min_views} images with its side {min_side_odds:g} times as likely as any other: "
-            "take more views."
-        )
+        click.echo(f"Not accepted: at the last image, {_unmet(rows[-1], len(rows), threshold, min_views, min_side_odds)}: take more views.")  # fmt: skip
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(
@@ -724,3 +720,23 @@ def _deg(value: float | None) -> str:
 
 def _fraction(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
+
+
+def _unmet(last: dict, images: int, threshold: float, min_views: int, min_side_odds: float) -> str:
+    """What kept the last estimate of ``bank track`` from being accepted, for people."""
+    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG
+
+    unmet = []
+    if last["degree_of_belief"] < threshold:
+        unmet.append(f"its degree of belief {last['degree_of_belief']:.2f} < {threshold:g}")
+    if images < min_views:
+        unmet.append(f"{images} image(s) < the {min_views} needed")
+    odds = last["side_odds"]
+    if odds is not None and odds < min_side_odds:
+        unmet.append(f"its side only {odds:.1f} times as likely as any other (< {min_side_odds:g})")
+    if not unmet:
+        unmet.append(
+            "its images do not agree on the viewpoint yet (spread above the settled "
+            f"{VIEW_SETTLED_DEG:g} deg)"
+        )
+    return " and ".join(unmet)
