@@ -6,6 +6,7 @@ import json
 import re
 from pathlib import Path
 
+import cv2
 import pytest
 from cli_runner import run_main
 
@@ -173,6 +174,21 @@ def test_a_foreign_bag_gets_the_procedures_perception(
     assert [e["robot"] for e in report["estimates"]] == ["R3", "R3", "R3"]
     assert [e["view_deg"] for e in report["estimates"]] == [0.0, 45.0, 90.0]
     assert "another clock" in report["clock"]  # sim-time stamps, wall-time log
+    assert report["agrees"] is None  # no decisions to compare
+    # Scored as the procedure scores a camera image: halved to at most 400 px wide.
+    from tropha_cli.bank.scoring import BankMatcher
+    from tropha_cli.bank.store import load_bank
+    from tropha_cli.logs import foreign
+    from tropha_cli.logs.mcap_log import LogReader
+
+    with LogReader(foreign_bag) as reader:
+        first = next(foreign.images(reader, foreign.choose_topics(reader, None, None, None)))
+    gray = cv2.cvtColor(first.image, cv2.COLOR_BGR2GRAY) if first.image.ndim == 3 else first.image
+    half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    expected = BankMatcher(load_bank(Path(bank))).score_image(half).n_features
+    assert gray.shape[1] == 640 and report["estimates"][0]["features"] == expected
+    code, out = _main(["dock", "--replay", str(foreign_bag), "--bank", bank, "--check"], capsys)
+    assert code == 2 and "holds none" in out
 
 
 def test_a_foreign_bag_without_bank_or_topic_is_a_clear_error(

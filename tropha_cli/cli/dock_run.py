@@ -404,6 +404,12 @@ def run_replay(
         if not path.is_file():
             raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
     if len(logs) == 1 and not is_dock_log(logs[0]):
+        if check:
+            raise InputError(
+                f"--check compares a docking log's decisions, and {logs[0]} is a bag tropha did "
+                "not write: it holds none",
+                hint="drop --check to run the procedure's perception on its images",
+            )
         report = perceive_bag(
             logs[0], bank_path=bank, refs=ref_paths, emit=None if as_json else click.echo,
             **(foreign or {}),
@@ -512,7 +518,7 @@ def perceive_bag(
     from tropha_cli.bank.scoring import BankMatcher
     from tropha_cli.bank.store import load_bank
     from tropha_cli.dock.files import load_reference
-    from tropha_cli.dock.perception import sight_marker, sight_receiver
+    from tropha_cli.dock.perception import score_at_match_size, sight_marker, sighting_from_scores
     from tropha_cli.dock.receivers import Transmitter, receiver_types
     from tropha_cli.errors import DataError
     from tropha_cli.geometry.docking import CameraMount
@@ -550,7 +556,7 @@ def perceive_bag(
         first = None
         for item in foreign.images(reader, streams):
             first = first or item
-            scores = matcher.score_image(item.image)
+            scores, factor = score_at_match_size(item.image, matcher)  # as the procedure does
             inliers = scores.inliers
             flat = int(inliers.argmax())
             r, v = divmod(flat, inliers.shape[1])
@@ -564,7 +570,7 @@ def perceive_bag(
             if item.odometry is not None:
                 row["odometry"] = [item.odometry.x_m, item.odometry.y_m, item.odometry.theta_rad]
             if kinds is not None:
-                sighting = sight_receiver(item.image, matcher, kinds, transmitter)
+                sighting = sighting_from_scores(scores, matcher, kinds, transmitter, factor)
                 row["centre_xy_m"] = sighting.centre_xy_m
                 marker = sight_marker(to_gray8(item.image), kinds[r], IMAGE_FILE_TIMEOUT_MS)
                 row["marker_found"] = marker.found
@@ -589,7 +595,7 @@ def perceive_bag(
         "clock": foreign.clock_note(first) if first else "no images",
         "estimates": rows,
         "replay_s": time.perf_counter() - started,
-        "agrees": True,
+        "agrees": None,  # nothing to compare: a foreign bag holds no decisions
     }
 
 

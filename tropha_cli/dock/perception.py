@@ -73,6 +73,14 @@ def sight_receiver(
 
     cues: how the viewpoint offsets are read from the scores (a log's settings keep them).
     """
+    scores, factor = score_at_match_size(image, matcher)
+    return sighting_from_scores(scores, matcher, receivers, transmitter, factor, cues=cues)
+
+
+def score_at_match_size(image: np.ndarray, matcher: BankMatcher) -> tuple[Scores, float]:
+    """The bank scores of ``image`` halved until at most ``MATCH_MAX_WIDTH_PX`` wide, and the
+    factor it was scored at (0.5: half size). Every path that matches a camera image against the
+    bank (the procedure, a foreign bag's replay) scores it so."""
     # Grey first, as the log keeps it: a replay of the logged grey image must see these pixels.
     gray = to_gray8(image)
     factor = 1.0
@@ -82,8 +90,7 @@ def sight_receiver(
     if factor < 1.0:
         size = (round(gray.shape[1] * factor), round(gray.shape[0] * factor))
         small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-    scores = matcher.score_image(small)
-    return sighting_from_scores(scores, matcher, receivers, transmitter, factor, cues=cues)
+    return matcher.score_image(small), factor
 
 
 def sighting_from_scores(
