@@ -57,6 +57,22 @@ def test_several_trials_on_two_processes(sim_world: Path, capsys, tmp_path: Path
     assert code == 0 and json.loads(out)["agree"] == 3
 
 
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--sim", "W", "--replay", "L.mcap"], "--sim and --replay are two ways to dock"),
+        (["--replay", "L.mcap", "--robot", "R1"], "--robot is for --sim, not --replay"),
+        (["--replay", "L.mcap", "--trials", "4"], "--trials is for --sim, not --replay"),
+        (["--sim", "W", "--check"], "--check is for --replay, not --sim"),
+        (["--sim", "W", "--camera-file", "c.yaml"], "--camera-file is for --replay, not --sim"),
+        (["--replay", "L.mcap", "--log", "x.mcap"], "--log is for --sim and --live, not --replay"),
+    ],
+)
+def test_an_option_of_another_mode_is_refused(capsys, args: list[str], message: str) -> None:
+    code, _, err = _main(["dock", *args], capsys)
+    assert code == 2 and message in err, err
+
+
 def test_a_failed_docking_is_exit_code_5(sim_world: Path, capsys) -> None:
     code, out, err = _main(["dock", "--sim", str(sim_world), "--fault", "marker-covered"], capsys)
     assert code == 5 and "marker_not_found" in err

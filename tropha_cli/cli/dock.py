@@ -220,6 +220,8 @@ def dock(
     from tropha_cli.errors import InputError
 
     overrides = Overrides(threshold, min_views, retries, tolerance_from, min_side_odds)
+    modes = [m for m, on in (("sim", sim_world), ("replay", replay_logs), ("live", live)) if on]
+    _check_mode_options(ctx, modes)
 
     if sim_world is not None:
         run_sim(
@@ -276,6 +278,53 @@ def dock(
         "say where to dock: --sim WORLD, --replay LOG.mcap or --live --profile P",
         hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
     )
+
+
+# The mode each mode-specific option of ``tropha dock`` is for; the others serve every mode.
+_OPTION_MODES: dict[str, tuple[str, ...]] = {
+    **dict.fromkeys(
+        ("robot", "trials", "seed", "start_distance", "start_view", "faults", "jobs", "log_dir"),
+        ("sim",),
+    ),
+    **dict.fromkeys(
+        (
+            "check",
+            "out_file",
+            "bank_file",
+            "ref_items",
+            "image_topic",
+            "camera_info_topic",
+            "odom_topic",
+            "camera_file",
+        ),
+        ("replay",),
+    ),  # fmt: skip
+    **dict.fromkeys(("profile_file", "settings"), ("live",)),
+    "log_file": ("sim", "live"),
+}
+
+
+def _check_mode_options(ctx: click.Context, modes: list[str]) -> None:
+    """Refuse two modes at once, and an option given on the command line for another mode: it
+    was silently ignored (``--replay LOG --robot R1`` replayed the log, R1 or not)."""
+    from click.core import ParameterSource
+
+    from tropha_cli.errors import InputError
+
+    if len(modes) > 1:
+        raise InputError(
+            f"--{' and --'.join(modes)} are two ways to dock: give one",
+            hint="run them one after the other",
+        )
+    if not modes:
+        return
+    flags = {p.name: p.opts[0] for p in ctx.command.params}
+    for name, wanted in _OPTION_MODES.items():
+        if ctx.get_parameter_source(name) is ParameterSource.COMMANDLINE and modes[0] not in wanted:
+            raise InputError(
+                f"{flags[name]} is for {' and '.join('--' + w for w in wanted)}, not --{modes[0]}",
+                hint=f"drop {flags[name]}, or see 'tropha dock --help' for what --{modes[0]} takes",
+            )
 
 
 @dock.command("train")
