@@ -127,6 +127,20 @@ def test_a_reason_that_only_reads_differently_is_not_a_divergence(capsys) -> Non
     assert "< 1.8'" in report["first_rewording"]["text"]  # the logged wording, quoted
 
 
+def test_one_bad_log_of_several_keeps_the_others_results(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(logged_run.read_bytes()[: logged_run.stat().st_size // 3])  # no bank left
+    code, out, _ = run_main(
+        ["dock", "--replay", str(logged_run), "--replay", str(cut), "--json"], capsys
+    )
+    assert code == 3
+    good, bad = json.loads(out)["results"]
+    assert good["agrees"] and good["decisions"] > 8
+    assert not bad["agrees"] and "does not hold the run's bank" in bad["error"]
+
+
 def test_the_shipped_demo_log_replays_with_check(capsys) -> None:
     report = _replay(capsys, str(ROOT / "logs" / "demo.mcap"), "--check")["results"][0]
     assert report["agrees"] and report["result"]["code"] == "docked"

@@ -468,6 +468,11 @@ def run_replay(
         )
     else:
         for r in reports:
+            if "error" in r:
+                click.echo(
+                    f"{r['log']}: ERROR: {r['error']}" + (f" ({r['hint']})" if r["hint"] else "")
+                )
+                continue
             word = "agrees" if r["agrees"] else "DIFFERS" if r["divergence"] else "INCOMPLETE"
             click.echo(
                 f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged; "
@@ -489,17 +494,31 @@ def run_replay(
                 click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
         if len(reports) > 1:
             click.echo(f"{agreed} of {len(reports)} logs agree")
+    broken = [r for r in reports if "error" in r]
+    if broken:
+        raise DataError(
+            f"{len(broken)} of {len(reports)} logs could not be replayed (the others' results "
+            "are " + ("in the JSON)" if as_json else "above)"),
+            hint="the error of each is given with it",
+        )
     if check and agreed < len(reports):
         raise ProcedureError(
             f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was "
-            "logged, or end before their result",
+            "logged, end before their result, or could not be replayed",
             hint="the first divergence of each is in the report"
             + (" (JSON)" if as_json else " above"),
         )
 
 
 def _replay_quiet(path: Path, options: dict) -> dict:
-    return replay_one(path, **options)
+    """One log of several: its report, or (a damaged log, a missing bank) its error as a report,
+    so that one bad log does not take the others' results with it."""
+    from tropha_cli.errors import TrophaError
+
+    try:
+        return replay_one(path, **options)
+    except TrophaError as err:
+        return {"log": str(path), "agrees": False, "error": err.message, "hint": err.hint}
 
 
 def perceive_bag(
