@@ -63,7 +63,7 @@ class ChessboardSpec:
                 f"a chessboard needs at least 2 x 2 inner corners, got {self.cols} x {self.rows}"
             )
         if not self.square_m > 0:
-            raise ValueError(f"square size must be positive, got {self.square_m} m")
+            raise ValueError(f"square size must be positive, got {self.square_m * 1000:g} mm")
 
     @property
     def pattern_size(self) -> tuple[int, int]:
@@ -106,7 +106,7 @@ class CharucoSpec:
             )
         if not 0 < self.marker_m < self.square_m:
             raise ValueError(
-                f"marker side {self.marker_m} m must be positive and smaller than the square {self.square_m} m"
+                f"marker side {self.marker_m * 1000:g} mm must be positive and smaller than the square {self.square_m * 1000:g} mm"
             )
         if not self.dictionary.startswith("DICT_") or not hasattr(cv2.aruco, self.dictionary):
             raise ValueError(f"unknown ArUco dictionary {self.dictionary!r}")
