@@ -106,6 +106,13 @@ def test_files_that_cannot_be_read(tmp_path: Path) -> None:
     (tmp_path / "latin.toml").write_bytes(b'a = "\xff"\n')
     with pytest.raises(DataError, match="is not UTF-8 text"):
         read_document(tmp_path / "latin.toml", "profile")
+    # A file of another kind is named as what it is, not as bad TOML or bad UTF-8.
+    (tmp_path / "camera.yaml").write_text("%YAML:1.0\n---\nimage_width: 640\n")
+    with pytest.raises(DataError, match="camera.yaml is a YAML file .*, not a profile"):
+        read_document(tmp_path / "camera.yaml", "profile")
+    (tmp_path / "view.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(64))
+    with pytest.raises(DataError, match="view.png is a PNG image, not a dock reference"):
+        read_document(tmp_path / "view.png", "dock reference")
 
 
 def test_setting_syntax() -> None:

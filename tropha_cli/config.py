@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tropha_cli.errors import DataError, InputError, TrophaError
+from tropha_cli.file_kinds import file_kind
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -69,6 +70,11 @@ def read_document(
         raise missing(f"{what} {path} is a folder, not a file", hint=missing_hint) from None
     except OSError as err:
         raise DataError(f"cannot read {what} {path}: {err.strerror or err}") from err
+    kind = file_kind(path)
+    if kind is not None and kind != "a text file":  # an image, a bank, a camera file ...
+        raise DataError(
+            f"{path} is {kind}, not a {what}", hint=hint or f"give the {what} (a TOML file)"
+        )
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as err:

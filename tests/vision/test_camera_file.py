@@ -162,3 +162,17 @@ def test_unwritable_location_is_a_data_error(tmp_path):
     blocker.write_text("x")
     with pytest.raises(DataError, match="cannot write camera file"):
         save_camera_file(blocker / "camera.yaml", model())  # a file where a folder should be
+
+
+def test_a_file_of_another_kind_is_named(tmp_path):
+    import zipfile
+
+    bank = tmp_path / "receivers.bank"
+    with zipfile.ZipFile(bank, "w") as archive:
+        archive.writestr("meta.npy", b"x")
+    with pytest.raises(DataError, match="receivers.bank is a zip archive .*, not a camera file"):
+        load_camera_file(bank)
+    jpeg = tmp_path / "photo.jpg"
+    jpeg.write_bytes(b"\xff\xd8\xff\xe0" + bytes(64))
+    with pytest.raises(DataError, match="photo.jpg is a JPEG image, not a camera file"):
+        load_camera_file(jpeg)

@@ -22,6 +22,7 @@ from tropha_cli.atomic import atomic_write
 from tropha_cli.bank.features import DetectorConfig, Features
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo, check_even_spacing
 from tropha_cli.errors import DataError
+from tropha_cli.file_kinds import file_kind
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -135,32 +136,6 @@ def load_bank(path: Path) -> Bank:
         bank.detector.name,
     )
     return bank
-
-
-# The first bytes of the files a user may give in place of a bank, and what they are.
-_MAGIC = (
-    (b"\x89PNG", "a PNG image"),
-    (b"\xff\xd8\xff", "a JPEG image"),
-    (b"II*\x00", "a TIFF image"),
-    (b"MM\x00*", "a TIFF image"),
-    (b"\x89MCAP", "an MCAP log"),
-    (b"%YAML", "a YAML file (a camera file?)"),
-)
-
-
-def file_kind(path: Path) -> str | None:
-    """What a file that is not a bank is, from its first bytes (None: unknown, or empty)."""
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(512)
-    except OSError:
-        return None
-    for magic, kind in _MAGIC:
-        if head.startswith(magic):
-            return kind
-    if head and all(32 <= b < 127 or b in b"\t\r\n" for b in head):
-        return "a text file"
-    return None
 
 
 def refuse_to_overwrite_foreign(path: Path, option: str = "-o") -> None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.errors import DataError, InputError
+from tropha_cli.file_kinds import file_kind
 from tropha_cli.vision.camera import CameraModel
 
 CameraFileFormat = Literal["opencv", "ros"]
@@ -47,6 +48,9 @@ def load_camera_file(path: Path | str) -> CameraModel:
             hint="run 'tropha calibrate ... -o FILE' to make one",
         ) from None
     except (OSError, UnicodeDecodeError) as err:
+        kind = file_kind(path)
+        if kind is not None and kind != "a text file":
+            raise DataError(f"{path} is {kind}, not a camera file", hint=_FORMAT_HINT) from err
         raise DataError(
             f"camera file {path} cannot be read as text: {err}", hint=_FORMAT_HINT
         ) from err
