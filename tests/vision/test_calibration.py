@@ -99,7 +99,9 @@ def test_unknown_model():
 def test_poor_coverage_is_warned():
     centred = calibrate(synthetic_views(n=10, spread=0.0, seed=3))
     assert centred.coverage.bars["x"] < 1.0 and not centred.coverage.good
-    assert any("x coverage" in w for w in centred.warnings)
+    x_bar = centred.coverage.bars["x"]
+    word = "poor" if x_bar < 0.8 else "nearly enough"
+    assert any(w.startswith(f"{word} x coverage ({x_bar:.0%} of what") for w in centred.warnings)
     spread = coverage([v.detection for v in synthetic_views(n=25, spread=1.6, seed=4)], SIZE)
     assert spread.bars["x"] > centred.coverage.bars["x"]
     assert spread.fill > centred.coverage.fill

@@ -193,6 +193,9 @@ def calibrate(
     return result
 
 
+POOR_COVERAGE = 0.8  # below this share of a coverage bar's goal the warning says "poor"
+
+
 def quality_warnings(result: CalibrationResult) -> list[str]:
     """Plain-language warnings: few views, high RMS, poor coverage, uncertain parameters."""
     warnings = []
@@ -213,8 +216,12 @@ def quality_warnings(result: CalibrationResult) -> list[str]:
         "skew": "tilt the board more in some views (up to about 45 degrees)",
     }
     for bar, value in result.coverage.bars.items():
-        if value < 1.0:
-            warnings.append(f"poor {bar} coverage ({value:.0%}): {hints[bar]}")
+        if value < 1.0:  # ROS's calibrator asks for every bar full before it calibrates
+            quality = "poor" if value < POOR_COVERAGE else "nearly enough"
+            warnings.append(
+                f"{quality} {bar} coverage ({value:.0%} of what ROS's calibrator asks for): "
+                f"{hints[bar]}"
+            )
     if result.coverage.fill < MIN_FILL_FRACTION:
         warnings.append(
             f"corners cover only {result.coverage.fill:.0%} of the image: distortion near the "
