@@ -94,6 +94,8 @@ def test_status_home_move_monitor() -> None:
         and status["stage"]["state"] == "Idle"
     )
     assert status["charger"]["current_a"] == 0.0 and status["charger"]["period_ms"] == 10.0
+    assert status["charger"]["status_text"] == "CHG_State = 0 (off)"  # the DBC's value name
+    assert "status CHG_State = 0 (off)" in run("rig", "status", "--rig", SIM)[1]
     code, out = run("rig", "home", "--rig", SIM)
     # yaw 0 is machine Y -90 = step -800.01 of 8.889 per degree: -800 = -89.99887, printed -89.999
     assert code == 0 and "homed" in out and "parked at lateral 0 mm  yaw 0.001 deg  gap 5 mm" in out

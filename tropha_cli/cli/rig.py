@@ -270,6 +270,8 @@ def status(profile: Any, as_json: bool) -> None:
                 "current_a": reading.current_a,
                 "voltage_v": reading.voltage_v,
                 "status": reading.status,
+                # "CHG_State = 0 (off)": the value with its name in the DBC's value table
+                "status_text": _status_text(rig_.charger.frames, reading.status),
                 "enabled": rig_.charger.enabled,
                 "bus": rig_.charger_where,
                 "period_ms": rig_.charger.period_s * 1000,
@@ -282,8 +284,15 @@ def status(profile: Any, as_json: bool) -> None:
     s, c = out["stage"], out["charger"]
     click.echo(f"stage   {s['state']:<8} lateral {_num(s['lateral_mm'])} mm  yaw {_num(s['yaw_deg'])} deg  "
                f"gap {_num(s['gap_mm'])} mm   ({s['controller']} on {s['port']})")  # fmt: skip
-    click.echo(f"charger current {c['current_a']:.3f} A  voltage {_num(c['voltage_v'])} V  status {c['status']}  "
+    click.echo(f"charger current {c['current_a']:.3f} A  voltage {_num(c['voltage_v'])} V  status {c['status_text'] or c['status']}  "
                f"({c['bus']}, every {c['period_ms']:g} ms)")  # fmt: skip
+
+
+def _status_text(frames: Any, status: float | None) -> str | None:
+    """The charger's status with its DBC value name, or None without a status signal."""
+    if status is None or frames.status is None or frames.status_signal is None:
+        return None
+    return str(frames.status_text(status))
 
 
 def _num(value: float | None) -> str:
