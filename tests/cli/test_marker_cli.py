@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from dock_images import write_blank, write_camera, write_view
 
 from tropha_cli.cli import main, tropha
-from tropha_cli.cli.marker import board_size_notes
+from tropha_cli.cli.marker import SYMMETRIC_WARNING, board_size_notes
 from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
 from tropha_cli.vision.boards import ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
@@ -148,7 +148,7 @@ def test_a_board_of_another_size_is_named(files: dict) -> None:
         catch_exceptions=False,
     )  # fmt: skip
     out = json.loads(part.stdout)
-    assert out["found"] is False and "warning" not in out
+    assert out["found"] is False and out["warnings"] == [SYMMETRIC_WARNING]  # 6 x 6: even x even
     # A square spec says nothing of the board's orientation: either way round is its size.
     assert re.search(r"a (7x6|6x7) board is in the image: --marker chessboard:\1:30", out["hint"])
     gray = cv2.imread(str(files["root"] / "view.png"), cv2.IMREAD_GRAYSCALE)
@@ -160,7 +160,7 @@ def test_a_board_of_another_size_is_named(files: dict) -> None:
         catch_exceptions=False,
     )  # fmt: skip
     whole_out = json.loads(whole.stdout)
-    assert whole_out["found"] is True and "warning" not in whole_out and "hint" not in whole_out
+    assert whole_out["found"] is True and "warnings" not in whole_out and "hint" not in whole_out
 
 
 @pytest.mark.realdata
@@ -177,8 +177,10 @@ def test_real_boards_of_another_size_are_named(real_data: Path, tmp_path: Path) 
     assert "a 13x12 board is in the image: --marker chessboard:13x12:30" in bouguet["hint"]
     # One column short on OpenCV's 9 x 6 left01.jpg: the part-of-a-board guard lets it through.
     left01 = real_data / "calib" / "opencv_samples" / "left01.jpg"
-    assert "a 9x6 grid is in the image too" in pose_json(left01, "chessboard:8x6:25")["warning"]
-    assert "warning" not in pose_json(left01, "chessboard:9x6:25")
+    # 8 x 6 is also even x even: its pose can flip by 180 degrees, the first warning.
+    flip, part = pose_json(left01, "chessboard:8x6:25")["warnings"]
+    assert "turned by 180 degrees" in flip and "a 9x6 grid is in the image too" in part
+    assert "warnings" not in pose_json(left01, "chessboard:9x6:25")
 
 
 @pytest.mark.parametrize(

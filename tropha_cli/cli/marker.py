@@ -135,7 +135,7 @@ def pose(
     from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
     spec = parse_marker_spec(marker_text)
-    warn_if_symmetric(spec)
+    symmetric = warn_if_symmetric(spec)
     camera = load_camera_file(camera_file)
     gray = read_gray_image(image)
     _check_image_size(gray.shape, camera.image_size, image, camera_file)
@@ -145,8 +145,9 @@ def pose(
         warning, size_hint = board_size_notes(gray, spec, result.found, timeout_ms)
     if as_json:
         out = not_found_json(result.to_json(), timeout_ms)
-        notes = {"warning": warning, "hint": size_hint}
-        echo_json({**out, **{key: text for key, text in notes.items() if text}})
+        warnings = [text for text in (symmetric, warning) if text]
+        notes = {"warnings": warnings, "hint": size_hint}
+        echo_json({**out, **{key: value for key, value in notes.items() if value}})
         return
     if warning:
         click.echo(f"Warning: {warning}", err=True)
@@ -169,16 +170,21 @@ def pose(
     click.echo(f"  pose          {flag} ({ratio_text})")
 
 
-def warn_if_symmetric(spec: MarkerSpec) -> None:
-    """Warn on stderr about a chessboard whose corner order (and pose) can flip by 180 degrees."""
+SYMMETRIC_WARNING = (
+    "this chessboard looks the same turned by 180 degrees, so its pose can flip; "
+    "prefer odd x even inner corners (e.g. 7x6)"
+)
+
+
+def warn_if_symmetric(spec: MarkerSpec) -> str | None:
+    """Warn on stderr about a chessboard whose corner order (and pose) can flip by 180 degrees;
+    the warning, or None."""
     from tropha_cli.vision.marker import is_symmetric
 
-    if is_symmetric(spec):
-        click.echo(
-            "Warning: this chessboard looks the same turned by 180 degrees, so its pose can flip; "
-            "prefer odd x even inner corners (e.g. 7x6)",
-            err=True,
-        )
+    if not is_symmetric(spec):
+        return None
+    click.echo(f"Warning: {SYMMETRIC_WARNING}", err=True)
+    return SYMMETRIC_WARNING
 
 
 def _check_image_size(
