@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 from cli_runner import run_main
 
+from tropha_cli.sim.world.prepare import is_world_folder
+
 
 def _main(args: list[str], capsys) -> tuple[int, str, str]:
     return run_main(args, capsys)
@@ -71,6 +73,18 @@ def test_several_trials_on_two_processes(sim_world: Path, capsys, tmp_path: Path
 def test_an_option_of_another_mode_is_refused(capsys, args: list[str], message: str) -> None:
     code, _, err = _main(["dock", *args], capsys)
     assert code == 2 and message in err, err
+
+
+def test_prepare_keeps_out_of_a_folder_of_other_files(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    mine = tmp_path / "mydata"
+    mine.mkdir()
+    (mine / "camera.yaml").write_text("%YAML:1.0\n")  # the user's own calibration
+    code, _, err = _main(["sim", "prepare", str(mine)], capsys)
+    assert code == 3 and "is not a world 'tropha sim prepare' made" in err
+    assert (mine / "camera.yaml").read_text() == "%YAML:1.0\n" and len(list(mine.iterdir())) == 1
+    assert is_world_folder(sim_world)  # a world made before may be prepared again in place
 
 
 def test_a_failed_docking_is_exit_code_5(sim_world: Path, capsys) -> None:

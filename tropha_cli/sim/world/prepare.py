@@ -41,9 +41,20 @@ CALIB_BOARD = (9, 6, 0.025)  # inner corners, square (m): the calibration target
 CALIB_VIEWS = 20
 
 
+# Written first into a world folder: a folder with it (or a world.toml) is one this made, and
+# may be prepared again in place, also after a run that was cut short.
+WORLD_MARK = ".tropha-world"
+
+
+def is_world_folder(folder: Path) -> bool:
+    """Whether ``folder`` is a world that :func:`prepare` made (or began to make)."""
+    return (folder / WORLD_MARK).is_file() or (folder / "world.toml").is_file()
+
+
 def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], None]) -> Path:
     """Write the world folder ``out``; ``run`` runs one tropha command line, ``say`` narrates."""
     out.mkdir(parents=True, exist_ok=True)
+    (out / WORLD_MARK).write_text("a world folder made by 'tropha sim prepare'\n", encoding="utf-8")
     names = [s.name for s in world.RECEIVERS if s.in_bank]
 
     say(f"1/4 calibrate: {CALIB_VIEWS} chessboard views with the transmitter's camera")
