@@ -71,6 +71,12 @@ def degree_of_belief(posterior: np.ndarray) -> float:
     return float("inf") if second <= 0 else float(best / second)
 
 
+def side_views(view: int, n_views: int) -> list[int]:
+    """A view's side of the receiver: the view and the two beside it on the ring (each once when
+    the ring has fewer than three views)."""
+    return sorted({(view + s) % n_views for s in (-1, 0, 1)})
+
+
 def side_odds(posterior: np.ndarray, robot: int, view: int) -> float:
     """Odds of the side (``view`` and its two neighbours) of ``robot`` against the likeliest other.
 
@@ -79,11 +85,11 @@ def side_odds(posterior: np.ndarray, robot: int, view: int) -> float:
     """
     p = np.asarray(posterior, dtype=np.float64)
     n_views = p.shape[1]
-    shifts = sorted({-1 % n_views, 0, 1 % n_views})  # fewer than three views: each once
-    own = [(view + s) % n_views for s in shifts]
+    own = side_views(view, n_views)
     others = p.copy()
     others[robot, own] = 0.0
-    rival = float(sum(np.roll(others, s, axis=1) for s in shifts).max())
+    # every sum of three neighbouring views, of every robot: the rolls by view 0's side
+    rival = float(sum(np.roll(others, s, axis=1) for s in side_views(0, n_views)).max())
     mine = float(p[robot, own].sum())
     return float("inf") if rival <= 0 else mine / rival
 

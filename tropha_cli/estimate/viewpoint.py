@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tropha_cli.estimate.grid_filter import side_views
+
 SCORE_SPREAD_DEG = 16.0  # fall-off of the likelihood with the viewpoint angle (tuned, see above)
 SHIFT_PER_DEG = 0.010  # centre shift in object half-widths per degree of turn (tuned)
 # RANSAC inliers at which the homography cue weighs as much as the score cue (tuned). The three
@@ -331,8 +333,7 @@ class ViewpointFuser:
         """
         if not side_mean or len(self._images) < 2:
             return self.view_deg(robot, view)
-        n = len(self.angles_deg)
-        side = sorted({(view + s) % n for s in (-1, 0, 1)})
+        side = side_views(view, len(self.angles_deg))
         weights = np.asarray(posterior, dtype=np.float64)[robot, side]
         if not weights.sum() > 0:
             return self.view_deg(robot, view)
