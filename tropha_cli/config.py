@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tropha_cli.errors import DataError, InputError, TrophaError
-from tropha_cli.file_kinds import file_kind
+from tropha_cli.file_kinds import HEAD_BYTES, other_kind
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -70,8 +70,8 @@ def read_document(
         raise missing(f"{what} {path} is a folder, not a file", hint=missing_hint) from None
     except OSError as err:
         raise DataError(f"cannot read {what} {path}: {err.strerror or err}") from err
-    kind = file_kind(path)
-    if kind is not None and kind != "a text file":  # an image, a bank, a camera file ...
+    kind = other_kind(raw[:HEAD_BYTES])
+    if kind is not None:  # an image, a bank, a camera file ...
         raise DataError(
             f"{path} is {kind}, not a {what}", hint=hint or f"give the {what} (a TOML file)"
         )

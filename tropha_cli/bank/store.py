@@ -22,7 +22,7 @@ from tropha_cli.atomic import atomic_write
 from tropha_cli.bank.features import DetectorConfig, Features
 from tropha_cli.bank.model import Bank, BankEntry, RobotInfo, check_even_spacing
 from tropha_cli.errors import DataError
-from tropha_cli.file_kinds import file_kind
+from tropha_cli.file_kinds import ZIP, file_kind
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -105,7 +105,9 @@ def load_bank(path: Path) -> Bank:
     # not advice to pass on for a file that is no bank at all.
     if not zipfile.is_zipfile(path):
         kind = file_kind(path)
-        if kind is not None:  # another kind of file: rebuilding over it would destroy it
+        # another kind of file (a zip that is not one is a bank cut short): building over it
+        # would destroy it
+        if kind is not None and kind != ZIP:
             raise DataError(
                 f"{path} is not a tropha bank: it is {kind}",
                 hint="give the .bank file that 'tropha bank build SRC -o FILE' wrote",
@@ -143,7 +145,7 @@ def refuse_to_overwrite_foreign(path: Path, option: str = "-o") -> None:
     file): ``bank build -o`` replaced a camera file with a bank without a word."""
     path = Path(path)
     if path.is_file() and path.stat().st_size and not zipfile.is_zipfile(path):
-        kind = file_kind(path) or "not a tropha bank"
+        kind = file_kind(path) or "a file of another kind"
         raise DataError(
             f"{option} {path} exists and is {kind}, not a tropha bank: refusing to overwrite it",
             hint=f"give {option} a new path (e.g. robots.bank), or remove that file first",

@@ -19,7 +19,7 @@ import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.errors import DataError, InputError
-from tropha_cli.file_kinds import file_kind
+from tropha_cli.file_kinds import HEAD_BYTES, other_kind
 from tropha_cli.vision.camera import CameraModel
 
 CameraFileFormat = Literal["opencv", "ros"]
@@ -41,16 +41,21 @@ def load_camera_file(path: Path | str) -> CameraModel:
     """Read a camera file in OpenCV or ROS format; the format is detected from the content."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise DataError(
             f"camera file {path} does not exist",
             hint="run 'tropha calibrate ... -o FILE' to make one",
         ) from None
-    except (OSError, UnicodeDecodeError) as err:
-        kind = file_kind(path)
-        if kind is not None and kind != "a text file":
+    except UnicodeDecodeError as err:  # not text: say what it is, if it is plain
+        kind = other_kind(raw[:HEAD_BYTES])
+        if kind is not None:
             raise DataError(f"{path} is {kind}, not a camera file", hint=_FORMAT_HINT) from err
+        raise DataError(
+            f"camera file {path} cannot be read as text: {err}", hint=_FORMAT_HINT
+        ) from err
+    except OSError as err:
         raise DataError(
             f"camera file {path} cannot be read as text: {err}", hint=_FORMAT_HINT
         ) from err
