@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from dock_images import write_blank, write_camera, write_view
 
 from tropha_cli.cli import main, tropha
-from tropha_cli.cli.marker import SYMMETRIC_WARNING, board_size_notes
+from tropha_cli.cli.marker import SYMMETRIC_WARNING, part_of_board_warning
 from tropha_cli.geometry.transforms import Pose2D, rotation_angle_rad
 from tropha_cli.vision.boards import ChessboardSpec
 from tropha_cli.vision.camera import CameraModel
@@ -152,9 +152,9 @@ def test_a_board_of_another_size_is_named(files: dict) -> None:
     # A square spec says nothing of the board's orientation: either way round is its size.
     assert re.search(r"a (7x6|6x7) board is in the image: --marker chessboard:\1:30", out["hint"])
     gray = cv2.imread(str(files["root"] / "view.png"), cv2.IMREAD_GRAYSCALE)
-    warning, hint = board_size_notes(gray, ChessboardSpec(6, 6, 0.03), True, 2000.0)
-    assert hint is None and warning and "a 7x6 grid is in the image too" in warning
-    assert board_size_notes(gray, ChessboardSpec(7, 6, 0.03), True, 2000.0) == (None, None)
+    warning = part_of_board_warning(gray, ChessboardSpec(6, 6, 0.03))
+    assert warning and "a 7x6 grid is in the image too" in warning
+    assert part_of_board_warning(gray, ChessboardSpec(7, 6, 0.03)) is None
     whole = CliRunner().invoke(
         tropha, pose_args(files, "view.png", "--marker", "chessboard:7x6:30", "--json"),
         catch_exceptions=False,

@@ -10,8 +10,8 @@ import click
 from tropha_cli.cli.common import check_output_path, echo_json, marker_motion_options
 from tropha_cli.cli.marker import (
     MARKER_HELP,
-    board_size_notes,
     camera_file_option,
+    part_of_board_warning,
     timeout_option,
     warn_if_symmetric,
 )
@@ -370,7 +370,7 @@ def train(
     mount = load_mount_file(mount_file)
     gray = read_gray_image(image)
     ref, pose = train_reference(gray, marker_text, camera, mount, str(image), timeout_ms=timeout_ms)
-    part_warning, _ = board_size_notes(gray, spec, True, timeout_ms)
+    part_warning = part_of_board_warning(gray, spec)
     if part_warning:  # every offset would be measured against a pose whole squares off
         click.echo(f"Warning: {part_warning}", err=True)
     if pose.ambiguous:

@@ -71,34 +71,36 @@ def not_found_json(result: dict[str, Any], timeout_ms: float) -> dict[str, Any]:
     return result
 
 
-def board_size_notes(
-    gray: Any, spec: MarkerSpec, found: bool, timeout_ms: float
-) -> tuple[str | None, str | None]:
-    """(warning, hint) about the chessboard's size in an image file; None where there is none.
-
-    Found: a warning when a grid one row or column larger is in the image too (the pose may be
-    of a part of the board, off by whole squares). Not found: a hint naming the size of the
-    board that is in the image (the size search of ``tropha calibrate``). Other markers: none.
-    """
-    from tropha_cli.vision.boards import ChessboardSpec, find_size_mistake, larger_grid_seen
+def part_of_board_warning(gray: Any, spec: MarkerSpec) -> str | None:
+    """For a chessboard found in an image file: a warning when a grid one row or column larger
+    is in the image too (the pose may be of a part of the board, off by whole squares)."""
+    from tropha_cli.vision.boards import ChessboardSpec, larger_grid_seen
     from tropha_cli.vision.marker import format_marker_spec
 
     if not isinstance(spec, ChessboardSpec):
-        return None, None
-    if found:
-        larger = larger_grid_seen(gray, spec)
-        if larger is None:
-            return None, None
-        return (
-            f"a {larger.cols}x{larger.rows} grid is in the image too: if the board is larger "
-            f"than {spec.cols}x{spec.rows} inner corners, this pose is of a part of it and off by "
-            f"whole squares (count the inner corners; --marker {format_marker_spec(larger)})",
-            None,
-        )
+        return None
+    larger = larger_grid_seen(gray, spec)
+    if larger is None:
+        return None
+    return (
+        f"a {larger.cols}x{larger.rows} grid is in the image too: if the board is larger "
+        f"than {spec.cols}x{spec.rows} inner corners, this pose is of a part of it and off by "
+        f"whole squares (count the inner corners; --marker {format_marker_spec(larger)})"
+    )
+
+
+def board_size_hint(gray: Any, spec: MarkerSpec, timeout_ms: float) -> str | None:
+    """For a chessboard not found in an image file: a hint naming the size of the board that is
+    there (the size search of ``tropha calibrate``)."""
+    from tropha_cli.vision.boards import ChessboardSpec, find_size_mistake
+    from tropha_cli.vision.marker import format_marker_spec
+
+    if not isinstance(spec, ChessboardSpec):
+        return None
     mistake = find_size_mistake(gray, spec, timeout_ms=timeout_ms)
     if mistake is None:
-        return None, None
-    return None, (
+        return None
+    return (
         f"a {mistake.cols}x{mistake.rows} board is in the image: "
         f"--marker {format_marker_spec(mistake)} (inner corners)"
     )
@@ -140,9 +142,10 @@ def pose(
     gray = read_gray_image(image)
     _check_image_size(gray.shape, camera.image_size, image, camera_file)
     result = estimate_marker_pose(gray, spec, camera, timeout_ms=timeout_ms)
-    warning, size_hint = (None, None)
-    if not result.timed_out:
-        warning, size_hint = board_size_notes(gray, spec, result.found, timeout_ms)
+    warning = part_of_board_warning(gray, spec) if result.found else None
+    size_hint = None
+    if not result.found and not result.timed_out:
+        size_hint = board_size_hint(gray, spec, timeout_ms)
     if as_json:
         out = not_found_json(result.to_json(), timeout_ms)
         warnings = [text for text in (symmetric, warning) if text]
