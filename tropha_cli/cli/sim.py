@@ -27,16 +27,7 @@ def prepare(out: Path) -> None:
     docking pose and runs 'tropha dock train', renders the bank views and runs 'tropha bank
     build', then writes OUT/world.toml for 'tropha dock --sim OUT'.
     """
-    from tropha_cli.errors import DataError
-    from tropha_cli.sim.world.prepare import is_world_folder
     from tropha_cli.sim.world.prepare import prepare as prepare_world
-
-    if out.is_dir() and any(out.iterdir()) and not is_world_folder(out):
-        raise DataError(
-            f"{out} holds files and is not a world 'tropha sim prepare' made: it writes "
-            "camera.yaml, mount.toml, refs/ and more there, over what is there",
-            hint="give a new or empty folder (a world made before is prepared again in place)",
-        )
 
     def run(args: list[str]) -> None:
         click.echo(f"$ tropha {' '.join(args[:2])} ...", err=True)

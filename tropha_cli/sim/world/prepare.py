@@ -22,6 +22,7 @@ import numpy as np
 
 from tropha_cli import __version__
 from tropha_cli.dock.mount_file import mount_to_table
+from tropha_cli.errors import DataError
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.render import (
@@ -52,7 +53,16 @@ def is_world_folder(folder: Path) -> bool:
 
 
 def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], None]) -> Path:
-    """Write the world folder ``out``; ``run`` runs one tropha command line, ``say`` narrates."""
+    """Write the world folder ``out``; ``run`` runs one tropha command line, ``say`` narrates.
+
+    DataError, before anything is written, when ``out`` holds files and is no world made here.
+    """
+    if out.is_dir() and any(out.iterdir()) and not is_world_folder(out):
+        raise DataError(
+            f"{out} holds files and is not a world 'tropha sim prepare' made: it writes "
+            "camera.yaml, mount.toml, refs/ and more there, over what is there",
+            hint="give a new or empty folder (a world made before is prepared again in place)",
+        )
     out.mkdir(parents=True, exist_ok=True)
     (out / WORLD_MARK).write_text("a world folder made by 'tropha sim prepare'\n", encoding="utf-8")
     names = [s.name for s in world.RECEIVERS if s.in_bank]
