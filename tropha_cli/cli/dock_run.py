@@ -353,6 +353,7 @@ def replay_one(
             writer.close()
     wall = time.perf_counter() - started
     span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
+    start_ns = log.span_ns[0]
     div, reworded = report.divergence, report.first_rewording
     return {
         "log": str(log_path),
@@ -361,13 +362,10 @@ def replay_one(
         "agrees": report.agrees and report.incomplete is None,
         "divergence": None
         if div is None
-        else {"index": div.index, "t_s": (div.t_ns - log.span_ns[0]) / 1e9, "phase": div.phase,
-              "logged": div.logged, "replayed": div.replayed, "text": div.describe()},
+        else {**_difference_json(div, start_ns), "phase": div.phase, "logged": div.logged,
+              "replayed": div.replayed},
         "reworded": report.reworded,
-        "first_rewording": None
-        if reworded is None
-        else {"index": reworded.index, "t_s": (reworded.t_ns - log.span_ns[0]) / 1e9,
-              "text": reworded.describe()},
+        "first_rewording": None if reworded is None else _difference_json(reworded, start_ns),
         "incomplete": report.incomplete or log.damage,
         "result": report.logged_result,
         "changed_inputs": inputs.changed + overrides.describe(),
@@ -377,6 +375,15 @@ def replay_one(
         "speed_x": span_s / wall if wall > 0 else None,
         "decisions_per_s": report.decisions / wall if wall > 0 else None,
     }  # fmt: skip
+
+
+def _difference_json(difference: Any, start_ns: int) -> dict[str, Any]:
+    """Where a replayed command differs from the logged one (a Divergence), for the report."""
+    return {
+        "index": difference.index,
+        "t_s": (difference.t_ns - start_ns) / 1e9,
+        "text": difference.describe(),
+    }
 
 
 def run_replay(
@@ -504,7 +511,7 @@ def run_replay(
     if check and agreed < len(reports):
         raise ProcedureError(
             f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was "
-            "logged, end before their result, or could not be replayed",
+            "logged, or end before their result",
             hint="the first divergence of each is in the report"
             + (" (JSON)" if as_json else " above"),
         )
