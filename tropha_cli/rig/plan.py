@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from tropha_cli.errors import InputError
-from tropha_cli.rig.profile import Pose, StageConfig, check_pose
+from tropha_cli.rig.profile import DOF_KEYS, Pose, StageConfig, check_pose, dof_unit
 
 KEY_DECIMALS = 6  # points are identified by their values rounded to 1e-6 mm / degree
 
@@ -69,8 +69,8 @@ def check_resolution(
                 break
             other = first_at.setdefault(round(stop, KEY_DECIMALS), value)
             if other != value:
-                unit = dof.rsplit("_", 1)[1]
-                option = "--" + dof.rsplit("_", 1)[0]
+                unit = dof_unit(dof)
+                option = "--" + next(name for name, key in DOF_KEYS.items() if key == dof)
                 raise InputError(
                     f"{option}: {other:g} and {value:g} {unit} stop at the same motor step of "
                     f"the stage ({stop:.6g} {unit}), so one position would be measured twice; "

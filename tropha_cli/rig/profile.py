@@ -51,7 +51,12 @@ class AxisMap:
 
     def unit(self) -> str:
         """``mm`` or ``deg``, from the dof name."""
-        return self.dof.rsplit("_", 1)[1]
+        return dof_unit(self.dof)
+
+
+def dof_unit(dof: str) -> str:
+    """``mm`` or ``deg``: the unit a dof's name ends with."""
+    return dof.rsplit("_", 1)[1]
 
 
 @dataclass(frozen=True)
