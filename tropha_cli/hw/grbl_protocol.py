@@ -197,9 +197,10 @@ def read_float(text: str) -> float | None:
     Not the correctly rounded value Python's float() gives: the digits become an integer, then
     that integer, converted to single precision, is scaled by 0.01 (twice at most for the usual
     E0 to E-4) and 0.1, each product rounded to single precision (AVR's double is a float). For
-    about 0.2 % of 3-decimal words this is one unit in the last place away from float32(float(),
-    and near a half step that moves the planned step by one (``-179.154`` at 8.889 steps per
-    unit: step -1592 on Grbl, -1593 from the correctly rounded value).
+    about a quarter of the 3-decimal words from -300 to 300 this is one unit in the last place
+    away from float32(float()), and near a half step that moves the planned step by one
+    (``-179.154`` at 8.889 steps per unit: step -1592 on Grbl, -1593 from the correctly rounded
+    value).
     """
     sign, digits = 1.0, text.strip()
     if digits[:1] in "+-" and digits:
