@@ -498,7 +498,8 @@ def track(
             f"{row['image']}"
         )
     if accepted_at is None:
-        click.echo(f"Not accepted: at the last image, {_unmet(rows[-1], len(rows), threshold, min_views, min_side_odds)}: take more views.")  # fmt: skip
+        unmet = _unmet(rows[-1], len(rows), threshold, min_views, min_side_odds)
+        click.echo(f"Not accepted: at the last image, {unmet}: take more views.")
     else:
         final = next(row for row in rows if row["step"] == accepted_at)
         click.echo(

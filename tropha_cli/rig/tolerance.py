@@ -107,8 +107,8 @@ class Tolerance:
         bool  # a reach ended at the edge of the grid (or the peak is on it): a lower bound
     )
     # Per axis, whether its smaller side's reach ended at the grid's edge (a lower bound).
-    lateral_edge_limited: bool = False
-    yaw_edge_limited: bool = False
+    lateral_edge_limited: bool
+    yaw_edge_limited: bool
 
     @property
     def lateral_tolerance_mm(self) -> float:
