@@ -1,21 +1,35 @@
-# Quick start: `make demo`, then `make test`. Both create .venv on first use.
+# Quick start: `make demo`, then `make test`. Both create .venv on first use and install the
+# versions tested, from the lock in requirements/ (refresh it with `make lock`).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
+LOCK := requirements/lock.txt
+TEST_LOCK := requirements/test.txt
+# The newest releases of everything, no lock: a machine installing tropha next year.
+LATEST := .venv-latest
+# What must hold on the newest releases too: the shipped logs replay, the README's examples run,
+# the figures the README gives are reached.
+LATEST_TESTS := tests/dock/test_replay.py tests/docs tests/dock/test_docking_sim.py \
+	tests/bank/test_coil_figures.py tests/vision/test_calibration.py tests/logs
 
-.PHONY: demo test lint typecheck bench clean
+.PHONY: demo test test-latest lint typecheck bench lock clean
 
-$(STAMP): setup.cfg pyproject.toml
-	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "tropha needs Python 3.10 or newer, $(PYTHON) is " + sys.version.split()[0] + ": run make PYTHON=python3.11 (or another 3.10+)")'
+define check_python
+	@$(1) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "tropha needs Python 3.10 or newer, $(1) is " + sys.version.split()[0] + ": run make PYTHON=python3.11 (or another 3.10+)")'
+endef
+
+$(STAMP): $(LOCK) setup.cfg pyproject.toml
+	$(call check_python,$(PYTHON))
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $@
 
-$(TEST_STAMP): $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+$(TEST_STAMP): $(STAMP) $(TEST_LOCK)
+	$(BIN)/python -m pip install --quiet -r $(TEST_LOCK)
 	touch $@
 
 demo: $(STAMP)
@@ -31,8 +45,27 @@ typecheck: $(TEST_STAMP)
 test: lint typecheck
 	$(BIN)/python -m pytest
 
+test-latest:
+	$(call check_python,$(PYTHON))
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LATEST)/bin/python -m pip install --quiet --upgrade -e '.[test]'
+	$(LATEST)/bin/python -m pip list --format=freeze | grep -iE '^(numpy|opencv|mcap|scipy)'
+	$(LATEST)/bin/python -m pytest $(LATEST_TESTS)
+
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/run.py
 
+# Refresh the lock: the newest releases setup.cfg's ranges admit, for every Python from 3.10 on
+# (one universal file; markers pick the version for each Python). Run `make test` and
+# `make test-latest` after, and commit requirements/ with the change that needed it.
+lock: $(STAMP)
+	$(BIN)/python -m pip install --quiet uv
+	$(BIN)/uv pip compile setup.cfg --universal --python-version 3.10 --upgrade \
+		-o $(LOCK)
+	$(BIN)/uv pip compile setup.cfg --universal --python-version 3.10 --upgrade --extra test \
+		-c $(LOCK) -o $(TEST_LOCK)
+
 clean:
-	rm -rf $(VENV) out bench-out build *.egg-info
+	rm -rf $(VENV) $(LATEST) out bench-out build *.egg-info

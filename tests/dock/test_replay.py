@@ -325,3 +325,110 @@ def test_a_log_from_before_the_inlier_weighted_cues_replays_with_the_fixed_weigh
     code, out = _main(["dock", "--replay", str(damaged)], capsys)
     assert code == 3 and "damaged.mcap" in out and "view_cues.settled_deg" in out
     assert "Traceback" not in out
+
+
+def _with_events(source: Path, out: Path, change) -> Path:
+    """A copy of ``source`` whose DockEvents went through ``change(fields) -> fields``."""
+    from tropha_cli.logs import messages
+    from tropha_cli.logs.dock_log import EVENT_TOPIC
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    writer = LogWriter(out)
+    with LogReader(source) as reader:
+        for name, values in reader.metadata().items():
+            writer.add_metadata(name, values)
+        for a in reader.attachments():
+            writer.attach(a.name, a.data, a.media_type, log_time_ns=a.log_time_ns)
+        raw = reader.messages(decode=False)
+        for m in reader.messages():
+            encoded = next(raw)
+            if m.topic != EVENT_TOPIC:
+                writer.write_encoded(
+                    m.topic, m.schema_name, encoded.message, m.log_time_ns, m.publish_time_ns
+                )
+                continue
+            e = m.message
+            fields = {
+                "kind": e.kind,
+                "step": e.step,
+                "robot_type": e.robot_type,
+                "viewpoint_deg": e.viewpoint_deg,
+                "degree_of_belief": e.degree_of_belief,
+                "accepted": e.accepted,
+                "command": e.command,
+                "reason": e.reason,
+                "failure_code": e.failure_code,
+                "detail": json.loads(e.detail) if e.detail else {},
+            }
+            fields = change(fields)
+            t_ns = messages.stamp_ns(e.header)
+            msg = messages.dock_event(t_ns, e.phase, fields.pop("kind"), **fields)
+            writer.write(m.topic, m.schema_name, msg, m.log_time_ns, m.publish_time_ns)
+    writer.close()
+    return out
+
+
+def _nudged(delta_deg: float):
+    """Every logged move's first turn ``delta_deg`` off."""
+
+    def change(fields: dict) -> dict:
+        if fields["detail"].get("command") == "move":
+            fields["detail"]["rotate1_deg"] += delta_deg
+        return fields
+
+    return change
+
+
+def test_numbers_within_the_tolerance_agree_and_the_largest_difference_is_reported(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    nudged = _with_events(logged_run, tmp_path / "nudged.mcap", _nudged(3e-7))
+    report = _replay(capsys, str(nudged), "--check")["results"][0]
+    assert report["agrees"] and report["tolerance"]["deg"] == 1e-6
+    assert 2.9e-7 < report["largest_difference"]["rotate1_deg"] < 3.1e-7
+    code, out = _main(["dock", "--replay", str(nudged), "--check", "--exact"], capsys)
+    assert code == 5 and "first divergence" in out and "rotate1_deg" in out
+
+
+def test_a_number_past_the_tolerance_is_a_divergence(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    nudged = _with_events(logged_run, tmp_path / "nudged.mcap", _nudged(1e-4))
+    code, out = _main(["dock", "--replay", str(nudged), "--check"], capsys)
+    assert code == 5 and "first divergence" in out and "rotate1_deg" in out
+
+
+def test_a_logged_estimate_of_another_robot_is_a_divergence(
+    logged_run: Path, tmp_path: Path, capsys
+) -> None:
+    """The robot the estimate named is a decision (its coil side follows), even where the
+    command is the same."""
+
+    def other_robot(fields: dict) -> dict:
+        if fields["robot_type"] == "R2":
+            fields["robot_type"] = "R3"
+        return fields
+
+    changed = _with_events(logged_run, tmp_path / "robot.mcap", other_robot)
+    report = json.loads(_main(["dock", "--replay", str(changed), "--json"], capsys)[1])
+    div = report["results"][0]["divergence"]
+    assert div is not None and "robot_type: logged 'R3', replayed 'R2'" in div["text"]
+
+
+def test_a_log_records_the_versions_that_made_it(logged_run: Path, tmp_path: Path, capsys) -> None:
+    import numpy
+
+    versions = read_dock_log(logged_run).versions
+    assert versions is not None
+    assert versions["numpy"] == numpy.__version__ and versions["opencv"] == cv2.__version__
+    assert {"tropha", "python", "mcap", "platform"} <= set(versions)
+    # replayed where numpy was another version: both are printed
+    older = tmp_path / "older.mcap"
+    from tropha_cli.logs.dock_log import copy_log
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    writer = LogWriter(older)
+    copy_log(logged_run, writer, {"tropha.versions": {**versions, "numpy": "1.26.4"}})
+    writer.close()
+    code, out = _main(["dock", "--replay", str(older)], capsys)
+    assert code == 0 and f"made with numpy 1.26.4; replayed with numpy {numpy.__version__}" in out

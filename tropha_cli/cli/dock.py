@@ -134,6 +134,12 @@ class DockGroup(click.Group):
     "--check", is_flag=True, help="--replay: exit non-zero when a decision differs from the log."
 )
 @click.option(
+    "--exact",
+    is_flag=True,
+    help="--replay: numbers must equal the logged ones bit for bit (default: within 1e-6 mm, "
+    "1e-6 deg and 1e-6 relative; discrete fields are always compared exactly).",
+)
+@click.option(
     "--out",
     "out_file",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -191,6 +197,7 @@ def dock(
     log_file: Path | None,
     log_dir: Path | None,
     check: bool,
+    exact: bool,
     out_file: Path | None,
     bank_file: Path | None,
     ref_items: tuple[str, ...],
@@ -244,6 +251,7 @@ def dock(
         run_replay(
             replay_logs,
             check=check,
+            exact=exact,
             bank=bank_file,
             refs=ref_items,
             overrides=overrides,
@@ -289,6 +297,7 @@ _OPTION_MODES: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(
         (
             "check",
+            "exact",
             "out_file",
             "bank_file",
             "ref_items",

@@ -303,18 +303,21 @@ def replay_one(
     overrides: Overrides = Overrides(),
     emit=None,
     out: Path | None = None,
+    exact: bool = False,
 ) -> dict:
     """Replay one log; its report as a dict (for people and for --json).
 
     out: write a copy of the log with the replayed decisions on /tropha/replay/event beside it.
     """
 
+    from tropha_cli.dock.agreement import REPLAY_TOLERANCE, Tolerance
     from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.replay import replay
     from tropha_cli.dock.runner import Perception
     from tropha_cli.dock.setup import make_context
     from tropha_cli.dock.trace import TraceRecorder
     from tropha_cli.logs.dock_log import load_inputs, read_dock_log
+    from tropha_cli.logs.provenance import differences, versions
 
     started = time.perf_counter()
     log = read_dock_log(log_path)
@@ -347,7 +350,8 @@ def replay_one(
         )
         recorder = Recorders(recorder, replayed)
     try:
-        report = replay(log, context, perception, recorder)
+        tolerance = Tolerance.exact() if exact else REPLAY_TOLERANCE
+        report = replay(log, context, perception, recorder, tolerance)
     finally:
         if writer is not None:
             writer.close()
@@ -367,6 +371,12 @@ def replay_one(
         "reworded": report.reworded,
         "first_rewording": None if reworded is None else _difference_json(reworded, start_ns),
         "incomplete": report.incomplete or log.damage,
+        "tolerance": tolerance.to_json(),
+        "largest_difference": report.largest_difference,
+        "versions": {"log": log.versions, "replay": versions()},
+        "versions_differ": [
+            {"name": n, "log": a, "replay": b} for n, a, b in differences(log.versions or {})
+        ],
         "result": report.logged_result,
         "changed_inputs": inputs.changed + overrides.describe(),
         "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
@@ -390,6 +400,7 @@ def run_replay(
     logs: tuple[Path, ...],
     *,
     check: bool,
+    exact: bool = False,
     bank: Path | None,
     refs: tuple[str, ...],
     overrides: Overrides,
@@ -430,6 +441,7 @@ def run_replay(
         bank=bank,
         refs=ref_paths,
         overrides=overrides,
+        exact=exact,
     )
     started = time.perf_counter()
     if out is not None and len(logs) > 1:
@@ -482,9 +494,23 @@ def run_replay(
                 continue
             word = "agrees" if r["agrees"] else "DIFFERS" if r["divergence"] else "INCOMPLETE"
             click.echo(
-                f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged; "
+                f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged "
+                f"({_tolerance_text(r['tolerance'])}); "
                 f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
             )
+            largest = {k: v for k, v in r["largest_difference"].items() if v > 0}
+            if largest:
+                click.echo(
+                    "  largest differences: "
+                    + ", ".join(f"{k} {v:.2g}" for k, v in sorted(largest.items()))
+                )
+            if r["versions_differ"]:
+                click.echo(
+                    "  made with "
+                    + ", ".join(f"{d['name']} {d['log']}" for d in r["versions_differ"])
+                    + "; replayed with "
+                    + ", ".join(f"{d['name']} {d['replay']}" for d in r["versions_differ"])
+                )
             if r["divergence"] is not None:
                 click.echo(
                     f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
@@ -515,6 +541,12 @@ def run_replay(
             hint="the first divergence of each is in the report"
             + (" (JSON)" if as_json else " above"),
         )
+
+
+def _tolerance_text(tolerance: dict) -> str:
+    if tolerance["mode"] == "exact":
+        return "bit for bit"
+    return f"numbers within {tolerance['mm']:g} mm, {tolerance['deg']:g} deg"
 
 
 def _replay_quiet(path: Path, options: dict) -> dict:

@@ -2,18 +2,20 @@
 
 Nothing moves: the logged robot moved as it was commanded then. Each logged observation is
 rebuilt (perception runs again on the logged image, so a changed bank or setting can be tried
-on an old run) and fed to ``procedure.step``; the command it gives must equal the logged one.
-A command's ``reason`` is text for people: one that only reads differently (an override's
-threshold quoted in it, a degree of belief a digit off) is the same decision, counted apart as
-reworded. Pure: a read log and a context in, a report out.
+on an old run) and fed to ``procedure.step``; the command it gives, and the estimate it holds,
+must be the logged ones: their discrete fields equal, their numbers within a ``Tolerance``
+(``tropha_cli.dock.agreement``). A command's ``reason`` is text for people: one that only reads
+differently (an override's threshold quoted in it, a degree of belief a digit off) is the same
+decision, counted apart as reworded. Pure: a read log and a context in, a report out.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.agreement import REPLAY_TOLERANCE, TEXT_KEYS, Tolerance, compare
 from tropha_cli.dock.runner import Perception, Recorder
 from tropha_cli.hw.camera_source import Frame
 from tropha_cli.logs.dock_log import DockLog, odometry_of
@@ -28,13 +30,12 @@ class Divergence:
     phase: str
     logged: dict[str, Any]
     replayed: dict[str, Any]
+    keys: tuple[str, ...]  # the fields that differ
 
     def describe(self) -> str:
-        keys = sorted(set(self.logged) | set(self.replayed))
         diffs = [
             f"{k}: logged {self.logged.get(k)!r}, replayed {self.replayed.get(k)!r}"
-            for k in keys
-            if self.logged.get(k) != self.replayed.get(k)
+            for k in self.keys
         ]
         return f"command {self.index} (phase {self.phase}): " + "; ".join(diffs)
 
@@ -51,6 +52,9 @@ class ReplayReport:
     incomplete: str | None = None  # the log ended early (truncated, killed run)
     reworded: int = 0  # decisions that agree but whose reason reads differently
     first_rewording: Divergence | None = None
+    tolerance: Tolerance = REPLAY_TOLERANCE
+    # The largest |logged - replayed| of each numeric field over the agreeing decisions
+    largest_difference: dict[str, float] = field(default_factory=dict)
 
     @property
     def agrees(self) -> bool:
@@ -58,10 +62,14 @@ class ReplayReport:
 
 
 def replay(
-    log: DockLog, context: proc.Context, perception: Perception, recorder: Recorder | None = None
+    log: DockLog,
+    context: proc.Context,
+    perception: Perception,
+    recorder: Recorder | None = None,
+    tolerance: Tolerance = REPLAY_TOLERANCE,
 ) -> ReplayReport:
-    """Feed the log's observations to the procedure, comparing each command with the logged one."""
-    report = ReplayReport()
+    """Feed the log's observations to the procedure, comparing each decision with the logged one."""
+    report = ReplayReport(tolerance=tolerance)
     state, cmd = proc.start(context)
     t_ns = log.steps[0].observation["t_ns"] if log.steps and log.steps[0].observation else 0
     for index, logged in enumerate(log.steps):
@@ -69,14 +77,24 @@ def replay(
         report.decisions += 1
         if recorder is not None:
             recorder.command(t_ns, cmd, state)
-        if _decision(replayed) != _decision(logged.command):
-            report.divergence = Divergence(index, t_ns, state.phase, logged.command, replayed)
+        logged_decision = {**logged.command, **(logged.estimate or {})}
+        replayed_decision = {**replayed, **(estimate_fields(state) if logged.estimate else {})}
+        comparison = compare(logged_decision, replayed_decision, tolerance)
+        if not comparison.agrees:
+            report.divergence = Divergence(
+                index, t_ns, state.phase, logged_decision, replayed_decision, comparison.disagree
+            )
             return report
-        if replayed != logged.command:
+        for key, difference in comparison.differences.items():
+            report.largest_difference[key] = max(
+                difference, report.largest_difference.get(key, 0.0)
+            )
+        reworded = [k for k in TEXT_KEYS if replayed.get(k) != logged.command.get(k)]
+        if reworded:
             report.reworded += 1
             if report.first_rewording is None:
                 report.first_rewording = Divergence(
-                    index, t_ns, state.phase, logged.command, replayed
+                    index, t_ns, state.phase, logged.command, replayed, tuple(reworded)
                 )
         report.agreed += 1
         if isinstance(cmd, proc.Finish):
@@ -95,12 +113,15 @@ def replay(
     return report
 
 
-TEXT_KEYS = ("reason",)  # what a command says for people, not what it decides
-
-
-def _decision(command: dict[str, Any]) -> dict[str, Any]:
-    """A command without its text: what the robot is told to do."""
-    return {key: value for key, value in command.items() if key not in TEXT_KEYS}
+def estimate_fields(state: proc.State) -> dict[str, Any]:
+    """What a state's estimate decides, as a log's DockEvent records it beside each command: the
+    robot (and so its coil side) and whether it was accepted. Its viewpoint and degree of belief
+    are not decisions; the moves they lead to are compared."""
+    est = state.estimate
+    return {
+        "robot_type": "" if est is None else est.robot,
+        "accepted": False if est is None else bool(est.accepted),
+    }
 
 
 def _observation(

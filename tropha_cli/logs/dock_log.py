@@ -16,7 +16,8 @@ Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.runner``) th
 
 Attachments hold the run's inputs (bank, dock references, camera file, mount file), and the
 metadata record ``tropha.inputs`` their SHA-256; ``tropha.settings`` holds the procedure's
-settings as JSON, ``tropha.run`` what was run (mode, seed, receiver).
+settings as JSON, ``tropha.run`` what was run (mode, seed, receiver), ``tropha.versions`` what
+ran it (tropha, Python, numpy, OpenCV, mcap, the platform; ``logs.provenance``).
 """
 
 from __future__ import annotations
@@ -213,8 +214,11 @@ def write_inputs(
 
     Returns the large inputs, to attach with ``attach_late`` when the run ends.
     """
+    from tropha_cli.logs.provenance import versions
+
     hashes = {role: f"{sha} {Path(path).name}" for role, (path, sha) in inputs.items()}
     writer.add_metadata("tropha.inputs", hashes)
+    writer.add_metadata("tropha.versions", versions())
     writer.add_metadata("tropha.settings", {"json": json.dumps(settings, sort_keys=True)})
     writer.add_metadata("tropha.run", {k: str(v) for k, v in run.items()})
     late = []
@@ -269,6 +273,8 @@ class LoggedStep:
     command: dict[str, Any]
     observation: dict[str, Any] | None = None
     image: np.ndarray | None = None
+    # What the estimate decided when the command was given (robot_type, accepted), as logged
+    estimate: dict[str, Any] | None = None
 
 
 @dataclass
@@ -283,6 +289,7 @@ class DockLog:
     run: dict[str, str]
     span_ns: tuple[int, int]
     damage: str | None = None
+    versions: dict[str, str] | None = None  # what wrote it (None: a log from before tropha 0.1)
 
 
 def is_dock_log(path: Path) -> bool:
@@ -315,7 +322,11 @@ def read_dock_log(path: Path) -> DockLog:
                 continue
             detail = json.loads(m.message.detail) if m.message.detail else {}
             if m.message.kind in ("command", "result"):
-                steps.append(LoggedStep(detail))
+                estimate = {
+                    "robot_type": str(m.message.robot_type),
+                    "accepted": bool(m.message.accepted),
+                }
+                steps.append(LoggedStep(detail, estimate=estimate))
             elif m.message.kind == "observation" and steps:
                 steps[-1].observation = detail
                 if "image_t_ns" in detail:
@@ -331,6 +342,7 @@ def read_dock_log(path: Path) -> DockLog:
         dict(meta.get("tropha.run", {})),
         span,
         damage,
+        dict(meta["tropha.versions"]) if "tropha.versions" in meta else None,
     )
 
 
