@@ -15,7 +15,7 @@ from typing import Any
 import click
 
 from tropha_cli.cli.common import echo_json, progress_bar
-from tropha_cli.errors import DataError, InputError
+from tropha_cli.errors import DataError, InputError, Interrupted
 
 # The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
 # 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
@@ -167,10 +167,14 @@ def run_sim(
         results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png, log=log)]
     else:
         workers = jobs or os.cpu_count() or 1
-        with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
-            results = sim_trials.run_trials(
-                folder, specs, config, workers, on_result=lambda _r: bar.update(1), log_dir=log_dir
-            )
+        try:
+            with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
+                results = sim_trials.run_trials(
+                    folder, specs, config, workers, on_result=lambda _r: bar.update(1),
+                    log_dir=log_dir,
+                )  # fmt: skip
+        except sim_trials.TrialsInterrupted as stop:
+            _report_interrupted(stop.finished, trials, time.perf_counter() - started, as_json)
         if plot_png is not None:
             from tropha_cli.dock.plots import write_trials_png
 
@@ -189,8 +193,11 @@ def run_sim(
             click.echo(f"picture      {plot_png}")
     failed = [r for r in results if not r.docked]
     if failed:
+        from tropha_cli.dock.procedure import INTERRUPTED
         from tropha_cli.errors import ProcedureError
 
+        if results[0].code == INTERRUPTED:
+            raise Interrupted(f"interrupted: {results[0].message}")
         if trials == 1:
             raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
         codes = ", ".join(sorted({r.code for r in failed}))
@@ -198,6 +205,23 @@ def run_sim(
             f"{len(failed)} of {trials} trials did not dock ({codes})",
             hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
         )
+
+
+def _report_interrupted(finished: list, trials: int, wall_s: float, as_json: bool) -> None:
+    """Ctrl-C ended a run of trials: the summary of those that finished, then exit 130."""
+    from tropha_cli.sim.world import trials as sim_trials
+
+    if finished:
+        summary = sim_trials.summarise(finished, wall_s)
+        if as_json:
+            echo_json({**summary, "interrupted": True, "results": [r.to_json() for r in finished]})
+        else:
+            click.echo("", err=True)  # past the progress bar
+            _print_summary(summary, finished)
+    raise Interrupted(
+        f"interrupted: {len(finished)} of {trials} trials finished"
+        + (" (their summary is above)" if finished and not as_json else "")
+    )
 
 
 def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
@@ -692,5 +716,9 @@ def run_live(
         from tropha_cli.dock.plots import write_run_png
 
         write_run_png(outcome.world, result, plot_png, outcome.estimates)
+    from tropha_cli.dock.procedure import INTERRUPTED
+
+    if result.code == INTERRUPTED:
+        raise Interrupted(f"interrupted: {result.message}; the base stopped, the charger off")
     if not result.docked:
         raise ProcedureError(f"docking failed: {result.code}: {result.message}")

@@ -61,13 +61,14 @@ from tropha_cli.vision.marker import MarkerPose
 IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE = "identify", "coil_side", "marker", "align", "charge"
 PHASES = (IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE)
 DOCKED = "docked"
+INTERRUPTED = "interrupted"  # the runner's stop on Ctrl-C, not a decision of the procedure's
 FAILURE_CODES = (
     "recognition_failed",
     "marker_not_found",
     "alignment_failed",
     "charge_not_started",
     "timeout",
-    "interrupted",
+    INTERRUPTED,
     "hardware_fault",
 )
 # The bounded marker search: small turns either way, back to the start heading and a step

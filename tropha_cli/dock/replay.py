@@ -72,7 +72,12 @@ def replay(
     report = ReplayReport(tolerance=tolerance)
     state, cmd = proc.start(context)
     t_ns = log.steps[0].observation["t_ns"] if log.steps and log.steps[0].observation else 0
+    last = len(log.steps) - 1
     for index, logged in enumerate(log.steps):
+        if index == last and log.interrupted:
+            # The runner's stop, not a decision of the procedure's: nothing to compare it with
+            report.incomplete = _interrupted(index, state)
+            return report
         replayed = cmd.to_json()
         report.decisions += 1
         if recorder is not None:
@@ -102,7 +107,11 @@ def replay(
             report.replayed_result = replayed
             return report
         if logged.observation is None:
-            report.incomplete = f"the log ends after command {index} (phase {state.phase})"
+            report.incomplete = (
+                _interrupted(index + 1, state)
+                if log.interrupted
+                else f"the log ends after command {index} (phase {state.phase})"
+            )
             return report
         obs = _observation(logged.observation, logged.image, cmd, state, context, perception)
         t_ns = obs.t_ns
@@ -111,6 +120,10 @@ def replay(
         state, cmd = proc.step(state, obs)
     report.incomplete = f"the log ends after {len(log.steps)} commands, before a result"
     return report
+
+
+def _interrupted(decisions: int, state: proc.State) -> str:
+    return f"the run was interrupted (Ctrl-C) after {decisions} decisions (phase {state.phase})"
 
 
 def estimate_fields(state: proc.State) -> dict[str, Any]:

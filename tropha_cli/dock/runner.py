@@ -147,7 +147,7 @@ def run(
                 recorder.observation(obs, state)
             state, cmd = proc.step(state, obs)
     except KeyboardInterrupt:
-        cmd = proc.stop_with(state, "interrupted", f"interrupted in phase {state.phase}")
+        cmd = proc.stop_with(state, proc.INTERRUPTED, f"interrupted in phase {state.phase}")
     except DeviceError as err:
         cmd = proc.stop_with(state, "hardware_fault", f"{err.message} (in phase {state.phase})")
     finally:

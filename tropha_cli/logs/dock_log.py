@@ -17,7 +17,8 @@ Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.runner``) th
 Attachments hold the run's inputs (bank, dock references, camera file, mount file), and the
 metadata record ``tropha.inputs`` their SHA-256; ``tropha.settings`` holds the procedure's
 settings as JSON, ``tropha.run`` what was run (mode, seed, receiver), ``tropha.versions`` what
-ran it (tropha, Python, numpy, OpenCV, mcap, the platform; ``logs.provenance``).
+ran it (tropha, Python, numpy, OpenCV, mcap, the platform; ``logs.provenance``), and
+``tropha.end``, written as the log closes, whether the run ended with a result (``complete``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np
 
 from tropha_cli.dock import procedure as proc
 from tropha_cli.errors import DataError
+from tropha_cli.interrupts import deferred_interrupt
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.hw.camera_source import Frame
@@ -76,6 +78,7 @@ class DockLogRecorder:
         # streams=False: the procedure's events only (a replay beside a log's own streams).
         self.streams = streams
         self._step = 0
+        self.result_code: str | None = None  # the code of the run's Finish, once recorded
         self._static_written = not streams
         self._mount = mount
         if not streams:
@@ -140,6 +143,8 @@ class DockLogRecorder:
             o = state.last_offset
             fields["offset_mm_deg"] = (o.x_m * 1000, o.y_m * 1000, math.degrees(o.theta_rad))
         kind = "result" if isinstance(cmd, proc.Finish) else "command"
+        if isinstance(cmd, proc.Finish):
+            self.result_code = cmd.code
         self._event(t_ns, cmd.phase, kind, payload, **fields)
         if self.truth is not None and self.streams:
             tx, rx = self.truth()
@@ -257,12 +262,33 @@ def run_log(
         "procedure": context.config.to_json(),
         "transmitter": {"coil_x_m": tx.coil_x_m, "gap_m": tx.gap_m},
     }
-    with LogWriter(path) as writer:
+    writer = LogWriter(path)
+    stopped = None  # Ctrl-C before the runner could record it (setting the world up)
+    recorder = None
+    late: list[tuple[str, Path]] = []
+    try:
         late = write_inputs(writer, inputs, settings, run)
-        try:
-            yield DockLogRecorder(writer, tx.camera, tx.mount, truth)
-        finally:
-            attach_late(writer, late)
+        recorder = DockLogRecorder(writer, tx.camera, tx.mount, truth)
+        yield recorder
+    except KeyboardInterrupt:
+        stopped = proc.INTERRUPTED
+        raise
+    finally:
+        # A second Ctrl-C must not cut the log's end in half: it comes once the log is closed.
+        with deferred_interrupt():
+            try:
+                attach_late(writer, late)
+                code = recorder.result_code if recorder is not None else None
+                writer.add_metadata("tropha.end", end_record(code or stopped))
+            finally:
+                writer.close()
+
+
+def end_record(result_code: str | None) -> dict[str, str]:
+    """How a run's log ended (metadata ``tropha.end``): complete with a result, or not (Ctrl-C,
+    a crash: the decisions before it are there, the run's end is not)."""
+    complete = result_code is not None and result_code != proc.INTERRUPTED
+    return {"complete": "true" if complete else "false", "result": result_code or ""}
 
 
 # -- reading -------------------------------------------------------------------------------
@@ -290,6 +316,13 @@ class DockLog:
     span_ns: tuple[int, int]
     damage: str | None = None
     versions: dict[str, str] | None = None  # what wrote it (None: a log from before tropha 0.1)
+    end: dict[str, str] | None = None  # tropha.end: complete or not (None: an older log)
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether Ctrl-C ended the run (its last decision is the runner's, not the procedure's)."""
+        last = self.steps[-1].command if self.steps else {}
+        return last.get("command") == "finish" and last.get("code") == proc.INTERRUPTED
 
 
 def is_dock_log(path: Path) -> bool:
@@ -343,6 +376,7 @@ def read_dock_log(path: Path) -> DockLog:
         span,
         damage,
         dict(meta["tropha.versions"]) if "tropha.versions" in meta else None,
+        dict(meta["tropha.end"]) if "tropha.end" in meta else None,
     )
 
 

@@ -235,25 +235,58 @@ def logged_trial(
         return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
 
 
+class TrialsInterrupted(KeyboardInterrupt):
+    """Ctrl-C ended a run of trials: ``finished`` holds the trials that ran to their end, in
+    trial order (the one interrupted is not among them; its log ends with the interruption)."""
+
+    def __init__(self, finished: list[TrialResult]) -> None:
+        super().__init__()
+        self.finished = finished
+
+
 def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
     _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"] = load_trial_context(folder, config)
     _WORKER["log_dir"] = log_dir
 
 
 def _init_pool_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
+    import signal
+
     import cv2
 
+    # Ctrl-C reaches a worker from the terminal (the whole process group) or from the parent
+    # (run_trials, when only it was signalled). A trial running then ends as interrupted, with
+    # its base stopped and its log closed; an idle worker only takes no further trial.
+    signal.signal(signal.SIGINT, _worker_sigint)
     cv2.setNumThreads(1)  # one process per core: OpenCV's own threads would only contend
     _init_worker(folder, config, log_dir)
 
 
-def _run_in_worker(spec: TrialSpec) -> TrialResult:
+def _worker_sigint(signum: int, frame: Any) -> None:
+    _WORKER["stop"] = True
+    if _WORKER.get("busy"):
+        raise KeyboardInterrupt
+
+
+def _run_in_worker(spec: TrialSpec) -> TrialResult | None:
+    """One trial in this process; None when Ctrl-C came before it began."""
+    if _WORKER.get("stop"):
+        return None
     log_dir = _WORKER["log_dir"]
     log_path = None if log_dir is None else Path(log_dir) / f"trial-{spec.index:04d}.mcap"
-    result, _ = logged_trial(
-        spec, _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"], log_path
-    )
+    _WORKER["busy"] = True
+    try:
+        result, _ = logged_trial(
+            spec, _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"], log_path
+        )
+    finally:
+        _WORKER["busy"] = False
     return result
+
+
+# How long workers have, after Ctrl-C, to stop their trial and close its log before they are
+# terminated: a trial's interruption takes a few ms plus writing the bank into its log.
+WORKER_GRACE_S = 0.6
 
 
 def run_trials(
@@ -264,27 +297,74 @@ def run_trials(
     on_result: Any = None,
     log_dir: Path | None = None,
 ) -> list[TrialResult]:
-    """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order."""
-    results: list[TrialResult | None] = [None] * len(specs)
-    if jobs <= 1 or len(specs) <= 1:
-        _init_worker(folder, config, log_dir)
-        for spec in specs:
-            results[spec.index] = _run_in_worker(spec)
-            if on_result is not None:
-                on_result(results[spec.index])
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order.
 
-        # fork would share the parent's OpenCV threads and state; spawn starts clean workers.
-        mp = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            jobs, mp_context=mp, initializer=_init_pool_worker, initargs=(folder, config, log_dir)
-        ) as pool:
-            futures = {pool.submit(_run_in_worker, spec): spec for spec in specs}
-            for future in as_completed(futures):
-                result = future.result()
-                results[result.spec.index] = result
-                if on_result is not None:
-                    on_result(result)
-    return [r for r in results if r is not None]
+    Ctrl-C stops at once, on any number of processes: TrialsInterrupted holds the trials that
+    finished, no worker process is left, and an interrupted trial's log is closed (readable,
+    ending in its ``interrupted`` result).
+    """
+    results: list[TrialResult | None] = [None] * len(specs)
+
+    def finished() -> list[TrialResult]:
+        return [r for r in results if r is not None and r.code != proc.INTERRUPTED]
+
+    def take(result: TrialResult | None) -> None:
+        if result is None:
+            return
+        results[result.spec.index] = result
+        if result.code == proc.INTERRUPTED:  # Ctrl-C reached the trial before this process
+            raise TrialsInterrupted(finished())
+        if on_result is not None:
+            on_result(result)
+
+    if jobs <= 1 or len(specs) <= 1:
+        try:
+            _init_worker(folder, config, log_dir)
+            for spec in specs:
+                take(_run_in_worker(spec))
+        except TrialsInterrupted:
+            raise
+        except KeyboardInterrupt:
+            raise TrialsInterrupted(finished()) from None
+        return finished()
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # fork would share the parent's OpenCV threads and state; spawn starts clean workers.
+    mp = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        jobs, mp_context=mp, initializer=_init_pool_worker, initargs=(folder, config, log_dir)
+    )
+    try:
+        futures = [pool.submit(_run_in_worker, spec) for spec in specs]
+        for future in as_completed(futures):
+            take(future.result())
+    except KeyboardInterrupt:
+        _stop_workers(pool)
+        raise TrialsInterrupted(finished()) from None
+    pool.shutdown()
+    return finished()
+
+
+def _stop_workers(pool: Any) -> None:
+    """Cancel the trials not begun, interrupt the running ones, and leave no process behind."""
+    import multiprocessing
+    import os
+    import signal
+    import time
+
+    pool.shutdown(wait=False, cancel_futures=True)
+    workers = multiprocessing.active_children()
+    for worker in workers:
+        if worker.pid is not None:
+            try:
+                os.kill(worker.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + WORKER_GRACE_S
+    for worker in workers:
+        worker.join(max(0.0, deadline - time.monotonic()))
+    for worker in workers:
+        if worker.is_alive():
+            worker.terminate()
+            worker.join(1.0)
