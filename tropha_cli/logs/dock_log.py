@@ -37,10 +37,10 @@ import numpy as np
 
 from tropha_cli.dock import procedure as proc
 from tropha_cli.errors import DataError
-from tropha_cli.interrupts import deferred_interrupt
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.hw.camera_source import Frame
+from tropha_cli.interrupts import deferred_interrupt
 from tropha_cli.logs import messages
 from tropha_cli.logs.mcap_log import LogReader, LogWriter
 from tropha_cli.vision.camera import CameraModel
