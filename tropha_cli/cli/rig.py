@@ -288,6 +288,52 @@ def status(profile: Any, as_json: bool) -> None:
                f"({c['bus']}, every {c['period_ms']:g} ms)")  # fmt: skip
 
 
+@rig.command("charger")
+@_profile_options
+@click.option("--dry-run", is_flag=True,
+              help="Print the frames without opening the bus (nothing is sent, nothing is read).")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="Print the plan (and the charger's answer) as JSON.")  # fmt: skip
+def charger_command(profile: Any, dry_run: bool, as_json: bool) -> None:
+    """Show every frame tropha would send the charger, and check that it answers.
+
+    \b
+    The command frame when enabling and disabling (identifier, data in hex, every signal
+    decoded), its heartbeat period, the enable / disable values, the limits (each must be set in
+    [charger.command] and fit the DBC's range, or the profile is refused), and what ends the
+    heartbeat. Without --dry-run the bus is opened and the charger's status is read once;
+    charging is never enabled.
+      tropha rig charger --rig my_rig.toml --dry-run
+      tropha rig charger --rig sim --json
+    """
+    from tropha_cli.hw.charger import prepare_dbc
+    from tropha_cli.hw.charger_plan import frame_plan, plan_lines
+
+    plan = frame_plan(prepare_dbc(profile.charger), profile.charger)
+    answer = None
+    if not dry_run:
+        from tropha_cli.rig.session import open_rig
+
+        with open_rig(profile, stage=False) as rig_:
+            reading = rig_.charger.read()
+            answer = {
+                "bus": rig_.charger_where,
+                "current_a": reading.current_a,
+                "status": reading.status,
+                "status_text": _status_text(rig_.charger.frames, reading.status),
+            }
+    if as_json:
+        echo_json({**plan, "dry_run": dry_run, "answer": answer})
+        return
+    for line in plan_lines(plan):
+        click.echo(line)
+    if answer is None:
+        click.echo("dry run    the bus was not opened: nothing sent, nothing read")
+    else:
+        status = answer["status_text"] or answer["status"]
+        click.echo(f"answer     {answer['bus']}: current {answer['current_a']:.3f} A, status {status} "
+                   "(charging not enabled)")  # fmt: skip
+
+
 def _status_text(frames: Any, status: float | None) -> str | None:
     """The charger's status with its DBC value name, or None without a status signal."""
     if status is None or frames.status is None or frames.status_signal is None:

@@ -233,6 +233,7 @@ def prepare_dbc(config: ChargerConfig) -> ChargerFrames:
             command.get_signal_by_name(name), value, f"charger.command.{name}", config.dbc
         )
     del values[enable.name]
+    _check_limits(command, config)
     faults: set[float] = set()
     if status is not None and config.status is not None:
         sig = status.get_signal_by_name(config.status.signal)
@@ -241,6 +242,61 @@ def prepare_dbc(config: ChargerConfig) -> ChargerFrames:
         db, command, current, status, enable.name, on, off, values, frozenset(faults),
         config.fault_mask, config.status.signal if config.status is not None else None,
     )  # fmt: skip
+
+
+# A command signal in one of these units is a limit the charger will obey (a voltage, a
+# current, a power): it must be chosen in the profile, never left at 0 or at a DBC's start
+# value (an Elcon-style charger told MaxVoltage=0, MaxCurrent=0 does nothing, or worse).
+LIMIT_UNITS = frozenset(
+    {
+        "v",
+        "mv",
+        "kv",
+        "volt",
+        "volts",
+        "a",
+        "ma",
+        "amp",
+        "amps",
+        "ampere",
+        "w",
+        "kw",
+        "watt",
+        "watts",
+    }
+)
+
+
+def is_limit(signal: Any) -> bool:
+    """Whether a command-frame signal carries an electrical limit (its DBC unit says so)."""
+    return str(signal.unit or "").strip().lower() in LIMIT_UNITS
+
+
+def _check_limits(command: Any, config: ChargerConfig) -> None:
+    """Refuse a command frame whose limits the profile does not all set (before any bus opens)."""
+    missing = [
+        sig
+        for sig in command.signals
+        if sig.name != config.enable.signal and is_limit(sig) and sig.name not in config.command
+    ]
+    if not missing:
+        return
+    first = missing[0]
+    ranges = ", ".join(f"{sig.name} ({_range_text(sig)})" for sig in missing)
+    raise DataError(
+        f"profile field charger.command.{first.name} is not set: signal {command.name}."
+        f"{first.name} is a limit the charger obeys, and {len(missing)} of the command frame's "
+        f"limits have no value in the profile: {ranges}",
+        hint="set each in [charger.command] (e.g. "
+        + ", ".join(f"{sig.name} = ..." for sig in missing)
+        + ") to what the battery and the coils allow; tropha never sends a limit nobody chose",
+    )
+
+
+def _range_text(signal: Any) -> str:
+    lo, hi = signal_range(signal)
+    unit = f" {signal.unit}" if signal.unit else ""
+    return f"{lo:g}..{hi:g}{unit}"
 
 
 def cycle_s(given_ms: float | None, message: Any, dbc: Path, profile_field: str) -> float:
@@ -274,8 +330,8 @@ def _physical(signal: Any, value: float | str, field_name: str, dbc: Path) -> fl
     )
 
 
-def _in_range(signal: Any, value: float, field_name: str, dbc: Path) -> float:
-    """``value`` if the signal can carry it (its raw bits, the DBC's minimum / maximum)."""
+def signal_range(signal: Any) -> tuple[float, float]:
+    """The physical values a signal can carry: its raw bits, within the DBC's minimum / maximum."""
     bits = signal.length
     raw_lo, raw_hi = (
         (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signal.is_signed else (0, 2**bits - 1)
@@ -285,6 +341,12 @@ def _in_range(signal: Any, value: float, field_name: str, dbc: Path) -> float:
         lo = max(lo, float(signal.minimum))
     if signal.maximum is not None:
         hi = min(hi, float(signal.maximum))
+    return lo, hi
+
+
+def _in_range(signal: Any, value: float, field_name: str, dbc: Path) -> float:
+    """``value`` if the signal can carry it (its raw bits, the DBC's minimum / maximum)."""
+    lo, hi = signal_range(signal)
     if not lo - 1e-9 <= value <= hi + 1e-9:
         unit = f" {signal.unit}" if signal.unit else ""
         raise DataError(

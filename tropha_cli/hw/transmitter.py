@@ -50,8 +50,10 @@ def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Devices, Any
     released, the base stopped and put in Passive, the simulators stopped.
     """
     from tropha_cli.hw.charger import open_charger
+    from tropha_cli.hw.charger_plan import check_charger
     from tropha_cli.hw.create2 import open_base
 
+    check_charger(profile.charger)  # before the base or a simulator starts
     with ExitStack() as stack:
         hil = None
         if profile.simulated_parts:

@@ -37,6 +37,10 @@ def open_rig(profile: RigProfile, stage: bool = True, charger: bool = True) -> I
     On the way out the charger is disabled first, then any motion still going is stopped, then
     the simulator is shut down.
     """
+    if charger:
+        from tropha_cli.hw.charger_plan import check_charger
+
+        check_charger(profile.charger)  # before the stage or a simulator starts
     with ExitStack() as stack:
         sim = None
         sim_stage = stage and profile.stage.port == SIM_URL
