@@ -98,8 +98,6 @@ def test_unknown_field_hint_lists_the_known_ones() -> None:
 def test_files_that_cannot_be_read(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="profile .*none.toml does not exist"):
         read_document(tmp_path / "none.toml", "profile")
-    with pytest.raises(InputError, match="does not exist"):
-        read_document(tmp_path / "none.toml", "profile", missing=InputError)
     (tmp_path / "bad.toml").write_text("[a\n")
     with pytest.raises(DataError, match="bad.toml is not valid TOML"):
         read_document(tmp_path / "bad.toml", "profile")

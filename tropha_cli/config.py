@@ -51,23 +51,22 @@ def read_document(
     path: Path,
     what: str,
     hint: str | None = None,
-    missing: type[TrophaError] = DataError,
     missing_hint: str | None = None,
 ) -> Document:
-    """Read and decode a TOML file; ``missing`` is the error class for a file that is not there.
+    """Read and decode a TOML file.
 
-    A path given on the command line that does not exist is the user's typo (InputError); one
-    named inside another file is that file's problem (DataError, the default).
+    A file that is not there is a DataError (exit 3, "bad or missing file", as the README's
+    table of exit codes says), whether its path came from the command line or from another file.
     """
     path = Path(path)
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise missing(
+        raise DataError(
             f"{what} {path} does not exist", hint=missing_hint or "check the path"
         ) from None
     except IsADirectoryError:
-        raise missing(f"{what} {path} is a folder, not a file", hint=missing_hint) from None
+        raise DataError(f"{what} {path} is a folder, not a file", hint=missing_hint) from None
     except OSError as err:
         raise DataError(f"cannot read {what} {path}: {err.strerror or err}") from err
     kind = other_kind(raw[:HEAD_BYTES])
@@ -153,11 +152,9 @@ def load_document(
     hint: str | None = None,
     missing_hint: str | None = None,
 ) -> Document:
-    """Read a profile named on the command line and apply its ``--set`` overrides.
-
-    The path came from an option, so a missing file is an InputError (the user's typo).
-    """
-    doc = read_document(path, what, hint=hint, missing=InputError, missing_hint=missing_hint)
+    """Read a profile named on the command line and apply its ``--set`` overrides (a missing
+    file is a DataError, exit 3, like any other)."""
+    doc = read_document(path, what, hint=hint, missing_hint=missing_hint)
     return apply_settings(doc, settings)
 
 

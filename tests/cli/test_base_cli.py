@@ -64,7 +64,7 @@ def test_user_mistakes_are_errors_without_traceback(
     with pytest.raises(SystemExit) as info:
         main(["base", "status", "--profile", str(tmp_path / "none.toml")])
     err = capsys.readouterr().err
-    assert info.value.code == 2 and "does not exist" in err and "Traceback" not in err
+    assert info.value.code == 3 and "does not exist" in err and "Traceback" not in err
     bad = tmp_path / "bad.toml"
     bad.write_text('[base]\nport = "/nonexistent/tty"\n', encoding="utf-8")
     with pytest.raises(SystemExit) as info:

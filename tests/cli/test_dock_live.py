@@ -61,7 +61,7 @@ def test_profile_mistakes_name_the_field_or_the_option(
     code, _, err = _main(["dock", "--live"], capsys)
     assert code == 2 and "--profile" in err
     code, _, err = _main(["dock", "--live", "--profile", str(tmp_path / "none.toml")], capsys)
-    assert code == 2 and "does not exist" in err
+    assert code == 3 and "does not exist" in err
     code, _, err = _main(
         ["dock", "--live", "--profile", str(live_profile), "--set", "dock.gap_mm=-1"], capsys
     )

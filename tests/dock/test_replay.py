@@ -209,12 +209,60 @@ def test_a_foreign_bag_without_bank_or_topic_is_a_clear_error(
     foreign_bag: Path, sim_world: Path, capsys
 ) -> None:
     code, out = _main(["dock", "--replay", str(foreign_bag)], capsys)
-    assert code == 3 and "--bank" in out
+    assert code == 2 and "needs --bank" in out  # an option missing, as the README's table says
     bank = str(sim_world / "receivers.bank")
     code, out = _main(
         ["dock", "--replay", str(foreign_bag), "--bank", bank, "--image-topic", "/cam"], capsys
     )
     assert code == 3 and "/front/image_raw" in out  # lists the topics that are there
+
+
+def test_a_foreign_bag_in_which_no_receiver_is_seen_says_so(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    """Frames of an empty floor: no estimate is printed as if it were one ("R1 at 0 deg, 0
+    inliers"); the run fails with the procedure's exit code."""
+    import numpy as np
+
+    from tropha_cli.logs import messages
+    from tropha_cli.logs.mcap_log import LogWriter
+
+    bag = tmp_path / "floor.mcap"
+    rng = np.random.default_rng(3)
+    with LogWriter(bag) as writer:
+        for i in range(4):
+            floor = (rng.random((480, 640)) * 40 + 100).astype(np.uint8)
+            image = messages.raw_image(floor, i * 10**8, "cam")
+            writer.write("/cam/image_raw", "sensor_msgs/msg/Image", image, i * 10**8)
+            info = messages.camera_info(world_camera(), i * 10**8, "cam")
+            writer.write("/cam/camera_info", "sensor_msgs/msg/CameraInfo", info, i * 10**8)
+    bank = str(sim_world / "receivers.bank")
+    code, out = _main(["dock", "--replay", str(bag), "--bank", bank], capsys)
+    assert code == 5 and "no receiver was recognised in 4 frames of /cam/image_raw" in out
+    assert out.count("no receiver recognised: the best match") == 4
+    code, out = _main(["dock", "--replay", str(bag), "--bank", bank, "--json"], capsys)
+    report = json.loads(out[: out.rindex("}") + 1])
+    assert code == 5 and report["recognised"] == 0
+    assert [e["recognised"] for e in report["estimates"]] == [False] * 4
+
+
+def world_camera():
+    from tropha_cli.sim.world import docking_world as world
+
+    return world.CAMERA
+
+
+@pytest.mark.parametrize("option", ["--plot", "--out"])
+def test_plot_and_out_on_a_foreign_bag_are_refused(
+    option: str, foreign_bag: Path, sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    bank = str(sim_world / "receivers.bank")
+    target = str(tmp_path / "x.png")
+    code, out = _main(
+        ["dock", "--replay", str(foreign_bag), "--bank", bank, option, target], capsys
+    )
+    assert code == 2 and f"{option} is for docking logs" in out
+    assert not Path(target).exists()
 
 
 @pytest.mark.realdata

@@ -137,7 +137,7 @@ def test_builtin_profile_is_package_data() -> None:
 
 
 def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="does not exist") as err:
+    with pytest.raises(DataError, match="does not exist") as err:
         load_profile(tmp_path / "none.toml")
     assert "--rig sim" in (err.value.hint or "")
     bad = tmp_path / "bad.toml"

@@ -38,7 +38,9 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def parse_range(text: str, option: str, example: str = "-20:20:1") -> list[float]:
+def parse_range(
+    text: str, option: str, example: str = "-20:20:1", maximum: float | None = None
+) -> list[float]:
     """Parse ``start:stop:step`` (both ends included, as in MATLAB) or a comma list of numbers.
 
     ``-20:20:1`` -> 41 values -20 .. 20; ``-30:30:5`` -> 13 values; ``5`` -> [5].
@@ -50,6 +52,7 @@ def parse_range(text: str, option: str, example: str = "-20:20:1") -> list[float
     (``5:-5:1``) is refused naming the sign. A list that names a value twice (``0,0,1``) is
     refused rather than deduplicated: a grid point is measured once, and a repeat is more likely
     a typo than a wish (values equal to 1e-6 are one point, as a sweep's resume keys them).
+    ``maximum``: the largest value the option takes; no hint suggests a stop beyond it.
     """
     usage = (
         f"write start:stop:step (both ends included), e.g. {option} {example}, "
@@ -60,7 +63,8 @@ def parse_range(text: str, option: str, example: str = "-20:20:1") -> list[float
             parts = [float(p) for p in text.split(":")]
             if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
                 raise ValueError
-            return _grid(text, option, *parts)
+            start, stop, step = parts
+            return _grid(text, option, start, stop, step, maximum=maximum)
         values = [float(p) for p in text.split(",") if p.strip()]
         if not values or not all(math.isfinite(v) for v in values):
             raise ValueError
@@ -83,7 +87,9 @@ def parse_range(text: str, option: str, example: str = "-20:20:1") -> list[float
     return values
 
 
-def _grid(text: str, option: str, start: float, stop: float, step: float) -> list[float]:
+def _grid(
+    text: str, option: str, start: float, stop: float, step: float, maximum: float | None = None
+) -> list[float]:
     """The values of ``start:stop:step``, refusing a zero or wrong-way step and an off-grid stop."""
     if step == 0:
         raise InputError(f"{option} {text!r} has step 0", hint="give a step, e.g. 0:10:1")
@@ -99,10 +105,11 @@ def _grid(text: str, option: str, start: float, stop: float, step: float) -> lis
     if abs(steps - whole) > 1e-9 * max(1.0, abs(steps)):
         below = round(start + math.floor(steps) * step, 9)
         above = round(start + math.ceil(steps) * step, 9)
+        stops = [below] + ([above] if maximum is None or above <= maximum else [])
         raise InputError(
             f"{option} {text!r}: the stop {stop:g} is not on the grid of step {step:g} from {start:g}",
-            hint=f"both ends are included: use {option} {start:g}:{below:g}:{step:g} "
-            f"or {start:g}:{above:g}:{step:g}",
+            hint=f"both ends are included: use {option} "
+            + " or ".join(f"{start:g}:{s:g}:{step:g}" for s in stops),
         )
     count = whole + 1
     if count > MAX_RANGE_VALUES:
@@ -123,7 +130,28 @@ def _unique(values: list[float]) -> list[float]:
 
 def parse_angles(text: str, option: str) -> list[float]:
     """Parse an angle range in degrees, each in 0..360; 360 is the same view as 0 and is dropped."""
-    values = parse_range(text, option, example="0:360:45")
+    parts = text.split(":")
+    try:
+        start, stop, step = (float(p) for p in parts) if len(parts) == 3 else (0.0, 0.0, 0.0)
+    except ValueError:
+        start = stop = step = 0.0
+    if (
+        step > 0
+        and abs(stop - start - 360.0) < 1e-9
+        and abs(360.0 / step - round(360.0 / step)) > 1e-9
+    ):
+        # A whole turn whose step does not divide it: the last view would be closer to the first
+        # than the step. Offer the steps that divide 360 on either side, and the stop below.
+        divisors = [d for d in range(1, 361) if 360 % d == 0]
+        lower = max((d for d in divisors if d < step), default=1)
+        upper = min((d for d in divisors if d > step), default=360)
+        last = start + math.floor(360.0 / step) * step
+        raise InputError(
+            f"{option} {text!r}: a step of {step:g} deg does not divide the whole turn",
+            hint=f"for views evenly spaced round the turn use {option} {start:g}:{stop:g}:{lower} "
+            f"or {start:g}:{stop:g}:{upper}; or stop at {last:g}: {start:g}:{last:g}:{step:g}",
+        )
+    values = parse_range(text, option, example="0:360:45", maximum=360.0)
     bad = [v for v in values if not 0.0 <= v <= 360.0]
     if bad:
         raise InputError(

@@ -100,6 +100,11 @@ def _start_distance(text: str) -> tuple[float, float]:
             f"--start-distance {text!r} is not MIN:MAX in metres",
             hint="e.g. --start-distance 0.5:1.5",
         ) from None
+    if lo > hi:
+        raise InputError(
+            f"--start-distance {text!r}: MIN {lo:g} is more than MAX {hi:g}",
+            hint=f"give the smaller distance first: --start-distance {hi:g}:{lo:g}",
+        )
     if not (MIN_START_M <= lo <= hi <= MAX_START_M):
         raise InputError(
             f"--start-distance {text!r}: the camera sees a whole receiver from "
@@ -168,7 +173,10 @@ def run_sim(
     else:
         workers = jobs or os.cpu_count() or 1
         try:
-            with progress_bar(trials, f"docking {trials} trials on {workers} processes") as bar:
+            with progress_bar(
+                trials,
+                f"docking {trials} trials on {workers} process{'' if workers == 1 else 'es'}",
+            ) as bar:
                 results = sim_trials.run_trials(
                     folder, specs, config, workers, on_result=lambda _r: bar.update(1),
                     log_dir=log_dir,
@@ -452,6 +460,13 @@ def run_replay(
                 "not write: it holds none",
                 hint="drop --check to run the procedure's perception on its images",
             )
+        for option, given in (("--plot", plot_png), ("--out", out)):
+            if given is not None:
+                raise InputError(
+                    f"{option} is for docking logs, and {logs[0]} is a bag tropha did not write: "
+                    "it holds no run to draw or to replay beside",
+                    hint=f"drop {option}; --json gives the per-frame estimates",
+                )
         report = perceive_bag(
             logs[0], bank_path=bank, refs=ref_paths, emit=None if as_json else click.echo,
             **(foreign or {}),
@@ -459,7 +474,11 @@ def run_replay(
         if as_json:
             echo_json(report)
         else:
-            click.echo(f"{report['images']} images of {report['image_topic']}; {report['clock']}")
+            click.echo(
+                f"{report['images']} images of {report['image_topic']}, a receiver recognised in "
+                f"{report['recognised']}; {report['clock']}"
+            )
+        _check_recognised(report)
         return
     options: dict[str, Any] = dict(
         bank=bank,
@@ -584,6 +603,25 @@ def _replay_quiet(path: Path, options: dict) -> dict:
         return {"log": str(path), "agrees": False, "error": err.message, "hint": err.hint}
 
 
+def _check_recognised(report: dict) -> None:
+    """A foreign bag in which no frame shows a receiver is a failed perception (exit 5)."""
+    from tropha_cli.errors import ProcedureError
+
+    if report["images"] == 0:
+        raise DataError(
+            f"{report['log']}: {report['image_topic']} holds no images",
+            hint="name the camera's topic with --image-topic",
+        )
+    if report["recognised"] == 0:
+        best = max(report["estimates"], key=lambda r: r["inliers"])
+        raise ProcedureError(
+            f"no receiver was recognised in {report['images']} frames of {report['image_topic']} "
+            f"(the best match, {best['robot']} at {best['t_s']:.2f} s, has {best['inliers']} "
+            f"inliers; a receiver needs at least {report['min_inliers']})",
+            hint="check that --bank holds these robots and --image-topic is their camera",
+        )
+
+
 def perceive_bag(
     path: Path,
     *,
@@ -601,6 +639,7 @@ def perceive_bag(
     from tropha_cli.bank.store import load_bank
     from tropha_cli.dock.files import load_reference
     from tropha_cli.dock.perception import score_at_match_size, sight_marker, sighting_from_scores
+    from tropha_cli.dock.procedure import ProcedureConfig
     from tropha_cli.dock.receivers import Transmitter, receiver_types
     from tropha_cli.errors import DataError
     from tropha_cli.geometry.docking import CameraMount
@@ -609,7 +648,7 @@ def perceive_bag(
     from tropha_cli.vision.camera_file import load_camera_file
 
     if bank_path is None:
-        raise DataError(
+        raise InputError(
             f"{path} is not a tropha docking log: replaying a foreign bag needs --bank",
             hint="give --bank BANK (and --camera-file if the bag has no CameraInfo) to run the "
             "procedure's perception on its images",
@@ -636,6 +675,7 @@ def perceive_bag(
         transmitter = Transmitter(camera, CameraMount(), 0.0, 0.0)
         rows = []
         first = None
+        min_inliers = ProcedureConfig().min_inliers  # what the procedure needs to place a receiver
         for item in foreign.images(reader, streams):
             first = first or item
             scores, factor = score_at_match_size(item.image, matcher)  # as the procedure does
@@ -648,6 +688,7 @@ def perceive_bag(
                 "view_deg": bank.angles_deg[v],
                 "inliers": int(inliers[r, v]),
                 "features": scores.n_features,
+                "recognised": int(inliers[r, v]) >= min_inliers,
             }
             if item.odometry is not None:
                 row["odometry"] = [item.odometry.x_m, item.odometry.y_m, item.odometry.theta_rad]
@@ -657,7 +698,13 @@ def perceive_bag(
                 marker = sight_marker(to_gray8(item.image), kinds[r], IMAGE_FILE_TIMEOUT_MS)
                 row["marker_found"] = marker.found
             rows.append(row)
-            if emit is not None:
+            if emit is not None and not row["recognised"]:
+                emit(
+                    f"{row['t_s']:7.2f} s  no receiver recognised: the best match, "
+                    f"{row['robot']} at {row['view_deg']:g} deg, has {row['inliers']} inliers "
+                    f"(at least {min_inliers} needed; {row['features']} features)"
+                )
+            elif emit is not None:
                 emit(
                     f"{row['t_s']:7.2f} s  {row['robot']} at {row['view_deg']:g} deg, "
                     f"{row['inliers']} inliers ({row['features']} features)"
@@ -674,6 +721,8 @@ def perceive_bag(
         "camera_info_topic": streams.camera_info_topic,
         "odom_topic": streams.odom_topic,
         "images": len(rows),
+        "recognised": sum(1 for r in rows if r["recognised"]),
+        "min_inliers": min_inliers,
         "clock": foreign.clock_note(first) if first else "no images",
         "estimates": rows,
         "replay_s": time.perf_counter() - started,

@@ -714,7 +714,7 @@ def open_base(config: BaseConfig, port: str | None = None) -> Iterator[Create2Ba
             serial_port = stack.enter_context(open_serial(url, config.baud, what="Create 2 port"))
         except DeviceError as err:
             raise BaseError(
-                f"cannot open the Create 2 port {url}: {err}",
+                err.message,  # "cannot open Create 2 port URL: why", said once
                 hint="check [base] port in the profile (list ports with "
                 "'python -m serial.tools.list_ports'); the robot's cable shows up as a USB serial port",
             ) from err

@@ -440,6 +440,8 @@ def load_inputs(
 
     changed: list[str] = []
     if bank_path is not None:
+        if not Path(bank_path).is_file():
+            load_bank(bank_path)  # its DataError names the file and the fix
         sha = sha256_of(bank_path)
         bank = _BANKS.get(sha) or load_bank(bank_path)
         bank_name = str(bank_path)

@@ -146,9 +146,13 @@ def _parse_storage(text: str, source: str) -> Any:
 def _opencv_message(err: BaseException, added_lines: int) -> str:
     """The parser's own words from a cv2.error, e.g. ``line 3: Missing , between the elements``."""
     text = str(err)
-    match = re.search(r"in function '\((\d+)\): ([^']*)'", text)
+    # The words may quote a character themselves ("Missing ':'"): take them up to the last quote.
+    match = re.search(r"in function '\((\d+)\): (.*)'\s*$", text, re.DOTALL)
     if match:
-        return f"line {max(1, int(match.group(1)) - added_lines)}: {match.group(2)}"
+        words = match.group(2)
+        if words.startswith("Only collections as YAML streams"):  # plain text, a CSV ...
+            words = "no 'key: value' fields (is it a camera file at all?)"
+        return f"line {max(1, int(match.group(1)) - added_lines)}: {words}"
     match = re.search(r"error: \([^)]*\) (.*)", text)
     return match.group(1).strip() if match else type(err).__name__
 
