@@ -247,12 +247,15 @@ def rotary_stage(
 
 
 def yaw_move(reported_y: str) -> tuple[tuple[bytes, bytes], ...]:
-    """A move to yaw 5 (machine Y -85) and the status report Grbl gives after it."""
+    """A move to yaw 5 (machine Y -85) and the status reports Grbl gives after it (the driver
+    reads a position at rest once two reports in a row agree)."""
     line = move_line(STAGE.axes, {"yaw_deg": 5.0})
+    report = (b"?", crlf(f"<Idle|MPos:-50.000,{reported_y},-40.000|FS:0,0>"))
     return (
         (f"{line}\n".encode(), crlf("ok")),
         (b"G4 P0.001\n", crlf("ok")),
-        (b"?", crlf(f"<Idle|MPos:-50.000,{reported_y},-40.000|FS:0,0>")),
+        report,
+        report,
     )
 
 
@@ -455,3 +458,73 @@ def test_port_vanishing_is_a_clear_error_with_state_unknown(sim_stage) -> None:
     with pytest.raises(StageError, match="vanished.*stage state: unknown"):
         stage.move_to({"lateral_mm": 3.0})
     assert stage.state == "unknown" and stage.stop() == "unknown"
+
+
+# -- a line that drops and repeats bytes (no checksum in Grbl's reports) ------------------------
+
+
+def test_a_damaged_report_is_skipped_and_asked_again() -> None:
+    """The report seen from real Grbl 1.1h mid-move, a comma and digit lost: counted, skipped,
+    and the '?' sent again gets the position."""
+    good = "<Idle|MPos:-50.000,-89.999,-40.000|FS:0,0>"
+    stage, port = rotary_stage()
+    port.exchanges.extend([
+        (b"?", crlf("<Run|MPos:-2.836,,5.124,0.000|FS:571,0|Pn:PXYZRHS>")),
+        (b"?", crlf(good)),
+        (b"?", crlf(good)),
+    ])  # fmt: skip
+    assert stage.pose() == pytest.approx(
+        {"lateral_mm": 0.0, "yaw_deg": 0.0, "gap_mm": 5.0}, abs=1e-3
+    )
+    assert stage.garbled == 1
+    port.assert_done()
+
+
+def test_a_report_with_a_digit_lost_that_still_reads_is_not_believed_alone() -> None:
+    """'-89.999' with a 9 lost reads as '-8.999': at rest, a position counts once two reports in a
+    row agree."""
+    good = crlf("<Idle|MPos:-50.000,-89.999,-40.000|FS:0,0>")
+    stage, port = rotary_stage()
+    port.exchanges.extend([
+        (b"?", crlf("<Idle|MPos:-50.000,-8.999,-40.000|FS:0,0>")), (b"?", good), (b"?", good),
+    ])  # fmt: skip
+    assert stage.pose()["yaw_deg"] == pytest.approx(0.0, abs=1e-3)
+    port.assert_done()
+
+
+def test_lines_that_never_read_are_a_device_error_naming_the_baud_rate() -> None:
+    stage, port = rotary_stage()
+    port.exchanges.extend([(b"?", crlf("<Id\x7fe|MPos:0.000"))] * 8)
+    with pytest.raises(StageError, match="8 lines in a row that do not read") as err:
+        stage.status()
+    assert "baud" in (err.value.hint or "")
+
+
+def test_moves_and_a_sweep_on_a_noisy_line_finish_without_a_traceback(
+    tmp_path: Path, capsys
+) -> None:
+    """A fifth of the reports damaged: 20 moves arrive, and a 100-point sweep measures all."""
+    import json
+
+    from cli_runner import run_main
+
+    from tropha_cli.rig.session import open_rig
+
+    profile = load_profile(Path(__file__).resolve().parents[2] / "rigs" / "sim.toml",
+                           ["sim.line_noise=0.2"])  # fmt: skip
+    with open_rig(profile, charger=False) as rig_:
+        for i in range(20):
+            target = {"lateral_mm": (i % 5) - 2.0, "yaw_deg": 5.0 * ((i % 3) - 1)}
+            reached = rig_.stage.move_to(target)
+            assert reached["lateral_mm"] == pytest.approx(target["lateral_mm"], abs=0.003)
+            assert reached["yaw_deg"] == pytest.approx(target["yaw_deg"], abs=0.12)  # one step
+        assert rig_.sim.grbl.corrupted > 0 and rig_.stage.garbled > 0
+    args = ["rig", "sweep", "--rig", "sim", "--set", "sim.line_noise=0.2", "--lateral",
+            "-4.5:5:0.5", "--yaw", "-10:10:5", "-o", str(tmp_path / "run"), "--json"]  # fmt: skip
+    code, out, err = run_main(args, capsys)
+    assert code == 0 and "Traceback" not in err, err
+    summary = json.loads(out)
+    assert summary["points"] == summary["measured"] == 100
+    assert summary["stage_lines_garbled"] > 0
+    rows = (tmp_path / "run" / "results.csv").read_text().splitlines()
+    assert len([r for r in rows if r and not r.startswith("#")]) == 101  # the header and 100

@@ -213,6 +213,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
                         skipped=skipped,
                     )  # fmt: skip
                     elapsed = time.perf_counter() - started
+                    garbled = stage.garbled
     summary = {
         "run_dir": str(run_dir),
         "results": str(run_dir / "results.csv"),
@@ -221,6 +222,8 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         "skipped": outcome.skipped,
         "elapsed_s": round(elapsed, 3),
         "stage_state": outcome.stage_state,
+        # GRBL lines that did not read (a byte dropped or doubled on the line): skipped, asked again
+        "stage_lines_garbled": garbled,
         "median_point_s": round(statistics.median(t.total_s for t in outcome.timings), 6)
         if outcome.timings
         else None,
@@ -231,6 +234,7 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         click.echo(
             f"measured {outcome.measured} points ({outcome.skipped} already there) in {elapsed:.1f} s; "
             f"results in {summary['results']}; stage {outcome.stage_state}"
+            + (f"; {garbled} garbled GRBL lines skipped" if garbled else "")
         )
 
 

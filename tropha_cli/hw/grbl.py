@@ -106,12 +106,25 @@ class StatusReport:
     raw: str
 
 
+STATES = ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")  # interface.md
+# A position as Grbl prints it (printFloat): a sign, digits, a point, 3 decimals (4 in inches).
+_COORD = re.compile(r"-?\d+\.\d{3,4}")
+MAX_AXES = 6  # grblHAL reports up to 6 axes; Grbl 1.1 three
+
+
 def parse_status(line: str) -> StatusReport:
-    """Parse ``<Idle|MPos:0.000,0.000,0.000|FS:0,0|...>``; fields may be missing or reordered."""
-    if not (line.startswith("<") and line.endswith(">")):
+    """Parse ``<Idle|MPos:0.000,0.000,0.000|FS:0,0|...>``; fields may be missing or reordered.
+
+    Strict, because a UART drops and repeats bytes and a report has no checksum: a state Grbl
+    does not have, a position that is not 3 to 6 numbers as printFloat writes them, or any field
+    that does not read is a ValueError (the driver counts such a report and asks again).
+    """
+    if not (line.startswith("<") and line.endswith(">")) or "<" in line[1:] or ">" in line[:-1]:
         raise ValueError(f"not a status report: {line!r}")
     fields = line[1:-1].split("|")
     state, _, sub = fields[0].partition(":")
+    if state not in STATES or (sub and not sub.isdigit()):
+        raise ValueError(f"not a Grbl state: {fields[0]!r}")
     values: dict[str, Any] = {
         "mpos": None, "wpos": None, "wco": None, "feed": None, "spindle": None,
         "planner_free": None, "rx_free": None, "pins": "", "overrides": None, "line_number": None,
@@ -139,7 +152,10 @@ def parse_status(line: str) -> StatusReport:
 
 
 def _numbers(text: str) -> tuple[float, ...]:
-    return tuple(float(v) for v in text.split(","))
+    values = text.split(",")
+    if not 3 <= len(values) <= MAX_AXES or not all(_COORD.fullmatch(v) for v in values):
+        raise ValueError(f"not a position: {text!r}")
+    return tuple(float(v) for v in values)
 
 
 def _number_or_none(text: str) -> float | None:
@@ -150,27 +166,33 @@ def _number_or_none(text: str) -> float | None:
 
 
 def classify(line: str) -> tuple[str, Any]:
-    """Sort one line from Grbl into (kind, payload): ok, error, alarm, status, banner, msg, push."""
+    """Sort one line from Grbl into (kind, payload): ok, error, alarm, status, banner, msg, push,
+    or ``garbled`` (the line itself) for one that does not read: a report, an error or an alarm
+    with a byte dropped, doubled or flipped. Total: no line makes it raise."""
     if line == "ok":
         return "ok", None
-    if line.startswith("error:"):
-        return "error", _code(line[6:])
-    if line.startswith("ALARM:"):
-        return "alarm", _code(line[6:])
-    if line.startswith("<") and line.endswith(">"):
-        return "status", parse_status(line)
+    if line.startswith(("error:", "ALARM:")):
+        code = line[6:]
+        if not code.isdigit() or len(code) > 3:
+            return "garbled", line
+        return ("error" if line[0] == "e" else "alarm"), int(code)
+    if line.startswith("<") or line.endswith(">"):
+        try:
+            return "status", parse_status(line)
+        except (ValueError, IndexError):
+            return "garbled", line
     if line.endswith(" for help]") and "'$'" in line and not line.startswith("["):
         return "banner", line
-    if line.startswith("[MSG:"):
+    if line.startswith("[MSG:") and line.endswith("]"):
         return "msg", line[5:-1]
     return "push", line  # [GC:], [VER:], $x=val, >startup:ok, [echo:], [HLP:] ...
 
 
-def _code(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        return -1
+def split_reports(text: str) -> list[str]:
+    """A received line cut where a status report begins or ends: a report whose line ending was
+    lost runs into the next line (``<Idle|...>ok``), and each part is read on its own."""
+    parts = re.split(r"(?=<)|(?<=>)", text)
+    return [p.strip() for p in parts if p.strip()]
 
 
 WORD_DECIMALS = 3  # the decimals of a coordinate in the G-code blocks this driver sends
@@ -218,6 +240,9 @@ class GrblStage:
         self._alarm: int | None = None
         self._lost = False
         self.busy = False  # lines sent whose exchange did not finish (a move or $H may still run)
+        self.garbled = 0  # lines that did not read (counted, logged at -v, skipped)
+        self._garbled_run = 0  # ... in a row: MAX_GARBLED_IN_ROW of them are a device error
+        self._lines: deque[str] = deque()  # parts of a received line not read yet
 
     # -- public -------------------------------------------------------------------------------
 
@@ -232,7 +257,7 @@ class GrblStage:
 
     def pose(self) -> Pose:
         """The current pose in dof units, from a fresh status report."""
-        return self._guard(lambda: self._pose_of(self._query_status()))
+        return self._guard(lambda: self._pose_of(self._steady_status()))
 
     def home(self) -> Pose:
         """Run the homing cycle (``$H``); only for rigs whose profile says they have switches."""
@@ -345,7 +370,7 @@ class GrblStage:
                     self._write(RT_RESET)  # a board still booting swallows the first reset
                     retry_at = deadline
                 continue
-            kind, payload = classify(line)
+            kind, payload = self._classify(line)
             if kind == "banner":
                 self.banner = payload
                 self._pending.clear()
@@ -469,10 +494,34 @@ class GrblStage:
             machine = tuple(v * MM_PER_INCH for v in machine)
         return machine
 
+    def _steady_status(self) -> StatusReport:
+        """A status report of a stage at rest that two reports in a row agree on.
+
+        A report with a digit dropped or doubled can still read (``-12.345`` as ``-1.345``): at
+        rest the position does not change, so it counts only once a second report repeats it.
+        """
+        previous = self._query_status()
+        if previous.state in ("Run", "Jog", "Home"):
+            return previous  # moving: no two reports need agree
+        for _ in range(STEADY_TRIES):
+            report = self._query_status()
+            if (report.state, report.mpos, report.wpos) == (
+                previous.state, previous.mpos, previous.wpos
+            ):  # fmt: skip
+                return report
+            log.info("GRBL on %s: two reports disagree, asking again: %r, %r",
+                     self.name, previous.raw, report.raw)  # fmt: skip
+            previous = report
+        raise StageError(
+            f"GRBL on {self.name} sent {STEADY_TRIES + 1} status reports, no two in a row alike "
+            f"(the last: {previous.raw!r}); stage state: {self.state}",
+            hint="check the baud rate in the rig profile ([stage] baud) and the cable",
+        )
+
     def _move(self, pose: Mapping[str, float]) -> Pose:
         line = move_line(self.config.axes, pose)
         self._stream([line, SYNC_LINE], timeout_s=self.config.move_timeout_s, what=line)
-        report = self._query_status()
+        report = self._steady_status()
         if report.state != "Idle":
             raise StageError(f"GRBL on {self.name} is {report.state} after {line!r}, not Idle")
         machine = self._machine_of(report)
@@ -540,7 +589,7 @@ class GrblStage:
             line = self._readline(min(poll_s, max(deadline - now, 0.001)))
             if line is None:
                 continue
-            kind, payload = classify(line)
+            kind, payload = self._classify(line)
             if kind in ("ok", "error"):
                 sent = self._pending.popleft().strip() if self._pending else "?"
                 if kind == "error":
@@ -602,11 +651,13 @@ class GrblStage:
             line = self._readline(max(deadline - time.monotonic(), 0.0))
             if line is None:
                 continue
-            kind, payload = classify(line)
+            kind, payload = self._classify(line)
             if kind == "status":
                 self._note_status(payload)
                 return payload  # type: ignore[no-any-return]
-            if kind == "alarm":
+            if kind == "garbled":
+                self._write(RT_STATUS)  # that may have been the report: ask again
+            elif kind == "alarm":
                 self._alarm = payload
                 self.state = "Alarm"
             elif kind == "msg":
@@ -627,18 +678,37 @@ class GrblStage:
     def _write(self, data: bytes) -> None:
         self.port.write(data)
 
+    def _classify(self, line: str) -> tuple[str, Any]:
+        """``classify``, counting the lines that do not read; too many in a row is an error."""
+        kind, payload = classify(line)
+        if kind != "garbled":
+            self._garbled_run = 0
+            return kind, payload
+        self.garbled += 1
+        self._garbled_run += 1
+        log.info("GRBL on %s sent a line that does not read, skipped: %r", self.name, line)
+        if self._garbled_run >= MAX_GARBLED_IN_ROW:
+            raise StageError(
+                f"GRBL on {self.name} sent {self._garbled_run} lines in a row that do not read "
+                f"(the last: {line!r}); stage state: {self.state}",
+                hint="check the baud rate in the rig profile ([stage] baud), the cable and its "
+                "grounding; then 'tropha rig status'",
+            )
+        return kind, payload
+
     def _readline(self, timeout_s: float) -> str | None:
         """One line without its CR LF, or None if none arrived within the timeout."""
         deadline = time.monotonic() + timeout_s
         while True:
+            if self._lines:
+                return self._lines.popleft()
             end = self._buffer.find(b"\n")
             if end >= 0:
                 raw = bytes(self._buffer[:end])
                 del self._buffer[: end + 1]
                 text = raw.decode("ascii", "replace").strip()
-                if text:
-                    return text
-                continue  # the blank line Grbl prints before its banner
+                self._lines.extend(split_reports(text))
+                continue  # the blank line Grbl prints before its banner gives no part
             waiting = self.port.in_waiting
             chunk = self.port.read(max(waiting, 1))
             if chunk:
@@ -646,6 +716,10 @@ class GrblStage:
                 continue
             if time.monotonic() >= deadline:
                 return None
+
+
+MAX_GARBLED_IN_ROW = 8  # lines in a row that do not read: not noise, a wrong baud rate or cable
+STEADY_TRIES = 8  # reports asked for, at rest, until two in a row agree
 
 
 def _is_port_error(err: BaseException) -> bool:

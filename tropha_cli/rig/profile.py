@@ -109,6 +109,7 @@ class SimConfig:
     command_timeout_ms: float | None = (
         None  # charger stops without a command this long (None: 5 heartbeats)
     )
+    line_noise: float = 0.0  # share of GRBL status reports sent with a byte dropped / doubled
 
 
 @dataclass(frozen=True)
@@ -325,7 +326,10 @@ def _parse_sim(t: Table) -> SimConfig:
         noise_a=t.positive("noise_a", 0.002, allow_zero=True),
         frame_period_ms=t.optional_positive("frame_period_ms"),
         command_timeout_ms=t.optional_positive("command_timeout_ms"),
+        line_noise=t.positive("line_noise", 0.0, allow_zero=True),
     )
+    if sim.line_noise > 1.0:
+        raise t.error("line_noise", f"field '{t.field('line_noise')}' is a share of reports, 0..1")
     t.done()
     return sim
 

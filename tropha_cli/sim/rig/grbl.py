@@ -13,6 +13,7 @@ there, and reports print that step's position as ``printFloat`` does.
 from __future__ import annotations
 
 import math
+import random
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -167,8 +168,17 @@ class GrblSim:
 
     settings: GrblSettings = field(default_factory=GrblSettings)
     position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # machine, mm
+    # The share of status reports sent with one byte dropped, doubled or bit-flipped, as a real
+    # UART does (reports carry no checksum; seen on Grbl 1.1h: "<Run|MPos:-2.836,,5.124,...>").
+    # Only reports: they are long and sent unasked while a move runs; ok / error are not hit.
+    line_noise: float = 0.0
+    noise_seed: int = 0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.line_noise <= 1.0:
+            raise ValueError(f"line_noise must be in 0..1, not {self.line_noise}")
+        self._noise = random.Random(self.noise_seed)
+        self.corrupted = 0  # reports sent damaged
         self.position[:] = self._positions(self._steps_of(self.position))  # Grbl counts steps
         self._gc_position = list(self.position)  # the parser's position: targets as given
         self.now_s = 0.0
@@ -262,11 +272,29 @@ class GrblSim:
 
     def _drain(self) -> bytes:
         if self._status_pending and not self._state.startswith("Home") and not self._critical:
-            self._out.append(self._status_report())
+            report = self._status_report()
+            if self.line_noise and self._noise.random() < self.line_noise:
+                report = self._damaged(report)
+            self._out.append(report)
         self._status_pending = False
         text = "".join(f"{line}\r\n" for line in self._out)
         self._out.clear()
         return text.encode("ascii")
+
+    def _damaged(self, line: str) -> str:
+        """``line`` with one byte dropped, doubled or one bit flipped (a printable result)."""
+        self.corrupted += 1
+        data = bytearray(line.encode("ascii"))
+        at = self._noise.randrange(len(data))
+        how = self._noise.choice(("drop", "double", "flip"))
+        if how == "drop":
+            del data[at]
+        elif how == "double":
+            data.insert(at, data[at])
+        else:
+            flipped = data[at] ^ (1 << self._noise.randrange(7))
+            data[at] = flipped if 0x20 <= flipped < 0x7F else ord("#")  # no new line ends
+        return data.decode("ascii")
 
     def _boot_messages(self) -> None:
         self._out.append("")

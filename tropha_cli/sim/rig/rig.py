@@ -77,7 +77,12 @@ class SimulatedRig:
         # Everything that can fail (the DBC above all) happens here, before any pty or bus
         # exists; start() opens them and closes what it opened if anything goes wrong.
         if want_stage:
-            self.grbl = GrblSim(self._grbl_settings(), position=self._boot_position())
+            self.grbl = GrblSim(
+                self._grbl_settings(),
+                position=self._boot_position(),
+                line_noise=sim.line_noise,
+                noise_seed=sim.seed,
+            )
             if boot_alarm if boot_alarm is not None else sim.boot_alarm:
                 self.grbl.position[:] = [0.0, 0.0, 0.0]
             else:

@@ -8,6 +8,8 @@ CR for success and BEL (0x07) for an error; ``t``/``T`` transmits are acknowledg
 
 from __future__ import annotations
 
+import re
+
 from tropha_cli.sim.rig.charger_node import ChargerNode, Frame
 
 OK, ERROR = b"\r", b"\x07"
@@ -116,20 +118,28 @@ def encode_frame(frame: Frame, stamp_ms: int | None = None) -> bytes:
     return (text + "\r").encode("ascii")
 
 
+_HEX = re.compile(r"[0-9A-Fa-f]*")
+
+
 def decode_frame(cmd: str) -> Frame | None:
-    """Parse a transmit command (``t``/``T``/``r``/``R``); None if malformed."""
-    try:
-        extended = cmd[0] in "TR"
-        id_len = 8 if extended else 3
-        arb = int(cmd[1 : 1 + id_len], 16)
-        dlc = int(cmd[1 + id_len])
-        if dlc > 8:
-            return None
-        payload = cmd[2 + id_len :]
-        if cmd[0] in "rR":
-            return Frame(arb, b"", extended)
-        if len(payload) != 2 * dlc:
-            return None
-        return Frame(arb, bytes.fromhex(payload), extended)
-    except (ValueError, IndexError):
+    """Parse a transmit command (``t``/``T``/``r``/``R``); None if malformed.
+
+    Strict, as an adapter's firmware is: hex digits only (Python's ``int`` would take ``_``,
+    ``+`` and spaces), an identifier within 11 or 29 bits, a length of 0..8 that the data fills.
+    """
+    if not cmd or cmd[0] not in "tTrR" or not _HEX.fullmatch(cmd[1:]):
         return None
+    extended = cmd[0] in "TR"
+    id_len = 8 if extended else 3
+    if len(cmd) < 2 + id_len:
+        return None
+    arb = int(cmd[1 : 1 + id_len], 16)
+    dlc = int(cmd[1 + id_len], 16)
+    if dlc > 8 or arb >= 1 << (29 if extended else 11):
+        return None
+    payload = cmd[2 + id_len :]
+    if cmd[0] in "rR":
+        return Frame(arb, b"", extended) if not payload else None
+    if len(payload) != 2 * dlc:
+        return None
+    return Frame(arb, bytes.fromhex(payload), extended)
