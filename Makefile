@@ -14,7 +14,7 @@ LATEST := .venv-latest
 LATEST_TESTS := tests/dock/test_replay.py tests/docs tests/dock/test_docking_sim.py \
 	tests/bank/test_coil_figures.py tests/vision/test_calibration.py tests/logs
 
-.PHONY: demo test test-latest lint typecheck bench lock clean
+.PHONY: demo test test-latest lint typecheck bench lock mutation clean
 
 define check_python
 	@$(1) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "tropha needs Python 3.10 or newer, $(1) is " + sys.version.split()[0] + ": run make PYTHON=python3.11 (or another 3.10+)")'
@@ -68,4 +68,12 @@ lock: $(STAMP)
 		-c $(LOCK) -o $(TEST_LOCK)
 
 clean:
-	rm -rf $(VENV) $(LATEST) out bench-out build *.egg-info
+	rm -rf $(VENV) $(LATEST) out bench-out build mutants *.egg-info
+
+# Mutation testing of the files named in setup.cfg's [mutmut] (tens of minutes; not in CI). The
+# survivors are listed by `$(BIN)/mutmut results`; each must be harmless or get a test.
+mutation: $(TEST_STAMP)
+	$(BIN)/python -m pip install --quiet 'mutmut==3.8.1'
+	$(BIN)/python -m tropha_cli sim prepare out/mutation-world > /dev/null
+	TROPHA_TEST_WORLD=$(CURDIR)/out/mutation-world $(BIN)/mutmut run --max-children 2
+	$(BIN)/mutmut results

@@ -57,9 +57,16 @@ def demo_bank_file(demo_bank_src: Path, tmp_path_factory: pytest.TempPathFactory
 
 @pytest.fixture(scope="session")
 def sim_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A simulated docking world prepared by ``tropha sim prepare`` (once per session)."""
+    """A simulated docking world prepared by ``tropha sim prepare`` (once per session).
+
+    TROPHA_TEST_WORLD names a world prepared beforehand to use instead (``make mutation`` runs
+    a session per mutant: preparing one each time would take most of the run).
+    """
     from tropha_cli.cli import tropha
 
+    given = os.environ.get("TROPHA_TEST_WORLD")
+    if given:
+        return Path(given)
     out = tmp_path_factory.mktemp("sim") / "world"
     tropha.main(args=["sim", "prepare", str(out)], prog_name="tropha", standalone_mode=False)
     return out

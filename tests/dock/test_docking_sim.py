@@ -137,3 +137,16 @@ def test_ctrl_c_while_charging_switches_the_charger_off(loaded, monkeypatch) -> 
     result, sim = _run(loaded, _spec())
     assert result.code == "interrupted" and proc.CHARGE in result.message
     _assert_safe(sim)
+
+
+def test_a_trials_misalignment_is_the_worlds_truth(loaded) -> None:
+    """Not a figure the procedure believes: the coils' true offset, measured in the world. A
+    docked trial ends with the gap the transmitter stops at (a perfect zero would be wrong), and
+    a trial that never reached the marker ends far off."""
+    result, sim = _run(loaded, _spec())
+    assert result.docked
+    assert result.misalignment == sim.coil_misalignment()
+    assert 0.003 <= result.misalignment.gap_m <= 0.007  # docking stops 5 mm short of the face
+    lost, lost_sim = _run(loaded, _spec(faults=world.Faults(marker_covered=True)))
+    assert lost.code == "marker_not_found" and lost.misalignment == lost_sim.coil_misalignment()
+    assert lost.misalignment.gap_m > 0.1 or abs(lost.misalignment.lateral_m) > 0.05

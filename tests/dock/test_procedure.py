@@ -344,3 +344,56 @@ def test_commands_carry_their_phase_and_reason() -> None:
         data["phase"] == proc.IDENTIFY and data["command"] == "move" and "orbit" in data["reason"]
     )
     assert math.isfinite(data["rotate1_deg"])
+
+
+def test_an_alignment_that_never_converges_ends_in_alignment_failed() -> None:
+    """The marker stays 8 cm off however the base moves (a receiver that slides away): each
+    round of alignment moves runs out, backs off, retries, and the run ends alignment_failed."""
+    from tropha_cli.dock.alignment_step import DockState
+
+    ctx = _context()
+    receiver = ctx.receivers[0]
+    cfg = ctx.config
+    state = proc.State(
+        ctx, phase=proc.ALIGN, receiver=receiver,
+        align=DockState.from_reference(receiver.dock, cfg.alignment),
+    )  # fmt: skip
+    away = np.eye(4)
+    away[0, 3] = 0.08  # 8 cm to the camera's right of where the trained marker was
+    seen = MarkerPose(found=True, camera_T_marker=away, reprojection_px=0.1)
+    cmd: proc.Command = proc.Look(proc.ALIGN, "", "marker")
+    retries, t = 0, 0.0
+    for _ in range(500):
+        t += 0.1
+        if isinstance(cmd, proc.Look):
+            state, cmd = proc.step(state, proc.MarkerSeen(int(t * 1e9), Pose2D(), seen))
+        elif isinstance(cmd, proc.Move):
+            retries += "retry" in cmd.reason
+            state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        else:
+            break
+    assert isinstance(cmd, proc.Finish) and cmd.code == "alignment_failed", cmd
+    assert retries == cfg.retries and f"after {cfg.retries} retries" in cmd.message
+
+
+# Each phase's own limit, all different: a step that took another phase's would be caught.
+OWN_LIMITS = proc.PhaseTimeouts(identify=11.0, coil_side=12.0, marker=13.0, align=14.0, charge=15.0)
+
+
+@pytest.mark.parametrize("phase", proc.PHASES)
+def test_each_phase_times_out_on_its_own_limit(phase: str) -> None:
+    ctx = _context(timeouts=OWN_LIMITS)
+    limit = OWN_LIMITS.of(phase)
+    state = proc.State(ctx, phase=phase, phase_start_ns=0, receiver=ctx.receivers[0])
+    late = int((limit + 0.5) * 1e9)
+    obs = proc.ChargerRead(late, 0.0) if phase == proc.CHARGE else proc.Moved(late, Pose2D())
+    _, cmd = proc.step(state, obs)
+    assert isinstance(cmd, proc.Finish) and cmd.code == "timeout" and cmd.phase == phase
+    assert cmd.message == f"phase {phase} took longer than {limit:g} s"
+
+
+def test_a_phase_within_its_limit_goes_on() -> None:
+    ctx = _context(timeouts=OWN_LIMITS)
+    state = proc.State(ctx, phase=proc.IDENTIFY, phase_start_ns=0)
+    _, cmd = proc.step(state, proc.Moved(int(10.5e9), Pose2D()))  # 10.5 s of identify's 11
+    assert isinstance(cmd, proc.Look)
