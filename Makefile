@@ -75,5 +75,6 @@ clean:
 mutation: $(TEST_STAMP)
 	$(BIN)/python -m pip install --quiet 'mutmut==3.8.1'
 	$(BIN)/python -m tropha_cli sim prepare out/mutation-world > /dev/null
-	TROPHA_TEST_WORLD=$(CURDIR)/out/mutation-world $(BIN)/mutmut run --max-children 2
+	TROPHA_TEST_WORLD=$(CURDIR)/out/mutation-world TROPHA_TEST_DATA=$(abspath ../shared/data) \
+		$(BIN)/mutmut run --max-children 2
 	$(BIN)/mutmut results
