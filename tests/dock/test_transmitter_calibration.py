@@ -170,9 +170,9 @@ def _docking(files: WorldFiles, mount: CameraMount, scale: tuple[float, float], 
     return docked, quick
 
 
-@pytest.mark.slow
-def test_calibrated_files_restore_the_docking_of_the_correctly_measured_robot(files) -> None:
-    count = 40
+def _restored(files: WorldFiles, count: int) -> tuple[tuple[int, int], ...]:
+    """(docked, aligned in <= 3 moves) of ``count`` trials with the true, the wrong and the
+    calibrated mount and odometry."""
     truth = _docking(files, TRUE, (1.0, 1.0), count)
     wrong = _docking(files, WRONG, (TURN_SCALE, DISTANCE_SCALE), count)
     # Calibrated: the mount from the world, and the base's wheel geometry corrected, so its
@@ -185,5 +185,21 @@ def test_calibrated_files_restore_the_docking_of_the_correctly_measured_robot(fi
         f"docked / aligned in <= 3 moves of {count}: true {truth}, wrong {wrong}, "
         f"calibrated {calibrated}"
     )
+    return truth, wrong, calibrated
+
+
+def test_calibrated_files_dock_every_trial_of_a_short_run(files) -> None:
+    """The CI-sized run of the soak below: 8 trials, every one docked with the calibrated files,
+    as quickly as with the true ones (measured: 8 of 8 docked, 8 of 8 within 3 moves). A
+    calibration gone wrong (a mount degrees off) fails it; the finer effect of the 2 deg / 10 mm
+    error itself (fewer trials within 3 moves) needs the soak's 40 trials to show."""
+    truth, _, calibrated = _restored(files, 8)
+    assert truth[0] == calibrated[0] == 8
+    assert calibrated[1] >= truth[1] - 1
+
+
+@pytest.mark.slow
+def test_calibrated_files_restore_the_docking_of_the_correctly_measured_robot(files) -> None:
+    truth, wrong, calibrated = _restored(files, 40)
     assert calibrated[0] >= truth[0] - 1 and calibrated[1] >= truth[1] - 2
     assert wrong[1] < truth[1]
