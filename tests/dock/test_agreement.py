@@ -38,10 +38,33 @@ def test_a_number_past_its_unit_tolerance_disagrees() -> None:
 
 
 def test_exact_mode_refuses_one_unit_in_the_last_place() -> None:
-    nudged = {**MOVE, "rotate1_deg": math.nextafter(MOVE["rotate1_deg"], 0.0)}
-    assert compare(MOVE, nudged, Tolerance()).agrees
-    assert compare(MOVE, nudged, Tolerance.exact()).disagree == ("rotate1_deg",)
-    assert compare(MOVE, dict(MOVE), Tolerance.exact()).agrees
+    decision = {**MOVE, "wait_s": 0.5, "degree_of_belief": 160.76}
+    for key in ("rotate1_deg", "straight_mm", "wait_s", "degree_of_belief"):  # every unit
+        nudged = {**decision, key: math.nextafter(decision[key], 0.0)}
+        assert compare(decision, nudged, Tolerance()).agrees
+        assert compare(decision, nudged, Tolerance.exact()).disagree == (key,)
+    assert compare(decision, dict(decision), Tolerance.exact()).agrees
+    assert Tolerance.exact().is_exact and not Tolerance().is_exact
+    assert Tolerance.exact().to_json() == {
+        "mode": "exact",
+        "mm": 0.0,
+        "deg": 0.0,
+        "s": 0.0,
+        "relative": 0.0,
+    }
+    assert Tolerance().to_json() == {
+        "mode": "tolerance",
+        "mm": 1e-6,
+        "deg": 1e-6,
+        "s": 1e-9,
+        "relative": 1e-6,
+    }
+
+
+def test_seconds_have_their_own_tolerance() -> None:
+    wait = {"wait_s": 0.5}
+    assert compare(wait, {"wait_s": 0.5 + 5e-10}, Tolerance()).agrees
+    assert not compare(wait, {"wait_s": 0.5 + 5e-9}, Tolerance()).agrees  # 1e-6 relative would pass
 
 
 def test_discrete_fields_must_be_equal() -> None:
@@ -56,9 +79,15 @@ def test_discrete_fields_must_be_equal() -> None:
 
 def test_the_reason_is_not_a_decision_and_nan_equals_nan() -> None:
     assert compare(MOVE, {**MOVE, "reason": "other words"}, Tolerance()).agrees
-    nan = {"viewpoint_deg": float("nan")}
-    assert compare(nan, {"viewpoint_deg": float("nan")}, Tolerance()).agrees
-    assert not compare(nan, {"viewpoint_deg": 1.0}, Tolerance()).agrees
+    nan = {"viewpoint_deg": float("nan"), "z_mm": 1.0}  # NaN first: the later field still counts
+    both = compare(nan, {"viewpoint_deg": float("nan"), "z_mm": 1.0}, Tolerance())
+    assert both.agrees and both.differences == {"viewpoint_deg": 0.0, "z_mm": 0.0}
+    assert not compare(nan, {"viewpoint_deg": 1.0, "z_mm": 1.0}, Tolerance()).agrees
+    assert compare(nan, {"viewpoint_deg": float("nan"), "z_mm": 2.0}, Tolerance()).disagree == (
+        "z_mm",
+    )
+    # a number against text is a difference, never a crash
+    assert compare({"code": 1.0}, {"code": "docked"}, Tolerance()).disagree == ("code",)
 
 
 def test_unitless_numbers_are_compared_relative_to_their_size() -> None:

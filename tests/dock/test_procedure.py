@@ -397,3 +397,49 @@ def test_a_phase_within_its_limit_goes_on() -> None:
     state = proc.State(ctx, phase=proc.IDENTIFY, phase_start_ns=0)
     _, cmd = proc.step(state, proc.Moved(int(10.5e9), Pose2D()))  # 10.5 s of identify's 11
     assert isinstance(cmd, proc.Look)
+
+
+def _executed(plan) -> Pose2D:
+    """Where a rotate / go-straight / rotate plan takes a base that starts at the origin."""
+    from tropha_cli.geometry.motion import rotate, straight
+
+    return rotate(straight(rotate(Pose2D(), plan.rotate1_rad), plan.straight_m), plan.rotate2_rad)
+
+
+@pytest.mark.parametrize("offset", [Pose2D(0.02, -0.01, 0.05), None])
+def test_a_retry_backs_off_to_the_staging_pose_and_starts_the_alignment_again(offset) -> None:
+    """No current: the charger off, then back to the staging pose behind the last measured
+    docking pose (driving backwards), or straight back when no offset was measured."""
+    ctx = _context()
+    state = proc.State(ctx, phase=proc.CHARGE, receiver=ctx.receivers[0], last_offset=offset,
+                       phase_start_ns=0)  # fmt: skip
+    cmd: proc.Command = proc.Charge(proc.CHARGE, "", True, 0.5)
+    t = 0.0
+    while not (isinstance(cmd, proc.Move) and "retry" in cmd.reason):
+        t += 0.5
+        assert isinstance(cmd, proc.Charge)
+        state, cmd = proc.step(state, proc.ChargerRead(int(t * 1e9), 0.0))
+    reached = _executed(cmd.plan)
+    if offset is None:
+        assert cmd.plan == proc.BLIND_BACKOFF
+    else:
+        staging = offset.compose(Pose2D(-ctx.config.staging_m, 0.0, 0.0))
+        assert reached.x_m == pytest.approx(staging.x_m, abs=1e-9)
+        assert reached.y_m == pytest.approx(staging.y_m, abs=1e-9)
+        assert reached.theta_rad == pytest.approx(staging.theta_rad, abs=1e-9)
+        assert cmd.plan.straight_m < 0  # backwards: the transmitter faces the receiver
+    assert state.phase == proc.ALIGN and state.retries == 1 and state.phase_start_ns is None
+    assert not state.backing_off and state.align is not None and state.align.moves == 0
+    assert cmd.phase == proc.ALIGN and "retry 1/" in cmd.reason
+
+
+def test_after_a_search_move_the_marker_is_looked_for_again() -> None:
+    ctx = _context()
+    state = proc.State(ctx, phase=proc.MARKER, receiver=ctx.receivers[0], phase_start_ns=0)
+    _, cmd = proc.step(state, proc.Moved(10**9, Pose2D()))
+    assert cmd == proc.Look(proc.MARKER, "look for the marker again", "marker")
+
+
+def test_a_stop_by_the_runner_keeps_the_phase_it_came_in() -> None:
+    state = proc.State(_context(), phase=proc.ALIGN)
+    assert proc.stop_with(state, "interrupted", "m") == proc.Finish(proc.ALIGN, "interrupted", "m")

@@ -296,6 +296,12 @@ def test_out_writes_the_replayed_decisions_beside_the_original_streams(
         assert len(copy.attachments()) == len(original.attachments())
     assert {k: after[k] for k in before} == before  # every original stream, whole
     assert after["/tropha/replay/event"] == before["/tropha/dock/event"]  # one event each
+    with LogReader(out) as copy:  # each replayed event at its logged one's time, the first too
+        stamps = {
+            topic: [m.log_time_ns for m in copy.messages([topic])]
+            for topic in ("/tropha/dock/event", "/tropha/replay/event")
+        }
+    assert stamps["/tropha/replay/event"] == stamps["/tropha/dock/event"]
     # The copy is itself a docking log that replays.
     report = _replay(capsys, str(out), "--check")["results"][0]
     assert report["agrees"]
@@ -480,3 +486,57 @@ def test_a_log_records_the_versions_that_made_it(logged_run: Path, tmp_path: Pat
     writer.close()
     code, out = _main(["dock", "--replay", str(older)], capsys)
     assert code == 0 and f"made with numpy 1.26.4; replayed with numpy {numpy.__version__}" in out
+
+
+@pytest.mark.parametrize("where", ["command", "perception"])
+def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
+    where: str, sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    """Ctrl-C at the fourth command (before it ran) or in the perception of the second image:
+    the log ends with the runner's stop, which no procedure step gives; the replay agrees on
+    every decision before it and calls the log incomplete, naming the interruption."""
+    from tropha_cli.dock import runner
+
+    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    log = tmp_path / f"{where}.mcap"
+    spec = sim_trials.draw_trials(1, 11, ("R2",), (1.0, 1.2))[0]
+    commands: list[proc.Command] = []
+
+    def count(cmd: proc.Command) -> None:
+        commands.append(cmd)
+        if where == "command" and len(commands) == 4:
+            raise KeyboardInterrupt
+
+    observe = runner.Perception.observe
+    looks = []
+
+    def interrupted_observe(self, *args, **kwargs):
+        looks.append(1)
+        if where == "perception" and len(looks) == 2:
+            raise KeyboardInterrupt
+        return observe(self, *args, **kwargs)
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(runner.Perception, "observe", interrupted_observe)
+    try:
+        from tropha_cli.logs.dock_log import run_log
+
+        with run_log(log, context, inputs, {"mode": "sim"}) as recorder:
+            sim = sim_trials.world.DockingWorld(
+                sim_trials.world.build_receiver(spec.receiver), spec.receiver_pose, spec.start
+            )
+            devices = runner.Devices(sim, sim, sim, sim)
+            perception = runner.Perception.of(matcher, context.config)
+            result = runner.run(context, devices, perception, recorder, on_command=count)
+    finally:
+        patch.undo()
+    assert result.finish.code == "interrupted"
+    logged = read_dock_log(log)
+    assert logged.interrupted and logged.end == {"complete": "false", "result": "interrupted"}
+    report = _replay(capsys, str(log))["results"][0]
+    decisions = len(logged.steps) - 1  # the last is the runner's stop
+    assert not report["agrees"] and report["divergence"] is None
+    assert report["agreed"] == report["decisions"] == decisions
+    assert report["incomplete"] == (
+        f"the run was interrupted (Ctrl-C) after {decisions} decisions (phase identify)"
+    )

@@ -110,6 +110,26 @@ def test_the_dry_run_prints_every_frame_without_opening_the_bus(tmp_path: Path, 
     assert [x["signal"] for x in plan["limits"]] == ["Max_Voltage", "Max_Current"]
 
 
+def test_the_dry_run_of_a_standard_frame_with_the_profiles_period(capsys) -> None:
+    args = ["rig", "charger", "--rig", "sim", "--dry-run", "--set", "charger.command_period_ms=250"]
+    code, out, err = run_main(args, capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert (
+        "command    CHG_Command id 0x310, 4 bytes, every 250 ms while charging (heartbeat)" in lines
+    )
+    assert "listens    CHG_Status (0x311)" in lines
+    assert (
+        "limit      CHG_CurrentLimit = 0.5 A (DBC 0..10 A; charger.command.CHG_CurrentLimit)"
+        in lines
+    )
+    code, out, _ = run_main([*args, "--json"], capsys)
+    plan = json.loads(out)
+    assert plan["command"]["id_hex"] == "0x310" and not plan["command"]["extended_id"]
+    assert plan["command"]["off"]["signals"] == {"CHG_Enable": 0.0, "CHG_CurrentLimit": 0.5}
+    assert plan["limits"][0]["unit"] == "A" and plan["dbc"].endswith("tropha_charger.dbc")
+
+
 def test_without_dry_run_the_charger_is_asked_and_not_enabled(capsys) -> None:
     code, out, err = run_main(["rig", "charger", "--rig", "sim", "--json"], capsys)
     assert code == 0, err

@@ -71,9 +71,11 @@ def replay(
     """Feed the log's observations to the procedure, comparing each decision with the logged one."""
     report = ReplayReport(tolerance=tolerance)
     state, cmd = proc.start(context)
-    t_ns = log.steps[0].observation["t_ns"] if log.steps and log.steps[0].observation else 0
+    t_ns = 0
     last = len(log.steps) - 1
     for index, logged in enumerate(log.steps):
+        # The command at its logged time (the observation's before it, in logs without one)
+        t_ns = logged.t_ns if logged.t_ns is not None else t_ns
         if index == last and log.interrupted:
             # The runner's stop, not a decision of the procedure's: nothing to compare it with
             report.incomplete = _interrupted(index, state)

@@ -301,6 +301,7 @@ class LoggedStep:
     image: np.ndarray | None = None
     # What the estimate decided when the command was given (robot_type, accepted), as logged
     estimate: dict[str, Any] | None = None
+    t_ns: int | None = None  # when the command was given (its event's log time)
 
 
 @dataclass
@@ -359,7 +360,7 @@ def read_dock_log(path: Path) -> DockLog:
                     "robot_type": str(m.message.robot_type),
                     "accepted": bool(m.message.accepted),
                 }
-                steps.append(LoggedStep(detail, estimate=estimate))
+                steps.append(LoggedStep(detail, estimate=estimate, t_ns=m.log_time_ns))
             elif m.message.kind == "observation" and steps:
                 steps[-1].observation = detail
                 if "image_t_ns" in detail:
