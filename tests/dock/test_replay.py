@@ -547,20 +547,12 @@ def test_a_log_from_before_versions_and_end_records_replays(
 ) -> None:
     """Logs written before tropha.versions and tropha.end existed (the shipped demo log of
     earlier releases) replay, with nothing said about versions."""
+    from tropha_cli.logs.dock_log import copy_log
     from tropha_cli.logs.mcap_log import LogWriter
 
     older = tmp_path / "older.mcap"
     writer = LogWriter(older)
-    with LogReader(logged_run) as reader:
-        for name, values in reader.metadata().items():
-            if name not in ("tropha.versions", "tropha.end"):
-                writer.add_metadata(name, values)
-        for a in reader.attachments():
-            writer.attach(a.name, a.data, a.media_type, log_time_ns=a.log_time_ns)
-        for m in reader.messages(decode=False):
-            writer.write_encoded(
-                m.topic, m.schema_name, m.message, m.log_time_ns, m.publish_time_ns
-            )
+    copy_log(logged_run, writer, leave_out=("tropha.versions", "tropha.end"))
     writer.close()
     log = read_dock_log(older)
     assert log.versions is None and log.end is None

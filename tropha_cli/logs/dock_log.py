@@ -481,13 +481,18 @@ def load_inputs(
 
 
 def copy_log(
-    source: Path, writer: LogWriter, metadata: Mapping[str, Mapping[str, str]] | None = None
+    source: Path,
+    writer: LogWriter,
+    metadata: Mapping[str, Mapping[str, str]] | None = None,
+    leave_out: tuple[str, ...] = (),
 ) -> None:
     """Copy every message, attachment and metadata record of ``source`` into ``writer``;
-    ``metadata`` records replace the source's of the same name."""
+    ``metadata`` records replace the source's of the same name, those named in ``leave_out``
+    are not copied."""
     with LogReader(source) as reader:
         for name, values in {**reader.metadata(), **(metadata or {})}.items():
-            writer.add_metadata(name, values)
+            if name not in leave_out:
+                writer.add_metadata(name, values)
         for a in reader.attachments():
             writer.attach(a.name, a.data, a.media_type, log_time_ns=a.log_time_ns)
         for m in reader.messages(decode=False):
