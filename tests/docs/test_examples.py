@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -33,14 +34,25 @@ def _examples():
 
 
 @pytest.fixture(scope="module")
-def demo_world() -> Path:
+def demo_world(sim_world: Path) -> Iterator[Path]:
+    """out/demo/world as make demo leaves it: without one (a fresh clone's make test), the
+    session's prepared world stands in (the same `tropha sim prepare`, done once)."""
     world = ROOT / "out" / "demo" / "world"
     if not (world / "world.toml").is_file():
-        subprocess.run(
-            [sys.executable, "-m", "tropha_cli", "sim", "prepare", str(world)], cwd=ROOT,
-            check=True, stdout=subprocess.DEVNULL,
-        )  # fmt: skip
-    return world
+        if world.is_symlink():
+            world.unlink()  # a link to an earlier session's world, gone now
+        if world.exists():
+            subprocess.run(
+                [sys.executable, "-m", "tropha_cli", "sim", "prepare", str(world)], cwd=ROOT,
+                check=True, stdout=subprocess.DEVNULL,
+            )  # fmt: skip
+        else:
+            world.parent.mkdir(parents=True, exist_ok=True)
+            world.symlink_to(sim_world, target_is_directory=True)
+            yield world
+            world.unlink()  # make demo prepares a world of its own there
+            return
+    yield world
 
 
 @pytest.mark.parametrize("example", list(_examples()))
