@@ -410,6 +410,8 @@ def replay_one(
             {"name": n, "log": a, "replay": b} for n, a, b in differences(log.versions or {})
         ],
         "result": report.logged_result,
+        # Nav2 DockRobot's result fields for the logged run (999 UNKNOWN when it has none)
+        **_nav2_of(report),
         "changed_inputs": inputs.changed + overrides.describe(),
         "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
         "log_span_s": span_s,
@@ -417,6 +419,15 @@ def replay_one(
         "speed_x": span_s / wall if wall > 0 else None,
         "decisions_per_s": report.decisions / wall if wall > 0 else None,
     }  # fmt: skip
+
+
+def _nav2_of(report: Any) -> dict[str, Any]:
+    from tropha_cli.dock.nav2 import dock_robot_result
+
+    result = report.logged_result
+    if result is None:
+        return dock_robot_result("", "", report.retries, report.incomplete or "no result")
+    return dock_robot_result(result["code"], result["phase"], report.retries, result["reason"])
 
 
 def _difference_json(difference: Any, start_ns: int) -> dict[str, Any]:

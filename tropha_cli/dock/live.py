@@ -115,5 +115,7 @@ def dock_live(
         outcome.moves,
         outcome.looks,
         outcome.duration_s,
+        phase=outcome.finish.phase,
+        retries=state.retries,
     )
     return LiveOutcome(result, hil.world if hil is not None else None, hil, trace.estimates)

@@ -49,6 +49,7 @@ class ReplayReport:
     divergence: Divergence | None = None
     logged_result: dict[str, Any] | None = None
     replayed_result: dict[str, Any] | None = None
+    retries: int = 0  # the replayed procedure's back-off-and-retry rounds at its result
     incomplete: str | None = None  # the log ended early (truncated, killed run)
     reworded: int = 0  # decisions that agree but whose reason reads differently
     first_rewording: Divergence | None = None
@@ -107,6 +108,7 @@ def replay(
         if isinstance(cmd, proc.Finish):
             report.logged_result = logged.command
             report.replayed_result = replayed
+            report.retries = state.retries
             return report
         if logged.observation is None:
             report.incomplete = (

@@ -17,6 +17,7 @@ import numpy as np
 
 from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.nav2 import dock_robot_result
 from tropha_cli.dock.runner import Devices, Perception, Recorder, run
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
@@ -57,6 +58,8 @@ class TrialResult:
     looks: int
     sim_time_s: float
     trace: list[str] = field(default_factory=list)
+    phase: str = ""  # the phase the procedure ended in
+    retries: int = 0  # back-off-and-retry rounds
 
     @property
     def docked(self) -> bool:
@@ -84,6 +87,9 @@ class TrialResult:
             "moves": self.moves,
             "looks": self.looks,
             "sim_time_s": self.sim_time_s,
+            "phase": self.phase,
+            # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
+            **dock_robot_result(self.code, self.phase, self.retries, self.message),
         }
 
 
@@ -139,6 +145,8 @@ def run_trial(
         outcome.moves,
         outcome.looks,
         outcome.duration_s,
+        phase=outcome.finish.phase,
+        retries=state.retries,
     )
     return result, sim
 

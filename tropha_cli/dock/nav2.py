@@ -1,0 +1,71 @@
+"""tropha's results in the words of Nav2's docking server (opennav_docking's DockRobot action).
+
+A behaviour tree that already calls Nav2's docking reads ``success``, ``error_code``,
+``num_retries`` and ``error_msg``; tropha's results carry them beside its own code. The codes
+are nav2_msgs/action/DockRobot's (Jazzy): NONE 0, DOCK_NOT_IN_DB 901, DOCK_NOT_VALID 902,
+FAILED_TO_STAGE 903, FAILED_TO_DETECT_DOCK 904, FAILED_TO_CONTROL 905, FAILED_TO_CHARGE 906,
+UNKNOWN 999. Pure.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tropha_cli.dock import procedure as proc
+
+NONE = 0
+DOCK_NOT_IN_DB = 901
+FAILED_TO_STAGE = 903
+FAILED_TO_DETECT_DOCK = 904
+FAILED_TO_CONTROL = 905
+FAILED_TO_CHARGE = 906
+UNKNOWN = 999
+
+# tropha's result code -> Nav2's. A receiver no bank image matches is a dock not in the database;
+# a phase's timeout is the failure of what that phase does (below).
+BY_CODE = {
+    proc.DOCKED: NONE,
+    "recognition_failed": DOCK_NOT_IN_DB,
+    "marker_not_found": FAILED_TO_DETECT_DOCK,
+    "alignment_failed": FAILED_TO_CONTROL,
+    "charge_not_started": FAILED_TO_CHARGE,
+    proc.INTERRUPTED: UNKNOWN,  # Nav2 reports a cancelled goal by its status, not a code
+    "hardware_fault": UNKNOWN,
+}
+# A timeout, by the phase that ran out of time: recognising the receiver and finding its marker
+# are detecting the dock, going round to the coil side is staging, aligning is control.
+TIMEOUT_BY_PHASE = {
+    proc.IDENTIFY: FAILED_TO_DETECT_DOCK,
+    proc.COIL_SIDE: FAILED_TO_STAGE,
+    proc.MARKER: FAILED_TO_DETECT_DOCK,
+    proc.ALIGN: FAILED_TO_CONTROL,
+    proc.CHARGE: FAILED_TO_CHARGE,
+}
+NAMES = {
+    NONE: "NONE",
+    DOCK_NOT_IN_DB: "DOCK_NOT_IN_DB",
+    FAILED_TO_STAGE: "FAILED_TO_STAGE",
+    FAILED_TO_DETECT_DOCK: "FAILED_TO_DETECT_DOCK",
+    FAILED_TO_CONTROL: "FAILED_TO_CONTROL",
+    FAILED_TO_CHARGE: "FAILED_TO_CHARGE",
+    UNKNOWN: "UNKNOWN",
+}
+
+
+def error_code(code: str, phase: str) -> int:
+    """Nav2's error code for a tropha result ``code`` reached in ``phase``."""
+    if code == "timeout":
+        return TIMEOUT_BY_PHASE.get(phase, UNKNOWN)
+    return BY_CODE.get(code, UNKNOWN)
+
+
+def dock_robot_result(code: str, phase: str, retries: int, message: str) -> dict[str, Any]:
+    """DockRobot's result fields for a tropha result (``error_msg`` empty on success)."""
+    number = error_code(code, phase)
+    return {
+        "success": code == proc.DOCKED,
+        "error_code": number,
+        "error_name": NAMES[number],
+        "num_retries": int(retries),
+        "error_msg": "" if code == proc.DOCKED else message,
+    }
