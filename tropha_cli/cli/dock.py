@@ -95,6 +95,25 @@ class DockGroup(click.Group):
     type=click.Choice(["marker-covered", "dead-charger", "push-20mm", "camera-dead"]),
     help="--sim: something that goes wrong in the world (repeatable).",
 )
+@click.option(
+    "--error",
+    "error_items",
+    multiple=True,
+    metavar="FIELD=VALUE",
+    help="--sim: how the robot differs from its files, every trial (repeatable): mount_yaw_deg, "
+    "mount_x_mm, mount_y_mm (the real mount minus mount.toml); wheel_left, wheel_right (true "
+    "travel / counted, 1 = none); focal_scale, centre_shift_px=X,Y (real camera against the "
+    "camera file); noise_sigma (grey levels, default 2), gain, offset (light); marker_hidden "
+    "(share of the marker covered). None by default.",
+)
+@click.option(
+    "--spread",
+    "spread_items",
+    multiple=True,
+    metavar="FIELD=VALUE",
+    help="--sim: errors drawn per trial, uniformly within +-VALUE around --error's (repeatable): "
+    "mount_yaw_deg, mount_x_mm, mount_y_mm, wheel (each wheel's scale, 0.01 = 1 %), focal_scale.",
+)
 @click.option("--jobs", type=click.IntRange(min=1), help="--sim: processes (default: all cores).")
 @click.option(
     "--tolerance-from",
@@ -188,6 +207,8 @@ def dock(
     start_distance: str,
     start_view: float | None,
     faults: tuple[str, ...],
+    error_items: tuple[str, ...],
+    spread_items: tuple[str, ...],
     jobs: int | None,
     tolerance_from: Path | None,
     threshold: float | None,
@@ -238,6 +259,7 @@ def dock(
             seed=seed,
             start_distance=start_distance,
             faults=faults,
+            errors=(error_items, spread_items),
             jobs=jobs,
             overrides=overrides,
             plot_png=plot_png,
@@ -291,7 +313,18 @@ def dock(
 # The mode each mode-specific option of ``tropha dock`` is for; the others serve every mode.
 _OPTION_MODES: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(
-        ("robot", "trials", "seed", "start_distance", "start_view", "faults", "jobs", "log_dir"),
+        (
+            "robot",
+            "trials",
+            "seed",
+            "start_distance",
+            "start_view",
+            "faults",
+            "error_items",
+            "spread_items",
+            "jobs",
+            "log_dir",
+        ),
         ("sim",),
     ),
     **dict.fromkeys(

@@ -129,6 +129,7 @@ def run_sim(
     log: Path | None = None,
     log_dir: Path | None = None,
     start_view: float | None = None,
+    errors: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
 ) -> None:
     """Run docking trials in a simulated world and print the trace or the summary."""
     from tropha_cli.sim.world import docking_world as world
@@ -164,7 +165,8 @@ def run_sim(
             f"--start-view {start_view:g} is not a viewpoint angle",
             hint="degrees 0..360, counter-clockwise from the receiver's right side (90 = its front)",
         )
-    specs = sim_trials.draw_trials(trials, seed, names, distance, fault, start_view)
+    fixed, spread = _robot_errors(*errors)
+    specs = sim_trials.draw_trials(trials, seed, names, distance, fault, start_view, fixed, spread)
     started = time.perf_counter()
     if trials == 1:
         if log is None and log_dir is not None:
@@ -213,6 +215,19 @@ def run_sim(
             f"{len(failed)} of {trials} trials did not dock ({codes})",
             hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
         )
+
+
+def _robot_errors(error_items: tuple[str, ...], spread_items: tuple[str, ...]) -> tuple:
+    """--error and --spread as RobotErrors and ErrorSpread; InputError naming the item."""
+    from tropha_cli.sim.world.errors import ErrorSpread, RobotErrors, parse_settings
+
+    try:
+        return (
+            parse_settings(error_items, RobotErrors, "--error"),
+            parse_settings(spread_items, ErrorSpread, "--spread"),
+        )
+    except ValueError as err:
+        raise InputError(str(err), hint="see 'tropha dock --help' for the fields") from None
 
 
 def _report_interrupted(finished: list, trials: int, wall_s: float, as_json: bool) -> None:

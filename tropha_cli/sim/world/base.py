@@ -44,6 +44,7 @@ class SimBase:
     drift_rad_per_m: float = DRIFT_RAD_PER_M
     turn_scale: float = 1.0
     distance_scale: float = 1.0
+    bend_rad_per_m: float = 0.0  # systematic heading change per metre driven (unequal wheels)
     odometry: Pose2D = field(default_factory=Pose2D)
     _rng: np.random.Generator = field(init=False, repr=False)
 
@@ -67,6 +68,7 @@ class SimBase:
         sigma = self.distance_error_frac * abs(distance_m)
         driven = self.distance_scale * distance_m + float(self._rng.normal(0.0, sigma))
         drift = float(self._rng.normal(0.0, self.drift_rad_per_m * abs(distance_m)))
+        drift += self.bend_rad_per_m * distance_m
         # The heading turns gradually along the way: half of it before, half after, the
         # midpoint rule for a path of constant curvature.
         pose = rotate(self.pose, drift / 2)

@@ -24,6 +24,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -201,6 +202,13 @@ class DockingWorld:
     # The base's systematic odometry error (true / commanded), for the calibration tests.
     turn_scale: float = 1.0
     distance_scale: float = 1.0
+    bend_rad_per_m: float = 0.0  # unequal wheels: the heading a straight metre adds
+    # The image as a real camera gives it: sensor noise (grey levels), light (gain, offset),
+    # and the share of the marker's corner columns something covers (sim.world.errors).
+    noise_sigma: float = NOISE_SIGMA
+    gain: float = 1.0
+    offset: float = 0.0
+    marker_hidden: float = 0.0
     # Hardware in the loop: the base is another simulator (the Create 2's on a pty), whose
     # pose this gives (in the odom frame), and time is the host's (ns); None: the world's own.
     pose_source: Callable[[], Pose2D] | None = None
@@ -221,6 +229,7 @@ class DockingWorld:
             seed=self.seed,
             turn_scale=self.turn_scale,
             distance_scale=self.distance_scale,
+            bend_rad_per_m=self.bend_rad_per_m,
         )
         self._rng = np.random.default_rng([self.seed, 1])
         self.history.append((0, "start", self.start))
@@ -297,14 +306,18 @@ class DockingWorld:
             raise CameraError("the simulated camera gives no frames (fault: camera_dead)")
         world_T_camera = compose(self.transmitter_pose.to_transform(), self.mount.robot_T_camera())
         self._frames += 1
-        image, _ = render(
+        image, truth = render(
             self.scene(),
             self.camera_model,
             world_T_camera,
             blur_px=BLUR_PX,
-            noise_sigma=NOISE_SIGMA,
+            noise_sigma=self.noise_sigma,
             seed=self.seed * 1000 + self._frames,
         )
+        if self.gain != 1.0 or self.offset != 0.0:
+            image = np.clip(image * self.gain + self.offset, 0, 255).astype(np.uint8)
+        if self.marker_hidden > 0 and truth.markers:
+            image = _cover(image, truth.markers[0], self.marker_hidden)
         self.t_ns += 100_000_000  # exposure and transfer: 0.1 s
         t_ns = self.clock() if self.clock is not None else self.t_ns
         self.history.append((t_ns, "look", self.transmitter_pose))
@@ -334,6 +347,28 @@ class DockingWorld:
 
     def sleep(self, seconds: float) -> None:
         self.t_ns += int(seconds * 1e9)
+
+
+def _cover(image: np.ndarray, marker: Any, share: float) -> np.ndarray:
+    """``image`` with the first ``share`` of the chessboard's corner columns painted over, a grey
+    patch reaching half a square beyond them (a cable or a sticker across the board)."""
+    import cv2
+
+    cols, rows = marker.marker.pattern_size
+    grid = np.asarray(marker.corners_px, dtype=np.float64).reshape(rows, cols, 2)
+    last = max(1, round(share * cols)) - 1  # the last covered column
+    along = grid[0, 1] - grid[0, 0]  # one square along a row, in pixels
+    down = grid[1, 0] - grid[0, 0]  # one square down a column
+    reach = 0.6  # past the covered corners by most of a square: no half-seen corner is left
+    patch = np.array([
+        grid[0, 0] - reach * (along + down),
+        grid[0, last] + reach * (along - down),
+        grid[-1, last] + reach * (along + down),
+        grid[-1, 0] - reach * (along - down),
+    ])  # fmt: skip
+    out = image.copy()
+    cv2.fillConvexPoly(out, np.round(patch).astype(np.int32), (90, 90, 90))
+    return out
 
 
 def random_trial(

@@ -7,12 +7,14 @@ misalignment is the TRUE one between the coils at the end, from the world.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from tropha_cli.bank.scoring import BankMatcher
@@ -21,6 +23,7 @@ from tropha_cli.dock.nav2 import dock_robot_result
 from tropha_cli.dock.runner import Devices, Perception, Recorder, run
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
+from tropha_cli.sim.world.errors import NO_ERRORS, NO_SPREAD, ErrorSpread, RobotErrors
 
 NO_FAULTS = world.Faults()
 
@@ -35,6 +38,7 @@ class TrialSpec:
     receiver_pose: Pose2D
     start: Pose2D
     faults: world.Faults = NO_FAULTS
+    errors: RobotErrors = NO_ERRORS  # how the robot differs from its files (sim.world.errors)
 
     @property
     def start_distance_m(self) -> float:
@@ -88,6 +92,7 @@ class TrialResult:
             "looks": self.looks,
             "sim_time_s": self.sim_time_s,
             "phase": self.phase,
+            "errors": self.spec.errors.to_json(),
             # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
             **dock_robot_result(self.code, self.phase, self.retries, self.message),
         }
@@ -100,16 +105,47 @@ def draw_trials(
     start_distance_m: tuple[float, float] = (0.5, 1.5),
     faults: world.Faults = NO_FAULTS,
     start_view_deg: float | None = None,
+    errors: RobotErrors = NO_ERRORS,
+    spread: ErrorSpread = NO_SPREAD,
 ) -> list[TrialSpec]:
-    """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is)."""
+    """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is); each
+    trial's errors are ``errors``, or drawn around them within ``spread`` (its own stream, so
+    the receivers and start poses do not change with the spread)."""
     out = []
     for i in range(count):
         rng = np.random.default_rng([seed, i])
         name, receiver_pose, start = world.random_trial(
             rng, names, start_distance_m, start_view_deg
         )
-        out.append(TrialSpec(i, seed * 100_003 + i, name, receiver_pose, start, faults))
+        drawn = spread.draw(errors, np.random.default_rng([seed, i, 7])) if spread.any else errors
+        out.append(TrialSpec(i, seed * 100_003 + i, name, receiver_pose, start, faults, drawn))
     return out
+
+
+def believed(context: proc.Context, errors: RobotErrors) -> proc.Context:
+    """The context a robot with these errors docks with: the camera file's intrinsics off by
+    them, and dock references trained as a user trains them, with the real camera at the docking
+    pose, its marker measured with the camera file and stored with the mount file."""
+    from tropha_cli.dock.alignment import train_reference
+
+    if (
+        errors.focal_scale == 1.0
+        and errors.centre_shift_px == (0.0, 0.0)
+        and not (errors.mount_yaw_deg or errors.mount_x_mm or errors.mount_y_mm)
+    ):
+        return context
+    tx = context.transmitter
+    camera = errors.believed_camera(tx.camera)
+    receivers = []
+    for kind in context.receivers:
+        receiver = world.build_receiver(kind.name)
+        at_dock = world.DockingWorld(
+            receiver, Pose2D(), world.dock_pose(receiver), mount=errors.true_mount(tx.mount)
+        ).read()
+        gray = cv2.cvtColor(at_dock.image, cv2.COLOR_BGR2GRAY)
+        ref, _ = train_reference(gray, world.MARKER_SPEC, camera, tx.mount, f"{kind.name} dock")
+        receivers.append(replace(kind, dock=ref))
+    return replace(context, receivers=tuple(receivers), transmitter=replace(tx, camera=camera))
 
 
 def run_trial(
@@ -124,9 +160,15 @@ def run_trial(
 
     on_world: called with the world before the run (for a trace that shows the truth).
     """
+    e = spec.errors
+    if e.any:
+        context = believed(context, e)
     sim = world.DockingWorld(
-        world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults
-    )
+        world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults,
+        mount=e.true_mount(context.transmitter.mount), turn_scale=e.turn_scale,
+        distance_scale=e.distance_scale, bend_rad_per_m=e.bend_rad_per_m,
+        noise_sigma=e.noise_sigma, gain=e.gain, offset=e.offset, marker_hidden=e.marker_hidden,
+    )  # fmt: skip
     if on_world is not None:
         on_world(sim)
     devices = Devices(base=sim, camera=sim, charger=sim, clock=sim)
@@ -238,7 +280,8 @@ def logged_trial(
         w = holder["world"]
         return w.transmitter_pose, w.receiver_pose
 
-    run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver}
+    run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
+                "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
     with run_log(log_path, context, inputs, run_info, truth) as log:
         return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
 

@@ -1,0 +1,104 @@
+"""Real-world errors in the simulated world: each is what it says, and none is there unasked."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_runner import run_main
+
+from tropha_cli.dock import procedure as proc
+from tropha_cli.geometry.transforms import Pose2D
+from tropha_cli.sim.world import docking_world as world
+from tropha_cli.sim.world import trials as sim_trials
+from tropha_cli.sim.world.base import SimBase
+from tropha_cli.sim.world.errors import NO_ERRORS, ErrorSpread, RobotErrors, parse_settings
+
+
+def test_settings_are_parsed_and_mistakes_named() -> None:
+    errors = parse_settings(
+        ("mount_yaw_deg=1.5", "centre_shift_px=3,-2", "wheel_left=1.01"), RobotErrors, "--error"
+    )
+    assert errors.mount_yaw_deg == 1.5 and errors.centre_shift_px == (3.0, -2.0)
+    assert errors.wheel_left == 1.01 and errors.wheel_right == 1.0 and errors.any
+    assert not parse_settings((), RobotErrors, "--error").any
+    for bad, words in (
+        ("mount_roll=1", "FIELD one of mount_yaw_deg"),
+        ("mount_yaw_deg=x", "'x' is not a number"),
+        ("wheel_left=0", "a scale, > 0"),
+        ("marker_hidden=1", "a share"),
+        ("centre_shift_px=3", "X,Y"),
+    ):
+        with pytest.raises(ValueError, match=words):
+            parse_settings((bad,), RobotErrors, "--error")
+    with pytest.raises(ValueError, match="half-width"):
+        parse_settings(("wheel=-0.01",), ErrorSpread, "--spread")
+
+
+def test_a_spread_draws_each_trials_errors_within_it_and_leaves_the_trials_alone() -> None:
+    spread = ErrorSpread(mount_yaw_deg=2.0, mount_x_mm=10.0, mount_y_mm=10.0)
+    plain = sim_trials.draw_trials(30, 5, ("R1", "R2"))
+    drawn = sim_trials.draw_trials(30, 5, ("R1", "R2"), spread=spread)
+    assert [(a.receiver, a.start) for a in plain] == [(b.receiver, b.start) for b in drawn]
+    yaws = [t.errors.mount_yaw_deg for t in drawn]
+    assert all(abs(y) <= 2.0 for y in yaws) and max(yaws) > 1.0 and min(yaws) < -1.0
+    assert all(abs(t.errors.mount_x_mm) <= 10.0 for t in drawn)
+    assert drawn == sim_trials.draw_trials(30, 5, ("R1", "R2"), spread=spread)  # seeded
+    assert all(t.errors == NO_ERRORS for t in plain)
+
+
+def test_unequal_wheels_bend_a_straight_move_and_scale_turns() -> None:
+    errors = RobotErrors(wheel_left=0.99, wheel_right=1.01)
+    base = SimBase(seed=1, distance_error_frac=0.0, turn_error_frac=0.0, drift_rad_per_m=0.0,
+                   turn_scale=errors.turn_scale, distance_scale=errors.distance_scale,
+                   bend_rad_per_m=errors.bend_rad_per_m)  # fmt: skip
+    base.drive(1.0)
+    # the right wheel travels 2 cm further over the 235 mm wheel base: the heading turns left
+    assert math.degrees(base.pose.theta_rad) == pytest.approx(math.degrees(0.02 / 0.235), rel=1e-9)
+    assert base.odometry.theta_rad == 0.0  # odometry counts what it commanded
+
+
+def test_a_hidden_share_of_the_marker_is_covered() -> None:
+    receiver = world.build_receiver("R1")
+    pose = world.dock_pose(receiver, 0.3)
+    clear = world.DockingWorld(receiver, Pose2D(), pose).read().image
+    covered = world.DockingWorld(receiver, Pose2D(), pose, marker_hidden=0.4).read().image
+    changed = np.any(clear != covered, axis=2)
+    assert 200 < changed.sum() < 0.1 * changed.size  # a patch over part of the board only
+
+
+def test_a_mount_error_is_in_the_world_the_result_and_the_log(
+    sim_world: Path, tmp_path: Path
+) -> None:
+    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    errors = RobotErrors(mount_yaw_deg=1.0, mount_x_mm=10.0)
+    spec = sim_trials.draw_trials(1, 3, ("R4",), (0.9, 1.1), errors=errors)[0]
+    log = tmp_path / "run.mcap"
+    result, sim = sim_trials.logged_trial(spec, context, matcher, inputs, log)
+    assert sim.mount.yaw_rad == pytest.approx(context.transmitter.mount.yaw_rad + math.radians(1.0))
+    assert sim.mount.x_m == pytest.approx(context.transmitter.mount.x_m + 0.010)
+    assert result.to_json()["errors"]["mount_yaw_deg"] == 1.0
+    from tropha_cli.logs.dock_log import read_dock_log
+
+    assert json.loads(read_dock_log(log).run["errors"])["mount_x_mm"] == 10.0
+    # the references were trained as a user trains them: the real camera, the mount file
+    believed = sim_trials.believed(context, errors)
+    assert believed.receivers[0].dock.mount == context.transmitter.mount
+    assert not np.allclose(believed.receivers[0].dock.ca_T_m, context.receivers[0].dock.ca_T_m)
+
+
+def test_dock_sim_takes_the_errors_and_refuses_a_wrong_one(sim_world: Path, capsys) -> None:
+    args = ["dock", "--sim", str(sim_world), "--trials", "2", "--jobs", "1", "--json",
+            "--error", "mount_yaw_deg=0.5", "--spread", "mount_x_mm=5"]  # fmt: skip
+    code, out, err = run_main(args, capsys)
+    assert code == 0, err
+    results = json.loads(out)["results"]
+    assert [r["errors"]["mount_yaw_deg"] for r in results] == [0.5, 0.5]
+    assert all(abs(r["errors"]["mount_x_mm"]) <= 5 for r in results)
+    code, _, err = run_main(["dock", "--sim", str(sim_world), "--error", "yaw=1"], capsys)
+    assert code == 2 and "FIELD one of" in err
+    code, _, err = run_main(["dock", "--replay", "x.mcap", "--error", "mount_x_mm=1"], capsys)
+    assert code == 2 and "--error is for --sim" in err
