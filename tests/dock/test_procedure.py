@@ -443,3 +443,48 @@ def test_after_a_search_move_the_marker_is_looked_for_again() -> None:
 def test_a_stop_by_the_runner_keeps_the_phase_it_came_in() -> None:
     state = proc.State(_context(), phase=proc.ALIGN)
     assert proc.stop_with(state, "interrupted", "m") == proc.Finish(proc.ALIGN, "interrupted", "m")
+
+
+def test_the_charge_phase_waits_for_the_current_then_switches_off() -> None:
+    """Below the minimum the charger stays on and the phase waits, up to charge_timeout_s; then
+    it is switched off to re-align. The minimum itself is enough."""
+    cfg = proc.ProcedureConfig()
+    state = _charge_state()
+    state, cmd = proc.step(state, proc.ChargerRead(0, 0.1))
+    assert cmd == proc.Charge(
+        proc.CHARGE, "current 0.100 A < 0.45 A: wait", True, cfg.charge_settle_s
+    )
+    just_in = int((cfg.charge_timeout_s - 0.01) * 1e9)
+    state, cmd = proc.step(state, proc.ChargerRead(just_in, 0.1))
+    assert isinstance(cmd, proc.Charge) and cmd.enable  # still within the time
+    late = int((cfg.charge_timeout_s + 0.01) * 1e9)
+    off_state, cmd = proc.step(state, proc.ChargerRead(late, 0.1))
+    assert isinstance(cmd, proc.Charge) and not cmd.enable and cmd.wait_s == 0.0
+    assert "switch off and re-align" in cmd.reason and off_state.backing_off
+    _, cmd = proc.step(state, proc.ChargerRead(late, cfg.min_current_a))  # exactly the minimum
+    assert isinstance(cmd, proc.Finish) and cmd.docked
+
+
+def test_the_alignment_counts_its_moves_and_its_time_starts_at_the_marker() -> None:
+    """Each alignment move counts once (the figures' 'moves'), and the align phase's time limit
+    runs from the first sight of the marker, with the configured alignment settings."""
+    from tropha_cli.dock.alignment_step import DockConfig
+
+    alignment = replace(proc.ProcedureConfig().alignment, max_moves=2)
+    ctx = _context(alignment=alignment)
+    state = proc.State(ctx, phase=proc.MARKER, receiver=ctx.receivers[0], phase_start_ns=0)
+    away = np.eye(4)
+    away[0, 3] = 0.08
+    seen = MarkerPose(found=True, camera_T_marker=away, reprojection_px=0.1)
+    state, cmd = proc.step(state, proc.MarkerSeen(int(5e9), Pose2D(), seen))
+    assert state.phase == proc.ALIGN and state.phase_start_ns == int(5e9)
+    assert isinstance(state.align.config, DockConfig) and state.align.config.max_moves == 2
+    moves = 0
+    t = 5.0
+    while isinstance(cmd, proc.Move) and "retry" not in cmd.reason:
+        moves += 1
+        assert state.alignment_moves == moves
+        t += 0.1
+        state, cmd = proc.step(state, proc.Moved(int(t * 1e9), Pose2D()))
+        state, cmd = proc.step(state, proc.MarkerSeen(int(t * 1e9), Pose2D(), seen))
+    assert moves == 2  # max_moves, then the retry
