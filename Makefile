@@ -33,11 +33,12 @@ $(TEST_STAMP): $(STAMP) $(TEST_LOCK)
 	touch $@
 
 demo: $(STAMP)
-	$(BIN)/python -m tropha_cli.sim.world.demo out/demo out/demo/demo.mcap
+	$(BIN)/python -m tropha_cli.cli.demo out/demo out/demo/demo.mcap
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check tropha_cli tests benchmarks
 	$(BIN)/ruff format --check tropha_cli tests benchmarks
+	$(BIN)/lint-imports --no-cache  # the layers of the house (setup.cfg [importlinter])
 
 typecheck: $(TEST_STAMP)
 	$(BIN)/mypy

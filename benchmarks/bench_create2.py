@@ -32,9 +32,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import write_results  # noqa: E402
 
 from tropha_cli.errors import BaseError  # noqa: E402
-from tropha_cli.hw import create2_oi as oi  # noqa: E402
 from tropha_cli.hw.create2 import BaseConfig, Create2Base  # noqa: E402
 from tropha_cli.hw.serial_port import open_serial  # noqa: E402
+from tropha_cli.protocols import create2_oi as oi  # noqa: E402
 from tropha_cli.sim.pty import PtyServer  # noqa: E402
 from tropha_cli.sim.world.create2 import Create2Sim  # noqa: E402
 

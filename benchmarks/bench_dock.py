@@ -23,9 +23,9 @@ import numpy as np
 from _common import write_results
 
 from tropha_cli.cli import main as tropha
-from tropha_cli.dock.procedure import ProcedureConfig
+from tropha_cli.dock.procedure.machine import ProcedureConfig
+from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world import trials as sim_trials
 
 
 def _replay(path: str) -> dict:

@@ -19,10 +19,10 @@ import numpy as np
 from _common import ROOT, write_results
 
 from tropha_cli.cli import main as tropha
-from tropha_cli.dock import live
-from tropha_cli.dock.procedure import ProcedureConfig
-from tropha_cli.dock.profile import load_transmitter_profile
-from tropha_cli.sim.world import trials as sim_trials
+from tropha_cli.dock.procedure.machine import ProcedureConfig
+from tropha_cli.dock.run import live
+from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.profile import load_transmitter_profile
 
 
 def main() -> None:

@@ -234,7 +234,7 @@ def test_train_refuses_an_unwritable_output_before_the_search(
     def no_search(*args: object, **kwargs: object) -> None:
         raise AssertionError("the marker was searched before the output was checked")
 
-    monkeypatch.setattr("tropha_cli.dock.alignment.estimate_marker_pose", no_search)
+    monkeypatch.setattr("tropha_cli.dock.procedure.alignment.estimate_marker_pose", no_search)
     args = train_args(files, files["mount"])
     args[args.index("-o") + 1] = str(files["mount"] / "ref.toml")  # under a file
     code, err = invoke_error(args, capsys)

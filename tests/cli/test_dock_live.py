@@ -88,7 +88,7 @@ def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
     live_profile: Path, capsys
 ) -> None:
     from tropha_cli.cli.dock_run import Overrides, procedure_config
-    from tropha_cli.dock.profile import load_transmitter_profile
+    from tropha_cli.dock.run.profile import load_transmitter_profile
 
     sets = ("dock.min_views=3", "dock.retries=1", "dock.side_odds=5")
     dock = load_transmitter_profile(live_profile, sets).dock

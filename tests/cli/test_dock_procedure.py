@@ -144,7 +144,7 @@ def test_the_demo_docks_after_a_wrong_first_view_and_its_log_replays(
     tmp_path: Path, capsys
 ) -> None:
     """What ``make demo`` runs and the README shows."""
-    from tropha_cli.sim.world.demo import main as demo
+    from tropha_cli.cli.demo import main as demo
 
     log = tmp_path / "demo.mcap"
     demo([str(tmp_path / "demo"), str(log)])
@@ -167,8 +167,8 @@ def test_tolerance_from_a_rig_run_sets_the_alignment_and_the_charging_current(
     code, _, err = _main(["rig", "sweep", "--rig", "sim", "--lateral", "-20:20:4", "--yaw", "-30:30:10",
                           "--settle-ms", "0", "-o", str(run_dir)], capsys)  # fmt: skip
     assert code == 0, err
-    from tropha_cli.dock.procedure import ProcedureConfig
-    from tropha_cli.dock.rig_tolerance import MARGIN, tolerance_from_run
+    from tropha_cli.dock.calibration.rig_tolerance import MARGIN, tolerance_from_run
+    from tropha_cli.dock.procedure.machine import ProcedureConfig
 
     tol = tolerance_from_run(run_dir)
     assert 0.005 < tol.lateral_m < 0.02 and tol.peak_current_a > 0.4  # the simulated pair's
@@ -188,7 +188,7 @@ def test_tolerance_from_a_rig_run_sets_the_alignment_and_the_charging_current(
     ]
     code, out, err = _main(args, capsys)
     assert code == 0, err
-    from tropha_cli.logs.dock_log import read_dock_log
+    from tropha_cli.dock.run.dock_log import read_dock_log
 
     settings = read_dock_log(log).settings["procedure"]
     assert settings["position_tol_mm"] == pytest.approx(MARGIN * tol.lateral_m * 1000)

@@ -109,7 +109,7 @@ def test_ctrl_c_stops_a_run_of_trials_at_once(jobs: int, sim_world: Path, tmp_pa
     marked incomplete)."""
     import time
 
-    from tropha_cli.logs.dock_log import read_dock_log
+    from tropha_cli.dock.run.dock_log import read_dock_log
 
     logs = tmp_path / "logs"
     args = ["dock", "--sim", str(sim_world), "--trials", "400", "--jobs", str(jobs)]

@@ -11,7 +11,7 @@ import pytest
 from cli_runner import run_main
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.dock.mount_file import load_mount_file
+from tropha_cli.geometry.mount_file import load_mount_file
 from tropha_cli.sim.world import docking_world as world
 
 ROOT = Path(__file__).resolve().parents[2]

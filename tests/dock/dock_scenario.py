@@ -16,7 +16,14 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from tropha_cli.dock.alignment_step import Command, DockConfig, DockState, Done, Move, step
+from tropha_cli.dock.procedure.alignment_step import (
+    Command,
+    DockConfig,
+    DockState,
+    Done,
+    Move,
+    step,
+)
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world.base import SimBase

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from tropha_cli.dock.agreement import Tolerance, compare
+from tropha_cli.dock.run.agreement import Tolerance, compare
 
 MOVE = {
     "command": "move",

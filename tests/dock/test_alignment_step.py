@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tropha_cli.dock.alignment_step import (
+from tropha_cli.dock.procedure.alignment_step import (
     DockConfig,
     DockState,
     Done,
@@ -37,7 +37,7 @@ def fresh() -> DockState:
 
 
 def test_state_from_a_reference() -> None:
-    from tropha_cli.dock.reference import DockReference
+    from tropha_cli.dock.procedure.reference import DockReference
     from tropha_cli.vision.camera import CameraModel
 
     ref = DockReference(CA_T_M, "chessboard:7x6:30", MOUNT, CameraModel.from_fov(640, 480, 600.0))

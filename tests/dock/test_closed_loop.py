@@ -27,7 +27,7 @@ from dock_scenario import (
     sample_start,
 )
 
-from tropha_cli.dock.alignment_step import MAX_MOVES
+from tropha_cli.dock.procedure.alignment_step import MAX_MOVES
 from tropha_cli.geometry.docking import CameraMount, docking_offset
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world.dock_scene import (

@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tropha_cli.dock.files import load_reference, save_reference
-from tropha_cli.dock.reference import (
+from tropha_cli.dock.procedure.reference import (
     DockReference,
     camera_mismatch,
     check_camera,
@@ -18,6 +17,7 @@ from tropha_cli.dock.reference import (
     parse_reference,
     reference_to_toml,
 )
+from tropha_cli.dock.run.files import load_reference, save_reference
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import make_transform, rpy_to_matrix

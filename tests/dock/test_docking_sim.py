@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.logs.dock_log import read_dock_log
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.dock_log import read_dock_log
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world import trials as sim_trials
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def test_seeded_trials_dock_within_the_figures(loaded) -> None:
 
 
 def test_the_same_seed_gives_the_same_trace(loaded) -> None:
-    from tropha_cli.dock.trace import TraceRecorder
+    from tropha_cli.dock.run.trace import TraceRecorder
 
     traces = []
     for _ in range(2):

@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.dock import live
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.profile import load_transmitter_profile
-from tropha_cli.hw import create2_oi as oi
-from tropha_cli.logs.dock_log import read_dock_log
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run import live
+from tropha_cli.dock.run.dock_log import read_dock_log
+from tropha_cli.dock.run.profile import load_transmitter_profile
+from tropha_cli.protocols import create2_oi as oi
 from tropha_cli.sim.world import docking_world as world
 
 ROOT = Path(__file__).resolve().parents[2]

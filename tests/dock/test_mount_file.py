@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tropha_cli.dock.mount_file import load_mount_file, mount_to_table, parse_mount
 from tropha_cli.errors import DataError
+from tropha_cli.geometry.mount_file import load_mount_file, mount_to_table, parse_mount
 from tropha_cli.geometry.transforms import rpy_to_matrix
 
 GOOD = """

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from cli_runner import run_main
 
-from tropha_cli.dock import nav2
-from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure import nav2
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -9,10 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.perception import ReceiverSighting
-from tropha_cli.dock.receivers import ReceiverType, Transmitter
-from tropha_cli.dock.reference import DockReference
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure.perception import ReceiverSighting
+from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
+from tropha_cli.dock.procedure.reference import DockReference
 from tropha_cli.estimate.viewpoint import FIXED_WEIGHT_CUES, ViewCues
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
@@ -349,7 +349,7 @@ def test_commands_carry_their_phase_and_reason() -> None:
 def test_an_alignment_that_never_converges_ends_in_alignment_failed() -> None:
     """The marker stays 8 cm off however the base moves (a receiver that slides away): each
     round of alignment moves runs out, backs off, retries, and the run ends alignment_failed."""
-    from tropha_cli.dock.alignment_step import DockState
+    from tropha_cli.dock.procedure.alignment_step import DockState
 
     ctx = _context()
     receiver = ctx.receivers[0]
@@ -468,7 +468,7 @@ def test_the_charge_phase_waits_for_the_current_then_switches_off() -> None:
 def test_the_alignment_counts_its_moves_and_its_time_starts_at_the_marker() -> None:
     """Each alignment move counts once (the figures' 'moves'), and the align phase's time limit
     runs from the first sight of the marker, with the configured alignment settings."""
-    from tropha_cli.dock.alignment_step import DockConfig
+    from tropha_cli.dock.procedure.alignment_step import DockConfig
 
     alignment = replace(proc.ProcedureConfig().alignment, max_moves=2)
     ctx = _context(alignment=alignment)

@@ -10,10 +10,10 @@ import cv2
 import pytest
 from cli_runner import run_main
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.logs.dock_log import read_dock_log
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.dock_log import read_dock_log
 from tropha_cli.logs.mcap_log import LogReader
-from tropha_cli.sim.world import trials as sim_trials
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -327,7 +327,7 @@ def test_a_bad_override_is_an_error_not_a_traceback(logged_run: Path, capsys) ->
 
 def _with_procedure_settings(source: Path, out: Path, change) -> Path:
     """A copy of ``source`` whose tropha.settings procedure table went through ``change``."""
-    from tropha_cli.logs.dock_log import copy_log
+    from tropha_cli.dock.run.dock_log import copy_log
     from tropha_cli.logs.mcap_log import LogWriter
 
     with LogReader(source) as reader:
@@ -383,8 +383,8 @@ def test_a_log_from_before_the_inlier_weighted_cues_replays_with_the_fixed_weigh
 
 def _with_events(source: Path, out: Path, change) -> Path:
     """A copy of ``source`` whose DockEvents went through ``change(fields) -> fields``."""
+    from tropha_cli.dock.run.dock_log import EVENT_TOPIC
     from tropha_cli.logs import messages
-    from tropha_cli.logs.dock_log import EVENT_TOPIC
     from tropha_cli.logs.mcap_log import LogWriter
 
     writer = LogWriter(out)
@@ -478,7 +478,7 @@ def test_a_log_records_the_versions_that_made_it(logged_run: Path, tmp_path: Pat
     assert {"tropha", "python", "mcap", "platform"} <= set(versions)
     # replayed where numpy was another version: both are printed
     older = tmp_path / "older.mcap"
-    from tropha_cli.logs.dock_log import copy_log
+    from tropha_cli.dock.run.dock_log import copy_log
     from tropha_cli.logs.mcap_log import LogWriter
 
     writer = LogWriter(older)
@@ -488,6 +488,24 @@ def test_a_log_records_the_versions_that_made_it(logged_run: Path, tmp_path: Pat
     assert code == 0 and f"made with numpy 1.26.4; replayed with numpy {numpy.__version__}" in out
 
 
+def test_a_run_interrupted_before_its_first_decision_leaves_a_readable_log(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    """Ctrl-C between opening a trial's log and its first command (seen with --jobs 2): the log
+    has no event topic at all, reads as an interrupted run of no steps, and replays as
+    incomplete."""
+    from tropha_cli.dock.run.dock_log import run_log
+
+    context, _, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    log = tmp_path / "early.mcap"
+    with pytest.raises(KeyboardInterrupt), run_log(log, context, inputs, {"mode": "sim"}):
+        raise KeyboardInterrupt
+    logged = read_dock_log(log)
+    assert logged.steps == [] and logged.end == {"complete": "false", "result": "interrupted"}
+    report = _replay(capsys, str(log))["results"][0]
+    assert not report["agrees"] and report["divergence"] is None and report["incomplete"]
+
+
 @pytest.mark.parametrize("where", ["command", "perception"])
 def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
     where: str, sim_world: Path, tmp_path: Path, capsys
@@ -495,7 +513,7 @@ def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
     """Ctrl-C at the fourth command (before it ran) or in the perception of the second image:
     the log ends with the runner's stop, which no procedure step gives; the replay agrees on
     every decision before it and calls the log incomplete, naming the interruption."""
-    from tropha_cli.dock import runner
+    from tropha_cli.dock.run import runner
 
     context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
     log = tmp_path / f"{where}.mcap"
@@ -519,7 +537,7 @@ def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
     patch = pytest.MonkeyPatch()
     patch.setattr(runner.Perception, "observe", interrupted_observe)
     try:
-        from tropha_cli.logs.dock_log import run_log
+        from tropha_cli.dock.run.dock_log import run_log
 
         with run_log(log, context, inputs, {"mode": "sim"}) as recorder:
             sim = sim_trials.world.DockingWorld(
@@ -547,7 +565,7 @@ def test_a_log_from_before_versions_and_end_records_replays(
 ) -> None:
     """Logs written before tropha.versions and tropha.end existed (the shipped demo log of
     earlier releases) replay, with nothing said about versions."""
-    from tropha_cli.logs.dock_log import copy_log
+    from tropha_cli.dock.run.dock_log import copy_log
     from tropha_cli.logs.mcap_log import LogWriter
 
     older = tmp_path / "older.mcap"

@@ -16,21 +16,21 @@ import pytest
 
 from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.scoring import BankMatcher
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.mount_calibration import (
+from tropha_cli.dock.calibration.mount import (
     DEFAULT_MOTIONS,
     MotionObservation,
     calibrate_mount,
     observe_motions,
 )
-from tropha_cli.dock.odometry_calibration import ODOMETRY_MOTIONS, calibrate_odometry
-from tropha_cli.dock.setup import make_context
+from tropha_cli.dock.calibration.odometry import ODOMETRY_MOTIONS, calibrate_odometry
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.setup import make_context
+from tropha_cli.dock.run.world_file import WorldFiles, load_world
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, invert
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world import trials as sim_trials
-from tropha_cli.sim.world.world_file import WorldFiles, load_world
 from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
 TRUE = world.MOUNT

@@ -11,7 +11,7 @@ import pytest
 
 from tropha_cli.errors import CameraError, DataError
 from tropha_cli.hw.camera import Cv2Camera, describe, parse_source
-from tropha_cli.hw.camera_source import CameraSource, Frame
+from tropha_cli.vision.frames import CameraSource, Frame
 
 SIZE = (64, 48)
 

@@ -12,8 +12,9 @@ from typing import Any
 import pytest
 
 from tropha_cli.errors import ChargerError, DataError
-from tropha_cli.hw.charger import CanCharger, charger_refs, load_dbc, open_charger
-from tropha_cli.hw.charger_config import SignalRef
+from tropha_cli.hw.charger import CanCharger, open_charger
+from tropha_cli.protocols.charger_config import SignalRef
+from tropha_cli.protocols.charger_frames import charger_refs, load_dbc
 from tropha_cli.rig.profile import RigProfile, load_profile
 from tropha_cli.sim.rig.rig import SimulatedRig
 

@@ -23,9 +23,9 @@ import pytest
 
 from tropha_cli.errors import BaseError, DataError
 from tropha_cli.geometry.transforms import wrap_angle
-from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.create2 import BaseConfig, Create2Base, load_base_config, open_base
 from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.protocols import create2_oi as oi
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.world.create2 import Create2Sim, LockstepPort
 

@@ -12,7 +12,7 @@ import random
 
 import pytest
 
-from tropha_cli.hw import create2_oi as oi
+from tropha_cli.protocols import create2_oi as oi
 
 
 def test_drive_matches_the_spec_example() -> None:

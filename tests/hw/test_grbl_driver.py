@@ -14,7 +14,7 @@ import pytest
 
 from tropha_cli.errors import InputError, StageError
 from tropha_cli.hw.grbl import GrblStage, classify, move_line, open_stage, parse_status
-from tropha_cli.hw.grbl_protocol import (
+from tropha_cli.protocols.grbl import (
     ALARM_MEANINGS,
     ERROR_MEANINGS,
     GrblAlarm,

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from tropha_cli.errors import DataError, InputError
-from tropha_cli.rig.profile import BUILTIN, BUILTIN_PROFILES, check_pose, load_profile
+from tropha_cli.hw.stage_config import check_pose
+from tropha_cli.rig.profile import BUILTIN, BUILTIN_PROFILES, load_profile
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "rigs" / "sim.toml"

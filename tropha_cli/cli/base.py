@@ -148,8 +148,8 @@ def calibrate(
     Prints the corrected [base] wheel_base_mm and wheel_diameter_mm as --set lines; the
     profile is not rewritten (its comments and layout are the user's).
     """
-    from tropha_cli.dock.calibrate_transmitter import run_base_calibration
-    from tropha_cli.dock.profile import load_transmitter_profile
+    from tropha_cli.dock.calibration.transmitter import run_base_calibration
+    from tropha_cli.dock.run.profile import load_transmitter_profile
 
     try:
         result = run_base_calibration(load_transmitter_profile(profile_path, settings), robot)

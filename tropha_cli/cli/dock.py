@@ -399,9 +399,9 @@ def train(
     as_json: bool,
 ) -> None:
     """Store the marker pose seen from the docking position (IMAGE) as the dock reference."""
-    from tropha_cli.dock.alignment import train_reference
-    from tropha_cli.dock.files import read_gray_image, save_reference
-    from tropha_cli.dock.mount_file import load_mount_file
+    from tropha_cli.dock.procedure.alignment import train_reference
+    from tropha_cli.dock.run.files import read_gray_image, save_reference
+    from tropha_cli.geometry.mount_file import load_mount_file
     from tropha_cli.vision.camera_file import load_camera_file
     from tropha_cli.vision.marker import parse_marker_spec
 
@@ -480,9 +480,9 @@ def offset(
     ran out of --timeout-ms says so (timed_out: true).
     """
     from tropha_cli.cli.marker import echo_not_found, not_found_json
-    from tropha_cli.dock.alignment import measure_offset
-    from tropha_cli.dock.files import load_reference, read_gray_image
-    from tropha_cli.dock.reference import check_camera
+    from tropha_cli.dock.procedure.alignment import measure_offset
+    from tropha_cli.dock.procedure.reference import check_camera
+    from tropha_cli.dock.run.files import load_reference, read_gray_image
     from tropha_cli.vision.camera_file import load_camera_file
 
     ref = load_reference(ref_file)
@@ -542,8 +542,8 @@ def calibrate_mount_command(
     profile's mount file.
     """
     from tropha_cli.atomic import atomic_write
-    from tropha_cli.dock.calibrate_transmitter import mount_file_text, run_mount_calibration
-    from tropha_cli.dock.profile import load_transmitter_profile
+    from tropha_cli.dock.calibration.transmitter import mount_file_text, run_mount_calibration
+    from tropha_cli.dock.run.profile import load_transmitter_profile
 
     if out_file is not None:
         check_output_path(out_file)

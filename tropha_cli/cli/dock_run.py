@@ -69,8 +69,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
 
     Returns a ProcedureConfig (imported on use: --help must not load the procedure).
     """
-    from tropha_cli.dock.procedure import ProcedureConfig
-    from tropha_cli.dock.rig_tolerance import tolerance_from_run
+    from tropha_cli.dock.calibration.rig_tolerance import tolerance_from_run
+    from tropha_cli.dock.procedure.machine import ProcedureConfig
 
     config = ProcedureConfig() if base is None else base
     if overrides.threshold is not None:
@@ -132,9 +132,9 @@ def run_sim(
     errors: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
 ) -> None:
     """Run docking trials in a simulated world and print the trace or the summary."""
+    from tropha_cli.dock.run import trials as sim_trials
+    from tropha_cli.dock.run.world_file import load_world
     from tropha_cli.sim.world import docking_world as world
-    from tropha_cli.sim.world import trials as sim_trials
-    from tropha_cli.sim.world.world_file import load_world
 
     config = procedure_config(overrides)
     distance = _start_distance(start_distance)
@@ -186,7 +186,7 @@ def run_sim(
         except sim_trials.TrialsInterrupted as stop:
             _report_interrupted(stop.finished, trials, time.perf_counter() - started, as_json)
         if plot_png is not None:
-            from tropha_cli.dock.plots import write_trials_png
+            from tropha_cli.dock.run.plots import write_trials_png
 
             write_trials_png(results, config, plot_png)
     summary = sim_trials.summarise(results, time.perf_counter() - started)
@@ -203,7 +203,7 @@ def run_sim(
             click.echo(f"picture      {plot_png}")
     failed = [r for r in results if not r.docked]
     if failed:
-        from tropha_cli.dock.procedure import INTERRUPTED
+        from tropha_cli.dock.procedure.machine import INTERRUPTED
         from tropha_cli.errors import ProcedureError
 
         if results[0].code == INTERRUPTED:
@@ -232,7 +232,7 @@ def _robot_errors(error_items: tuple[str, ...], spread_items: tuple[str, ...]) -
 
 def _report_interrupted(finished: list, trials: int, wall_s: float, as_json: bool) -> None:
     """Ctrl-C ended a run of trials: the summary of those that finished, then exit 130."""
-    from tropha_cli.sim.world import trials as sim_trials
+    from tropha_cli.dock.run import trials as sim_trials
 
     if finished:
         summary = sim_trials.summarise(finished, wall_s)
@@ -248,8 +248,8 @@ def _report_interrupted(finished: list, trials: int, wall_s: float, as_json: boo
 
 
 def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
-    from tropha_cli.dock.trace import TraceRecorder
-    from tropha_cli.sim.world import trials as sim_trials
+    from tropha_cli.dock.run import trials as sim_trials
+    from tropha_cli.dock.run.trace import TraceRecorder
 
     context, matcher, inputs = sim_trials.load_trial_context(folder, config)
     holder: dict = {}
@@ -277,7 +277,7 @@ def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log:
     if log is not None and not quiet:
         click.echo(f"log          {log}")
     if plot_png is not None:
-        from tropha_cli.dock.plots import write_run_png
+        from tropha_cli.dock.run.plots import write_run_png
 
         write_run_png(sim, result, plot_png, recorder.estimates)
     return result
@@ -357,13 +357,13 @@ def replay_one(
     out: write a copy of the log with the replayed decisions on /tropha/replay/event beside it.
     """
 
-    from tropha_cli.dock.agreement import REPLAY_TOLERANCE, Tolerance
-    from tropha_cli.dock.procedure import ProcedureConfig
-    from tropha_cli.dock.replay import replay
-    from tropha_cli.dock.runner import Perception
-    from tropha_cli.dock.setup import make_context
-    from tropha_cli.dock.trace import TraceRecorder
-    from tropha_cli.logs.dock_log import load_inputs, read_dock_log
+    from tropha_cli.dock.procedure.machine import ProcedureConfig
+    from tropha_cli.dock.run.agreement import REPLAY_TOLERANCE, Tolerance
+    from tropha_cli.dock.run.dock_log import load_inputs, read_dock_log
+    from tropha_cli.dock.run.replay import replay
+    from tropha_cli.dock.run.runner import Perception
+    from tropha_cli.dock.run.setup import make_context
+    from tropha_cli.dock.run.trace import TraceRecorder
     from tropha_cli.logs.provenance import differences, versions
 
     started = time.perf_counter()
@@ -386,8 +386,8 @@ def replay_one(
     recorder: Any = TraceRecorder(emit) if emit is not None else None
     writer = None
     if out is not None:
-        from tropha_cli.dock.runner import Recorders
-        from tropha_cli.logs.dock_log import REPLAY_EVENT_TOPIC, DockLogRecorder, copy_log
+        from tropha_cli.dock.run.dock_log import REPLAY_EVENT_TOPIC, DockLogRecorder, copy_log
+        from tropha_cli.dock.run.runner import Recorders
         from tropha_cli.logs.mcap_log import LogWriter
 
         writer = LogWriter(out)
@@ -437,7 +437,7 @@ def replay_one(
 
 
 def _nav2_of(report: Any) -> dict[str, Any]:
-    from tropha_cli.dock.nav2 import dock_robot_result
+    from tropha_cli.dock.procedure.nav2 import dock_robot_result
 
     result = report.logged_result
     if result is None:
@@ -472,8 +472,8 @@ def run_replay(
     foreign: for bags that tropha did not write: camera_file, image_topic, camera_info_topic,
     odom_topic (their perception runs, with ``bank``).
     """
+    from tropha_cli.dock.run.dock_log import is_dock_log
     from tropha_cli.errors import ProcedureError
-    from tropha_cli.logs.dock_log import is_dock_log
 
     ref_paths = _parse_refs(refs)
     for path in logs:
@@ -540,7 +540,7 @@ def run_replay(
                 bar.update(1)
     agreed = sum(1 for r in reports if r["agrees"])
     if plot_png is not None:
-        from tropha_cli.dock.plots import write_log_png
+        from tropha_cli.dock.run.plots import write_log_png
 
         if len(logs) > 1:
             raise InputError("--plot draws one log", hint="replay one log with --plot")
@@ -663,10 +663,14 @@ def perceive_bag(
     from tropha_cli.bank.features import to_gray8
     from tropha_cli.bank.scoring import BankMatcher
     from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.files import load_reference
-    from tropha_cli.dock.perception import score_at_match_size, sight_marker, sighting_from_scores
-    from tropha_cli.dock.procedure import ProcedureConfig
-    from tropha_cli.dock.receivers import Transmitter, receiver_types
+    from tropha_cli.dock.procedure.machine import ProcedureConfig
+    from tropha_cli.dock.procedure.perception import (
+        score_at_match_size,
+        sight_marker,
+        sighting_from_scores,
+    )
+    from tropha_cli.dock.procedure.receivers import Transmitter, receiver_types
+    from tropha_cli.dock.run.files import load_reference
     from tropha_cli.errors import DataError
     from tropha_cli.geometry.docking import CameraMount
     from tropha_cli.logs import foreign
@@ -766,10 +770,10 @@ def run_live(
     as_json: bool,
 ) -> None:
     """Dock with the robot of a transmitter profile (real devices, or simulators in the loop)."""
-    from tropha_cli.dock import live
-    from tropha_cli.dock.profile import load_transmitter_profile
+    from tropha_cli.dock.run import live
+    from tropha_cli.dock.run import trials as sim_trials
+    from tropha_cli.dock.run.profile import load_transmitter_profile
     from tropha_cli.errors import ProcedureError
-    from tropha_cli.sim.world import trials as sim_trials
 
     profile = load_transmitter_profile(profile_path, settings)
     config = procedure_config(overrides.or_profile(profile.dock))
@@ -788,10 +792,10 @@ def run_live(
             click.echo(f"log          {log}")
         _print_summary(summary, [result])
     if plot_png is not None and outcome.world is not None:
-        from tropha_cli.dock.plots import write_run_png
+        from tropha_cli.dock.run.plots import write_run_png
 
         write_run_png(outcome.world, result, plot_png, outcome.estimates)
-    from tropha_cli.dock.procedure import INTERRUPTED
+    from tropha_cli.dock.procedure.machine import INTERRUPTED
 
     if result.code == INTERRUPTED:
         raise Interrupted(f"interrupted: {result.message}; the base stopped, the charger off")

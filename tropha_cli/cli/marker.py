@@ -132,7 +132,7 @@ def pose(
     pose solutions fit almost equally well. A missing marker is a result (found: false, exit
     code 0), not an error; a search that ran out of --timeout-ms says so (timed_out: true).
     """
-    from tropha_cli.dock.files import read_gray_image
+    from tropha_cli.dock.run.files import read_gray_image
     from tropha_cli.vision.camera_file import load_camera_file
     from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 

@@ -309,8 +309,8 @@ def charger_command(profile: Any, dry_run: bool, as_json: bool) -> None:
       tropha rig charger --rig my_rig.toml --dry-run
       tropha rig charger --rig sim --json
     """
-    from tropha_cli.hw.charger import prepare_dbc
     from tropha_cli.hw.charger_plan import frame_plan, plan_lines
+    from tropha_cli.protocols.charger_frames import prepare_dbc
 
     plan = frame_plan(prepare_dbc(profile.charger), profile.charger)
     answer = None
@@ -392,7 +392,7 @@ def move(
       tropha rig move --rig sim --lateral 5 --yaw 10
       tropha rig move --rig my_rig.toml --lateral 0 --unlock   # rig without homing switches
     """
-    from tropha_cli.rig.profile import check_pose
+    from tropha_cli.hw.stage_config import check_pose
     from tropha_cli.rig.session import open_rig
 
     target = {

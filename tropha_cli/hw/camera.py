@@ -5,7 +5,7 @@ docking procedure wants it (a grabber thread keeps reading and keeps only the la
 that waited in the driver's buffer while the robot moved are never returned; a video file is
 played at its own frame rate, like a live camera), and :meth:`Cv2Camera.frames` gives every
 frame in order (calibration from a video wants them all). Implements
-``tropha_cli.hw.camera_source.CameraSource``. Errors name the source and what to do.
+``tropha_cli.vision.frames.CameraSource``. Errors name the source and what to do.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from tropha_cli.errors import CameraError, DataError
-from tropha_cli.hw.camera_source import Frame
+from tropha_cli.vision.frames import Frame
 
 READ_TIMEOUT_S = 1.0  # a live camera delivers 15-60 frames/s: a second without one is a failure
 FILE_FPS_DEFAULT = 30.0  # when a video file does not say its frame rate

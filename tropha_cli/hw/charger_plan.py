@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from tropha_cli.hw.charger import ChargerFrames, cycle_s, is_limit, signal_range
-from tropha_cli.hw.charger_config import ChargerConfig
+from tropha_cli.protocols.charger_config import ChargerConfig
+from tropha_cli.protocols.charger_frames import ChargerFrames, cycle_s, is_limit, signal_range
 
 HEARTBEAT_ENDS = (
     "disable (tropha sends the disable frame once)",
@@ -112,7 +112,7 @@ def check_charger(config: ChargerConfig) -> None:
     signal the DBC lacks) before any device opens, and log the frame plan at INFO (-v)."""
     import logging
 
-    from tropha_cli.hw.charger import prepare_dbc
+    from tropha_cli.protocols.charger_frames import prepare_dbc
 
     frames = prepare_dbc(config)
     log = logging.getLogger("tropha_cli.hw.charger")

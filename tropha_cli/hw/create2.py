@@ -29,9 +29,9 @@ from typing import Any, Protocol
 from tropha_cli.errors import BaseError, DataError, DeviceError
 from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
-from tropha_cli.hw import create2_oi as oi
 from tropha_cli.hw.serial_port import open_serial
-from tropha_cli.rig.profile import SIM_URL  # "sim://", as in rig profiles: serve the simulator
+from tropha_cli.hw.urls import SIM_URL, served
+from tropha_cli.protocols import create2_oi as oi
 
 log = logging.getLogger(__name__)
 
@@ -699,17 +699,9 @@ def open_base(config: BaseConfig, port: str | None = None) -> Iterator[Create2Ba
     url = port or config.port
     with ExitStack() as stack:
         name = url
-        if url == SIM_URL:
-            from tropha_cli.sim.pty import PtyServer
-            from tropha_cli.sim.world.create2 import Create2Sim
-
-            s = config.sim
-            sim = Create2Sim(
-                s.seed, s.slip_frac, config.sim_geometry, s.firmware_line, s.mode_offset
-            )
-            server = stack.enter_context(PtyServer(sim, name="create2", time_scale=s.time_scale))
-            url = server.path
-            name = f"{SIM_URL} ({url})"
+        endpoint = stack.enter_context(served("create2", url, config))
+        if endpoint != url:
+            name, url = f"{SIM_URL} ({endpoint})", endpoint
         try:
             serial_port = stack.enter_context(open_serial(url, config.baud, what="Create 2 port"))
         except DeviceError as err:

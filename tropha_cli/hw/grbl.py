@@ -20,7 +20,10 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from tropha_cli.errors import InputError, StageError
-from tropha_cli.hw.grbl_protocol import (
+from tropha_cli.geometry.coil_pose import Pose
+from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.hw.stage_config import AxisMap, StageConfig, check_pose
+from tropha_cli.protocols.grbl import (
     AXES,
     RT_HOLD,
     RT_RESET,
@@ -33,8 +36,6 @@ from tropha_cli.hw.grbl_protocol import (
     read_float,
     step_rounded,
 )
-from tropha_cli.hw.serial_port import open_serial
-from tropha_cli.rig.profile import AxisMap, Pose, StageConfig, check_pose
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from tropha_cli.errors import InputError
-from tropha_cli.rig.profile import DOF_KEYS, Pose, StageConfig, check_pose, dof_unit
+from tropha_cli.geometry.coil_pose import DOF_KEYS, Pose, dof_unit
+from tropha_cli.hw.stage_config import StageConfig, check_pose
 
 KEY_DECIMALS = 6  # points are identified by their values rounded to 1e-6 mm / degree
 

@@ -7,7 +7,8 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from tropha_cli.rig.profile import SIM_URL, RigProfile
+from tropha_cli.hw.urls import is_simulated, simulator
+from tropha_cli.rig.profile import RigProfile
 
 
 @dataclass
@@ -43,12 +44,10 @@ def open_rig(profile: RigProfile, stage: bool = True, charger: bool = True) -> I
         check_charger(profile.charger)  # before the stage or a simulator starts
     with ExitStack() as stack:
         sim = None
-        sim_stage = stage and profile.stage.port == SIM_URL
-        sim_charger = charger and profile.charger.channel == SIM_URL
+        sim_stage = stage and is_simulated(profile.stage.port)
+        sim_charger = charger and is_simulated(profile.charger.channel)
         if sim_stage or sim_charger:
-            from tropha_cli.sim.rig.rig import SimulatedRig
-
-            sim = stack.enter_context(SimulatedRig(profile, stage=sim_stage, charger=sim_charger))
+            sim = stack.enter_context(simulator("rig")(profile, sim_stage, sim_charger))
         the_stage = None
         if stage:
             from tropha_cli.hw.grbl import open_stage

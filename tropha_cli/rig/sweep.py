@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from tropha_cli.errors import Interrupted, TrophaError
-from tropha_cli.rig.profile import Pose
+from tropha_cli.geometry.coil_pose import Pose
 from tropha_cli.rig.results import ResultsWriter, summarise
 
 if TYPE_CHECKING:  # the drivers import pyserial and python-can; the sweep needs only their shape

@@ -7,7 +7,7 @@ import math
 import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-from tropha_cli.hw.grbl_protocol import (
+from tropha_cli.protocols.grbl import (
     RX_BUFFER_BYTES,
     float32,
     lround,

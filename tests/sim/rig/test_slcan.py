@@ -10,7 +10,8 @@ import pytest
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 from rig_sim_helpers import sim_profile
 
-from tropha_cli.hw.charger import bus_kwargs, prepare_dbc
+from tropha_cli.hw.charger import bus_kwargs
+from tropha_cli.protocols.charger_frames import prepare_dbc
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.rig.charger_node import ChargerNode, Frame
 from tropha_cli.sim.rig.coils import ChargerModel

@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from tropha_cli.hw import create2_oi as oi
+from tropha_cli.protocols import create2_oi as oi
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.world.create2 import STOP_RAMP_S, Create2Sim, frames_of
 

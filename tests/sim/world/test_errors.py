@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from cli_runner import run_main
 
-from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
-from tropha_cli.sim.world import trials as sim_trials
 from tropha_cli.sim.world.base import SimBase
 from tropha_cli.sim.world.errors import NO_ERRORS, ErrorSpread, RobotErrors, parse_settings
 
@@ -81,7 +81,7 @@ def test_a_mount_error_is_in_the_world_the_result_and_the_log(
     assert sim.mount.yaw_rad == pytest.approx(context.transmitter.mount.yaw_rad + math.radians(1.0))
     assert sim.mount.x_m == pytest.approx(context.transmitter.mount.x_m + 0.010)
     assert result.to_json()["errors"]["mount_yaw_deg"] == 1.0
-    from tropha_cli.logs.dock_log import read_dock_log
+    from tropha_cli.dock.run.dock_log import read_dock_log
 
     assert json.loads(read_dock_log(log).run["errors"])["mount_x_mm"] == 10.0
     # the references were trained as a user trains them: the real camera, the mount file

@@ -16,8 +16,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from tropha_cli.hw.charger import ChargerFrames
-from tropha_cli.hw.charger_config import ChargerConfig
+from tropha_cli.protocols.charger_config import ChargerConfig
+from tropha_cli.protocols.charger_frames import ChargerFrames
 from tropha_cli.sim.rig.coils import ChargerModel
 
 log = logging.getLogger(__name__)

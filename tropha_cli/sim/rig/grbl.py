@@ -6,7 +6,7 @@ Grbl v1.1h interface documents (``doc/markdown/interface.md``, ``commands.md``):
 ``ok``/``error:N`` per line, realtime ``?`` ``!`` ``~`` 0x18, ``ALARM:N``, soft limits in
 machine coordinates (0 .. -max travel, as after homing), the 128-byte RX buffer, 16 planner blocks.
 Positions are whole motor steps (``$100``..``$102``): every target is rounded to the nearest step
-as the firmware's planner does (``tropha_cli.hw.grbl_protocol.target_steps``), a move stops
+as the firmware's planner does (``tropha_cli.protocols.grbl.target_steps``), a move stops
 there, and reports print that step's position as ``printFloat`` does.
 """
 
@@ -17,7 +17,7 @@ import random
 from collections import deque
 from dataclasses import dataclass, field
 
-from tropha_cli.hw.grbl_protocol import (
+from tropha_cli.protocols.grbl import (
     AXES,
     COORD_DECIMALS_MM,
     CRITICAL_ALARMS,

@@ -1,7 +1,7 @@
 """The simulated rig: GRBL core on a pty, charger node on a virtual bus or an SLCAN pty, coil physics.
 
-Started by ``tropha_cli.rig.session.open_rig`` whenever the profile's ``[stage] port`` or
-``[charger] channel`` is ``sim://`` (decision: the marker sits where the real device name would,
+Started through ``tropha_cli.hw.urls`` (``sim/handlers.py``) whenever a rig profile's
+``[stage] port`` or ``[charger] channel`` is ``sim://`` (decision: the marker sits where the real device name would,
 so ``--stage-port /dev/ttyACM0`` swaps in the real stage and keeps the rest simulated), and by
 ``tropha rig sim`` standalone. The charger current follows the coupling of the coils at the
 simulated stage's pose.
@@ -13,7 +13,7 @@ import itertools
 import math
 from typing import Any
 
-from tropha_cli.rig.profile import SIM_URL, Pose, RigProfile
+from tropha_cli.geometry.coil_pose import Pose
 from tropha_cli.sim.pty import PtyServer
 from tropha_cli.sim.rig.charger_node import ChargerNode, VirtualBusNode
 from tropha_cli.sim.rig.coils import ChargerModel, CoilGeometry, CoilPair
@@ -26,7 +26,7 @@ POSE_QUANTUM = 0.05  # mm or degrees: poses closer than this share one physics e
 _channels = itertools.count(1)
 
 
-def coil_pair(profile: RigProfile) -> CoilPair:
+def coil_pair(profile: Any) -> CoilPair:
     """The coil pair of the profile's ``[sim]`` section, in SI units."""
     s = profile.sim
 
@@ -42,22 +42,25 @@ def coil_pair(profile: RigProfile) -> CoilPair:
 class SimulatedRig:
     """The simulator parts a profile asks for; ``stage_port`` / ``can_channel`` say where they are.
 
+    ``profile`` is a rig profile (``tropha_cli.rig.profile.RigProfile``: its ``stage``, ``charger``
+    and ``sim`` tables), read by attribute: the simulators sit below the rig's code and import
+    only the protocols and the computation they share with it.
+
     Building one loads the DBC and makes the protocol cores (anything that can fail); the ptys
     and the bus exist only between ``start()`` (or ``with``) and ``close()``.
     """
 
     def __init__(
         self,
-        profile: RigProfile,
-        stage: bool | None = None,
-        charger: bool | None = None,
+        profile: Any,
+        stage: bool,
+        charger: bool,
         charger_transport: str | None = None,
         boot_alarm: bool | None = None,
     ) -> None:
         self.profile = profile
         sim = profile.sim
-        want_stage = profile.stage.port == SIM_URL if stage is None else stage
-        want_charger = profile.charger.channel == SIM_URL if charger is None else charger
+        want_stage, want_charger = stage, charger
         self.transport = charger_transport or (
             "slcan" if profile.charger.interface == "slcan" else "virtual"
         )
@@ -89,7 +92,7 @@ class SimulatedRig:
                 self.grbl.feed(b"$X\n")  # booted as if homed: position known, not locked
             self.grbl.advance(0.0)  # the boot output is dropped; the driver resets on connect
         if want_charger:
-            from tropha_cli.hw.charger import prepare_dbc
+            from tropha_cli.protocols.charger_frames import prepare_dbc
 
             frames = prepare_dbc(profile.charger)
             self.node = ChargerNode(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
-from tropha_cli.hw import create2_oi as oi
+from tropha_cli.protocols import create2_oi as oi
 
 STEP_S = 0.001  # integration step of the wheel model
 WHEEL_ACCEL_MM_S2 = 2000.0  # the firmware's own speed ramp: a few tens of ms to full speed

@@ -1,16 +1,13 @@
-"""The demo: the paper end to end in the simulated world, and the synthetic bank data it uses.
+"""The demo's robots and the synthetic bank data they give (``make demo`` runs
+``tropha_cli.cli.demo``, which docks among them).
 
-``python -m tropha_cli.sim.world.demo OUT LOG`` (run by ``make demo``) prepares a world with the
-user's commands (``tropha sim prepare``), docks from a start where the single view is ambiguous
-(``tropha dock --sim``), writes the run's MCAP log and replays it with ``--check``. Robots R1 and
-R2 are twins: the same body, and the same right side, but different panels elsewhere - from the
+Robots R1 and R2 are twins: the same body, and the same right side, but different panels elsewhere - from the
 right (viewpoint 0) one cannot tell them apart, which is the ambiguity the grid filter resolves
 by moving around the receiver. ``demo_robots`` and the bank writers serve the bank's tests.
 """
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -99,50 +96,3 @@ def write_sequence(
         cv2.imwrite(str(path), image)
         paths.append(path)
     return paths
-
-
-def main(argv: list[str] | None = None) -> None:
-    """The paper end to end in the simulated world: prepare, dock from an ambiguous view, replay."""
-    from tropha_cli.cli import main as tropha
-
-    args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0] if args else "out/demo")
-    log = Path(args[1] if len(args) > 1 else out / "demo.mcap")
-    world = out / "world"
-    print(f"$ tropha sim prepare {world}")
-    _run(tropha, ["sim", "prepare", str(world)])
-    print(
-        "\nThe receiver is R1, first seen from its right side (viewpoint 0), where its twin R2 "
-        "looks the same:\nthe first view cannot tell them apart, one orbit step can."
-    )
-    dock = [
-        "dock",
-        "--sim",
-        str(world),
-        *DEMO_TRIAL,
-        "--log",
-        str(log),
-        "--plot",
-        str(out / "run.png"),
-    ]
-    print(f"$ tropha {' '.join(dock)}")
-    _run(tropha, dock)
-    print(f"\n$ tropha dock --replay {log} --check")
-    _run(tropha, ["dock", "--replay", str(log), "--check"])
-
-
-# The demo's trial: R1 from its right side, 1 m away; seed 2 is one whose first view picks the
-# twin R2 (README, demo).
-DEMO_TRIAL = ["--robot", "R1", "--start-view", "0", "--start-distance", "1.0:1.0", "--seed", "2"]
-
-
-def _run(tropha, args: list[str]) -> None:
-    try:
-        tropha(args)
-    except SystemExit as done:
-        if done.code not in (0, None):
-            raise
-
-
-if __name__ == "__main__":
-    main()

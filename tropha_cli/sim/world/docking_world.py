@@ -31,12 +31,12 @@ import numpy as np
 from tropha_cli.errors import CameraError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, wrap_angle
-from tropha_cli.hw.camera_source import Frame
 from tropha_cli.sim.rig.coils import ChargerModel, CoilGeometry, CoilPair
 from tropha_cli.sim.world.base import SimBase
 from tropha_cli.sim.world.demo import twin_robot
 from tropha_cli.sim.world.render import Marker, RobotModel, Scene, render
 from tropha_cli.vision.camera import CameraModel
+from tropha_cli.vision.frames import Frame
 
 # The transmitter's camera: 640 x 480, f 600 px, a little distortion (as the docking scene's).
 CAMERA = CameraModel.from_fov(640, 480, 600.0, dist_coeffs=(-0.12, 0.05, 0.0005, -0.0003, 0.0))

@@ -1,7 +1,7 @@
 """Hardware in the loop: the simulated world behind the real drivers, over real ptys.
 
-For a transmitter profile whose parts say ``sim://``: the Create 2 simulator (the Open
-Interface byte for byte) on a pty, driven by the real Create 2 driver; the world's rendered
+For a transmitter profile whose parts say ``sim://`` (started through ``tropha_cli.hw.urls``):
+the Create 2 simulator (the Open Interface byte for byte) on a pty, driven by the real Create 2 driver; the world's rendered
 camera at the pose that simulator reaches; the charger node behind an SLCAN adapter on a pty,
 talked to by python-can's ``slcan`` interface, its current from the coil physics at the TRUE
 misalignment between the simulated robots. Nothing here is a mock: each simulator speaks the
@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from tropha_cli.dock.profile import SIM_URL, TransmitterProfile
 from tropha_cli.errors import InputError
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.pty import PtyServer
@@ -28,9 +27,14 @@ STAGING_STANDOFF_M = 0.4
 
 
 class HilWorld:
-    """The simulators a transmitter profile asks for; a context manager that serves them."""
+    """The simulators a transmitter profile asks for; a context manager that serves them.
 
-    def __init__(self, profile: TransmitterProfile) -> None:
+    ``profile`` is a transmitter profile (``tropha_cli.dock.run.profile.TransmitterProfile``),
+    read by attribute (``simulated_parts``, ``base``, ``charger``, ``sim``): the simulators sit
+    below the docking code and do not import it.
+    """
+
+    def __init__(self, profile: Any) -> None:
         self.profile = profile
         sim = profile.sim
         try:
@@ -48,7 +52,7 @@ class HilWorld:
         if sim.start == "staging":
             start = receiver_pose.compose(world.dock_pose(receiver, STAGING_STANDOFF_M))
         self.create2: Create2Sim | None = None
-        if profile.base.port == SIM_URL:
+        if "base" in profile.simulated_parts:
             b = profile.base
             self.create2 = Create2Sim(b.sim.seed, b.sim.slip_frac, b.sim_geometry)
         pose_source = self._create2_pose if self.create2 is not None else None
@@ -57,8 +61,8 @@ class HilWorld:
         )
         self.node: Any = None
         self.slcan: Any = None
-        if profile.charger.channel == SIM_URL:
-            from tropha_cli.hw.charger import prepare_dbc
+        if "charger" in profile.simulated_parts:
+            from tropha_cli.protocols.charger_frames import prepare_dbc
             from tropha_cli.sim.rig.charger_node import ChargerNode
             from tropha_cli.sim.rig.slcan import SlcanAdapter
 

@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 
 from tropha_cli import __version__
-from tropha_cli.dock.mount_file import mount_to_table
 from tropha_cli.errors import DataError
+from tropha_cli.geometry.mount_file import mount_to_table
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.render import (

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.procedure import machine as proc
 
 NONE = 0
 DOCK_NOT_IN_DB = 901

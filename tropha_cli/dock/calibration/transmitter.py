@@ -15,19 +15,19 @@ from typing import Any
 import numpy as np
 
 from tropha_cli.bank.features import to_gray8
-from tropha_cli.dock.mount_calibration import (
+from tropha_cli.dock.calibration.mount import (
     DEFAULT_MOTIONS,
     MotionObservation,
     MountCalibration,
     calibrate_mount,
     observe_motions,
 )
-from tropha_cli.dock.odometry_calibration import (
+from tropha_cli.dock.calibration.odometry import (
     ODOMETRY_MOTIONS,
     OdometryCalibration,
     calibrate_odometry,
 )
-from tropha_cli.dock.profile import TransmitterProfile
+from tropha_cli.dock.run.profile import TransmitterProfile
 from tropha_cli.errors import DataError
 
 COARSE_MOTIONS = DEFAULT_MOTIONS[:5]  # +20, -40, +20 deg, +-0.2 m
@@ -38,8 +38,8 @@ def _motions(
     profile: TransmitterProfile, robot: str | None
 ) -> Iterator[Callable[[Sequence[tuple[str, float]]], list[MotionObservation]]]:
     """The profile's devices opened; yields a function that runs motions and observes them."""
-    from tropha_cli.dock.files import load_reference
-    from tropha_cli.hw.transmitter import open_transmitter
+    from tropha_cli.dock.run.files import load_reference
+    from tropha_cli.dock.run.transmitter import open_transmitter
     from tropha_cli.vision.camera_file import load_camera_file
     from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
@@ -72,7 +72,7 @@ def run_mount_calibration(
     profile: TransmitterProfile, robot: str | None = None
 ) -> MountCalibration:
     """Small turns and drives in front of the marker; the mount (z kept from the mount file)."""
-    from tropha_cli.dock.mount_file import load_mount_file
+    from tropha_cli.geometry.mount_file import load_mount_file
 
     z_m = load_mount_file(profile.camera.mount_file).z_m
     with _motions(profile, robot) as run:
@@ -117,7 +117,7 @@ def run_base_calibration(
     turns are then commanded as 360 deg / that factor, so even a badly wrong base (420 deg
     for a commanded 360) comes back with the marker in view.
     """
-    from tropha_cli.dock.mount_file import load_mount_file
+    from tropha_cli.geometry.mount_file import load_mount_file
 
     mount = load_mount_file(profile.camera.mount_file)
     with _motions(profile, robot) as run:
@@ -137,7 +137,7 @@ def run_base_calibration(
 
 def mount_file_text(result: MountCalibration) -> str:
     """The ``mount.toml`` text of a calibrated mount (z kept from the mount file: unobservable)."""
-    from tropha_cli.dock.mount_file import mount_to_table
+    from tropha_cli.geometry.mount_file import mount_to_table
 
     lines = [
         "# The camera mount, calibrated from base motions seen on the marker.",

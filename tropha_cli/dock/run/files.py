@@ -11,7 +11,7 @@ import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.config import read_document
-from tropha_cli.dock.reference import DockReference, parse_reference, reference_to_toml
+from tropha_cli.dock.procedure.reference import DockReference, parse_reference, reference_to_toml
 
 
 def read_gray_image(path: Path) -> np.ndarray:

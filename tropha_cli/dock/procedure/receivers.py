@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from tropha_cli.bank.model import Bank, RobotInfo
-from tropha_cli.dock.reference import DockReference
+from tropha_cli.dock.procedure.reference import DockReference
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from tropha_cli.dock.procedure import ProcedureConfig
+from tropha_cli.dock.procedure.machine import ProcedureConfig
 from tropha_cli.errors import DataError
 
 MARGIN = 0.5  # share of the rig's tolerance the alignment must reach (see the module docstring)

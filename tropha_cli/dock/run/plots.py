@@ -122,8 +122,8 @@ def write_trials_png(results: Sequence[Any], config: Any, path: Path) -> Path:
 def write_log_png(log_path: Path, path: Path) -> Path:
     """A logged run from above: the path (true in simulated runs, else odometry), the views with
     their estimates, the moves, and how it ended (``tropha dock --replay LOG --plot``)."""
+    from tropha_cli.dock.run.dock_log import TRUTH_RX_TOPIC, TRUTH_TX_TOPIC, read_dock_log
     from tropha_cli.logs import messages
-    from tropha_cli.logs.dock_log import TRUTH_RX_TOPIC, TRUTH_TX_TOPIC, read_dock_log
     from tropha_cli.logs.mcap_log import LogReader
 
     log = read_dock_log(log_path)

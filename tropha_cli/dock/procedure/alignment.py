@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tropha_cli.dock.alignment_step import DockConfig, correction_plan
-from tropha_cli.dock.reference import DockReference, check_image_size
+from tropha_cli.dock.procedure.alignment_step import DockConfig, correction_plan
+from tropha_cli.dock.procedure.reference import DockReference, check_image_size
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount, docking_offset
 from tropha_cli.geometry.motion import MovePlan, plan_move

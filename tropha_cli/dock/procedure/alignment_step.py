@@ -3,7 +3,7 @@
 ``step(state, observation) -> (state, command)``: the observation is the marker pose in the
 latest image; the command is a rotate / go-straight / rotate move, ``Done`` once the measured
 offset is within tolerance, or ``Fail``. It is the ``align`` phase of the docking procedure
-(``tropha_cli.dock.procedure``), which the simulated world, replays and a live robot all run;
+(``tropha_cli.dock.procedure.machine``), which the simulated world, replays and a live robot all run;
 ``correction_plan`` is also the plan ``tropha dock offset`` prints (docs/design.md, "Motion").
 """
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from tropha_cli.dock.reference import DockReference
+from tropha_cli.dock.procedure.reference import DockReference
 from tropha_cli.geometry.docking import docking_offset
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.transforms import Pose2D

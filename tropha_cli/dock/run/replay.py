@@ -4,7 +4,7 @@ Nothing moves: the logged robot moved as it was commanded then. Each logged obse
 rebuilt (perception runs again on the logged image, so a changed bank or setting can be tried
 on an old run) and fed to ``procedure.step``; the command it gives, and the estimate it holds,
 must be the logged ones: their discrete fields equal, their numbers within a ``Tolerance``
-(``tropha_cli.dock.agreement``). A command's ``reason`` is text for people: one that only reads
+(``tropha_cli.dock.run.agreement``). A command's ``reason`` is text for people: one that only reads
 differently (an override's threshold quoted in it, a degree of belief a digit off) is the same
 decision, counted apart as reworded. Pure: a read log and a context in, a report out.
 """
@@ -14,11 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.agreement import REPLAY_TOLERANCE, TEXT_KEYS, Tolerance, compare
-from tropha_cli.dock.runner import Perception, Recorder
-from tropha_cli.hw.camera_source import Frame
-from tropha_cli.logs.dock_log import DockLog, odometry_of
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run.agreement import REPLAY_TOLERANCE, TEXT_KEYS, Tolerance, compare
+from tropha_cli.dock.run.dock_log import DockLog, odometry_of
+from tropha_cli.dock.run.runner import Perception, Recorder
+from tropha_cli.vision.frames import Frame
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.profile import TransmitterProfile
-from tropha_cli.dock.runner import Perception, Recorders, run
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.run.profile import TransmitterProfile
+from tropha_cli.dock.run.runner import Perception, Recorders, run
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.transforms import Pose2D
 
@@ -35,9 +35,9 @@ def load_context(
     """The procedure's context and perception from the profile's files; DataError naming them."""
     from tropha_cli.bank.scoring import BankMatcher
     from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.files import load_reference
-    from tropha_cli.dock.mount_file import load_mount_file
-    from tropha_cli.dock.setup import make_context
+    from tropha_cli.dock.run.files import load_reference
+    from tropha_cli.dock.run.setup import make_context
+    from tropha_cli.geometry.mount_file import load_mount_file
     from tropha_cli.vision.camera_file import load_camera_file
 
     for role, path in profile.input_files().items():
@@ -70,12 +70,12 @@ def dock_live(
 
     on_command(cmd, hil): called before each command (fault tests inject faults there).
     """
-    from tropha_cli.dock.trace import TraceRecorder
-    from tropha_cli.hw.transmitter import open_transmitter
-    from tropha_cli.logs.dock_log import run_log
-    from tropha_cli.sim.world import trials as sim_trials
+    from tropha_cli.dock.run import trials as sim_trials
+    from tropha_cli.dock.run.dock_log import run_log
+    from tropha_cli.dock.run.trace import TraceRecorder
+    from tropha_cli.dock.run.transmitter import open_transmitter
+    from tropha_cli.dock.run.world_file import sha256_of
     from tropha_cli.sim.world.docking_world import CoilMisalignment
-    from tropha_cli.sim.world.world_file import sha256_of
 
     context, perception = load_context(profile, config)
     with open_transmitter(profile) as (devices, hil):

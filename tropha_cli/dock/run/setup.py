@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from tropha_cli.bank.model import Bank
-from tropha_cli.dock.procedure import Context, ProcedureConfig
-from tropha_cli.dock.receivers import Transmitter, receiver_types
-from tropha_cli.dock.reference import DockReference
+from tropha_cli.dock.procedure.machine import Context, ProcedureConfig
+from tropha_cli.dock.procedure.receivers import Transmitter, receiver_types
+from tropha_cli.dock.procedure.reference import DockReference
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.vision.camera import CameraModel

@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import Any
 
 from tropha_cli.config import Table, load_document
-from tropha_cli.hw.charger_config import ChargerConfig, parse_charger
 from tropha_cli.hw.create2 import BaseConfig, parse_base_table
+from tropha_cli.hw.urls import is_simulated
+from tropha_cli.protocols.charger_config import ChargerConfig, parse_charger
 
-SIM_URL = "sim://"
 _HINT = "see the README, 'Live docking: tropha dock --live', for the transmitter profile's fields"
 
 
@@ -87,11 +87,11 @@ class TransmitterProfile:
     def simulated_parts(self) -> list[str]:
         """The parts served by simulators (``sim://``)."""
         parts = []
-        if self.base.port == SIM_URL:
+        if is_simulated(self.base.port):
             parts.append("base")
-        if self.camera.source == SIM_URL:
+        if is_simulated(self.camera.source):
             parts.append("camera")
-        if self.charger.channel == SIM_URL:
+        if is_simulated(self.charger.channel):
             parts.append("charger")
         return parts
 

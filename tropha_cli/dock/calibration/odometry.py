@@ -14,7 +14,7 @@ per wheel and turn = (d_right - d_left) / wheel_base, so the corrected geometry 
     wheel_base'     = wheel_base * distance_scale / turn_scale
 
 (the wheel distances are all scaled by distance_scale first, then the base that turns them into
-the true angle follows). Pure computation; :func:`tropha_cli.dock.mount_calibration.observe_motions`
+the true angle follows). Pure computation; :func:`tropha_cli.dock.calibration.mount.observe_motions`
 takes the observations.
 """
 
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from tropha_cli.dock.mount_calibration import CALIBRATION_HINT, FACE, MotionObservation
+from tropha_cli.dock.calibration.mount import CALIBRATION_HINT, FACE, MotionObservation
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount, robot_motion
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle

@@ -34,9 +34,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from tropha_cli.dock.mount_file import mount_to_table
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount, camera_motion
+from tropha_cli.geometry.mount_file import mount_to_table
 from tropha_cli.geometry.transforms import (
     R_BODY_OPTICAL,
     Pose2D,

@@ -13,7 +13,7 @@ Phases:
   orbit the shorter way round to a staging pose in front of its coil side.
 - ``marker``: look for the marker; if it is not seen, a bounded search of small turns and a step
   back, then ``marker_not_found``.
-- ``align``: the alignment step (``tropha_cli.dock.alignment_step``: Eq. 5, rotate / go-straight /
+- ``align``: the alignment step (``tropha_cli.dock.procedure.alignment_step``: Eq. 5, rotate / go-straight /
   rotate, re-measure); on failure back off to staging and retry, up to ``retries``.
 - ``charge``: enable the charger; the current must reach ``min_current_a`` within
   ``charge_timeout_s``, else disable, back off and re-align (a retry), then
@@ -31,12 +31,12 @@ from typing import Any
 import numpy as np
 
 from tropha_cli.bank.scoring import RANSAC_METHODS
-from tropha_cli.dock.alignment_step import DockConfig, DockState
-from tropha_cli.dock.alignment_step import Done as AlignDone
-from tropha_cli.dock.alignment_step import Fail as AlignFail
-from tropha_cli.dock.alignment_step import step as align_step
-from tropha_cli.dock.perception import ReceiverSighting
-from tropha_cli.dock.receivers import ReceiverType, Transmitter
+from tropha_cli.dock.procedure.alignment_step import DockConfig, DockState
+from tropha_cli.dock.procedure.alignment_step import Done as AlignDone
+from tropha_cli.dock.procedure.alignment_step import Fail as AlignFail
+from tropha_cli.dock.procedure.alignment_step import step as align_step
+from tropha_cli.dock.procedure.perception import ReceiverSighting
+from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import (
     DOB_THRESHOLD,
     MIN_VIEWS,

@@ -1,6 +1,6 @@
 """Docking runs as ROS 2 MCAP logs: what the procedure saw, did and decided, and its inputs.
 
-Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.runner``) through the one
+Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.run.runner``) through the one
 ``LogWriter``; read back by ``read_dock_log`` for ``tropha dock --replay``. Topics:
 
 | topic | type | what |
@@ -35,15 +35,15 @@ from typing import Any
 
 import numpy as np
 
-from tropha_cli.dock import procedure as proc
+from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
-from tropha_cli.hw.camera_source import Frame
 from tropha_cli.interrupts import deferred_interrupt
 from tropha_cli.logs import messages
 from tropha_cli.logs.mcap_log import LogReader, LogWriter
 from tropha_cli.vision.camera import CameraModel
+from tropha_cli.vision.frames import Frame
 
 IMAGE_TOPIC = "/camera/image/compressed"
 CAMERA_INFO_TOPIC = "/camera/camera_info"
@@ -348,7 +348,11 @@ def read_dock_log(path: Path) -> DockLog:
             inputs[role] = (name, a.data)
         images: dict[int, np.ndarray] = {}
         steps: list[LoggedStep] = []
-        for m in reader.messages([EVENT_TOPIC, IMAGE_TOPIC]):
+        # A run stopped before its first decision leaves a log without the topics (its end
+        # marked incomplete): read what is there.
+        present = {info.name for info in reader.topics()}
+        topics = [t for t in (EVENT_TOPIC, IMAGE_TOPIC) if t in present]
+        for m in reader.messages(topics) if topics else ():
             if m.topic == IMAGE_TOPIC:
                 images[messages.stamp_ns(m.message.header)] = messages.decode_compressed_image(
                     m.message
@@ -418,10 +422,10 @@ def load_inputs(
         import tomli as tomllib
 
     from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.files import load_reference
-    from tropha_cli.dock.mount_file import parse_mount
-    from tropha_cli.dock.reference import parse_reference
-    from tropha_cli.sim.world.world_file import sha256_of
+    from tropha_cli.dock.procedure.reference import parse_reference
+    from tropha_cli.dock.run.files import load_reference
+    from tropha_cli.dock.run.world_file import sha256_of
+    from tropha_cli.geometry.mount_file import parse_mount
     from tropha_cli.vision.camera_file import parse_camera_text
 
     def attached(role: str) -> tuple[str, bytes]:

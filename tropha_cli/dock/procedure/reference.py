@@ -32,9 +32,9 @@ import numpy as np
 
 from tropha_cli.config import Document, Table
 from tropha_cli.config import document as config_document
-from tropha_cli.dock.mount_file import mount_to_table, parse_mount
 from tropha_cli.errors import DataError, InputError
 from tropha_cli.geometry.docking import CameraMount
+from tropha_cli.geometry.mount_file import mount_to_table, parse_mount
 from tropha_cli.geometry.transforms import is_rotation, make_transform
 from tropha_cli.vision.camera import CameraModel
 

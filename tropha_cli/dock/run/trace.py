@@ -1,6 +1,6 @@
 """The procedure's trace for people: one line per command, with what was seen and why.
 
-A ``Recorder`` (``tropha_cli.dock.runner``) that formats; it writes nothing itself: ``emit``
+A ``Recorder`` (``tropha_cli.dock.run.runner``) that formats; it writes nothing itself: ``emit``
 gets each line (the CLI prints it, a test collects it).
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from tropha_cli.dock import procedure as proc
-from tropha_cli.hw.camera_source import Frame
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.vision.frames import Frame
 
 
 class TraceRecorder:

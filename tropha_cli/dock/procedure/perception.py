@@ -18,7 +18,7 @@ import numpy as np
 
 from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.scoring import BankMatcher, Scores, likelihood_from_similarity
-from tropha_cli.dock.receivers import ReceiverType, Transmitter
+from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues
 from tropha_cli.vision.marker import MarkerPose, estimate_marker_pose, parse_marker_spec
 

@@ -18,9 +18,9 @@ import cv2
 import numpy as np
 
 from tropha_cli.bank.scoring import BankMatcher
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.nav2 import dock_robot_result
-from tropha_cli.dock.runner import Devices, Perception, Recorder, run
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure.nav2 import dock_robot_result
+from tropha_cli.dock.run.runner import Devices, Perception, Recorder, run
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.errors import NO_ERRORS, NO_SPREAD, ErrorSpread, RobotErrors
@@ -126,7 +126,7 @@ def believed(context: proc.Context, errors: RobotErrors) -> proc.Context:
     """The context a robot with these errors docks with: the camera file's intrinsics off by
     them, and dock references trained as a user trains them, with the real camera at the docking
     pose, its marker measured with the camera file and stored with the mount file."""
-    from tropha_cli.dock.alignment import train_reference
+    from tropha_cli.dock.procedure.alignment import train_reference
 
     if (
         errors.focal_scale == 1.0
@@ -237,8 +237,8 @@ def load_trial_context(
     folder: Path, config: proc.ProcedureConfig
 ) -> tuple[proc.Context, BankMatcher, dict[str, tuple[Path, str]]]:
     """The docking context, bank matcher and input files of a world (loaded once per process)."""
-    from tropha_cli.dock.setup import make_context
-    from tropha_cli.sim.world.world_file import load_world
+    from tropha_cli.dock.run.setup import make_context
+    from tropha_cli.dock.run.world_file import load_world
 
     files = load_world(folder)
     context = make_context(
@@ -266,8 +266,8 @@ def logged_trial(
     """``run_trial``, writing the run to ``log_path`` (MCAP) when one is given."""
     if log_path is None:
         return run_trial(spec, context, matcher, recorder, on_world=on_world)
-    from tropha_cli.dock.runner import Recorders
-    from tropha_cli.logs.dock_log import run_log
+    from tropha_cli.dock.run.dock_log import run_log
+    from tropha_cli.dock.run.runner import Recorders
 
     holder: dict[str, world.DockingWorld] = {}
 

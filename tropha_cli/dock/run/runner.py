@@ -4,7 +4,7 @@ The loop executes each command of ``procedure.step`` on a ``Base``, a ``CameraSo
 charger, turns what came back into an observation (``perception``) and steps again. Whatever
 ends it (done, failed, Ctrl-C, a device fault) the base is stopped and the charger switched off
 before it returns (``finally``). A ``Recorder`` sees every command, observation and raw input,
-which is how runs become MCAP logs (``tropha_cli.logs.dock_log``) and traces for people.
+which is how runs become MCAP logs (``tropha_cli.dock.run.dock_log``) and traces for people.
 """
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ from typing import Protocol
 
 from tropha_cli.bank.features import to_gray8
 from tropha_cli.bank.scoring import BankMatcher
-from tropha_cli.dock import procedure as proc
-from tropha_cli.dock.perception import sight_marker, sight_receiver
+from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure.perception import sight_marker, sight_receiver
 from tropha_cli.errors import DeviceError
 from tropha_cli.estimate.viewpoint import DEFAULT_VIEW_CUES, ViewCues
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.hw.base import Base
-from tropha_cli.hw.camera_source import CameraSource, Frame
+from tropha_cli.vision.frames import CameraSource, Frame
 
 log = logging.getLogger(__name__)
 

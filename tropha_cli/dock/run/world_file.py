@@ -13,11 +13,11 @@ from pathlib import Path
 from tropha_cli.bank.model import Bank
 from tropha_cli.bank.store import load_bank
 from tropha_cli.config import Table, read_document
-from tropha_cli.dock.files import load_reference
-from tropha_cli.dock.mount_file import load_mount_file
-from tropha_cli.dock.reference import DockReference
+from tropha_cli.dock.procedure.reference import DockReference
+from tropha_cli.dock.run.files import load_reference
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
+from tropha_cli.geometry.mount_file import load_mount_file
 from tropha_cli.sim.world.prepare import WORLD_FORMAT, WORLD_VERSION
 from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.camera_file import load_camera_file

@@ -12,8 +12,9 @@ from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from typing import Any
 
-from tropha_cli.dock.profile import SIM_URL, TransmitterProfile
-from tropha_cli.dock.runner import Devices
+from tropha_cli.dock.run.profile import TransmitterProfile
+from tropha_cli.dock.run.runner import Devices
+from tropha_cli.hw.urls import is_simulated, simulator
 
 
 class WallClock:
@@ -26,7 +27,7 @@ class WallClock:
         time.sleep(seconds)
 
 
-class ChargerSwitch:
+class CanChargerSwitch:
     """The CAN charger as the procedure needs it: on, off, the latest fresh current."""
 
     def __init__(self, charger: Any) -> None:
@@ -57,12 +58,10 @@ def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Devices, Any
     with ExitStack() as stack:
         hil = None
         if profile.simulated_parts:
-            from tropha_cli.sim.world.hil import HilWorld
-
-            hil = stack.enter_context(HilWorld(profile))
+            hil = stack.enter_context(simulator("transmitter")(profile))
         base_port = hil.base_port if hil is not None and hil.base_port else None
         base = stack.enter_context(open_base(profile.base, port=base_port))
-        if profile.camera.source == SIM_URL:
+        if is_simulated(profile.camera.source):
             assert hil is not None
             camera: Any = hil.world
         else:
@@ -72,4 +71,4 @@ def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Devices, Any
         channel = hil.can_channel if hil is not None and hil.can_channel else None
         options = hil.can_options if hil is not None and hil.can_channel else None
         charger = stack.enter_context(open_charger(profile.charger, channel, options))
-        yield Devices(base, camera, ChargerSwitch(charger), WallClock()), hil
+        yield Devices(base, camera, CanChargerSwitch(charger), WallClock()), hil
