@@ -24,12 +24,12 @@ from collections.abc import Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from tropha_cli.errors import BaseError, DataError, DeviceError
 from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
-from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.hw.serial_port import SerialLike, open_serial
 from tropha_cli.hw.urls import SIM_URL, served
 from tropha_cli.protocols import create2_oi as oi
 
@@ -165,16 +165,6 @@ def load_base_config(path: Path, settings: Sequence[str] = ()) -> BaseConfig:
     if "base" not in root:
         raise DataError(f"{path}: missing table [base]", hint=_HINT_PROFILE)
     return parse_base_table(root.table("base"))
-
-
-class SerialLike(Protocol):
-    """What the driver needs of a pyserial port."""
-
-    def write(self, data: bytes) -> int | None: ...
-    def read(self, size: int = 1) -> bytes: ...
-    @property
-    def in_waiting(self) -> int: ...
-    def reset_input_buffer(self) -> None: ...
 
 
 @dataclass(frozen=True)

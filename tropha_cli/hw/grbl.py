@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from tropha_cli.errors import InputError, StageError
 from tropha_cli.geometry.coil_pose import Pose
-from tropha_cli.hw.serial_port import open_serial
+from tropha_cli.hw.serial_port import SerialLike, open_serial
 from tropha_cli.hw.stage_config import AxisMap, StageConfig, check_pose
 from tropha_cli.protocols.grbl import (
     AXES,
@@ -60,18 +60,6 @@ _ERROR_HINTS: dict[int, str] = {
 
 class ControllerReset(StageError):
     """The controller printed its banner in the middle of an exchange: it was reset."""
-
-
-class SerialLike(Protocol):
-    """What the driver needs of a pyserial port."""
-
-    timeout: float | None
-
-    def write(self, data: bytes) -> int | None: ...
-    def read(self, size: int = 1) -> bytes: ...
-    @property
-    def in_waiting(self) -> int: ...
-    def reset_input_buffer(self) -> None: ...
 
 
 class Stage(Protocol):

@@ -4,11 +4,23 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, Protocol
 
 from tropha_cli.errors import DeviceError
 
 READ_TIMEOUT_S = 0.005  # short reads: drivers keep their own deadlines
+
+
+class SerialLike(Protocol):
+    """What the drivers need of a pyserial port (``serial_for_url`` gives one)."""
+
+    timeout: float | None
+
+    def write(self, data: bytes) -> int | None: ...
+    def read(self, size: int = 1) -> bytes: ...
+    @property
+    def in_waiting(self) -> int: ...
+    def reset_input_buffer(self) -> None: ...
 
 
 @contextmanager

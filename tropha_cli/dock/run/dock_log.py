@@ -351,8 +351,8 @@ def read_dock_log(path: Path) -> DockLog:
         # A run stopped before its first decision leaves a log without the topics (its end
         # marked incomplete): read what is there.
         present = {info.name for info in reader.topics()}
-        topics = [t for t in (EVENT_TOPIC, IMAGE_TOPIC) if t in present]
-        for m in reader.messages(topics) if topics else ():
+        wanted = [name for name in (EVENT_TOPIC, IMAGE_TOPIC) if name in present]
+        for m in reader.messages(wanted) if wanted else ():
             if m.topic == IMAGE_TOPIC:
                 images[messages.stamp_ns(m.message.header)] = messages.decode_compressed_image(
                     m.message
