@@ -9,6 +9,7 @@ python benchmarks/bench_live.py [TRIALS]   (writes bench-out/live.json)
 
 from __future__ import annotations
 
+import math
 import shutil
 import sys
 import tempfile
@@ -48,11 +49,11 @@ def main() -> None:
                 f"sim.start_view_deg={rng.uniform(0, 360):.1f}",
             )
             profile = load_transmitter_profile(folder / "p.toml", settings)
-            outcome = live.dock_live(profile, ProcedureConfig())
-            results.append(outcome.result)
-            r = outcome.result
+            r = live.dock_live(profile, ProcedureConfig()).without_world()
+            results.append(r)
+            lateral_mm = math.nan if r.misalignment is None else r.misalignment.lateral_m * 1000
             print(
-                f"{i:3d} {receiver} {r.code:18s} {r.misalignment.lateral_m * 1000:+6.2f} mm",
+                f"{i:3d} {receiver} {r.code:18s} {lateral_mm:+6.2f} mm",
                 flush=True,
             )
         wall = time.perf_counter() - started

@@ -34,7 +34,9 @@ def test_help_for_every_command() -> None:
         assert "Usage:" in result.output
         # A help page teaches: what the command does, and what each option means.
         assert (command.help or "").strip(), f"{' '.join(path)} has no help text"
-        bare = [p.name for p in command.params if isinstance(p, click.Option) and not p.help]
+        # (hidden options are not shown: option groups' titles are such)
+        shown = [p for p in command.params if isinstance(p, click.Option) and not p.hidden]
+        bare = [p.name for p in shown if not p.help]
         assert not bare, f"{' '.join(path)}: options without help: {bare}"
 
 

@@ -13,19 +13,23 @@ import pytest
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.dock.run.dock_log import read_dock_log
+from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.sim.world import docking_world as world
 
 
 @pytest.fixture(scope="module")
 def loaded(sim_world: Path):
-    return sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    inputs = DockInputs.from_world(sim_world)
+    return inputs.context(proc.ProcedureConfig()), inputs
 
 
 def _run(loaded, spec: sim_trials.TrialSpec, log: Path | None = None, on_command=None):
-    context, matcher, inputs = loaded
+    context, inputs = loaded
     if on_command is None:
-        return sim_trials.logged_trial(spec, context, matcher, inputs, log)
-    return sim_trials.run_trial(spec, context, matcher, on_command=on_command)
+        outcome = sim_trials.logged_trial(spec, inputs, context, log)
+    else:
+        outcome = sim_trials.run_trial(spec, context, inputs.matcher(), on_command=on_command)
+    return outcome, outcome.world
 
 
 def _spec(
@@ -57,8 +61,8 @@ def test_the_same_seed_gives_the_same_trace(loaded) -> None:
     traces = []
     for _ in range(2):
         lines: list[str] = []
-        context, matcher, _ = loaded
-        sim_trials.run_trial(_spec(seed=4), context, matcher, TraceRecorder(lines.append))
+        context, inputs = loaded
+        sim_trials.run_trial(_spec(seed=4), context, inputs.matcher(), TraceRecorder(lines.append))
         traces.append(lines)
     assert traces[0] == traces[1] and len(traces[0]) > 5
     estimates = [line for line in traces[0] if "identify   estimate" in line]

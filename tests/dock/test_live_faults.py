@@ -51,7 +51,7 @@ def _run(profile, tmp_path: Path, inject):
 
 
 def _assert_safe(outcome, log: Path, code: str) -> None:
-    assert outcome.result.code == code, (outcome.result.code, outcome.result.message)
+    assert outcome.code == code, (outcome.code, outcome.message)
     hil = outcome.hil
     assert hil.create2.wheels_stopped, "the wheels were left turning"
     assert hil.create2.mode == oi.MODE_PASSIVE, f"the robot was left in mode {hil.create2.mode}"
@@ -92,20 +92,20 @@ def test_a_base_fault_mid_move_is_a_hardware_fault_left_safe(
         profile, tmp_path, _once(_align_move, lambda h: _later(0.3, lambda: fault(h)))
     )
     _assert_safe(outcome, log, "hardware_fault")
-    assert expected.lower() in outcome.result.message.lower(), outcome.result.message
+    assert expected.lower() in outcome.message.lower(), outcome.message
 
 
 def test_corrupted_stream_bytes_are_survived(profile, tmp_path) -> None:
     outcome, log = _run(
         profile, tmp_path, _once(_align_move, lambda h: h.create2.corrupt_next_frames(30))
     )
-    assert outcome.result.docked, outcome.result.message
+    assert outcome.docked, outcome.message
     assert outcome.hil.create2.mode == oi.MODE_PASSIVE and not outcome.hil.node.enabled
 
 
 def test_the_serial_port_vanishing_is_a_hardware_fault(profile, tmp_path) -> None:
     outcome, log = _run(profile, tmp_path, _once(_align_move, lambda h: _later(0.3, h.unplug_base)))
-    assert outcome.result.code == "hardware_fault"
+    assert outcome.code == "hardware_fault"
     assert not outcome.hil.node.enabled
     assert read_dock_log(log).steps[-1].command["code"] == "hardware_fault"
 
@@ -117,7 +117,7 @@ def test_the_camera_disconnecting_is_a_hardware_fault(profile, tmp_path) -> None
     looks = _once(lambda c: isinstance(c, proc.Look) and c.phase == proc.MARKER, unplug)
     outcome, log = _run(profile, tmp_path, looks)
     _assert_safe(outcome, log, "hardware_fault")
-    assert "camera" in outcome.result.message
+    assert "camera" in outcome.message
 
 
 def test_the_chargers_status_stopping_is_a_hardware_fault(profile, tmp_path) -> None:

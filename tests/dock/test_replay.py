@@ -13,6 +13,7 @@ from cli_runner import run_main
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.dock.run.dock_log import read_dock_log
+from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.logs.mcap_log import LogReader
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -20,10 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def logged_run(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    inputs = DockInputs.from_world(sim_world)
     log = tmp_path_factory.mktemp("logs") / "run.mcap"
     spec = sim_trials.draw_trials(1, 11, ("R2",), (1.0, 1.2))[0]
-    result, _ = sim_trials.logged_trial(spec, context, matcher, inputs, log)
+    result = sim_trials.logged_trial(spec, inputs, inputs.context(proc.ProcedureConfig()), log)
     assert result.docked
     return log
 
@@ -496,9 +497,10 @@ def test_a_run_interrupted_before_its_first_decision_leaves_a_readable_log(
     incomplete."""
     from tropha_cli.dock.run.dock_log import run_log
 
-    context, _, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    inputs = DockInputs.from_world(sim_world)
+    context = inputs.context(proc.ProcedureConfig())
     log = tmp_path / "early.mcap"
-    with pytest.raises(KeyboardInterrupt), run_log(log, context, inputs, {"mode": "sim"}):
+    with pytest.raises(KeyboardInterrupt), run_log(log, context, inputs.files, {"mode": "sim"}):
         raise KeyboardInterrupt
     logged = read_dock_log(log)
     assert logged.steps == [] and logged.end == {"complete": "false", "result": "interrupted"}
@@ -515,7 +517,8 @@ def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
     every decision before it and calls the log incomplete, naming the interruption."""
     from tropha_cli.dock.run import runner
 
-    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    inputs = DockInputs.from_world(sim_world)
+    context = inputs.context(proc.ProcedureConfig())
     log = tmp_path / f"{where}.mcap"
     spec = sim_trials.draw_trials(1, 11, ("R2",), (1.0, 1.2))[0]
     commands: list[proc.Command] = []
@@ -539,12 +542,12 @@ def test_an_interrupted_run_replays_as_incomplete_up_to_its_interruption(
     try:
         from tropha_cli.dock.run.dock_log import run_log
 
-        with run_log(log, context, inputs, {"mode": "sim"}) as recorder:
+        with run_log(log, context, inputs.files, {"mode": "sim"}) as recorder:
             sim = sim_trials.world.DockingWorld(
                 sim_trials.world.build_receiver(spec.receiver), spec.receiver_pose, spec.start
             )
-            devices = runner.Devices(sim, sim, sim, sim)
-            perception = runner.Perception.of(matcher, context.config)
+            devices = runner.Robot(sim, sim, sim, sim)
+            perception = inputs.perception(context.config)
             result = runner.run(context, devices, perception, recorder, on_command=count)
     finally:
         patch.undo()

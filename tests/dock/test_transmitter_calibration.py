@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from tropha_cli.bank.features import to_gray8
-from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock.calibration.mount import (
     DEFAULT_MOTIONS,
     MotionObservation,
@@ -25,8 +24,7 @@ from tropha_cli.dock.calibration.mount import (
 from tropha_cli.dock.calibration.odometry import ODOMETRY_MOTIONS, calibrate_odometry
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run import trials as sim_trials
-from tropha_cli.dock.run.setup import make_context
-from tropha_cli.dock.run.world_file import WorldFiles, load_world
+from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, invert
@@ -39,8 +37,8 @@ TURN_SCALE, DISTANCE_SCALE = 1.03, 0.97
 
 
 @pytest.fixture(scope="module")
-def files(sim_world: Path) -> WorldFiles:
-    return load_world(sim_world)
+def files(sim_world: Path) -> DockInputs:
+    return DockInputs.from_world(sim_world)
 
 
 def _synthetic(mount: CameraMount, motions, turn_scale=1.0, distance_scale=1.0):
@@ -105,17 +103,17 @@ def _world(seed: int, turn_scale: float = TURN_SCALE, distance_scale: float = DI
     )
 
 
-def _observe(files: WorldFiles, sim: world.DockingWorld, motions):
+def _observe(files: DockInputs, sim: world.DockingWorld, motions):
     spec = parse_marker_spec(files.references["R1"].marker)
 
     def look():
-        found = estimate_marker_pose(to_gray8(sim.read().image), spec, files.camera)
+        found = estimate_marker_pose(to_gray8(sim.read().image), spec, files.transmitter.camera)
         return found.camera_T_marker if found.found else None
 
     return observe_motions(look, sim.turn, sim.drive, sim.odometry, motions)
 
 
-def calibrated_mount(files: WorldFiles, seed: int = 0) -> CameraMount:
+def calibrated_mount(files: DockInputs, seed: int = 0) -> CameraMount:
     """The mount calibrated in the world, starting from the WRONG belief (only its z is kept)."""
     sim = _world(seed)
     return calibrate_mount(_observe(files, sim, DEFAULT_MOTIONS), z_m=WRONG.z_m).mount
@@ -144,25 +142,16 @@ def test_odometry_3_percent_off_is_recovered_to_about_half_a_percent(files, seed
     assert got.distance_scale == pytest.approx(DISTANCE_SCALE, abs=0.006)
 
 
-def _docking(files: WorldFiles, mount: CameraMount, scale: tuple[float, float], count: int):
-    context = make_context(
-        files.bank,
-        "bank",
-        files.references,
-        files.camera,
-        mount,
-        files.coil_x_m,
-        files.gap_m,
-        proc.ProcedureConfig(),
-    )
-    matcher = BankMatcher(files.bank)
+def _docking(files: DockInputs, mount: CameraMount, scale: tuple[float, float], count: int):
+    context = files.with_mount(mount).context(proc.ProcedureConfig())
+    matcher = files.matcher()
 
     def scaled(sim: world.DockingWorld) -> None:
         # run_trial builds its own world; its base takes the odometry error here.
         sim._base.turn_scale, sim._base.distance_scale = scale
 
     results = [
-        sim_trials.run_trial(spec, context, matcher, on_world=scaled)[0]
+        sim_trials.run_trial(spec, context, matcher, on_world=scaled)
         for spec in sim_trials.draw_trials(count, 11, ("R1", "R2", "R3", "R4"))
     ]
     docked = sum(r.docked for r in results)
@@ -170,7 +159,7 @@ def _docking(files: WorldFiles, mount: CameraMount, scale: tuple[float, float], 
     return docked, quick
 
 
-def _restored(files: WorldFiles, count: int) -> tuple[tuple[int, int], ...]:
+def _restored(files: DockInputs, count: int) -> tuple[tuple[int, int], ...]:
     """(docked, aligned in <= 3 moves) of ``count`` trials with the true, the wrong and the
     calibrated mount and odometry."""
     truth = _docking(files, TRUE, (1.0, 1.0), count)

@@ -4,7 +4,9 @@ A ```console block holds commands after ``$ `` (a line ending in a backslash goe
 each, what it prints (stdout and stderr as a terminal shows them). In the expected lines ``...``
 alone matches any number of lines and ``...`` inside a line any text, so that wall times and
 paths of the moment need not be spelled. A command must exit 0 unless its output shows an
-``Error:`` line; then it must not. Commands run with bash in the project's folder, as pasted.
+``Error:`` line; then it must not. Commands run with bash in the project's folder, as pasted,
+except that ``.venv/bin/`` means the environment running the tests (``make test-latest``'s is
+``.venv-latest``: its tropha, with the newest libraries, must print the same).
 """
 
 from __future__ import annotations
@@ -12,11 +14,13 @@ from __future__ import annotations
 import os
 import re
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 ANY_LINES = "..."
+PAGES_VENV_BIN = ".venv/bin/"
 
 
 @dataclass(frozen=True)
@@ -77,9 +81,13 @@ def run_block(block: str, where: str) -> None:
     """Run every command of a console block; AssertionError naming the first that differs."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("TROPHA_")}
     env["COLUMNS"] = "100"
+    here = os.path.relpath(Path(sys.executable).parent, ROOT) + "/"
     for step in steps(block):
+        command = (
+            step.command.replace(PAGES_VENV_BIN, here) if here != PAGES_VENV_BIN else step.command
+        )
         done = subprocess.run(
-            ["bash", "-c", step.command], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+            ["bash", "-c", command], cwd=ROOT, env=env, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, timeout=600,
         )  # fmt: skip
         actual = [line.rstrip() for line in done.stdout.splitlines()]

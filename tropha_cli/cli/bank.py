@@ -225,14 +225,9 @@ def build(
     created = datetime.now(timezone.utc).isoformat(timespec="seconds")
     with progress_bar(len(images), "Extracting features") as bar:
         result = build_bank(
-            views,
-            robots,
-            view_angles,
-            config,
-            min_features=min_features,
-            created=created,
+            views, robots, view_angles, config, min_features=min_features, created=created,
             progress=lambda _v: bar.update(1),
-        )
+        )  # fmt: skip
     save_bank(result, output)
     click.echo(
         f"Wrote {output}: {result.n_robots} robots x {result.n_views} viewpoints, "
@@ -417,61 +412,20 @@ def track(
     Example (three images, each 45 degrees further counter-clockwise around the receiver):
       tropha bank track robots.bank step1.png step2.png step3.png --step-deg 45
     """
-    from tropha_cli.bank.scoring import BankMatcher, likelihood_from_similarity
+    from tropha_cli.bank.scoring import BankMatcher
     from tropha_cli.estimate.tracking import track as run_track
-    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG, ViewOffsets
 
     _check_threshold(threshold)
     b = _load(bank_file)
-    steps = _step_views(step_deg, b.view_spacing_deg)
-    kernel = _kernel(motion_error_deg, b.view_spacing_deg)
-    matcher = BankMatcher(b)
-    liks: list[np.ndarray | None] = []
-    offsets: list[ViewOffsets | None] = []
-    for path in images:
-        pixels = _read_query(path, skip_unreadable=True)
-        if pixels is None:
-            liks.append(None)  # the filter predicts the move and carries its belief on
-            offsets.append(None)
-            continue
-        scores = matcher.score_image(pixels)
-        log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
-        lik = likelihood_from_similarity(scores.similarity)
-        liks.append(lik)
-        offsets.append(matcher.view_offsets(scores, lik))
-    if all(lik is None for lik in liks):
-        raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
+    liks, offsets = _image_evidence(BankMatcher(b), images)
     trace = run_track(
-        liks,
-        steps,
-        threshold=threshold,
-        min_views=min_views,
-        min_side_odds=min_side_odds,
-        kernel=kernel,
-        stop_when_accepted=False,
-        offsets=offsets,
-        angles_deg=b.angles_deg,
-        settle_views=settle_views,
-    )
+        liks, _step_views(step_deg, b.view_spacing_deg), threshold=threshold,
+        min_views=min_views, min_side_odds=min_side_odds,
+        kernel=_kernel(motion_error_deg, b.view_spacing_deg), stop_when_accepted=False,
+        offsets=offsets, angles_deg=b.angles_deg, settle_views=settle_views,
+    )  # fmt: skip
     accepted_at = next((s.step for s in trace if s.accepted), None)
-    rows = [
-        {
-            "step": s.step,
-            "image": str(images[s.step - 1]),
-            "robot": b.robots[s.robot].name,
-            "view_deg": b.angles_deg[s.view],
-            "view_est_deg": s.view_deg,
-            # None (JSON null) for one image: it cannot disagree with itself
-            "view_spread_deg": None if math.isnan(s.view_spread_deg) else s.view_spread_deg,
-            "view_settled": s.view_settled,
-            "probability": s.probability,
-            "degree_of_belief": s.degree_of_belief,
-            # None (JSON null) when no other side has any weight left
-            "side_odds": None if math.isinf(s.side_odds) else s.side_odds,
-            "accepted": s.accepted,
-        }
-        for s in trace
-    ]
+    rows = [_track_row(s, images, b) for s in trace]
     if as_json:
         echo_json(
             {
@@ -485,6 +439,61 @@ def track(
             }
         )
         return
+    _print_track(rows, accepted_at, threshold, min_views, min_side_odds)
+
+
+def _image_evidence(matcher: Any, images: tuple[Path, ...]) -> tuple[list, list]:
+    """Each image's likelihood and viewpoint offsets (None for an unreadable image: the filter
+    predicts the move and carries its belief on)."""
+    from tropha_cli.bank.scoring import likelihood_from_similarity
+
+    liks: list[np.ndarray | None] = []
+    offsets: list[Any] = []
+    for path in images:
+        pixels = _read_query(path, skip_unreadable=True)
+        if pixels is None:
+            liks.append(None)
+            offsets.append(None)
+            continue
+        scores = matcher.score_image(pixels)
+        log.info("%s: %d features, best inliers %d", path, scores.n_features, scores.inliers.max())
+        lik = likelihood_from_similarity(scores.similarity)
+        liks.append(lik)
+        offsets.append(matcher.view_offsets(scores, lik))
+    if all(lik is None for lik in liks):
+        raise DataError("none of the images is readable", hint="give PNG, JPEG or TIFF files")
+    return liks, offsets
+
+
+def _track_row(s: Any, images: tuple[Path, ...], b: Any) -> dict[str, Any]:
+    """One step of the track, as --json gives it."""
+    return {
+        "step": s.step,
+        "image": str(images[s.step - 1]),
+        "robot": b.robots[s.robot].name,
+        "view_deg": b.angles_deg[s.view],
+        "view_est_deg": s.view_deg,
+        # None (JSON null) for one image: it cannot disagree with itself
+        "view_spread_deg": None if math.isnan(s.view_spread_deg) else s.view_spread_deg,
+        "view_settled": s.view_settled,
+        "probability": s.probability,
+        "degree_of_belief": s.degree_of_belief,
+        # None (JSON null) when no other side has any weight left
+        "side_odds": None if math.isinf(s.side_odds) else s.side_odds,
+        "accepted": s.accepted,
+    }
+
+
+def _print_track(
+    rows: list[dict],
+    accepted_at: int | None,
+    threshold: float,
+    min_views: int,
+    min_side_odds: float,
+) -> None:
+    """The track as the paper's Table 2, then what it came to."""
+    from tropha_cli.estimate.viewpoint import VIEW_SETTLED_DEG
+
     click.echo(
         f"{'step':>4}  {'estimate':<20}{'DoB':>8}{'side odds':>11}  accepted  view deg  spread  image"
     )
@@ -500,25 +509,25 @@ def track(
     if accepted_at is None:
         unmet = _unmet(rows[-1], len(rows), threshold, min_views, min_side_odds)
         click.echo(f"Not accepted: at the last image, {unmet}: take more views.")
-    else:
-        final = next(row for row in rows if row["step"] == accepted_at)
+        return
+    final = next(row for row in rows if row["step"] == accepted_at)
+    click.echo(
+        f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
+        f"(continuous estimate {final['view_est_deg']:.1f} deg)."
+    )
+    spread = final["view_spread_deg"]
+    if spread is None:
         click.echo(
-            f"Accepted at step {accepted_at}: {final['robot']} seen from {final['view_deg']:g} deg "
-            f"(continuous estimate {final['view_est_deg']:.1f} deg)."
+            "The viewpoint rests on one image: another view would confirm it (settled: "
+            f"two or more images within {VIEW_SETTLED_DEG:g} deg)."
         )
-        spread = final["view_spread_deg"]
-        if spread is None:
-            click.echo(
-                "The viewpoint rests on one image: another view would confirm it (settled: "
-                f"two or more images within {VIEW_SETTLED_DEG:g} deg)."
-            )
-        elif not final["view_settled"]:
-            click.echo(
-                f"The viewpoint is not settled: the images disagree by {spread:.1f} deg (settled "
-                f"within {VIEW_SETTLED_DEG:g} deg). A receiver that looks alike from several "
-                "sides does this, as do moves other than --step-deg. Take more views before "
-                "trusting the angle."
-            )
+    elif not final["view_settled"]:
+        click.echo(
+            f"The viewpoint is not settled: the images disagree by {spread:.1f} deg (settled "
+            f"within {VIEW_SETTLED_DEG:g} deg). A receiver that looks alike from several "
+            "sides does this, as do moves other than --step-deg. Take more views before "
+            "trusting the angle."
+        )
 
 
 @bank.command(name="eval")
@@ -591,29 +600,77 @@ def eval_(
     viewpoint unless --no-settle) or max-steps images were used.
       tropha bank eval coil.bank coil-100/ --pattern 'obj{robot}__{angle}.png' --angles 0:360:5
     """
-    from tropha_cli.atomic import atomic_write
-    from tropha_cli.bank.evaluate import (
-        EvalConfig,
-        LabelledImage,
-        evaluate,
-        outcome_rows,
-        split_bank_images,
-        summarise,
-    )
-    from tropha_cli.bank.source import find_images, read_image
+    from tropha_cli.bank.evaluate import EvalConfig, evaluate, outcome_rows, summarise
+    from tropha_cli.bank.source import find_images
 
     _check_threshold(threshold)
     b = _load(bank_file)
     _step_views(step_deg, b.view_spacing_deg)
-    if csv_path is not None and csv_path.is_dir():  # found out now, not after a long evaluation
+    _check_csv(csv_path)  # found out now, not after a long evaluation
+    images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
+    queries = _labelled_queries(b, images, query_src, bank_file)
+    excluded: list = []
+    if not include_bank_images:
+        queries, excluded = _without_bank_images(b, queries, query_src, bank_file)
+    config = EvalConfig(
+        step_deg=step_deg, max_steps=max_steps, threshold=threshold, min_views=min_views,
+        min_side_odds=min_side_odds, kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
+        exhaustive=exhaustive, settle_views=settle_views,
+    )  # fmt: skip
+    with progress_bar(len(queries), "Scoring queries") as bar:
+        outcomes = evaluate(
+            b, queries, config, clock=time.perf_counter, progress=lambda _done: bar.update(1)
+        )
+    summary = summarise(outcomes, len(b.entries), len(excluded))
+    if csv_path:
+        _write_rows_csv(csv_path, outcome_rows(outcomes))
+    if as_json:
+        echo_json(summary)
+        return
+    _print_summary(summary, outcomes, config.track_images)
+
+
+def _without_bank_images(b: Any, queries: list, query_src: Path, bank_file: Path) -> tuple:
+    """The queries that are not images of the bank, and those that are (left out, counted)."""
+    from tropha_cli.bank.evaluate import split_bank_images
+
+    queries, excluded = split_bank_images(b, queries, query_src)
+    log.info("left out %d queries that are bank images", len(excluded))
+    if not queries:
+        raise DataError(
+            f"every query under {query_src} is an image of the bank {bank_file}",
+            hint="evaluate on views the bank was not built from, "
+            "or pass --include-bank-images to score them anyway",
+        )
+    return queries, excluded
+
+
+def _check_csv(csv_path: Path | None) -> None:
+    if csv_path is None:
+        return
+    if csv_path.is_dir():
         raise InputError(
             f"--csv {csv_path} is a folder", hint="give the CSV file to write, e.g. --csv rows.csv"
         )
-    if csv_path is not None:
-        from tropha_cli.bank.store import check_writable
+    from tropha_cli.bank.store import check_writable
 
-        check_writable(csv_path, what="--csv", option="--csv")
-    images = find_images(query_src, pattern, parse_angles(angles, "--angles") if angles else None)
+    check_writable(csv_path, what="--csv", option="--csv")
+
+
+def _write_rows_csv(csv_path: Path, rows: list[dict]) -> None:
+    from tropha_cli.atomic import atomic_write
+
+    with atomic_write(csv_path, "w", what="--csv", option="--csv") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _labelled_queries(b: Any, images: list, query_src: Path, bank_file: Path) -> list:
+    """The readable images of the bank's robots, labelled with robot and angle."""
+    from tropha_cli.bank.evaluate import LabelledImage
+    from tropha_cli.bank.source import read_image
+
     queries = []
     foreign = 0
     for im in images:
@@ -633,41 +690,7 @@ def eval_(
             f"no image under {query_src} shows a robot of the bank {bank_file}",
             hint="robot names in the query paths must match the bank's (see 'tropha bank info')",
         )
-    excluded: list[LabelledImage] = []
-    if not include_bank_images:
-        queries, excluded = split_bank_images(b, queries, query_src)
-        log.info("left out %d queries that are bank images", len(excluded))
-        if not queries:
-            raise DataError(
-                f"every query under {query_src} is an image of the bank {bank_file}",
-                hint="evaluate on views the bank was not built from, "
-                "or pass --include-bank-images to score them anyway",
-            )
-    config = EvalConfig(
-        step_deg=step_deg,
-        max_steps=max_steps,
-        threshold=threshold,
-        min_views=min_views,
-        min_side_odds=min_side_odds,
-        kernel=tuple(_kernel(motion_error_deg, b.view_spacing_deg)),
-        exhaustive=exhaustive,
-        settle_views=settle_views,
-    )
-    with progress_bar(len(queries), "Scoring queries") as bar:
-        outcomes = evaluate(
-            b, queries, config, clock=time.perf_counter, progress=lambda _done: bar.update(1)
-        )
-    summary = summarise(outcomes, len(b.entries), len(excluded))
-    if csv_path:
-        rows = outcome_rows(outcomes)
-        with atomic_write(csv_path, "w", what="--csv", option="--csv") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-    if as_json:
-        echo_json(summary)
-        return
-    _print_summary(summary, outcomes, config.track_images)
+    return queries
 
 
 def _print_summary(summary: dict, outcomes, max_steps: int) -> None:

@@ -144,8 +144,7 @@ def calibrate(
     from tropha_cli.vision.calibration import MIN_VIEWS
     from tropha_cli.vision.calibration import calibrate as solve
 
-    sources = sum([bool(images), video is not None, camera_index is not None])
-    if sources != 1:
+    if sum([bool(images), video is not None, camera_index is not None]) != 1:
         raise InputError(
             "give exactly one source: IMAGE files, --video FILE or --camera N",
             hint="e.g. tropha calibrate left*.jpg --cols 9 --rows 6 --square-mm 25",
@@ -156,33 +155,41 @@ def calibrate(
     statuses: dict[str, dict[str, Any]] = {}
     # Progress goes to stderr, and only to a terminal: scripts and --json see clean output.
     progress = not as_json and sys.stderr.isatty()
-    if images:
-        views = _views_from_images(images, spec, statuses, progress)
-    else:
-        views = _views_from_stream(
-            video, camera_index, spec, frames, statuses, progress, not as_json
-        )
-
+    views = (
+        _views_from_images(images, spec, statuses, progress)
+        if images
+        else _views_from_stream(video, camera_index, spec, frames, statuses, progress, not as_json)
+    )
     if not views:
         raise _no_board_error(images, video, camera_index, spec, statuses)
     if len(views) < MIN_VIEWS:
         raise _too_few_error(views, spec, statuses)
     result = solve(views, model=model, reject_outliers=not no_reject, camera_name=camera_name)
-    for name in result.per_view_px:
-        statuses[name].update(status="used", error_px=result.per_view_px[name])
-    for rejected in result.rejected:
-        statuses[rejected.name].update(status="rejected", error_px=rejected.error_px)
+    _mark_views(statuses, result)
 
-    if output is not None:
-        from tropha_cli.vision.camera_file import save_camera_file
-
-        save_camera_file(output, result.camera, file_format, _file_extras(result, spec))  # type: ignore[arg-type]
-    if report is not None:
-        _write_report(report, result, {v.name: v.detection for v in views})
+    _write_outputs(output, file_format, report, result, spec, views)
     if as_json:
         echo_json(_as_dict(result, spec, statuses, output, file_format, report))
     else:
         _print_table(result, spec, statuses, output, report)
+
+
+def _write_outputs(output, file_format, report, result, spec, views) -> None:
+    """The camera file (-o) and the report's pictures (--report), when asked for."""
+    if output is not None:
+        from tropha_cli.vision.camera_file import save_camera_file
+
+        save_camera_file(output, result.camera, file_format, _file_extras(result, spec))
+    if report is not None:
+        _write_report(report, result, {v.name: v.detection for v in views})
+
+
+def _mark_views(statuses: dict[str, dict[str, Any]], result: Any) -> None:
+    """Each view's status after the solve: used (with its error) or rejected as an outlier."""
+    for name in result.per_view_px:
+        statuses[name].update(status="used", error_px=result.per_view_px[name])
+    for rejected in result.rejected:
+        statuses[rejected.name].update(status="rejected", error_px=rejected.error_px)
 
 
 def _board_spec(

@@ -1,11 +1,15 @@
-"""``tropha dock``: train the docking reference, measure the docking offset and its move plan."""
+"""``tropha dock``: the docking procedure (``--sim``, ``--replay``, ``--live``) and its parts:
+train the docking reference, measure the docking offset and its move plan."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import click
+from click_option_group import optgroup
 
 from tropha_cli.cli.common import check_output_path, echo_json, marker_motion_options
 from tropha_cli.cli.marker import (
@@ -15,6 +19,10 @@ from tropha_cli.cli.marker import (
     timeout_option,
     warn_if_symmetric,
 )
+
+FILE = click.Path(dir_okay=False, path_type=Path)
+FOLDER = click.Path(file_okay=False, path_type=Path)
+FAULTS = ["marker-covered", "dead-charger", "push-20mm", "camera-dead"]
 
 
 class DockGroup(click.Group):
@@ -39,196 +47,109 @@ class DockGroup(click.Group):
 
 
 @click.group("dock", cls=DockGroup, invoke_without_command=True)
-@click.option(
-    "--sim",
-    "sim_world",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Dock in a simulated world folder (made by 'tropha sim prepare').",
-)
-@click.option(
-    "--replay",
-    "replay_logs",
-    type=click.Path(dir_okay=False, path_type=Path),
-    multiple=True,
-    help="Replay logged runs (MCAP) through the procedure and compare every decision (repeatable).",
-)
-@click.option(
-    "--live", is_flag=True, help="Dock with the robot of --profile (its base, camera and charger)."
-)
-@click.option(
-    "--profile",
-    "profile_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    envvar="TROPHA_TRANSMITTER",
-    help="--live: the transmitter profile (rigs/transmitter-sim.toml: every part simulated).",
-)
-@click.option(
-    "--set",
-    "settings",
-    multiple=True,
-    help="--live: FIELD=VALUE override of the profile (repeatable).",
-)
-@click.option("--robot", help="--sim: the receiver type (default: a random one per trial).")
-@click.option(
-    "--trials",
-    type=click.IntRange(min=1),
-    default=1,
-    show_default=True,
-    help="--sim: how many trials.",
-)
-@click.option("--seed", type=int, default=0, show_default=True, help="--sim: seed of the trials.")
-@click.option(
-    "--start-distance",
-    default="0.5:1.5",
-    show_default=True,
-    help="--sim: MIN:MAX metres from the receiver's centre to the transmitter's at the start.",
-)
-@click.option(
-    "--start-view",
-    type=float,
-    help="--sim: start from this viewpoint of the receiver (degrees; 0 = its right side, 90 = front).",
-)
-@click.option(
-    "--fault",
-    "faults",
-    multiple=True,
-    type=click.Choice(["marker-covered", "dead-charger", "push-20mm", "camera-dead"]),
-    help="--sim: something that goes wrong in the world (repeatable).",
-)
-@click.option(
-    "--error",
-    "error_items",
-    multiple=True,
-    metavar="FIELD=VALUE",
-    help="--sim: how the robot differs from its files, every trial (repeatable): mount_yaw_deg, "
+@optgroup.group("Where to dock (give one)")
+@optgroup.option(
+    "--sim", "sim_world", type=FOLDER,
+    help="A simulated world folder (made by 'tropha sim prepare').",
+)  # fmt: skip
+@optgroup.option(
+    "--replay", "replay_logs", type=FILE, multiple=True,
+    help="Logged runs (MCAP): replay each through the procedure and compare every decision "
+    "(repeatable; a bag tropha did not write gets the procedure's perception).",
+)  # fmt: skip
+@optgroup.option("--live", is_flag=True, help="The robot of --profile: its base, camera, charger.")
+@optgroup.group("Simulated trials (--sim)")
+@optgroup.option("--robot", help="The receiver type (default: a random one per trial).")
+@optgroup.option("--trials", type=click.IntRange(min=1), default=1, show_default=True,
+                 help="How many trials.")  # fmt: skip
+@optgroup.option("--seed", type=int, default=0, show_default=True, help="Seed of the trials.")
+@optgroup.option(
+    "--start-distance", default="0.5:1.5", show_default=True,
+    help="MIN:MAX metres from the receiver's centre to the transmitter's at the start.",
+)  # fmt: skip
+@optgroup.option(
+    "--start-view", type=float,
+    help="Start from this viewpoint of the receiver (degrees; 0 = its right side, 90 = front).",
+)  # fmt: skip
+@optgroup.option(
+    "--fault", "faults", multiple=True, type=click.Choice(FAULTS),
+    help="Something that goes wrong in the world (repeatable).",
+)  # fmt: skip
+@optgroup.option(
+    "--error", "error_items", multiple=True, metavar="FIELD=VALUE",
+    help="How the robot differs from its files, every trial (repeatable): mount_yaw_deg, "
     "mount_x_mm, mount_y_mm (the real mount minus mount.toml); wheel_left, wheel_right (true "
     "travel / counted, 1 = none); focal_scale, centre_shift_px=X,Y (real camera against the "
     "camera file); noise_sigma (grey levels, default 2), gain, offset (light); marker_hidden "
     "(share of the marker covered). None by default.",
-)
-@click.option(
-    "--spread",
-    "spread_items",
-    multiple=True,
-    metavar="FIELD=VALUE",
-    help="--sim: errors drawn per trial, uniformly within +-VALUE around --error's (repeatable): "
+)  # fmt: skip
+@optgroup.option(
+    "--spread", "spread_items", multiple=True, metavar="FIELD=VALUE",
+    help="Errors drawn per trial, uniformly within +-VALUE around --error's (repeatable): "
     "mount_yaw_deg, mount_x_mm, mount_y_mm, wheel (each wheel's scale, 0.01 = 1 %), focal_scale.",
+)  # fmt: skip
+@optgroup.option("--jobs", type=click.IntRange(min=1), help="Processes (default: all cores).")
+@optgroup.option("--log-dir", type=FOLDER, help="Write each trial's MCAP log into this folder.")
+@optgroup.group("Replayed logs (--replay)")
+@optgroup.option(
+    "--check", is_flag=True, help="Exit non-zero when a decision differs from the log."
 )
-@click.option("--jobs", type=click.IntRange(min=1), help="--sim: processes (default: all cores).")
-@click.option(
-    "--tolerance-from",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="A 'tropha rig sweep' run of the coil pair: align to half its tolerance, charge at 90 % of its peak.",
+@optgroup.option(
+    "--exact", is_flag=True,
+    help="Numbers must equal the logged ones bit for bit (default: within 1e-6 mm, 1e-6 deg "
+    "and 1e-6 relative; discrete fields are always compared exactly).",
+)  # fmt: skip
+@optgroup.option(
+    "--out", "out_file", type=FILE,
+    help="Write a copy of the log with the replayed decisions on /tropha/replay/event.",
+)  # fmt: skip
+@optgroup.option("--bank", "bank_file", type=FILE, help="Score with this bank, not the logged one.")
+@optgroup.option(
+    "--ref", "ref_items", multiple=True,
+    help="ROBOT=FILE, a dock reference instead of the logged one (repeatable).",
+)  # fmt: skip
+@optgroup.group("Bags tropha did not write (--replay BAG --bank BANK)")
+@optgroup.option("--image-topic", help="Its image topic (default: the only one).")
+@optgroup.option("--camera-info-topic", help="Its CameraInfo topic.")
+@optgroup.option("--odom-topic", help="Its Odometry topic.")
+@optgroup.option(
+    "--camera-file", type=FILE, help="Without CameraInfo: the camera file of its images."
 )
-@click.option(
+@optgroup.group("The live robot (--live)")
+@optgroup.option(
+    "--profile", "profile_file", type=FILE, envvar="TROPHA_TRANSMITTER",
+    help="The transmitter profile (rigs/transmitter-sim.toml: every part simulated).",
+)  # fmt: skip
+@optgroup.option("--set", "settings", multiple=True,
+                 help="FIELD=VALUE override of the profile (repeatable).")  # fmt: skip
+@optgroup.group("The procedure's settings (every mode)")
+@optgroup.option(
+    "--tolerance-from", type=FOLDER,
+    help="A 'tropha rig sweep' run of the coil pair: align to half its tolerance, charge at 90 % "
+    "of its peak.",
+)  # fmt: skip
+@optgroup.option(
     "--threshold", type=float, help="Degree-of-belief threshold (default 1.8, the paper's)."
 )
-@click.option(
-    "--min-views",
-    type=click.IntRange(min=1),
+@optgroup.option(
+    "--min-views", type=click.IntRange(min=1),
     help="Images fused before the receiver's type may be accepted (default 2; 1: the paper's rule).",
-)
-@click.option(
-    "--side-odds",
-    "min_side_odds",
-    type=click.FloatRange(min=0),
+)  # fmt: skip
+@optgroup.option(
+    "--side-odds", "min_side_odds", type=click.FloatRange(min=0),
     help="How many times as likely the receiver's side must be as any other side before it is "
     "accepted (default 19; 0: off, as logs from before the test).",
-)
-@click.option(
+)  # fmt: skip
+@optgroup.option(
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
-@click.option(
-    "--log",
-    "log_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="--sim: write the run as a ROS 2 MCAP log.",
-)
-@click.option(
-    "--log-dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="--sim: write each trial's MCAP log into this folder.",
-)
-@click.option(
-    "--check", is_flag=True, help="--replay: exit non-zero when a decision differs from the log."
-)
-@click.option(
-    "--exact",
-    is_flag=True,
-    help="--replay: numbers must equal the logged ones bit for bit (default: within 1e-6 mm, "
-    "1e-6 deg and 1e-6 relative; discrete fields are always compared exactly).",
-)
-@click.option(
-    "--out",
-    "out_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="--replay: write a copy of the log with the replayed decisions on /tropha/replay/event.",
-)
-@click.option(
-    "--bank",
-    "bank_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="--replay: score with this bank instead of the logged one.",
-)
-@click.option(
-    "--ref",
-    "ref_items",
-    multiple=True,
-    help="--replay: ROBOT=FILE, a dock reference instead of the logged one (repeatable).",
-)
-@click.option(
-    "--image-topic", help="--replay of a foreign bag: its image topic (default: the first)."
-)
-@click.option("--camera-info-topic", help="--replay of a foreign bag: its CameraInfo topic.")
-@click.option("--odom-topic", help="--replay of a foreign bag: its Odometry topic.")
-@click.option(
-    "--camera-file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="--replay of a foreign bag without CameraInfo: the camera file of its images.",
-)
-@click.option(
-    "--plot",
-    "plot_png",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Write a top-down picture of the run (PNG).",
-)
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON for scripts.")
+@optgroup.group("Output")
+@optgroup.option("--log", "log_file", type=FILE,
+                 help="--sim, --live: write the run as a ROS 2 MCAP log.")  # fmt: skip
+@optgroup.option("--plot", "plot_png", type=FILE, help="Write a top-down picture of the run (PNG).")
+@optgroup.option("--json", "as_json", is_flag=True, help="Print the result as JSON for scripts.")
 @click.pass_context
-def dock(
-    ctx: click.Context,
-    sim_world: Path | None,
-    replay_logs: tuple[Path, ...],
-    live: bool,
-    profile_file: Path | None,
-    settings: tuple[str, ...],
-    robot: str | None,
-    trials: int,
-    seed: int,
-    start_distance: str,
-    start_view: float | None,
-    faults: tuple[str, ...],
-    error_items: tuple[str, ...],
-    spread_items: tuple[str, ...],
-    jobs: int | None,
-    tolerance_from: Path | None,
-    threshold: float | None,
-    min_views: int | None,
-    min_side_odds: float | None,
-    retries: int | None,
-    log_file: Path | None,
-    log_dir: Path | None,
-    check: bool,
-    exact: bool,
-    out_file: Path | None,
-    bank_file: Path | None,
-    ref_items: tuple[str, ...],
-    image_topic: str | None,
-    camera_info_topic: str | None,
-    odom_topic: str | None,
-    camera_file: Path | None,
-    plot_png: Path | None,
-    as_json: bool,
-) -> None:
+def dock(ctx: click.Context, **options: Any) -> None:
     """The docking procedure, and its parts: the marker's docking transform (Eq. 5).
 
     \b
@@ -236,6 +157,8 @@ def dock(
       tropha sim prepare out/world                 # a simulated world, once
       tropha dock --sim out/world                  # one docking with its trace
       tropha dock --sim out/world --trials 200 --json
+      tropha dock --replay logs/demo.mcap --check  # every decision as logged?
+      tropha dock --live --profile rigs/transmitter-sim.toml
     \b
     Its parts:
       tropha dock train IMAGE --camera-file camera.yaml --marker chessboard:7x6:20 \\
@@ -247,67 +170,40 @@ def dock(
     from tropha_cli.cli.dock_run import Overrides, run_live, run_replay, run_sim
     from tropha_cli.errors import InputError
 
-    overrides = Overrides(threshold, min_views, retries, tolerance_from, min_side_odds)
-    modes = [m for m, on in (("sim", sim_world), ("replay", replay_logs), ("live", live)) if on]
+    o = SimpleNamespace(**options)
+    modes = [
+        m for m, on in (("sim", o.sim_world), ("replay", o.replay_logs), ("live", o.live)) if on
+    ]
     _check_mode_options(ctx, modes)
-
-    if sim_world is not None:
+    overrides = Overrides(o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds)
+    output = {"plot_png": o.plot_png, "as_json": o.as_json}
+    if o.sim_world is not None:
         run_sim(
-            sim_world,
-            robot=robot,
-            trials=trials,
-            seed=seed,
-            start_distance=start_distance,
-            faults=faults,
-            errors=(error_items, spread_items),
-            jobs=jobs,
-            overrides=overrides,
-            plot_png=plot_png,
-            as_json=as_json,
-            log=log_file,
-            log_dir=log_dir,
-            start_view=start_view,
-        )
-        return
-    if replay_logs:
+            o.sim_world, robot=o.robot, trials=o.trials, seed=o.seed,
+            start_distance=o.start_distance, faults=o.faults,
+            errors=(o.error_items, o.spread_items), jobs=o.jobs, overrides=overrides,
+            log=o.log_file, log_dir=o.log_dir, start_view=o.start_view, **output,
+        )  # fmt: skip
+    elif o.replay_logs:
+        topics = {"image": o.image_topic, "camera_info": o.camera_info_topic, "odom": o.odom_topic}
         run_replay(
-            replay_logs,
-            check=check,
-            exact=exact,
-            bank=bank_file,
-            refs=ref_items,
-            overrides=overrides,
-            as_json=as_json,
-            foreign={
-                "camera_file": camera_file,
-                "image_topic": image_topic,
-                "camera_info_topic": camera_info_topic,
-                "odom_topic": odom_topic,
-            },
-            plot_png=plot_png,
-            out=out_file,
-        )
-        return
-    if live:
-        if profile_file is None:
+            o.replay_logs, check=o.check, exact=o.exact, bank=o.bank_file, refs=o.ref_items,
+            overrides=overrides, foreign={"camera_file": o.camera_file, "topics": topics},
+            out=o.out_file, **output,
+        )  # fmt: skip
+    elif o.live:
+        if o.profile_file is None:
             raise InputError(
                 "--live needs --profile (or TROPHA_TRANSMITTER)",
                 hint="e.g. --profile rigs/transmitter-sim.toml, every part simulated",
             )
-        run_live(
-            profile_file,
-            settings=settings,
-            log=log_file,
-            overrides=overrides,
-            plot_png=plot_png,
-            as_json=as_json,
+        run_live(o.profile_file, settings=o.settings, log=o.log_file, overrides=overrides, **output)
+    else:
+        names = ", ".join(sorted(dock.list_commands(ctx)))
+        raise InputError(
+            "say where to dock: --sim WORLD, --replay LOG.mcap or --live --profile P",
+            hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
         )
-        return
-    names = ", ".join(sorted(dock.list_commands(ctx)))
-    raise InputError(
-        "say where to dock: --sim WORLD, --replay LOG.mcap or --live --profile P",
-        hint=f"or run a part: tropha dock {{{names}}}; see 'tropha dock --help'",
-    )
 
 
 # The mode each mode-specific option of ``tropha dock`` is for; the others serve every mode.
@@ -360,7 +256,7 @@ def _check_mode_options(ctx: click.Context, modes: list[str]) -> None:
         )
     if not modes:
         return
-    flags = {p.name: p.opts[0] for p in ctx.command.params}
+    flags = {p.name: p.opts[0] for p in ctx.command.params if p.opts}  # not group titles
     for name, wanted in _OPTION_MODES.items():
         if ctx.get_parameter_source(name) is ParameterSource.COMMANDLINE and modes[0] not in wanted:
             raise InputError(

@@ -20,8 +20,6 @@ from tropha_cli.errors import DataError, InputError, Interrupted
 # The camera sees a whole receiver from about 0.4 m (closer, it overfills the image) to about
 # 2.5 m (farther, the bank match has too few pixels): start distances outside are refused.
 MIN_START_M, MAX_START_M = 0.4, 2.5
-# A logged image is not a live frame: the marker search may take as long as for an image file.
-IMAGE_FILE_TIMEOUT_MS = 2000.0
 
 
 @dataclass(frozen=True)
@@ -133,88 +131,110 @@ def run_sim(
 ) -> None:
     """Run docking trials in a simulated world and print the trace or the summary."""
     from tropha_cli.dock.run import trials as sim_trials
-    from tropha_cli.dock.run.world_file import load_world
-    from tropha_cli.sim.world import docking_world as world
+    from tropha_cli.dock.run.inputs import DockInputs
 
     config = procedure_config(overrides)
     distance = _start_distance(start_distance)
-    files = load_world(folder)  # checks the folder before any work
-    bank_names = tuple(r.name for r in files.bank.robots)
-    if robot is not None:
-        known = [s.name for s in world.RECEIVERS]
-        if robot not in known:
-            raise InputError(
-                f"--robot {robot!r} is not a receiver of the simulated world",
-                hint=f"choose from {', '.join(known)} (X1 is in no bank: recognition must fail)",
-            )
-        names: tuple[str, ...] = (robot,)
-    else:
-        names = bank_names
-    fault = world.Faults(
-        marker_covered="marker-covered" in faults,
-        dead_charger="dead-charger" in faults,
-        push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
-        camera_dead="camera-dead" in faults,
-    )
+    inputs = DockInputs.from_world(folder)  # checks the folder before any work
+    names = _receivers(robot, tuple(r.name for r in inputs.bank.robots))
     if log is not None and trials > 1:
         raise InputError("--log writes one run", hint="with --trials N give --log-dir DIR instead")
-    if log_dir is not None:
-        log_dir.mkdir(parents=True, exist_ok=True)
     if start_view is not None and not 0.0 <= start_view < 360.0:
         raise InputError(
             f"--start-view {start_view:g} is not a viewpoint angle",
             hint="degrees 0..360, counter-clockwise from the receiver's right side (90 = its front)",
         )
     fixed, spread = _robot_errors(*errors)
-    specs = sim_trials.draw_trials(trials, seed, names, distance, fault, start_view, fixed, spread)
+    specs = sim_trials.draw_trials(
+        trials, seed, names, distance, _faults(faults), start_view, fixed, spread
+    )
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     if trials == 1:
         if log is None and log_dir is not None:
             log = log_dir / "trial-0000.mcap"
         results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png, log=log)]
     else:
-        workers = jobs or os.cpu_count() or 1
-        try:
-            with progress_bar(
-                trials,
-                f"docking {trials} trials on {workers} process{'' if workers == 1 else 'es'}",
-            ) as bar:
-                results = sim_trials.run_trials(
-                    folder, specs, config, workers, on_result=lambda _r: bar.update(1),
-                    log_dir=log_dir,
-                )  # fmt: skip
-        except sim_trials.TrialsInterrupted as stop:
-            _report_interrupted(stop.finished, trials, time.perf_counter() - started, as_json)
+        results = _many_trials(folder, specs, config, jobs, log_dir, as_json)
         if plot_png is not None:
             from tropha_cli.dock.run.plots import write_trials_png
 
             write_trials_png(results, config, plot_png)
     summary = sim_trials.summarise(results, time.perf_counter() - started)
     if as_json:
-        echo_json(
-            {
-                **summary,
-                "results": [r.to_json() for r in results] if trials > 1 else results[0].to_json(),
-            }
-        )
+        many = [r.to_json() for r in results] if trials > 1 else results[0].to_json()
+        echo_json({**summary, "results": many})
     else:
         _print_summary(summary, results)
         if plot_png is not None:
             click.echo(f"picture      {plot_png}")
-    failed = [r for r in results if not r.docked]
-    if failed:
-        from tropha_cli.dock.procedure.machine import INTERRUPTED
-        from tropha_cli.errors import ProcedureError
+    _raise_for_failures(results, as_json)
 
-        if results[0].code == INTERRUPTED:
-            raise Interrupted(f"interrupted: {results[0].message}")
-        if trials == 1:
-            raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
-        codes = ", ".join(sorted({r.code for r in failed}))
-        raise ProcedureError(
-            f"{len(failed)} of {trials} trials did not dock ({codes})",
-            hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
+
+def _receivers(robot: str | None, bank_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The receiver types trials draw from: ``--robot``'s, or the bank's."""
+    from tropha_cli.sim.world import docking_world as world
+
+    if robot is None:
+        return bank_names
+    known = [s.name for s in world.RECEIVERS]
+    if robot not in known:
+        raise InputError(
+            f"--robot {robot!r} is not a receiver of the simulated world",
+            hint=f"choose from {', '.join(known)} (X1 is in no bank: recognition must fail)",
         )
+    return (robot,)
+
+
+def _faults(faults: tuple[str, ...]) -> Any:
+    """``--fault`` names as the world's Faults."""
+    from tropha_cli.sim.world import docking_world as world
+
+    return world.Faults(
+        marker_covered="marker-covered" in faults,
+        dead_charger="dead-charger" in faults,
+        push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
+        camera_dead="camera-dead" in faults,
+    )
+
+
+def _many_trials(folder, specs, config, jobs, log_dir, as_json) -> list:
+    """Trials on ``jobs`` processes with a progress bar; Ctrl-C reports those that finished."""
+    from tropha_cli.dock.run import trials as sim_trials
+
+    trials = len(specs)
+    workers = jobs or os.cpu_count() or 1
+    started = time.perf_counter()
+    what = f"docking {trials} trials on {workers} process{'' if workers == 1 else 'es'}"
+    try:
+        with progress_bar(trials, what) as bar:
+            return sim_trials.run_trials(
+                folder, specs, config, workers, on_result=lambda _r: bar.update(1),
+                log_dir=log_dir,
+            )  # fmt: skip
+    except sim_trials.TrialsInterrupted as stop:
+        _report_interrupted(stop.finished, trials, time.perf_counter() - started, as_json)
+        raise  # _report_interrupted raises; this line is for the type checker
+
+
+def _raise_for_failures(results: list, as_json: bool) -> None:
+    """Exit non-zero when a run did not dock: 130 for Ctrl-C, else the procedure's code."""
+    from tropha_cli.dock.procedure.machine import INTERRUPTED
+    from tropha_cli.errors import ProcedureError
+
+    failed = [r for r in results if not r.docked]
+    if not failed:
+        return
+    if results[0].code == INTERRUPTED:
+        raise Interrupted(f"interrupted: {results[0].message}")
+    if len(results) == 1:
+        raise ProcedureError(f"docking failed: {results[0].code}: {results[0].message}")
+    codes = ", ".join(sorted({r.code for r in failed}))
+    raise ProcedureError(
+        f"{len(failed)} of {len(results)} trials did not dock ({codes})",
+        hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
+    )
 
 
 def _robot_errors(error_items: tuple[str, ...], spread_items: tuple[str, ...]) -> tuple:
@@ -249,9 +269,11 @@ def _report_interrupted(finished: list, trials: int, wall_s: float, as_json: boo
 
 def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log: Path | None):
     from tropha_cli.dock.run import trials as sim_trials
+    from tropha_cli.dock.run.inputs import DockInputs
     from tropha_cli.dock.run.trace import TraceRecorder
 
-    context, matcher, inputs = sim_trials.load_trial_context(folder, config)
+    inputs = DockInputs.from_world(folder)
+    context = inputs.context(config)
     holder: dict = {}
 
     def truth() -> str:
@@ -265,11 +287,10 @@ def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log:
             f"trial {spec.index} (seed {spec.seed}): receiver {spec.receiver}, start "
             f"{spec.start_distance_m:.2f} m away"
         )
-    result, sim = sim_trials.logged_trial(
+    result = sim_trials.logged_trial(
         spec,
-        context,
-        matcher,
         inputs,
+        context,
         log,
         recorder,
         on_world=lambda w: holder.__setitem__("world", w),
@@ -279,7 +300,7 @@ def _one_trial(folder, spec, config, *, quiet: bool, plot_png: Path | None, log:
     if plot_png is not None:
         from tropha_cli.dock.run.plots import write_run_png
 
-        write_run_png(sim, result, plot_png, recorder.estimates)
+        write_run_png(result, plot_png)
     return result
 
 
@@ -307,7 +328,7 @@ def _print_summary(summary: dict, results: list) -> None:
         if n > 1:
             for r in results:
                 if not r.docked:
-                    click.echo(f"  trial {r.spec.index} ({r.spec.receiver}): {r.code}: {r.message}")
+                    click.echo(f"  trial {r.trial.index} ({r.receiver}): {r.code}: {r.message}")
     elif n == 1:
         click.echo(f"result       {results[0].code}: {results[0].message}")
 
@@ -324,24 +345,6 @@ def _parse_refs(items: tuple[str, ...]) -> dict[str, Path]:
     return out
 
 
-_MATCHERS: dict[int, Any] = {}
-
-
-def _matcher(bank: Any) -> Any:
-    """One bank matcher (and FLANN index) per loaded bank, for replays of many logs in a process.
-
-    The index is seeded, so a reused one scores exactly as a new one would.
-    """
-    from tropha_cli.bank.scoring import BankMatcher
-
-    key = id(bank)
-    if key not in _MATCHERS:
-        if len(_MATCHERS) >= 4:
-            _MATCHERS.pop(next(iter(_MATCHERS)))
-        _MATCHERS[key] = (bank, BankMatcher(bank))
-    return _MATCHERS[key][1]
-
-
 def replay_one(
     log_path: Path,
     *,
@@ -352,106 +355,13 @@ def replay_one(
     out: Path | None = None,
     exact: bool = False,
 ) -> dict:
-    """Replay one log; its report as a dict (for people and for --json).
+    """Replay one log with the command line's overrides; its report (``replay_file``)."""
+    from tropha_cli.dock.run.replay_file import replay_file
 
-    out: write a copy of the log with the replayed decisions on /tropha/replay/event beside it.
-    """
-
-    from tropha_cli.dock.procedure.machine import ProcedureConfig
-    from tropha_cli.dock.run.agreement import REPLAY_TOLERANCE, Tolerance
-    from tropha_cli.dock.run.dock_log import load_inputs, read_dock_log
-    from tropha_cli.dock.run.replay import replay
-    from tropha_cli.dock.run.runner import Perception
-    from tropha_cli.dock.run.setup import make_context
-    from tropha_cli.dock.run.trace import TraceRecorder
-    from tropha_cli.logs.provenance import differences, versions
-
-    started = time.perf_counter()
-    log = read_dock_log(log_path)
-    inputs = load_inputs(log, bank, refs)
-    try:
-        logged = ProcedureConfig.from_json(log.settings["procedure"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise DataError(
-            f"{log_path}: the procedure settings in its tropha.settings record are unreadable "
-            f"({exc})",
-            hint="the log was changed or damaged; replay another copy of it",
-        ) from None
-    config = procedure_config(overrides, base=logged)
-    context = make_context(
-        inputs.bank, inputs.bank_name, inputs.references, inputs.camera, inputs.mount,
-        inputs.coil_x_m, inputs.gap_m, config,
+    return replay_file(
+        log_path, bank=bank, refs=refs, configure=lambda c: procedure_config(overrides, base=c),
+        changes=tuple(overrides.describe()), emit=emit, out=out, exact=exact,
     )  # fmt: skip
-    perception = Perception.of(_matcher(inputs.bank), config)
-    recorder: Any = TraceRecorder(emit) if emit is not None else None
-    writer = None
-    if out is not None:
-        from tropha_cli.dock.run.dock_log import REPLAY_EVENT_TOPIC, DockLogRecorder, copy_log
-        from tropha_cli.dock.run.runner import Recorders
-        from tropha_cli.logs.mcap_log import LogWriter
-
-        writer = LogWriter(out)
-        copy_log(log_path, writer)
-        replayed = DockLogRecorder(
-            writer, inputs.camera, inputs.mount, event_topic=REPLAY_EVENT_TOPIC, streams=False
-        )
-        recorder = Recorders(recorder, replayed)
-    try:
-        tolerance = Tolerance.exact() if exact else REPLAY_TOLERANCE
-        report = replay(log, context, perception, recorder, tolerance)
-    finally:
-        if writer is not None:
-            writer.close()
-    wall = time.perf_counter() - started
-    span_s = (log.span_ns[1] - log.span_ns[0]) / 1e9
-    start_ns = log.span_ns[0]
-    div, reworded = report.divergence, report.first_rewording
-    return {
-        "log": str(log_path),
-        "decisions": report.decisions,
-        "agreed": report.agreed,
-        "agrees": report.agrees and report.incomplete is None,
-        "divergence": None
-        if div is None
-        else {**_difference_json(div, start_ns), "phase": div.phase, "logged": div.logged,
-              "replayed": div.replayed},
-        "reworded": report.reworded,
-        "first_rewording": None if reworded is None else _difference_json(reworded, start_ns),
-        "incomplete": report.incomplete or log.damage,
-        "tolerance": tolerance.to_json(),
-        "largest_difference": report.largest_difference,
-        "versions": {"log": log.versions, "replay": versions()},
-        "versions_differ": [
-            {"name": n, "log": a, "replay": b} for n, a, b in differences(log.versions or {})
-        ],
-        "result": report.logged_result,
-        # Nav2 DockRobot's result fields for the logged run (999 UNKNOWN when it has none)
-        **_nav2_of(report),
-        "changed_inputs": inputs.changed + overrides.describe(),
-        "clock": "log time: the simulated clock for --sim runs, the host's for live runs",
-        "log_span_s": span_s,
-        "replay_s": wall,
-        "speed_x": span_s / wall if wall > 0 else None,
-        "decisions_per_s": report.decisions / wall if wall > 0 else None,
-    }  # fmt: skip
-
-
-def _nav2_of(report: Any) -> dict[str, Any]:
-    from tropha_cli.dock.procedure.nav2 import dock_robot_result
-
-    result = report.logged_result
-    if result is None:
-        return dock_robot_result("", "", report.retries, report.incomplete or "no result")
-    return dock_robot_result(result["code"], result["phase"], report.retries, result["reason"])
-
-
-def _difference_json(difference: Any, start_ns: int) -> dict[str, Any]:
-    """Where a replayed command differs from the logged one (a Divergence), for the report."""
-    return {
-        "index": difference.index,
-        "t_s": (difference.t_ns - start_ns) / 1e9,
-        "text": difference.describe(),
-    }
 
 
 def run_replay(
@@ -469,50 +379,19 @@ def run_replay(
 ) -> None:
     """Replay logs through the procedure; print the trace (one log) or a summary (several).
 
-    foreign: for bags that tropha did not write: camera_file, image_topic, camera_info_topic,
-    odom_topic (their perception runs, with ``bank``).
+    foreign: for bags that tropha did not write: camera_file, topics (image, camera_info, odom)
+    (their perception runs, with ``bank``).
     """
     from tropha_cli.dock.run.dock_log import is_dock_log
-    from tropha_cli.errors import ProcedureError
 
     ref_paths = _parse_refs(refs)
     for path in logs:
         if not path.is_file():
             raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
     if len(logs) == 1 and not is_dock_log(logs[0]):
-        if check:
-            raise InputError(
-                f"--check compares a docking log's decisions, and {logs[0]} is a bag tropha did "
-                "not write: it holds none",
-                hint="drop --check to run the procedure's perception on its images",
-            )
-        for option, given in (("--plot", plot_png), ("--out", out)):
-            if given is not None:
-                raise InputError(
-                    f"{option} is for docking logs, and {logs[0]} is a bag tropha did not write: "
-                    "it holds no run to draw or to replay beside",
-                    hint=f"drop {option}; --json gives the per-frame estimates",
-                )
-        report = perceive_bag(
-            logs[0], bank_path=bank, refs=ref_paths, emit=None if as_json else click.echo,
-            **(foreign or {}),
-        )  # fmt: skip
-        if as_json:
-            echo_json(report)
-        else:
-            click.echo(
-                f"{report['images']} images of {report['image_topic']}, a receiver recognised in "
-                f"{report['recognised']}; {report['clock']}"
-            )
-        _check_recognised(report)
+        _replay_bag(logs[0], bank, ref_paths, foreign or {}, check=check, plot_png=plot_png,
+                    out=out, as_json=as_json)  # fmt: skip
         return
-    options: dict[str, Any] = dict(
-        bank=bank,
-        refs=ref_paths,
-        overrides=overrides,
-        exact=exact,
-    )
-    started = time.perf_counter()
     if out is not None and len(logs) > 1:
         raise InputError("--out writes one replayed log", hint="replay one log with --out")
     if out is not None and out.exists() and os.path.samefile(out, logs[0]):
@@ -520,82 +399,127 @@ def run_replay(
             f"--out {out} is the log being replayed: writing it would destroy the log",
             hint="give --out a new file, e.g. replayed.mcap",
         )
+    if plot_png is not None and len(logs) > 1:
+        raise InputError("--plot draws one log", hint="replay one log with --plot")
+    options: dict[str, Any] = dict(bank=bank, refs=ref_paths, overrides=overrides, exact=exact)
+    started = time.perf_counter()
     if len(logs) == 1:
-        emit = None if as_json else click.echo
-        reports = [replay_one(logs[0], emit=emit, out=out, **options)]
+        reports = [replay_one(logs[0], emit=None if as_json else click.echo, out=out, **options)]
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        workers = min(len(logs), os.cpu_count() or 1)
-        ctx = multiprocessing.get_context("spawn")
-        reports = []
-        with (
-            progress_bar(len(logs), f"replaying {len(logs)} logs") as bar,
-            ProcessPoolExecutor(workers, mp_context=ctx) as pool,
-        ):
-            futures = [pool.submit(_replay_quiet, p, options) for p in logs]
-            for f in futures:
-                reports.append(f.result())
-                bar.update(1)
-    agreed = sum(1 for r in reports if r["agrees"])
+        reports = _replay_many(logs, options)
     if plot_png is not None:
         from tropha_cli.dock.run.plots import write_log_png
 
-        if len(logs) > 1:
-            raise InputError("--plot draws one log", hint="replay one log with --plot")
         write_log_png(logs[0], plot_png)
+    agreed = sum(1 for r in reports if r["agrees"])
     if as_json:
-        echo_json(
-            {
-                "logs": len(reports),
-                "agree": agreed,
-                "wall_s": time.perf_counter() - started,
-                "results": reports,
-            }
-        )
+        wall_s = time.perf_counter() - started
+        echo_json({"logs": len(reports), "agree": agreed, "wall_s": wall_s, "results": reports})
     else:
         for r in reports:
-            if "error" in r:
-                click.echo(
-                    f"{r['log']}: ERROR: {r['error']}" + (f" ({r['hint']})" if r["hint"] else "")
-                )
-                continue
-            word = "agrees" if r["agrees"] else "DIFFERS" if r["divergence"] else "INCOMPLETE"
-            click.echo(
-                f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged "
-                f"({_tolerance_text(r['tolerance'])}); "
-                f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
-            )
-            largest = {k: v for k, v in r["largest_difference"].items() if v > 0}
-            if largest:
-                click.echo(
-                    "  largest differences: "
-                    + ", ".join(f"{k} {v:.2g}" for k, v in sorted(largest.items()))
-                )
-            if r["versions_differ"]:
-                click.echo(
-                    "  made with "
-                    + ", ".join(f"{d['name']} {d['log']}" for d in r["versions_differ"])
-                    + "; replayed with "
-                    + ", ".join(f"{d['name']} {d['replay']}" for d in r["versions_differ"])
-                )
-            if r["divergence"] is not None:
-                click.echo(
-                    f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
-                )
-            if r["first_rewording"] is not None:
-                first = r["first_rewording"]
-                click.echo(
-                    f"  {r['reworded']} agreeing decisions give their reason in other words; the "
-                    f"first at {first['t_s']:.1f} s: {first['text']}"
-                )
-            if r["incomplete"]:
-                click.echo(f"  incomplete: {r['incomplete']}")
-            if r["changed_inputs"]:
-                click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
+            _print_replay(r)
         if len(reports) > 1:
             click.echo(f"{agreed} of {len(reports)} logs agree")
+    _raise_for_replays(reports, check, as_json)
+
+
+def _replay_bag(path, bank, refs, foreign, *, check, plot_png, out, as_json) -> None:
+    """A bag tropha did not write: its images through the procedure's perception."""
+    from tropha_cli.dock.procedure.machine import ProcedureConfig
+    from tropha_cli.dock.run.bag import BagTopics, perceive_bag
+
+    if check:
+        raise InputError(
+            f"--check compares a docking log's decisions, and {path} is a bag tropha did "
+            "not write: it holds none",
+            hint="drop --check to run the procedure's perception on its images",
+        )
+    for option, given in (("--plot", plot_png), ("--out", out)):
+        if given is not None:
+            raise InputError(
+                f"{option} is for docking logs, and {path} is a bag tropha did not write: "
+                "it holds no run to draw or to replay beside",
+                hint=f"drop {option}; --json gives the per-frame estimates",
+            )
+    report = perceive_bag(
+        path, bank_path=bank, camera_file=foreign.get("camera_file"), refs=refs,
+        topics=BagTopics(**foreign.get("topics", {})),
+        on_row=None if as_json else _echo_bag_row(ProcedureConfig().min_inliers),
+    )  # fmt: skip
+    if as_json:
+        echo_json(report)
+    else:
+        click.echo(
+            f"{report['images']} images of {report['image_topic']}, a receiver recognised in "
+            f"{report['recognised']}; {report['clock']}"
+        )
+    _check_recognised(report)
+
+
+def _replay_many(logs: tuple[Path, ...], options: dict[str, Any]) -> list[dict]:
+    """Several logs on a process each (up to the cores), with a progress bar."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = min(len(logs), os.cpu_count() or 1)
+    ctx = multiprocessing.get_context("spawn")
+    reports = []
+    with (
+        progress_bar(len(logs), f"replaying {len(logs)} logs") as bar,
+        ProcessPoolExecutor(workers, mp_context=ctx) as pool,
+    ):
+        futures = [pool.submit(_replay_quiet, p, options) for p in logs]
+        for f in futures:
+            reports.append(f.result())
+            bar.update(1)
+    return reports
+
+
+def _print_replay(r: dict) -> None:
+    """One log's replay report for people."""
+    if "error" in r:
+        click.echo(f"{r['log']}: ERROR: {r['error']}" + (f" ({r['hint']})" if r["hint"] else ""))
+        return
+    word = "agrees" if r["agrees"] else "DIFFERS" if r["divergence"] else "INCOMPLETE"
+    click.echo(
+        f"{r['log']}: {word}: {r['agreed']} of {r['decisions']} decisions as logged "
+        f"({_tolerance_text(r['tolerance'])}); "
+        f"{r['log_span_s']:.0f} s of log replayed in {r['replay_s']:.1f} s"
+    )
+    largest = {k: v for k, v in r["largest_difference"].items() if v > 0}
+    if largest:
+        click.echo(
+            "  largest differences: "
+            + ", ".join(f"{k} {v:.2g}" for k, v in sorted(largest.items()))
+        )
+    if r["versions_differ"]:
+        click.echo(
+            "  made with "
+            + ", ".join(f"{d['name']} {d['log']}" for d in r["versions_differ"])
+            + "; replayed with "
+            + ", ".join(f"{d['name']} {d['replay']}" for d in r["versions_differ"])
+        )
+    if r["divergence"] is not None:
+        click.echo(
+            f"  first divergence at {r['divergence']['t_s']:.1f} s: {r['divergence']['text']}"
+        )
+    if r["first_rewording"] is not None:
+        first = r["first_rewording"]
+        click.echo(
+            f"  {r['reworded']} agreeing decisions give their reason in other words; the "
+            f"first at {first['t_s']:.1f} s: {first['text']}"
+        )
+    if r["incomplete"]:
+        click.echo(f"  incomplete: {r['incomplete']}")
+    if r["changed_inputs"]:
+        click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
+
+
+def _raise_for_replays(reports: list[dict], check: bool, as_json: bool) -> None:
+    """Exit non-zero for logs that could not be replayed, and (--check) for those that differ."""
+    from tropha_cli.errors import ProcedureError
+
+    where = " (JSON)" if as_json else " above"
     broken = [r for r in reports if "error" in r]
     if broken:
         raise DataError(
@@ -603,12 +527,12 @@ def run_replay(
             "are " + ("in the JSON)" if as_json else "above)"),
             hint="the error of each is given with it",
         )
+    agreed = sum(1 for r in reports if r["agrees"])
     if check and agreed < len(reports):
         raise ProcedureError(
             f"{len(reports) - agreed} of {len(reports)} replayed logs differ from what was "
             "logged, or end before their result",
-            hint="the first divergence of each is in the report"
-            + (" (JSON)" if as_json else " above"),
+            hint="the first divergence of each is in the report" + where,
         )
 
 
@@ -648,116 +572,28 @@ def _check_recognised(report: dict) -> None:
         )
 
 
-def perceive_bag(
-    path: Path,
-    *,
-    bank_path: Path | None,
-    camera_file: Path | None,
-    refs: dict[str, Path],
-    image_topic: str | None,
-    camera_info_topic: str | None,
-    odom_topic: str | None,
-    emit,
-) -> dict:
-    """Run the procedure's perception on a foreign bag's images; print and return the estimates."""
-    from tropha_cli.bank.features import to_gray8
-    from tropha_cli.bank.scoring import BankMatcher
-    from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.procedure.machine import ProcedureConfig
-    from tropha_cli.dock.procedure.perception import (
-        score_at_match_size,
-        sight_marker,
-        sighting_from_scores,
-    )
-    from tropha_cli.dock.procedure.receivers import Transmitter, receiver_types
-    from tropha_cli.dock.run.files import load_reference
-    from tropha_cli.errors import DataError
-    from tropha_cli.geometry.docking import CameraMount
-    from tropha_cli.logs import foreign
-    from tropha_cli.logs.mcap_log import LogReader
-    from tropha_cli.vision.camera_file import load_camera_file
+def _echo_bag_row(min_inliers: int):
+    """A printer of a foreign bag's frames, one line each."""
 
-    if bank_path is None:
-        raise InputError(
-            f"{path} is not a tropha docking log: replaying a foreign bag needs --bank",
-            hint="give --bank BANK (and --camera-file if the bag has no CameraInfo) to run the "
-            "procedure's perception on its images",
-        )
-    bank = load_bank(bank_path)
-    references = {name: load_reference(p) for name, p in refs.items()}
-    started = time.perf_counter()
-    with LogReader(path) as reader:
-        streams = foreign.choose_topics(reader, image_topic, camera_info_topic, odom_topic)
-        camera = (
-            load_camera_file(camera_file) if camera_file else foreign.camera_of(reader, streams)
-        )
-        if camera is None:
-            raise DataError(
-                f"{path} has no CameraInfo topic and no --camera-file was given",
-                hint="give the camera file the images were taken with (--camera-file camera.yaml)",
+    def echo(row: dict) -> None:
+        if not row["recognised"]:
+            click.echo(
+                f"{row['t_s']:7.2f} s  no receiver recognised: the best match, "
+                f"{row['robot']} at {row['view_deg']:g} deg, has {row['inliers']} inliers "
+                f"(at least {min_inliers} needed; {row['features']} features)"
             )
-        matcher = BankMatcher(bank)
-        # Receiver places need the bank's docking keys; without them, only the estimates print.
-        try:
-            kinds = receiver_types(bank, references, str(bank_path)) if references else None
-        except DataError:
-            kinds = None
-        transmitter = Transmitter(camera, CameraMount(), 0.0, 0.0)
-        rows = []
-        first = None
-        min_inliers = ProcedureConfig().min_inliers  # what the procedure needs to place a receiver
-        for item in foreign.images(reader, streams):
-            first = first or item
-            scores, factor = score_at_match_size(item.image, matcher)  # as the procedure does
-            inliers = scores.inliers
-            flat = int(inliers.argmax())
-            r, v = divmod(flat, inliers.shape[1])
-            row = {
-                "t_s": (item.log_time_ns - first.log_time_ns) / 1e9,
-                "robot": bank.robots[r].name,
-                "view_deg": bank.angles_deg[v],
-                "inliers": int(inliers[r, v]),
-                "features": scores.n_features,
-                "recognised": int(inliers[r, v]) >= min_inliers,
-            }
-            if item.odometry is not None:
-                row["odometry"] = [item.odometry.x_m, item.odometry.y_m, item.odometry.theta_rad]
-            if kinds is not None:
-                sighting = sighting_from_scores(scores, matcher, kinds, transmitter, factor)
-                row["centre_xy_m"] = sighting.centre_xy_m
-                marker = sight_marker(to_gray8(item.image), kinds[r], IMAGE_FILE_TIMEOUT_MS)
-                row["marker_found"] = marker.found
-            rows.append(row)
-            if emit is not None and not row["recognised"]:
-                emit(
-                    f"{row['t_s']:7.2f} s  no receiver recognised: the best match, "
-                    f"{row['robot']} at {row['view_deg']:g} deg, has {row['inliers']} inliers "
-                    f"(at least {min_inliers} needed; {row['features']} features)"
-                )
-            elif emit is not None:
-                emit(
-                    f"{row['t_s']:7.2f} s  {row['robot']} at {row['view_deg']:g} deg, "
-                    f"{row['inliers']} inliers ({row['features']} features)"
-                    + (
-                        f", marker {'found' if row.get('marker_found') else 'not found'}"
-                        if "marker_found" in row
-                        else ""
-                    )
-                )
-    return {
-        "log": str(path),
-        "foreign": True,
-        "image_topic": streams.image_topic,
-        "camera_info_topic": streams.camera_info_topic,
-        "odom_topic": streams.odom_topic,
-        "images": len(rows),
-        "recognised": sum(1 for r in rows if r["recognised"]),
-        "min_inliers": min_inliers,
-        "clock": foreign.clock_note(first) if first else "no images",
-        "estimates": rows,
-        "replay_s": time.perf_counter() - started,
-        "agrees": None,  # nothing to compare: a foreign bag holds no decisions
-    }
+            return
+        marker = (
+            f", marker {'found' if row['marker_found'] else 'not found'}"
+            if "marker_found" in row
+            else ""
+        )
+        click.echo(
+            f"{row['t_s']:7.2f} s  {row['robot']} at {row['view_deg']:g} deg, "
+            f"{row['inliers']} inliers ({row['features']} features){marker}"
+        )
+
+    return echo
 
 
 def run_live(
@@ -782,8 +618,7 @@ def run_live(
         parts = ", ".join(profile.simulated_parts) or "none"
         click.echo(f"{profile.name}: simulated parts: {parts}")
     emit = (lambda _line: None) if as_json else click.echo
-    outcome = live.dock_live(profile, config, emit=emit, log=log)
-    result = outcome.result
+    result = live.dock_live(profile, config, emit=emit, log=log)
     summary = sim_trials.summarise([result], time.perf_counter() - started)
     if as_json:
         echo_json({**summary, "results": result.to_json()})
@@ -791,10 +626,10 @@ def run_live(
         if log is not None:
             click.echo(f"log          {log}")
         _print_summary(summary, [result])
-    if plot_png is not None and outcome.world is not None:
+    if plot_png is not None and result.world is not None:
         from tropha_cli.dock.run.plots import write_run_png
 
-        write_run_png(outcome.world, result, plot_png, outcome.estimates)
+        write_run_png(result, plot_png)
     from tropha_cli.dock.procedure.machine import INTERRUPTED
 
     if result.code == INTERRUPTED:

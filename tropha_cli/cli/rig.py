@@ -122,24 +122,13 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
       tropha rig sweep --rig sim --lateral -20:20:1 --yaw -30:30:5 -o run/ --resume
       tropha rig report run/
     """
-    import hashlib
-    import statistics
-
-    from tropha_cli import __version__
-    from tropha_cli.logs.rig_samples import SampleLog, samples_path
-    from tropha_cli.rig.plan import check_plan, check_resolution, remaining, serpentine
-    from tropha_cli.rig.results import ResultsWriter, grid_text
+    from tropha_cli.rig.plan import check_plan, check_resolution, serpentine
     from tropha_cli.rig.session import open_rig
-    from tropha_cli.rig.sweep import run_sweep
 
     lateral_mm = parse_range(lateral, "--lateral")
     yaw_deg = parse_range(yaw, "--yaw")
     settle_s = (profile.stage.settle_ms if settle_ms is None else settle_ms) / 1000.0
-    gap_mm = parse_range(gap, "--gap", example="2:10:2") if gap is not None else None
-    if gap_mm is None and "gap_mm" in profile.stage.park:
-        gap_mm = [profile.stage.park["gap_mm"]]
-    if gap_mm is None and "gap_mm" in profile.stage.fixed:
-        gap_mm = [profile.stage.fixed["gap_mm"]]
+    gap_mm = _gaps(profile, gap)
     # Refuse a bad grid before anything is opened (the gap, if it is the stage's current one,
     # is checked as soon as it is known, still before any motion but --home).
     if gap_mm is not None:
@@ -149,72 +138,123 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
             profile.stage, [{"lateral_mm": x, "yaw_deg": y} for y in yaw_deg for x in lateral_mm]
         )
     with open_rig(profile) as rig_:
-        stage, charger = rig_.stage, rig_.charger
+        stage = rig_.stage
         # The motor steps are known once connected ($100..$102): refuse values one step merges.
         planned = {"lateral_mm": lateral_mm, "yaw_deg": yaw_deg, "gap_mm": gap_mm or []}
-        check_resolution(
-            {dof: values for dof, values in planned.items() if dof in profile.stage.axes},
-            stage.stop_at,
-            stage.min_grid_step,
-        )
+        axes = {dof: values for dof, values in planned.items() if dof in profile.stage.axes}
+        check_resolution(axes, stage.stop_at, stage.min_grid_step)
         if home_first:
             stage.home()
         if gap_mm is None:
             gap_mm = [stage.pose().get("gap_mm", 0.0)]
         points = serpentine(lateral_mm, yaw_deg, gap_mm)
         check_plan(profile.stage, points)
-        header = {
-            "tropha_version": __version__,
-            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "profile": str(profile.path),
-            "profile_sha256": profile.sha256,
-            "overrides": "; ".join(profile.overrides) or "none",  # --set, --stage-port ...
-            "rig_name": profile.name,
-            "controller": stage.banner or "unknown",
-            "stage_steps_per_unit": stage.steps_per_unit_text(),  # arrivals are on whole steps
-            "stage_port": rig_.stage_port,
-            "charger": rig_.charger_where,
-            "dbc": str(profile.charger.dbc),
-            "dbc_sha256": hashlib.sha256(Path(profile.charger.dbc).read_bytes()).hexdigest(),
-            "grid": grid_text(lateral_mm, yaw_deg, gap_mm),
-            "samples": str(samples),
-            "settle_ms": f"{settle_s * 1000:g}",
-            "simulated": "yes" if rig_.sim is not None else "no",
-        }
-        now_iso = datetime.now(timezone.utc).isoformat(timespec="seconds")
-        with ResultsWriter(run_dir, header, resume, now_iso) as writer:
-            copy = run_dir / f"profile-{writer.session:03d}.toml"  # the profile as measured with
-            copy.write_bytes(Path(profile.path).read_bytes())
-            before = writer.previous_header
-            if before.get("profile_sha256", profile.sha256) != profile.sha256:
-                click.echo("warning: the rig profile changed since this run started", err=True)
-            if before.get("overrides", header["overrides"]) != header["overrides"]:
-                click.echo(f"warning: this run started with the overrides {before['overrides']!r}, "
-                           f"now {header['overrides']!r}", err=True)  # fmt: skip
-            if writer.lacks_reached:
-                click.echo(f"warning: {writer.path} predates the reached_* columns; the resumed points "
-                           "record the commanded pose only", err=True)  # fmt: skip
-            todo = remaining(points, writer.done)
-            skipped = len(points) - len(todo)
-            with SampleLog(samples_path(run_dir, writer.session)) as sample_log:
-                bar = click.progressbar(length=len(points), label="sweep", show_eta=True, file=sys.stderr,
-                                        item_show_func=_show_row)  # fmt: skip
-                with bar:
-                    bar.update(skipped)
+        header = _run_header(profile, rig_, (lateral_mm, yaw_deg, gap_mm), samples, settle_s)
+        outcome, elapsed = _measure(
+            profile, rig_, points, header, run_dir, resume,
+            samples=samples, settle_s=settle_s, park=not no_park,
+        )  # fmt: skip
+    summary = _sweep_summary(run_dir, points, outcome, elapsed, stage.garbled)
+    if as_json:
+        echo_json(summary)
+    else:
+        garbled = summary["stage_lines_garbled"]
+        click.echo(
+            f"measured {outcome.measured} points ({outcome.skipped} already there) in {elapsed:.1f} s; "
+            f"results in {summary['results']}; stage {outcome.stage_state}"
+            + (f"; {garbled} garbled GRBL lines skipped" if garbled else "")
+        )
 
-                    def progress(done: int, total: int, row: dict[str, Any]) -> None:
-                        bar.current_item = row  # type: ignore[attr-defined]
-                        bar.update(1)
 
-                    started = time.perf_counter()
-                    outcome = run_sweep(
-                        stage, charger, todo, writer, sample_log, samples, settle_s,
-                        park=None if no_park else (profile.stage.park or None), progress=progress,
-                        skipped=skipped,
-                    )  # fmt: skip
-                    elapsed = time.perf_counter() - started
-                    garbled = stage.garbled
-    summary = {
+def _gaps(profile: Any, gap: str | None) -> list[float] | None:
+    """The gaps to sweep: --gap's, the profile's park or fixed gap, or None (the stage's now)."""
+    if gap is not None:
+        return parse_range(gap, "--gap", example="2:10:2")
+    for where in (profile.stage.park, profile.stage.fixed):
+        if "gap_mm" in where:
+            return [where["gap_mm"]]
+    return None
+
+
+def _run_header(profile: Any, rig_: Any, grid: tuple, samples: int, settle_s: float) -> dict:
+    """What results.csv's header records of the run: the software, profile, rig and grid."""
+    import hashlib
+
+    from tropha_cli import __version__
+    from tropha_cli.rig.results import grid_text
+
+    stage = rig_.stage
+    return {
+        "tropha_version": __version__,
+        "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "profile": str(profile.path),
+        "profile_sha256": profile.sha256,
+        "overrides": "; ".join(profile.overrides) or "none",  # --set, --stage-port ...
+        "rig_name": profile.name,
+        "controller": stage.banner or "unknown",
+        "stage_steps_per_unit": stage.steps_per_unit_text(),  # arrivals are on whole steps
+        "stage_port": rig_.stage_port,
+        "charger": rig_.charger_where,
+        "dbc": str(profile.charger.dbc),
+        "dbc_sha256": hashlib.sha256(Path(profile.charger.dbc).read_bytes()).hexdigest(),
+        "grid": grid_text(*grid),
+        "samples": str(samples),
+        "settle_ms": f"{settle_s * 1000:g}",
+        "simulated": "yes" if rig_.sim is not None else "no",
+    }
+
+
+def _measure(profile, rig_, points, header, run_dir, resume, *, samples, settle_s, park):
+    """Measure the points not yet in the run folder, with a progress bar; (outcome, seconds)."""
+    from tropha_cli.logs.rig_samples import SampleLog, samples_path
+    from tropha_cli.rig.plan import remaining
+    from tropha_cli.rig.results import ResultsWriter
+    from tropha_cli.rig.sweep import run_sweep
+
+    now_iso = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    with ResultsWriter(run_dir, header, resume, now_iso) as writer:
+        copy = run_dir / f"profile-{writer.session:03d}.toml"  # the profile as measured with
+        copy.write_bytes(Path(profile.path).read_bytes())
+        _warn_resumed(writer, header, profile)
+        todo = remaining(points, writer.done)
+        skipped = len(points) - len(todo)
+        with SampleLog(samples_path(run_dir, writer.session)) as sample_log:
+            bar = click.progressbar(length=len(points), label="sweep", show_eta=True, file=sys.stderr,
+                                    item_show_func=_show_row)  # fmt: skip
+            with bar:
+                bar.update(skipped)
+
+                def progress(done: int, total: int, row: dict[str, Any]) -> None:
+                    bar.current_item = row  # type: ignore[attr-defined]
+                    bar.update(1)
+
+                started = time.perf_counter()
+                outcome = run_sweep(
+                    rig_.stage, rig_.charger, todo, writer, sample_log, samples, settle_s,
+                    park=(profile.stage.park or None) if park else None, progress=progress,
+                    skipped=skipped,
+                )  # fmt: skip
+                return outcome, time.perf_counter() - started
+
+
+def _warn_resumed(writer: Any, header: dict, profile: Any) -> None:
+    """Warn when a resumed run is measured differently from how it started."""
+    before = writer.previous_header
+    if before.get("profile_sha256", profile.sha256) != profile.sha256:
+        click.echo("warning: the rig profile changed since this run started", err=True)
+    if before.get("overrides", header["overrides"]) != header["overrides"]:
+        click.echo(f"warning: this run started with the overrides {before['overrides']!r}, "
+                   f"now {header['overrides']!r}", err=True)  # fmt: skip
+    if writer.lacks_reached:
+        click.echo(f"warning: {writer.path} predates the reached_* columns; the resumed points "
+                   "record the commanded pose only", err=True)  # fmt: skip
+
+
+def _sweep_summary(run_dir: Path, points: list, outcome: Any, elapsed: float, garbled: int) -> dict:
+    """``rig sweep --json``."""
+    import statistics
+
+    return {
         "run_dir": str(run_dir),
         "results": str(run_dir / "results.csv"),
         "points": len(points),
@@ -228,14 +268,32 @@ def sweep(profile: Any, lateral: str, yaw: str, gap: str | None, samples: int, s
         if outcome.timings
         else None,
     }
-    if as_json:
-        echo_json(summary)
-    else:
-        click.echo(
-            f"measured {outcome.measured} points ({outcome.skipped} already there) in {elapsed:.1f} s; "
-            f"results in {summary['results']}; stage {outcome.stage_state}"
-            + (f"; {garbled} garbled GRBL lines skipped" if garbled else "")
-        )
+
+
+def _print_tolerance(tol: Any, paper: Any, fraction: float, offsets: dict | None) -> None:
+    """``rig report``'s lines for people: the peak, the tolerances against the paper's."""
+    assert isinstance(paper, dict)
+    click.echo(f"peak current   {tol.peak_current_a:.3f} A at lateral {tol.highest_lateral_mm:g} mm, yaw {tol.highest_yaw_deg:g} deg "
+               f"(gap {tol.gap_mm:g} mm, {tol.points} points)")  # fmt: skip
+    if (tol.highest_lateral_mm, tol.highest_yaw_deg) != (tol.peak_lateral_mm, tol.peak_yaw_deg):
+        click.echo(f"  on a plateau: measured from lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
+                   f"({tol.peak_point_current_a:.3f} A), its point nearest the origin")  # fmt: skip
+    click.echo(f"tolerance      current >= {fraction:.0%} of peak ({tol.threshold_a:.3f} A)")
+    verdict = {True: "ok", False: "NOT met", None: "unknown: the grid ends first, sweep wider"}
+    click.echo(
+        f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {verdict[paper['lateral_ok']]})"
+    )
+    click.echo(
+        f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {verdict[paper['yaw_ok']]})"
+    )
+    box = {True: "yes", False: "no", None: "unknown (the grid does not cover it)"}[paper["box_ok"]]
+    click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")
+    if tol.edge_limited:
+        click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
+    if offsets:
+        units = {"lateral_mm": "mm", "yaw_deg": "deg", "gap_mm": "mm"}
+        worst = ", ".join(f"{d.split('_')[0]} {v:g} {units[d]}" for d, v in offsets.items())
+        click.echo(f"stage reached  the grid points to within {worst} (whole motor steps)")
 
 
 def _show_row(row: Any) -> str | None:
@@ -505,29 +563,7 @@ def report(
     if as_json:
         echo_json(out)
         return
-    paper = out["paper"]
-    assert isinstance(paper, dict)
-    click.echo(f"peak current   {tol.peak_current_a:.3f} A at lateral {tol.highest_lateral_mm:g} mm, yaw {tol.highest_yaw_deg:g} deg "
-               f"(gap {tol.gap_mm:g} mm, {tol.points} points)")  # fmt: skip
-    if (tol.highest_lateral_mm, tol.highest_yaw_deg) != (tol.peak_lateral_mm, tol.peak_yaw_deg):
-        click.echo(f"  on a plateau: measured from lateral {tol.peak_lateral_mm:g} mm, yaw {tol.peak_yaw_deg:g} deg "
-                   f"({tol.peak_point_current_a:.3f} A), its point nearest the origin")  # fmt: skip
-    click.echo(f"tolerance      current >= {fraction:.0%} of peak ({tol.threshold_a:.3f} A)")
-    verdict = {True: "ok", False: "NOT met", None: "unknown: the grid ends first, sweep wider"}
-    click.echo(
-        f"  lateral      {tol.lateral_tolerance_mm:.1f} mm   (paper needs 10 mm: {verdict[paper['lateral_ok']]})"
-    )
-    click.echo(
-        f"  yaw          {tol.yaw_tolerance_deg:.1f} deg  (paper needs 20 deg: {verdict[paper['yaw_ok']]})"
-    )
-    box = {True: "yes", False: "no", None: "unknown (the grid does not cover it)"}[paper["box_ok"]]
-    click.echo(f"  paper box    +-10 mm x +-20 deg around the peak all above threshold: {box}")
-    if tol.edge_limited:
-        click.echo("  (a tolerance reaches the edge of the grid: it is a lower bound; sweep wider)")
-    if offsets:
-        units = {"lateral_mm": "mm", "yaw_deg": "deg", "gap_mm": "mm"}
-        worst = ", ".join(f"{d.split('_')[0]} {v:g} {units[d]}" for d, v in offsets.items())
-        click.echo(f"stage reached  the grid points to within {worst} (whole motor steps)")
+    _print_tolerance(tol, out["paper"], fraction, offsets)
     click.echo(f"figure         {png}")
 
 

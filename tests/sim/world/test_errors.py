@@ -12,6 +12,7 @@ from cli_runner import run_main
 
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.base import SimBase
@@ -73,11 +74,13 @@ def test_a_hidden_share_of_the_marker_is_covered() -> None:
 def test_a_mount_error_is_in_the_world_the_result_and_the_log(
     sim_world: Path, tmp_path: Path
 ) -> None:
-    context, matcher, inputs = sim_trials.load_trial_context(sim_world, proc.ProcedureConfig())
+    inputs = DockInputs.from_world(sim_world)
+    context = inputs.context(proc.ProcedureConfig())
     errors = RobotErrors(mount_yaw_deg=1.0, mount_x_mm=10.0)
     spec = sim_trials.draw_trials(1, 3, ("R4",), (0.9, 1.1), errors=errors)[0]
     log = tmp_path / "run.mcap"
-    result, sim = sim_trials.logged_trial(spec, context, matcher, inputs, log)
+    result = sim_trials.logged_trial(spec, inputs, context, log)
+    sim = result.world
     assert sim.mount.yaw_rad == pytest.approx(context.transmitter.mount.yaw_rad + math.radians(1.0))
     assert sim.mount.x_m == pytest.approx(context.transmitter.mount.x_m + 0.010)
     assert result.to_json()["errors"]["mount_yaw_deg"] == 1.0

@@ -23,10 +23,8 @@ ran it (tropha, Python, numpy, OpenCV, mcap, the platform; ``logs.provenance``),
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
-import sys
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -389,99 +387,6 @@ def odometry_of(detail: Mapping[str, Any]) -> Pose2D:
     """The odometry pose an observation's detail recorded."""
     x, y, theta = detail["odometry"]
     return Pose2D(float(x), float(y), float(theta))
-
-
-_BANKS: dict[str, Any] = {}  # SHA-256 of a bank file -> the loaded bank (see load_inputs)
-
-
-@dataclass
-class LogInputs:
-    """The inputs of a logged run, loaded (each may be overridden on the command line)."""
-
-    bank: Any
-    bank_name: str
-    references: dict[str, Any]
-    camera: CameraModel
-    mount: CameraMount
-    coil_x_m: float
-    gap_m: float
-    changed: list[str]  # which inputs differ from what the run used (hash or override)
-
-
-def load_inputs(
-    log: DockLog,
-    bank_path: Path | None = None,
-    ref_paths: Mapping[str, Path] | None = None,
-) -> LogInputs:
-    """Load the run's inputs from the log's attachments, or from the files that override them."""
-    import tempfile
-
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-
-    from tropha_cli.bank.store import load_bank
-    from tropha_cli.dock.procedure.reference import parse_reference
-    from tropha_cli.dock.run.files import load_reference
-    from tropha_cli.dock.run.world_file import sha256_of
-    from tropha_cli.geometry.mount_file import parse_mount
-    from tropha_cli.vision.camera_file import parse_camera_text
-
-    def attached(role: str) -> tuple[str, bytes]:
-        if role not in log.inputs:
-            recorded = log.input_hashes.get(role, "")
-            what = (
-                f" (the run used {recorded.split(' ', 1)[-1]}, SHA-256 {recorded.split(' ')[0]})"
-                if recorded
-                else ""
-            )
-            raise DataError(
-                f"{log.path} does not hold the run's {role}{what}: the run ended before it was "
-                "attached, or the log is cut short",
-                hint=f"give it on the command line (--{role.split(':')[0].replace('_', '-')} FILE)",
-            )
-        return log.inputs[role]
-
-    changed: list[str] = []
-    if bank_path is not None:
-        if not Path(bank_path).is_file():
-            load_bank(bank_path)  # its DataError names the file and the fix
-        sha = sha256_of(bank_path)
-        bank = _BANKS.get(sha) or load_bank(bank_path)
-        bank_name = str(bank_path)
-        if sha != log.input_hashes.get("bank", "").split(" ")[0]:
-            changed.append(f"bank {bank_path}")
-    else:
-        name, data = attached("bank")
-        sha = hashlib.sha256(data).hexdigest()
-        bank = _BANKS.get(sha)
-        if bank is None:
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / (name or "bank.bank")
-                path.write_bytes(data)
-                bank = load_bank(path)
-        bank_name = f"{log.path} (attached {name})"
-    # A fleet's logs mostly share one bank: replays in one process load it once (by its hash).
-    if len(_BANKS) >= 4:
-        _BANKS.pop(next(iter(_BANKS)))
-    _BANKS[sha] = bank
-    refs: dict[str, Any] = {}
-    for role, (name, data) in log.inputs.items():
-        if role.startswith("ref:"):
-            robot = role[4:]
-            refs[robot] = parse_reference(tomllib.loads(data.decode("utf-8")), f"{log.path}:{name}")
-    for robot, path in (ref_paths or {}).items():
-        refs[robot] = load_reference(path)
-        changed.append(f"dock reference of {robot} {path}")
-    _, camera_text = attached("camera_file")
-    camera = parse_camera_text(camera_text.decode("utf-8"), f"{log.path}:camera_file")
-    _, mount_text = attached("mount")
-    mount = parse_mount(tomllib.loads(mount_text.decode("utf-8")), f"{log.path}:mount")
-    tx = log.settings.get("transmitter", {})
-    return LogInputs(
-        bank, bank_name, refs, camera, mount, float(tx["coil_x_m"]), float(tx["gap_m"]), changed
-    )
 
 
 def copy_log(

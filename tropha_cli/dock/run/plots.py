@@ -8,12 +8,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tropha_cli.atomic import atomic_write
 from tropha_cli.geometry.transforms import Pose2D
+
+if TYPE_CHECKING:
+    from tropha_cli.dock.run.outcome import DockOutcome
 
 
 def _figure(width_in: float, height_in: float) -> Any:
@@ -49,11 +52,12 @@ def _box(ax: Any, pose: Pose2D, length_m: float, width_m: float, **style: Any) -
     ax.plot(pts[:, 0], pts[:, 1], **style)
 
 
-def write_run_png(
-    world: Any, result: Any, path: Path, estimates: Sequence[Any] = (), title: str = ""
-) -> Path:
+def write_run_png(outcome: DockOutcome, path: Path, title: str = "") -> Path:
     """One simulated run from above: receiver and coil side, the path, views, the final offset."""
     from tropha_cli.sim.world import docking_world as w
+
+    world, estimates, m = outcome.world, outcome.estimates, outcome.misalignment
+    assert world is not None and m is not None, "a picture of a run needs its simulated world"
 
     fig = _figure(7.5, 7.0)
     ax = fig.add_subplot()
@@ -84,22 +88,21 @@ def write_run_png(
     ax.plot([start.x_m], [start.y_m], "s", color="tab:green", label="start")
     end = world.transmitter_pose
     _box(ax, end, 2 * w.BASE_RADIUS_M, 2 * w.BASE_RADIUS_M, color="tab:blue", lw=1, ls="--")
-    m = result.misalignment
     ax.set_title(
         title
-        or f"{result.spec.receiver}: {result.code}; coils {m.lateral_m * 1000:+.1f} mm, "
-        f"{math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.1f} mm, {result.current_a:.3f} A"
+        or f"{outcome.receiver}: {outcome.code}; coils {m.lateral_m * 1000:+.1f} mm, "
+        f"{math.degrees(m.yaw_rad):+.2f} deg, gap {m.gap_m * 1000:.1f} mm, {outcome.current_a:.3f} A"
     )
     return _save_floor(fig, ax, path)
 
 
-def write_trials_png(results: Sequence[Any], config: Any, path: Path) -> Path:
+def write_trials_png(results: Sequence[DockOutcome], config: Any, path: Path) -> Path:
     """Final true coil offsets of many runs against the alignment tolerance."""
     fig = _figure(7.0, 5.0)
     ax = fig.add_subplot()
-    docked = [r for r in results if r.docked]
-    lat = [r.misalignment.lateral_m * 1000 for r in docked]
-    yaw = [math.degrees(r.misalignment.yaw_rad) for r in docked]
+    docked = [r.misalignment for r in results if r.docked and r.misalignment is not None]
+    lat = [m.lateral_m * 1000 for m in docked]
+    yaw = [math.degrees(m.yaw_rad) for m in docked]
     ax.plot(lat, yaw, ".", color="tab:blue", label=f"docked ({len(docked)} of {len(results)})")
     tol_mm = config.alignment.position_tol_m * 1000
     tol_deg = math.degrees(config.alignment.heading_tol_rad)

@@ -6,7 +6,8 @@ on an old run) and fed to ``procedure.step``; the command it gives, and the esti
 must be the logged ones: their discrete fields equal, their numbers within a ``Tolerance``
 (``tropha_cli.dock.run.agreement``). A command's ``reason`` is text for people: one that only reads
 differently (an override's threshold quoted in it, a degree of belief a digit off) is the same
-decision, counted apart as reworded. Pure: a read log and a context in, a report out.
+decision, counted apart as reworded. The replay is the runner's own loop, with the log as its
+devices (``LoggedRun``): a read log and a context in, a report out.
 """
 
 from __future__ import annotations
@@ -16,8 +17,11 @@ from typing import Any
 
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run.agreement import REPLAY_TOLERANCE, TEXT_KEYS, Tolerance, compare
-from tropha_cli.dock.run.dock_log import DockLog, odometry_of
-from tropha_cli.dock.run.runner import Perception, Recorder
+from tropha_cli.dock.run.dock_log import DockLog, LoggedStep, odometry_of
+from tropha_cli.dock.run.runner import Perception, Recorder, run
+from tropha_cli.errors import DataError
+from tropha_cli.geometry.motion import MovePlan
+from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.vision.frames import Frame
 
 
@@ -62,37 +66,50 @@ class ReplayReport:
         return self.divergence is None and self.decisions == self.agreed
 
 
-def replay(
-    log: DockLog,
-    context: proc.Context,
-    perception: Perception,
-    recorder: Recorder | None = None,
-    tolerance: Tolerance = REPLAY_TOLERANCE,
-) -> ReplayReport:
-    """Feed the log's observations to the procedure, comparing each decision with the logged one."""
-    report = ReplayReport(tolerance=tolerance)
-    state, cmd = proc.start(context)
-    t_ns = 0
-    last = len(log.steps) - 1
-    for index, logged in enumerate(log.steps):
+class EndOfLog(Exception):
+    """The log holds no more of the run (its report says why): the replay ends here."""
+
+
+class LoggedRun:
+    """A logged run as the runner's ``Devices``: it hands back the log's observations (its
+    images, odometry and currents, as they were) and checks each decision of the procedure
+    against the logged one, into ``report``. Nothing moves."""
+
+    def __init__(self, log: DockLog, tolerance: Tolerance = REPLAY_TOLERANCE) -> None:
+        self.log = log
+        self.report = ReplayReport(tolerance=tolerance)
+        self._index = 0  # the logged step of the next decision
+        self._t_ns = 0
+        self._logged: LoggedStep | None = None  # the step whose observation comes next
+
+    def now_ns(self) -> int:
+        return self._t_ns
+
+    def decided(self, command: proc.Command, state: proc.State) -> None:
+        log, report, index = self.log, self.report, self._index
+        if index >= len(log.steps):
+            report.incomplete = f"the log ends after {len(log.steps)} commands, before a result"
+            raise EndOfLog
+        logged = log.steps[index]
         # The command at its logged time (the observation's before it, in logs without one)
-        t_ns = logged.t_ns if logged.t_ns is not None else t_ns
-        if index == last and log.interrupted:
+        self._t_ns = logged.t_ns if logged.t_ns is not None else self._t_ns
+        if index == len(log.steps) - 1 and log.interrupted:
             # The runner's stop, not a decision of the procedure's: nothing to compare it with
             report.incomplete = _interrupted(index, state)
-            return report
-        replayed = cmd.to_json()
+            raise EndOfLog
+        self._index += 1
         report.decisions += 1
-        if recorder is not None:
-            recorder.command(t_ns, cmd, state)
+        replayed = command.to_json()
         logged_decision = {**logged.command, **(logged.estimate or {})}
         replayed_decision = {**replayed, **(estimate_fields(state) if logged.estimate else {})}
-        comparison = compare(logged_decision, replayed_decision, tolerance)
+        comparison = compare(logged_decision, replayed_decision, report.tolerance)
         if not comparison.agrees:
+            # Carried on to the recorder (a trace, the replayed copy), then the replay ends
             report.divergence = Divergence(
-                index, t_ns, state.phase, logged_decision, replayed_decision, comparison.disagree
-            )
-            return report
+                index, self._t_ns, state.phase, logged_decision, replayed_decision,
+                comparison.disagree,
+            )  # fmt: skip
+            return
         for key, difference in comparison.differences.items():
             report.largest_difference[key] = max(
                 difference, report.largest_difference.get(key, 0.0)
@@ -102,28 +119,77 @@ def replay(
             report.reworded += 1
             if report.first_rewording is None:
                 report.first_rewording = Divergence(
-                    index, t_ns, state.phase, logged.command, replayed, tuple(reworded)
+                    index, self._t_ns, state.phase, logged.command, replayed, tuple(reworded)
                 )
         report.agreed += 1
-        if isinstance(cmd, proc.Finish):
+        if isinstance(command, proc.Finish):
             report.logged_result = logged.command
             report.replayed_result = replayed
             report.retries = state.retries
-            return report
+            return
         if logged.observation is None:
             report.incomplete = (
                 _interrupted(index + 1, state)
                 if log.interrupted
                 else f"the log ends after command {index} (phase {state.phase})"
             )
-            return report
-        obs = _observation(logged.observation, logged.image, cmd, state, context, perception)
-        t_ns = obs.t_ns
-        if recorder is not None:
-            recorder.observation(obs, state)
-        state, cmd = proc.step(state, obs)
-    report.incomplete = f"the log ends after {len(log.steps)} commands, before a result"
-    return report
+            raise EndOfLog
+        self._logged = logged
+
+    def _observed(self, *kinds: str) -> dict[str, Any]:
+        """The logged observation of the decision just checked; EndOfLog after a divergence."""
+        if self.report.divergence is not None or self._logged is None:
+            raise EndOfLog
+        detail = self._logged.observation
+        assert detail is not None
+        if detail["observation"] not in kinds:
+            raise DataError(
+                f"{self.log.path}: command {self._index - 1} is followed by a "
+                f"{detail['observation']} observation, where it needs a {' or '.join(kinds)}",
+                hint="the log was changed or damaged; replay another copy of it",
+            )
+        self._t_ns = int(detail["t_ns"])
+        return detail
+
+    def look(self) -> tuple[Frame, Pose2D]:
+        detail = self._observed("Sighting", "MarkerSeen")
+        assert self._logged is not None
+        if self._logged.image is None:
+            raise DataError(
+                f"{self.log.path} has no image for the observation at {self._t_ns} ns",
+                hint="the log is cut short or damaged; replay another copy of it",
+            )
+        return Frame(self._logged.image, self._t_ns), odometry_of(detail)
+
+    def move(self, plan: MovePlan) -> tuple[int, Pose2D]:
+        detail = self._observed("Moved")
+        return self._t_ns, odometry_of(detail)
+
+    def charge(self, enable: bool, wait_s: float) -> tuple[int, float]:
+        detail = self._observed("ChargerRead")
+        return self._t_ns, float(detail["current_a"])
+
+    def stop(self) -> None:
+        """Nothing to stop: the logged robot was stopped when the run ended."""
+
+
+def replay(
+    log: DockLog,
+    context: proc.Context,
+    perception: Perception,
+    recorder: Recorder | None = None,
+    tolerance: Tolerance = REPLAY_TOLERANCE,
+) -> ReplayReport:
+    """Feed the log's observations to the procedure, comparing each decision with the logged one
+    (the runner's loop, on the log as its devices)."""
+    logged = LoggedRun(log, tolerance)
+    try:
+        ran = run(context, logged, perception, recorder, max_commands=len(log.steps) + 1)
+    except EndOfLog:
+        return logged.report
+    if ran.finish.code == proc.INTERRUPTED and logged.report.logged_result is None:
+        raise KeyboardInterrupt  # Ctrl-C during the replay (the runner stopped it): the CLI's
+    return logged.report
 
 
 def _interrupted(decisions: int, state: proc.State) -> str:
@@ -139,24 +205,3 @@ def estimate_fields(state: proc.State) -> dict[str, Any]:
         "robot_type": "" if est is None else est.robot,
         "accepted": False if est is None else bool(est.accepted),
     }
-
-
-def _observation(
-    detail: dict[str, Any],
-    image: Any,
-    cmd: proc.Command,
-    state: proc.State,
-    context: proc.Context,
-    perception: Perception,
-) -> proc.Observation:
-    t_ns = int(detail["t_ns"])
-    kind = detail["observation"]
-    if kind == "ChargerRead":
-        return proc.ChargerRead(t_ns, float(detail["current_a"]))
-    odometry = odometry_of(detail)
-    if kind == "Moved":
-        return proc.Moved(t_ns, odometry)
-    if image is None:
-        raise ValueError(f"the log has no image for the observation at {t_ns} ns")
-    assert isinstance(cmd, proc.Look)
-    return perception.observe(context, state, cmd.target, Frame(image, t_ns), odometry)

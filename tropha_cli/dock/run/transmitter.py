@@ -13,7 +13,7 @@ from contextlib import ExitStack, contextmanager
 from typing import Any
 
 from tropha_cli.dock.run.profile import TransmitterProfile
-from tropha_cli.dock.run.runner import Devices
+from tropha_cli.dock.run.runner import Robot
 from tropha_cli.hw.urls import is_simulated, simulator
 
 
@@ -44,7 +44,7 @@ class CanChargerSwitch:
 
 
 @contextmanager
-def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Devices, Any]]:
+def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Robot, Any]]:
     """The profile's devices, opened (simulators first); yields (devices, the HIL world or None).
 
     On the way out, in reverse order: the charger disabled and its bus shut, the camera
@@ -71,4 +71,4 @@ def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Devices, Any
         channel = hil.can_channel if hil is not None and hil.can_channel else None
         options = hil.can_options if hil is not None and hil.can_channel else None
         charger = stack.enter_context(open_charger(profile.charger, channel, options))
-        yield Devices(base, camera, CanChargerSwitch(charger), WallClock()), hil
+        yield Robot(base, camera, CanChargerSwitch(charger), WallClock()), hil

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +19,9 @@ import numpy as np
 
 from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock.procedure import machine as proc
-from tropha_cli.dock.procedure.nav2 import dock_robot_result
-from tropha_cli.dock.run.runner import Devices, Perception, Recorder, run
+from tropha_cli.dock.run.inputs import DockInputs
+from tropha_cli.dock.run.outcome import DockOutcome
+from tropha_cli.dock.run.runner import Perception, Recorder, Robot, run
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.errors import NO_ERRORS, NO_SPREAD, ErrorSpread, RobotErrors
@@ -45,57 +46,6 @@ class TrialSpec:
         return math.hypot(
             self.start.x_m - self.receiver_pose.x_m, self.start.y_m - self.receiver_pose.y_m
         )
-
-
-@dataclass
-class TrialResult:
-    """How one trial ended, with the world's truth."""
-
-    spec: TrialSpec
-    code: str
-    message: str
-    accepted_robot: str | None
-    misalignment: world.CoilMisalignment
-    current_a: float
-    alignment_moves: int
-    moves: int
-    looks: int
-    sim_time_s: float
-    trace: list[str] = field(default_factory=list)
-    phase: str = ""  # the phase the procedure ended in
-    retries: int = 0  # back-off-and-retry rounds
-
-    @property
-    def docked(self) -> bool:
-        return self.code == proc.DOCKED
-
-    @property
-    def recognition_correct(self) -> bool | None:
-        """Whether the accepted type is the true one (None: nothing accepted, or no truth)."""
-        if self.accepted_robot is None or not self.spec.receiver:
-            return None
-        return self.accepted_robot == self.spec.receiver
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "index": self.spec.index,
-            "seed": self.spec.seed,
-            "receiver": self.spec.receiver,
-            "start_distance_m": self.spec.start_distance_m,
-            "code": self.code,
-            "message": self.message,
-            "accepted_robot": self.accepted_robot,
-            "misalignment": self.misalignment.to_json(),
-            "current_a": self.current_a,
-            "alignment_moves": self.alignment_moves,
-            "moves": self.moves,
-            "looks": self.looks,
-            "sim_time_s": self.sim_time_s,
-            "phase": self.phase,
-            "errors": self.spec.errors.to_json(),
-            # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
-            **dock_robot_result(self.code, self.phase, self.retries, self.message),
-        }
 
 
 def draw_trials(
@@ -155,8 +105,8 @@ def run_trial(
     recorder: Recorder | None = None,
     on_command: Any = None,
     on_world: Callable[[world.DockingWorld], None] | None = None,
-) -> tuple[TrialResult, world.DockingWorld]:
-    """Run one trial to its end; the result and the world as it was left.
+) -> DockOutcome:
+    """Run one trial to its end; its outcome holds the world as it was left.
 
     on_world: called with the world before the run (for a trace that shows the truth).
     """
@@ -171,29 +121,13 @@ def run_trial(
     )  # fmt: skip
     if on_world is not None:
         on_world(sim)
-    devices = Devices(base=sim, camera=sim, charger=sim, clock=sim)
+    devices = Robot(base=sim, camera=sim, charger=sim, clock=sim)
     perception = Perception.of(matcher, context.config)
-    outcome = run(context, devices, perception, recorder, on_command=on_command)
-    state = outcome.state
-    accepted = state.receiver.name if state.receiver is not None else None
-    result = TrialResult(
-        spec,
-        outcome.finish.code,
-        outcome.finish.message,
-        accepted,
-        sim.coil_misalignment(),
-        outcome.current_a if outcome.finish.docked else 0.0,
-        state.alignment_moves,
-        outcome.moves,
-        outcome.looks,
-        outcome.duration_s,
-        phase=outcome.finish.phase,
-        retries=state.retries,
-    )
-    return result, sim
+    run_result = run(context, devices, perception, recorder, on_command=on_command)
+    return DockOutcome.of(run_result, trial=spec, misalignment=sim.coil_misalignment(), world=sim)
 
 
-def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
+def summarise(results: list[DockOutcome], wall_s: float) -> dict[str, Any]:
     """The summary object of ``tropha dock --sim --json`` (README, docking)."""
     n = len(results)
     docked = [r for r in results if r.docked]
@@ -206,11 +140,11 @@ def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
     def pct(values: list[float], q: float) -> float | None:
         return float(np.percentile(values, q)) if values else None
 
-    # A live run on real hardware has no truth: its misalignment is NaN and is left out.
-    known = [r for r in docked if math.isfinite(r.misalignment.lateral_m)]
-    lateral = [abs(r.misalignment.lateral_m) * 1000 for r in known]
-    yaw = [abs(math.degrees(r.misalignment.yaw_rad)) for r in known]
-    gap = [r.misalignment.gap_m * 1000 for r in known]
+    # A live run on real hardware has no truth: it has no misalignment and is left out.
+    known = [r.misalignment for r in docked if r.misalignment is not None]
+    lateral = [abs(m.lateral_m) * 1000 for m in known]
+    yaw = [abs(math.degrees(m.yaw_rad)) for m in known]
+    gap = [m.gap_m * 1000 for m in known]
     return {
         "trials": n,
         "success_rate": len(docked) / n if n else 0.0,
@@ -223,7 +157,7 @@ def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
         "charging_current_a_median": pct([r.current_a for r in docked], 50),
         "charging_current_a_min": min((r.current_a for r in docked), default=None),
         "moves_median": pct([float(r.alignment_moves) for r in results], 50),
-        "sim_time_s_median": pct([r.sim_time_s for r in results], 50),
+        "sim_time_s_median": pct([r.duration_s for r in results], 50),
         "failures": failures,
         "wall_s": wall_s,
     }
@@ -233,37 +167,16 @@ def summarise(results: list[TrialResult], wall_s: float) -> dict[str, Any]:
 _WORKER: dict[str, Any] = {}
 
 
-def load_trial_context(
-    folder: Path, config: proc.ProcedureConfig
-) -> tuple[proc.Context, BankMatcher, dict[str, tuple[Path, str]]]:
-    """The docking context, bank matcher and input files of a world (loaded once per process)."""
-    from tropha_cli.dock.run.setup import make_context
-    from tropha_cli.dock.run.world_file import load_world
-
-    files = load_world(folder)
-    context = make_context(
-        files.bank,
-        str(files.files["bank"][0]),
-        files.references,
-        files.camera,
-        files.mount,
-        files.coil_x_m,
-        files.gap_m,
-        config,
-    )
-    return context, BankMatcher(files.bank), files.files
-
-
 def logged_trial(
     spec: TrialSpec,
+    inputs: DockInputs,
     context: proc.Context,
-    matcher: BankMatcher,
-    inputs: dict[str, tuple[Path, str]],
     log_path: Path | None,
     recorder: Recorder | None = None,
     on_world: Callable[[world.DockingWorld], None] | None = None,
-) -> tuple[TrialResult, world.DockingWorld]:
+) -> DockOutcome:
     """``run_trial``, writing the run to ``log_path`` (MCAP) when one is given."""
+    matcher = inputs.matcher()
     if log_path is None:
         return run_trial(spec, context, matcher, recorder, on_world=on_world)
     from tropha_cli.dock.run.dock_log import run_log
@@ -282,7 +195,7 @@ def logged_trial(
 
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
                 "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
-    with run_log(log_path, context, inputs, run_info, truth) as log:
+    with run_log(log_path, context, inputs.files, run_info, truth) as log:
         return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
 
 
@@ -290,13 +203,14 @@ class TrialsInterrupted(KeyboardInterrupt):
     """Ctrl-C ended a run of trials: ``finished`` holds the trials that ran to their end, in
     trial order (the one interrupted is not among them; its log ends with the interruption)."""
 
-    def __init__(self, finished: list[TrialResult]) -> None:
+    def __init__(self, finished: list[DockOutcome]) -> None:
         super().__init__()
         self.finished = finished
 
 
 def _init_worker(folder: Path, config: proc.ProcedureConfig, log_dir: Path | None) -> None:
-    _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"] = load_trial_context(folder, config)
+    inputs = DockInputs.from_world(folder)
+    _WORKER["inputs"], _WORKER["context"] = inputs, inputs.context(config)
     _WORKER["log_dir"] = log_dir
 
 
@@ -319,7 +233,7 @@ def _worker_sigint(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
 
-def _run_in_worker(spec: TrialSpec) -> TrialResult | None:
+def _run_in_worker(spec: TrialSpec) -> DockOutcome | None:
     """One trial in this process; None when Ctrl-C came before it began."""
     if _WORKER.get("stop"):
         return None
@@ -327,12 +241,10 @@ def _run_in_worker(spec: TrialSpec) -> TrialResult | None:
     log_path = None if log_dir is None else Path(log_dir) / f"trial-{spec.index:04d}.mcap"
     _WORKER["busy"] = True
     try:
-        result, _ = logged_trial(
-            spec, _WORKER["context"], _WORKER["matcher"], _WORKER["inputs"], log_path
-        )
+        result = logged_trial(spec, _WORKER["inputs"], _WORKER["context"], log_path)
     finally:
         _WORKER["busy"] = False
-    return result
+    return result.without_world()
 
 
 # How long workers have, after Ctrl-C, to stop their trial and close its log before they are
@@ -347,22 +259,23 @@ def run_trials(
     jobs: int,
     on_result: Any = None,
     log_dir: Path | None = None,
-) -> list[TrialResult]:
+) -> list[DockOutcome]:
     """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order.
 
     Ctrl-C stops at once, on any number of processes: TrialsInterrupted holds the trials that
     finished, no worker process is left, and an interrupted trial's log is closed (readable,
     ending in its ``interrupted`` result).
     """
-    results: list[TrialResult | None] = [None] * len(specs)
+    results: list[DockOutcome | None] = [None] * len(specs)
 
-    def finished() -> list[TrialResult]:
+    def finished() -> list[DockOutcome]:
         return [r for r in results if r is not None and r.code != proc.INTERRUPTED]
 
-    def take(result: TrialResult | None) -> None:
+    def take(result: DockOutcome | None) -> None:
         if result is None:
             return
-        results[result.spec.index] = result
+        assert result.trial is not None
+        results[result.trial.index] = result
         if result.code == proc.INTERRUPTED:  # Ctrl-C reached the trial before this process
             raise TrialsInterrupted(finished())
         if on_result is not None:

@@ -1,48 +1,23 @@
-"""Read a world folder written by ``tropha sim prepare``: its bank, dock references, camera, mount.
-
-I/O at the edge: the files are read and checked here, the docking context is built from them
-with the same function the live robot's profile uses (``dock.setup.make_context``).
+"""Read a world folder written by ``tropha sim prepare``: its bank, dock references, camera, mount,
+as the ``DockInputs`` every run takes (``DockInputs.from_world``).
 """
 
 from __future__ import annotations
 
-import hashlib
-from dataclasses import dataclass
 from pathlib import Path
 
-from tropha_cli.bank.model import Bank
 from tropha_cli.bank.store import load_bank
 from tropha_cli.config import Table, read_document
-from tropha_cli.dock.procedure.reference import DockReference
+from tropha_cli.dock.procedure.receivers import Transmitter
 from tropha_cli.dock.run.files import load_reference
+from tropha_cli.dock.run.inputs import DockInputs, sha256_of
 from tropha_cli.errors import DataError
-from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.mount_file import load_mount_file
 from tropha_cli.sim.world.prepare import WORLD_FORMAT, WORLD_VERSION
-from tropha_cli.vision.camera import CameraModel
 from tropha_cli.vision.camera_file import load_camera_file
 
 
-@dataclass(frozen=True)
-class WorldFiles:
-    """What a world folder holds, loaded, with the path and SHA-256 of each file it came from."""
-
-    folder: Path
-    bank: Bank
-    references: dict[str, DockReference]
-    camera: CameraModel
-    mount: CameraMount
-    coil_x_m: float
-    gap_m: float
-    files: dict[str, tuple[Path, str]]  # role -> (path, sha256)
-
-
-def sha256_of(path: Path) -> str:
-    """The SHA-256 of a file's bytes (what a log records of each input)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def load_world(folder: Path) -> WorldFiles:
+def load_world(folder: Path) -> DockInputs:
     """Load ``folder/world.toml`` and what it names; DataError naming the file and the fix."""
     folder = Path(folder)
     path = folder / "world.toml"
@@ -84,4 +59,7 @@ def load_world(folder: Path) -> WorldFiles:
     gap_m = transmitter.positive("gap_mm", allow_zero=True) / 1000
     transmitter.done()
     top.done()
-    return WorldFiles(folder, bank, references, camera, mount, coil_x_m, gap_m, files)
+    bank_path = files["bank"][0]
+    return DockInputs(
+        bank, str(bank_path), references, Transmitter(camera, mount, coil_x_m, gap_m), files
+    )
