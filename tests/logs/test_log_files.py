@@ -285,6 +285,27 @@ def test_a_ros2idl_schema_is_an_error_naming_the_topic(tmp_path: Path) -> None:
         assert [x.message for x in raw] == [b"\x00\x01\x00\x00"]
 
 
+@pytest.mark.parametrize(
+    ("name", "text", "says"),
+    [("pkg/msg/Point", "float64 x\nnot a field line at all !", "cannot be parsed")],
+)
+def test_a_schema_that_does_not_parse_is_an_error_naming_the_topic(
+    tmp_path: Path, name: str, text: str, says: str
+) -> None:
+    """Decoded through mcap_ros2's public DecoderFactory: a schema text it can't parse is a
+    DataError naming the topic, no traceback."""
+    path = tmp_path / "schema.mcap"
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="x")
+        sid = writer.register_schema(name, "ros2msg", text.encode())
+        cid = writer.register_channel("/point", "cdr", sid)
+        writer.add_message(cid, log_time=1, data=b"\x00\x01\x00\x00" + bytes(8), publish_time=1)
+        writer.finish()
+    with LogReader(path) as reader, pytest.raises(DataError, match=f"topic /point .*{says}"):
+        list(reader.messages())
+
+
 def test_a_damaged_message_is_an_error_naming_topic_and_time(tmp_path: Path) -> None:
     path = tmp_path / "bad.mcap"
     with open(path, "wb") as stream:

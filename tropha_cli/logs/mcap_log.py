@@ -1,7 +1,10 @@
 """The one ROS 2 MCAP writer and reader of tropha (ROS 2 profile, CDR messages, ros2msg schemas).
 
 ``LogWriter`` writes chunked, compressed MCAP with the summary and indexes, so that Foxglove,
-``ros2 bag info`` and any MCAP reader open the file and can seek in it. A chunk is closed and
+``ros2 bag info`` and any MCAP reader open the file and can seek in it. Messages are encoded by
+rosbags' CDR serialiser (``logs/cdr.py``) and decoded by mcap_ros2's ``DecoderFactory``, both
+public APIs; the channels carry rosbag2's QoS metadata, which mcap_ros2's own writer does not
+write (``ros2 bag play`` needs it to latch /tf_static). A chunk is closed and
 flushed to the OS once it spans ``chunk_span_ns`` of log time (1 s by default), so a process
 killed with ``kill -9`` loses at most about that much of its run.
 
@@ -15,6 +18,7 @@ file that is not MCAP is a DataError naming the file.
 from __future__ import annotations
 
 import contextlib
+import functools
 import heapq
 import io
 import re
@@ -26,6 +30,7 @@ from typing import Any, BinaryIO, Literal, NamedTuple
 
 from tropha_cli import __version__
 from tropha_cli.errors import DataError
+from tropha_cli.logs.cdr import CdrEncoder
 from tropha_cli.logs.schemas import SCHEMAS
 
 Compression = Literal["zstd", "lz4", "none"]
@@ -123,6 +128,7 @@ class LogWriter:
             raise RuntimeError("tropha's logs need mcap >= 1.6 (Writer.flush)")
         self._chunk_span_ns = int(chunk_span_ns)
         self._latched = set(latched_topics)
+        self._cdr = CdrEncoder()  # rosbags' CDR serialiser (mcap_ros2's writer has no QoS)
         self._schemas: dict[str, tuple[int, Any]] = {}  # name -> (schema id, encoder)
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
         self._sequence: dict[int, int] = {}
@@ -161,7 +167,14 @@ class LogWriter:
         encoder = self._schemas[schema_name][1]
         try:
             data = encoder(message)
-        except (TypeError, ValueError, KeyError, AttributeError, struct.error) as err:
+        except (
+            TypeError,
+            ValueError,
+            KeyError,
+            AttributeError,
+            OverflowError,
+            struct.error,
+        ) as err:
             raise ValueError(f"cannot encode a {schema_name} for {topic}: {err}") from err
         log_time = int(log_time_ns)
         publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
@@ -262,13 +275,9 @@ class LogWriter:
     def _schema(self, name: str, text: str) -> tuple[int, Any]:
         if name in self._schemas:
             return self._schemas[name]
-        from mcap_ros2._dynamic import serialize_dynamic  # the encoder mcap_ros2.writer uses
-
-        encoders = serialize_dynamic(name, text)
-        if name not in encoders:
-            raise ValueError(f"the schema text of {name} does not define {name}")
+        self._cdr.register(name, text)  # ValueError when the text does not define it
         schema_id = self._writer.register_schema(name, "ros2msg", text.encode())
-        self._schemas[name] = (schema_id, encoders[name])
+        self._schemas[name] = (schema_id, functools.partial(self._cdr.encode, name))
         return self._schemas[name]
 
     def _channel(self, topic: str, schema_name: str) -> int:
@@ -753,7 +762,7 @@ class LogReader:
                 hint="leave this topic out, or record the bag with ros2msg schemas "
                 "(rosbag2's mcap storage writes .msg definitions by default)",
             )
-        from mcap_ros2._dynamic import generate_dynamic  # the decoder mcap_ros2.decoder uses
+        from mcap_ros2.decoder import DecoderFactory
 
         text = schema.data.decode(errors="replace")
         if any(line.strip() == "---" for line in text.splitlines()):
@@ -764,20 +773,20 @@ class LogReader:
                 hint="leave this topic out (choose the topics to read)",
             )
         try:
-            # The vendored rosidl parser prints its complaints to stderr before raising.
+            # mcap_ros2's public decoder factory, as mcap's readers take it. Its vendored rosidl
+            # parser prints its complaints to stderr before raising.
             with contextlib.redirect_stderr(io.StringIO()):
-                decoders = generate_dynamic(schema.name, text)
+                decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
         except Exception as err:  # the schema text comes from the file: any parser error
+            defined = "does not define" in str(err) or "schema parsing failed" in str(err)
             raise DataError(
-                f"{where}: its schema for {schema.name} cannot be parsed ({err})",
+                f"{where}: its schema text does not define {schema.name}"
+                if defined
+                else f"{where}: its schema for {schema.name} cannot be parsed ({err})",
                 hint="the message definition in the file is malformed",
             ) from err
-        if schema.name not in decoders:
-            raise DataError(
-                f"{where}: its schema text does not define {schema.name}",
-                hint="the message definition in the file is malformed",
-            )
-        return decoders[schema.name]
+        assert decoder is not None  # CDR with a ros2msg schema, checked above
+        return decoder
 
     def _decode(self, decoder: Any, channel: Any, message: Any) -> Any:
         try:
