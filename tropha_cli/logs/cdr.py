@@ -10,7 +10,7 @@ standard CDR (little endian, with its encapsulation header): any ROS 2 reader de
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -55,6 +55,7 @@ class CdrEncoder:
         _, fields = self._store.fielddefs[name]
         kwargs = {}
         for field, (kind, desc) in fields:
+            desc = cast(Any, desc)  # its shape follows from kind (rosbags' Nodetype)
             if field not in value:
                 raise KeyError(f"{name} has no {field!r} field given")
             given = value[field]
