@@ -32,6 +32,33 @@ def real_data() -> Path:
     return path
 
 
+COIL_PATTERN = "obj{robot}__{angle}.png"
+
+
+@pytest.fixture(scope="session")
+def coil(real_data: Path) -> Path:
+    """COIL-100's images (obj{robot}__{angle}.png, every 5 degrees)."""
+    return real_data / "coil-100"
+
+
+@pytest.fixture(scope="session")
+def coil_bank(coil: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A bank of every COIL object at 8 viewpoints (0, 45, ... 315), by ``tropha bank build``;
+    its other views are unseen queries."""
+    from click.testing import CliRunner
+
+    from tropha_cli.cli import tropha
+
+    out = tmp_path_factory.mktemp("coil") / "coil.bank"
+    result = CliRunner().invoke(
+        tropha,
+        ["bank", "build", str(coil), "--pattern", COIL_PATTERN, "--angles", "0:360:45", "-o", str(out)],
+        catch_exceptions=False,
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    return out
+
+
 @pytest.fixture(scope="session")
 def demo_bank_src(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The demo's rendered bank sources: robots R1..R4 x 8 viewpoints under {robot}/{angle}.png."""

@@ -59,23 +59,6 @@ SUBSET = {
 }
 
 
-@pytest.fixture(scope="module")
-def coil(real_data: Path) -> Path:
-    return real_data / "coil-100"
-
-
-@pytest.fixture(scope="module")
-def coil_bank(coil: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("coil") / "coil.bank"
-    result = CliRunner().invoke(
-        tropha,
-        ["bank", "build", str(coil), "--pattern", PATTERN, "--angles", "0:360:45", "-o", str(out)],
-        catch_exceptions=False,
-    )
-    assert result.exit_code == 0, result.output
-    return out
-
-
 def _queries(bank: Bank, coil: Path, objects: set[str]) -> tuple[list[LabelledImage], int]:
     images = [im for im in find_images(coil, PATTERN, EVERY_5_DEG) if im.robot in objects]
     labelled = [

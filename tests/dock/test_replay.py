@@ -274,7 +274,7 @@ def test_a_real_rosbag2_bag_without_images_lists_its_topics(
     code, out = _main(
         ["dock", "--replay", str(bag), "--bank", str(sim_world / "receivers.bank")], capsys
     )
-    assert code == 3 and "no sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image topic" in out
+    assert code == 3 and "has no image topic with messages (sensor_msgs/msg/CompressedImage" in out
     assert "/test_topic" in out
 
 

@@ -236,18 +236,28 @@ def foreign_log(path: Path, *, profile: str = "ros2", summary: bool = True, **kw
         writer.start(profile=profile, library="someone else")
         sid = writer.register_schema("std_msgs/msg/String", "ros2msg", STRING_SCHEMA.encode())
         cid = writer.register_channel("/chatter", "cdr", sid)
-        idl = writer.register_schema("pkg/msg/Idl", "ros2idl", b"module pkg { struct Idl {}; };")
+        idl = writer.register_schema("pkg/msg/Idl", "ros2idl", IDL_SCHEMA)
         idl_channel = writer.register_channel("/idl_topic", "cdr", idl)
-        writer.register_channel("/idl_silent", "cdr", idl)  # no messages: decodes as nothing
-        from mcap_ros2._dynamic import serialize_dynamic
+        bad = writer.register_schema("pkg/msg/Bad", "ros2idl", b"module pkg { struct Bad {}; };")
+        bad_channel = writer.register_channel("/bad_idl", "cdr", bad)
+        writer.register_channel("/idl_silent", "cdr", bad)  # no messages: decodes as nothing
+        from tropha_cli.logs.cdr import CdrEncoder
 
-        encode = serialize_dynamic("std_msgs/msg/String", STRING_SCHEMA)["std_msgs/msg/String"]
+        cdr = CdrEncoder()
+        cdr.register("std_msgs/msg/String", STRING_SCHEMA)
         for i in range(5):
-            writer.add_message(
-                cid, log_time=100 + i, data=encode({"data": f"hi {i}"}), publish_time=0
-            )
-        writer.add_message(idl_channel, log_time=200, data=b"\x00\x01\x00\x00", publish_time=0)
+            data = cdr.encode("std_msgs/msg/String", {"data": f"hi {i}"})
+            writer.add_message(cid, log_time=100 + i, data=data, publish_time=0)
+        cdr_int = b"\x00\x01\x00\x00" + (7).to_bytes(4, "little")
+        writer.add_message(idl_channel, log_time=200, data=cdr_int, publish_time=0)
+        writer.add_message(bad_channel, log_time=201, data=cdr_int, publish_time=0)
         writer.finish()
+
+
+# A ros2idl schema as rosbag2 writes it: each IDL after a separator and an ``IDL:`` line
+IDL_SCHEMA = (
+    "=" * 80 + "\nIDL: pkg/msg/Idl\nmodule pkg { module msg { struct Idl { int32 x; }; }; };\n"
+).encode()
 
 
 def test_a_file_without_summary_is_stream_read(tmp_path: Path) -> None:
@@ -261,7 +271,7 @@ def test_a_file_without_summary_is_stream_read(tmp_path: Path) -> None:
             f"hi {i}" for i in range(5)
         ]
         counts = {t.name: t.count for t in reader.topics()}
-        assert counts == {"/chatter": 5, "/idl_topic": 1, "/idl_silent": 0}
+        assert counts == {"/chatter": 5, "/idl_topic": 1, "/bad_idl": 1, "/idl_silent": 0}
 
 
 def test_an_empty_profile_with_cdr_channels_decodes(tmp_path: Path) -> None:
@@ -272,17 +282,24 @@ def test_an_empty_profile_with_cdr_channels_decodes(tmp_path: Path) -> None:
         assert [x.message.data for x in reader.messages(["/chatter"])][-1] == "hi 4"
 
 
-def test_a_ros2idl_schema_is_an_error_naming_the_topic(tmp_path: Path) -> None:
+def test_a_ros2idl_schema_decodes_and_a_broken_one_is_an_error_naming_the_topic(
+    tmp_path: Path,
+) -> None:
+    """ros2idl schemas (as rosbag2 writes them for IDL-only types) decode through rosbags' type
+    store; one whose text does not define its type is a DataError naming the topic."""
     path = tmp_path / "idl.mcap"
     foreign_log(path, compression=CompressionType.LZ4)
     with LogReader(path) as reader:
-        with pytest.raises(DataError, match="topic /idl_topic .* ros2idl schema") as err:
+        assert [x.message.x for x in reader.messages(["/idl_topic"])] == [7]
+        with pytest.raises(
+            DataError, match="topic /bad_idl .* pkg/msg/Bad cannot be parsed"
+        ) as err:
             list(reader.messages())
-        assert err.value.hint and "leave this topic out" in err.value.hint
+        assert err.value.hint and "malformed" in err.value.hint
         assert len(list(reader.messages(["/chatter"]))) == 5  # the rest still reads
         assert list(reader.messages(["/idl_silent"])) == []  # nothing to decode: no error
-        raw = list(reader.messages(["/idl_topic"], decode=False))
-        assert [x.message for x in raw] == [b"\x00\x01\x00\x00"]
+        raw = list(reader.messages(["/bad_idl"], decode=False))
+        assert [x.message for x in raw] == [b"\x00\x01\x00\x00\x07\x00\x00\x00"]
 
 
 @pytest.mark.parametrize(

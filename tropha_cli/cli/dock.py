@@ -53,9 +53,10 @@ class DockGroup(click.Group):
     help="A simulated world folder (made by 'tropha sim prepare').",
 )  # fmt: skip
 @optgroup.option(
-    "--replay", "replay_logs", type=FILE, multiple=True,
-    help="Logged runs (MCAP): replay each through the procedure and compare every decision "
-    "(repeatable; a bag tropha did not write gets the procedure's perception).",
+    "--replay", "replay_logs", type=click.Path(path_type=Path), multiple=True,
+    help="Logged runs: replay each through the procedure and compare every decision (repeat "
+    "it, give a folder of logs, or a quoted glob). A bag tropha did not write (MCAP, rosbag2 "
+    "folder, .db3, ROS 1 .bag) gets the procedure's perception.",
 )  # fmt: skip
 @optgroup.option("--live", is_flag=True, help="The robot of --profile: its base, camera, charger.")
 @optgroup.group("Simulated trials (--sim)")

@@ -385,9 +385,7 @@ def run_replay(
     from tropha_cli.dock.run.dock_log import is_dock_log
 
     ref_paths = _parse_refs(refs)
-    for path in logs:
-        if not path.is_file():
-            raise DataError(f"log {path} does not exist", hint="give the path of an .mcap file")
+    logs = _expand_logs(logs)
     if len(logs) == 1 and not is_dock_log(logs[0]):
         _replay_bag(logs[0], bank, ref_paths, foreign or {}, check=check, plot_png=plot_png,
                     out=out, as_json=as_json)  # fmt: skip
@@ -421,6 +419,36 @@ def run_replay(
         if len(reports) > 1:
             click.echo(f"{agreed} of {len(reports)} logs agree")
     _raise_for_replays(reports, check, as_json)
+
+
+def _expand_logs(given: tuple[Path, ...]) -> tuple[Path, ...]:
+    """The logs to replay: each file; a rosbag2 bag folder (metadata.yaml) as one bag; any
+    other folder's .mcap files and bag folders; a glob (quoted, so the shell left it) its
+    matches. DataError naming what is not there."""
+    import glob
+
+    from tropha_cli.logs.bags import is_rosbag2_folder
+
+    hint = "give .mcap files, a folder of them, a rosbag2 bag folder, a .db3 or a ROS 1 .bag"
+    out: list[Path] = []
+    for path in given:
+        if not path.exists() and glob.has_magic(str(path)):
+            matches = sorted(Path(p) for p in glob.glob(str(path)))
+            if not matches:
+                raise DataError(f"no log matches {path}", hint=hint)
+            out += _expand_logs(tuple(matches))
+        elif not path.exists():
+            raise DataError(f"log {path} does not exist", hint=hint)
+        elif path.is_dir() and not is_rosbag2_folder(path):
+            inside = sorted(
+                p for p in path.iterdir() if p.suffix == ".mcap" or is_rosbag2_folder(p)
+            )
+            if not inside:
+                raise DataError(f"{path} holds no logs (.mcap files or bag folders)", hint=hint)
+            out += inside
+        else:
+            out.append(path)
+    return tuple(out)
 
 
 def _replay_bag(path, bank, refs, foreign, *, check, plot_png, out, as_json) -> None:

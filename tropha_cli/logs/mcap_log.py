@@ -742,42 +742,32 @@ class LogReader:
             raise self._corrupt(err) from err
 
     def _decoder(self, channel: Any) -> Any:
+        """The decoder of a channel's messages, by its encoding and schema: CDR with ros2msg
+        (mcap_ros2's DecoderFactory) or ros2idl (rosbags' type store), protobuf
+        (mcap-protobuf-support's DecoderFactory), JSON; DataError naming the topic otherwise."""
         schema = self._schemas.get(channel.schema_id)
         where = f"topic {channel.topic} in {self.path}"
-        if channel.message_encoding != "cdr":
+        encoding = channel.message_encoding
+        if encoding == "json":
+            return _json_message
+        if encoding not in ("cdr", "protobuf"):
             raise DataError(
-                f"{where} has message encoding {channel.message_encoding!r}: tropha reads "
-                "ROS 2 CDR messages only",
-                hint="leave this topic out (choose the topics to read), or convert the bag to CDR",
+                f"{where} has message encoding {encoding!r}: tropha reads CDR (ROS 2), "
+                "protobuf and JSON messages",
+                hint="leave this topic out (choose the topics to read), or convert the bag",
             )
         if schema is None:
             raise DataError(
-                f"{where} has no schema, so its CDR messages cannot be decoded",
+                f"{where} has no schema, so its {encoding} messages cannot be decoded",
                 hint="record the bag with a writer that stores message definitions",
             )
-        if schema.encoding != "ros2msg":
-            raise DataError(
-                f"{where} has a {schema.encoding or 'missing'} schema for {schema.name}: tropha "
-                "decodes ros2msg (.msg) definitions only",
-                hint="leave this topic out, or record the bag with ros2msg schemas "
-                "(rosbag2's mcap storage writes .msg definitions by default)",
-            )
-        from mcap_ros2.decoder import DecoderFactory
-
-        text = schema.data.decode(errors="replace")
-        if any(line.strip() == "---" for line in text.splitlines()):
-            raise DataError(
-                f"{where} carries {schema.name}, whose schema is a service definition "
-                "(request --- response, as rosbag2 records service events): mcap-ros2-support "
-                "decodes message definitions only",
-                hint="leave this topic out (choose the topics to read)",
-            )
         try:
-            # mcap_ros2's public decoder factory, as mcap's readers take it. Its vendored rosidl
-            # parser prints its complaints to stderr before raising.
+            # The vendored parsers print their complaints to stderr before raising.
             with contextlib.redirect_stderr(io.StringIO()):
-                decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
-        except Exception as err:  # the schema text comes from the file: any parser error
+                return _schema_decoder(encoding, schema, where)
+        except DataError:
+            raise
+        except Exception as err:  # the schema comes from the file: any parser error
             defined = "does not define" in str(err) or "schema parsing failed" in str(err)
             raise DataError(
                 f"{where}: its schema text does not define {schema.name}"
@@ -785,8 +775,6 @@ class LogReader:
                 else f"{where}: its schema for {schema.name} cannot be parsed ({err})",
                 hint="the message definition in the file is malformed",
             ) from err
-        assert decoder is not None  # CDR with a ros2msg schema, checked above
-        return decoder
 
     def _decode(self, decoder: Any, channel: Any, message: Any) -> Any:
         try:
@@ -798,6 +786,74 @@ class LogReader:
                 f"{err})",
                 hint="the message is damaged, or its schema does not match what was written",
             ) from err
+
+
+def _json_message(data: bytes) -> Any:
+    """A JSON message with attribute access, as the other decoders give (bytes fields stay
+    base64 text, as foxglove's JSON schemas write them)."""
+    import json
+    from types import SimpleNamespace
+
+    return json.loads(bytes(data), object_hook=lambda d: SimpleNamespace(**d))
+
+
+def _schema_decoder(encoding: str, schema: Any, where: str) -> Any:
+    if encoding == "protobuf":
+        from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoders
+
+        if schema.encoding != "protobuf":
+            raise DataError(
+                f"{where} is protobuf with a {schema.encoding or 'missing'} schema",
+                hint="a protobuf channel needs its FileDescriptorSet as schema",
+            )
+        return ProtobufDecoders().decoder_for(encoding, schema)
+    if schema.encoding == "ros2idl":
+        return _idl_decoder(schema)
+    if schema.encoding != "ros2msg":
+        raise DataError(
+            f"{where} has a {schema.encoding or 'missing'} schema for {schema.name}: tropha "
+            "decodes CDR with ros2msg (.msg) or ros2idl definitions",
+            hint="leave this topic out, or record the bag with ros2msg schemas "
+            "(rosbag2's mcap storage writes .msg definitions by default)",
+        )
+    text = schema.data.decode(errors="replace")
+    if any(line.strip() == "---" for line in text.splitlines()):
+        raise DataError(
+            f"{where} carries {schema.name}, whose schema is a service definition "
+            "(request --- response, as rosbag2 records service events): mcap-ros2-support "
+            "decodes message definitions only",
+            hint="leave this topic out (choose the topics to read)",
+        )
+    from mcap_ros2.decoder import DecoderFactory
+
+    return DecoderFactory().decoder_for("cdr", schema)
+
+
+_IDL_SEPARATOR = "=" * 80 + "\n"
+
+
+def _idl_decoder(schema: Any) -> Any:
+    """CDR messages of a ros2idl schema, through rosbags' type store (the IDL and those of its
+    dependencies, each after a separator line and an ``IDL: pkg/msg/Type`` line)."""
+    from rosbags.typesys import Stores, get_types_from_idl, get_typestore
+
+    text = schema.data.decode(errors="replace")
+    parts = (
+        [part.split("\n", 1)[1] for part in text.split(_IDL_SEPARATOR)[1:]]
+        if text.startswith(f"{_IDL_SEPARATOR}IDL: ")
+        else [text]
+    )
+    types: dict[str, Any] = {}
+    for part in parts:
+        # rosidl's IDL files start with #include lines, which rosbags' parser does not take;
+        # the included types are in the schema already, each in its own part
+        idl = "\n".join(line for line in part.splitlines() if not line.lstrip().startswith("#"))
+        types.update(get_types_from_idl(idl))
+    if schema.name not in types:
+        raise ValueError(f"the schema text does not define {schema.name}")
+    store = get_typestore(Stores.EMPTY)
+    store.register(types)
+    return lambda data: store.deserialize_cdr(bytes(data), schema.name)
 
 
 @dataclass(frozen=True)

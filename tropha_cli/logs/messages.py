@@ -77,17 +77,9 @@ def compressed_image(image: np.ndarray, t_ns: int, frame_id: str) -> dict[str, A
 
 def decode_compressed_image(msg: Any) -> np.ndarray:
     """The pixels of a decoded ``CompressedImage`` (PNG or JPEG): (H, W) grey or (H, W, 3) BGR."""
-    import cv2
+    from tropha_cli.logs import sensor_messages
 
-    buffer = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED) if buffer.size else None
-    if image is None:
-        raise DataError(
-            f"a CompressedImage with format {msg.format!r} ({buffer.size} bytes) is not an "
-            "image OpenCV can decode",
-            hint="tropha reads PNG and JPEG compressed images",
-        )
-    return np.asarray(image)
+    return sensor_messages.image_of(COMPRESSED_IMAGE, msg)
 
 
 def raw_image(image: np.ndarray, t_ns: int, frame_id: str) -> dict[str, Any]:
@@ -113,33 +105,10 @@ def raw_image(image: np.ndarray, t_ns: int, frame_id: str) -> dict[str, Any]:
 
 
 def decode_raw_image(msg: Any) -> np.ndarray:
-    """The pixels of a decoded ``sensor_msgs/Image`` (mono8/16, bgr8, rgb8, bgra8, rgba8)."""
-    encoding = str(msg.encoding)
-    flip = encoding in ("rgb8", "rgba8")
-    key = {"rgb8": "bgr8", "rgba8": "bgra8"}.get(encoding, encoding)
-    if key not in _RAW_ENCODINGS:
-        raise DataError(
-            f"image encoding {encoding!r} is not supported",
-            hint=f"tropha reads {', '.join([*_RAW_ENCODINGS, 'rgb8', 'rgba8'])} images",
-        )
-    dtype, channels = _RAW_ENCODINGS[key]
-    height, width, step = int(msg.height), int(msg.width), int(msg.step)
-    row_bytes = width * channels * np.dtype(dtype).itemsize
-    data = bytes(msg.data)
-    if step < row_bytes or len(data) < step * height:
-        raise DataError(
-            f"a {width}x{height} {encoding} image needs {row_bytes * height} bytes "
-            f"(step {step}), the message holds {len(data)}",
-            hint="the image message is damaged or its header is wrong",
-        )
-    rows = np.frombuffer(data, dtype=np.uint8)[: step * height].reshape(height, step)
-    flat = (
-        rows[:, :row_bytes]
-        .copy()
-        .view(np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<"))
-    )
-    image = flat.astype(dtype).reshape((height, width) if channels == 1 else (height, width, -1))
-    return image[..., [2, 1, 0, *range(3, channels)]] if flip else image
+    """The pixels of a decoded ``sensor_msgs/Image``, in any encoding ``sensor_messages`` reads."""
+    from tropha_cli.logs import sensor_messages
+
+    return sensor_messages.image_of(IMAGE, msg)
 
 
 def camera_info(camera: CameraModel, t_ns: int, frame_id: str) -> dict[str, Any]:
@@ -183,23 +152,9 @@ def camera_info(camera: CameraModel, t_ns: int, frame_id: str) -> dict[str, Any]
 
 def camera_model_from_info(msg: Any, name: str = "") -> CameraModel:
     """The intrinsics of a decoded ``CameraInfo`` (K and D; R and P are not needed to undistort)."""
-    from tropha_cli.vision.camera import CameraModel
+    from tropha_cli.logs import sensor_messages
 
-    k = np.asarray(list(msg.k), dtype=np.float64).reshape(3, 3)
-    if not np.any(k):
-        raise DataError(
-            "the CameraInfo message holds no camera matrix (K is all zeros): the camera is "
-            "uncalibrated",
-            hint="give a camera file with --camera",
-        )
-    dist = np.asarray(list(msg.d), dtype=np.float64)
-    if dist.size not in (0, 4, 5, 8, 12, 14):
-        raise DataError(
-            f"the CameraInfo's distortion model {msg.distortion_model!r} has {dist.size} "
-            "coefficients, which OpenCV does not take",
-            hint="give a camera file with --camera",
-        )
-    return CameraModel(k, dist, (int(msg.width), int(msg.height)), name=name)
+    return sensor_messages.camera_of(CAMERA_INFO, msg, name)
 
 
 def quaternion_from_yaw(theta_rad: float) -> dict[str, float]:

@@ -49,7 +49,7 @@ def perceive_bag(
     from tropha_cli.dock.run.files import load_reference
     from tropha_cli.geometry.docking import CameraMount
     from tropha_cli.logs import foreign
-    from tropha_cli.logs.mcap_log import LogReader
+    from tropha_cli.logs.bags import open_bag
     from tropha_cli.vision.camera_file import load_camera_file
 
     if bank_path is None:
@@ -62,7 +62,7 @@ def perceive_bag(
     references = {name: load_reference(p) for name, p in refs.items()}
     config = ProcedureConfig()
     started = time.perf_counter()
-    with LogReader(path) as reader:
+    with open_bag(path) as reader:
         streams = foreign.choose_topics(reader, topics.image, topics.camera_info, topics.odom)
         camera = (
             load_camera_file(camera_file) if camera_file else foreign.camera_of(reader, streams)

@@ -325,7 +325,10 @@ class DockLog:
 
 
 def is_dock_log(path: Path) -> bool:
-    """Whether ``path`` is a docking log tropha wrote (DataError when it is not MCAP at all)."""
+    """Whether ``path`` is a docking log tropha wrote (DataError when an .mcap file is not MCAP
+    at all). Folders, ROS 1 bags and .db3 files are other people's bags."""
+    if path.is_dir() or path.suffix.lower() in (".bag", ".db3"):
+        return False
     with LogReader(path) as reader:
         return "tropha.settings" in reader.metadata()
 

@@ -1,0 +1,265 @@
+"""Robot logs written by the libraries made for each format (rosbags, mcap, mcap-protobuf-support,
+foxglove's schemas), not by tropha: what a user brings to ``tropha dock --replay``.
+
+Each writer takes views (BGR uint8 images), one per 0.5 s, and writes them with a camera model
+(CameraInfo, or foxglove's CameraCalibration) of the same size.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+PERIOD_NS = 500_000_000
+T0_NS = 1_700_000_000 * 1_000_000_000
+
+
+def camera_k(width: int, height: int) -> list[float]:
+    f = 1.2 * width
+    return [f, 0.0, width / 2, 0.0, f, height / 2, 0.0, 0.0, 1.0]
+
+
+def _png(view: np.ndarray) -> bytes:
+    ok, data = cv2.imencode(".png", view)
+    assert ok
+    return data.tobytes()
+
+
+def _jpeg(view: np.ndarray) -> bytes:
+    ok, data = cv2.imencode(".jpg", view, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    assert ok
+    return data.tobytes()
+
+
+def _ros_messages(store, views: list[np.ndarray], kind: str, encoding: str = "rgb8"):
+    """(topic, type, [(t_ns, message)]) of an image stream and its CameraInfo, as rosbags'
+    classes of ``store``."""
+    types = store.types
+    Time = types["builtin_interfaces/msg/Time"]
+    Header = types["std_msgs/msg/Header"]
+    image_msgs, info_msgs = [], []
+    for i, view in enumerate(views):
+        t = T0_NS + i * PERIOD_NS
+        stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
+        ros1 = "seq" in {f for f, _ in store.fielddefs["std_msgs/msg/Header"][1]}
+        header = (
+            Header(seq=i, stamp=stamp, frame_id="camera")
+            if ros1
+            else Header(stamp=stamp, frame_id="camera")
+        )
+        h, w = view.shape[:2]
+        if kind == "compressed":
+            data = np.frombuffer(_jpeg(view) if i % 2 else _png(view), dtype=np.uint8)
+            fmt = "jpeg" if i % 2 else "png"
+            image = types["sensor_msgs/msg/CompressedImage"](header=header, format=fmt, data=data)
+        else:
+            pixels = cv2.cvtColor(view, cv2.COLOR_BGR2RGB) if encoding == "rgb8" else view
+            image = types["sensor_msgs/msg/Image"](
+                header=header, height=h, width=w, encoding=encoding, is_bigendian=0,
+                step=w * 3, data=np.ascontiguousarray(pixels).reshape(-1),
+            )  # fmt: skip
+        image_msgs.append((t, image))
+        info_msgs.append((t, _camera_info(store, header, w, h)))
+    image_type = (
+        "sensor_msgs/msg/CompressedImage" if kind == "compressed" else "sensor_msgs/msg/Image"
+    )
+    topic = "/camera/image/compressed" if kind == "compressed" else "/camera/image_raw"
+    return [
+        (topic, image_type, image_msgs),
+        ("/camera/camera_info", "sensor_msgs/msg/CameraInfo", info_msgs),
+    ]
+
+
+def _camera_info(store, header, w: int, h: int):
+    types = store.types
+    fields = {f for f, _ in store.fielddefs["sensor_msgs/msg/CameraInfo"][1]}
+    roi = types["sensor_msgs/msg/RegionOfInterest"](
+        x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+    )
+    k = np.array(camera_k(w, h))
+    p = np.array([k[0], 0, k[2], 0, 0, k[4], k[5], 0, 0, 0, 1, 0], dtype=np.float64)
+    names = ("K", "D", "R", "P") if "K" in fields else ("k", "d", "r", "p")  # ROS 1: upper case
+    arrays = dict(zip(names, (k, np.zeros(5), np.eye(3).reshape(-1), p), strict=True))
+    return types["sensor_msgs/msg/CameraInfo"](
+        header=header, height=h, width=w, distortion_model="plumb_bob", **arrays,
+        binning_x=0, binning_y=0, roi=roi,
+    )  # fmt: skip
+
+
+def write_rosbag2(path: Path, views: list[np.ndarray], *, storage: str, kind: str) -> Path:
+    """A rosbag2 bag folder (rosbags' writer): ``storage`` mcap or sqlite3."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=8, storage_plugin=plugin) as writer:
+        streams = _ros_messages(store, views, kind)
+        connections = {
+            t: writer.add_connection(t, kind_, typestore=store) for t, kind_, _ in streams
+        }
+        timeline = sorted(
+            (t, topic, kind_, msg) for topic, kind_, msgs in streams for t, msg in msgs
+        )  # fmt: skip
+        for t, topic, kind_, msg in timeline:
+            writer.write(connections[topic], t, store.serialize_cdr(msg, kind_))
+    return path
+
+
+def write_rosbag1(path: Path, views: list[np.ndarray]) -> Path:
+    """A ROS 1 bag (rosbags' writer) of CompressedImage and CameraInfo."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    with Writer(path) as writer:
+        streams = _ros_messages(store, views, "compressed")
+        connections = {t: writer.add_connection(t, kind, typestore=store) for t, kind, _ in streams}
+        timeline = sorted((t, topic, kind, msg) for topic, kind, msgs in streams for t, msg in msgs)
+        for t, topic, kind, msg in timeline:
+            writer.write(connections[topic], t, store.serialize_ros1(msg, kind))
+    return path
+
+
+def write_foxglove_protobuf(path: Path, views: list[np.ndarray]) -> Path:
+    """MCAP with foxglove.CompressedImage (png) and foxglove.CameraCalibration in protobuf,
+    by mcap-protobuf-support's writer and foxglove's schemas."""
+    from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+    from mcap_protobuf.writer import Writer
+
+    with open(path, "wb") as stream, Writer(stream) as writer:
+        for i, view in enumerate(views):
+            t = T0_NS + i * PERIOD_NS
+            h, w = view.shape[:2]
+            image = CompressedImage(frame_id="camera", format="png", data=_png(view))
+            image.timestamp.FromNanoseconds(t)
+            calibration = CameraCalibration(
+                frame_id="camera", width=w, height=h, distortion_model="plumb_bob",
+                D=[0.0] * 5, K=camera_k(w, h), R=[1, 0, 0, 0, 1, 0, 0, 0, 1], P=[0.0] * 12,
+            )  # fmt: skip
+            calibration.timestamp.FromNanoseconds(t)
+            writer.write_message("/camera/calibration", calibration, log_time=t, publish_time=t)
+            writer.write_message("/camera/image", image, log_time=t, publish_time=t)
+    return path
+
+
+def write_foxglove_json(path: Path, views: list[np.ndarray]) -> Path:
+    """MCAP with foxglove.RawImage (rgb8) and foxglove.CameraCalibration as JSON messages
+    (jsonschema schemas, bytes in base64, as foxglove's JSON schemas define them)."""
+    from mcap.writer import Writer
+
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="mcap python")
+        raw = writer.register_schema("foxglove.RawImage", "jsonschema", b'{"type": "object"}')
+        cal = writer.register_schema(
+            "foxglove.CameraCalibration", "jsonschema", b'{"type": "object"}'
+        )
+        image_channel = writer.register_channel("/camera/raw", "json", raw)
+        cal_channel = writer.register_channel("/camera/calibration", "json", cal)
+        for i, view in enumerate(views):
+            t = T0_NS + i * PERIOD_NS
+            h, w = view.shape[:2]
+            stamp = {"sec": t // 10**9, "nsec": t % 10**9}
+            rgb = cv2.cvtColor(view, cv2.COLOR_BGR2RGB)
+            image = {
+                "timestamp": stamp, "frame_id": "camera", "width": w, "height": h,
+                "encoding": "rgb8", "step": w * 3,
+                "data": base64.b64encode(rgb.tobytes()).decode("ascii"),
+            }  # fmt: skip
+            calibration = {
+                "timestamp": stamp, "frame_id": "camera", "width": w, "height": h,
+                "distortion_model": "plumb_bob", "D": [0.0] * 5, "K": camera_k(w, h),
+                "R": [1, 0, 0, 0, 1, 0, 0, 0, 1], "P": [0.0] * 12,
+            }  # fmt: skip
+            for channel, message in ((cal_channel, calibration), (image_channel, image)):
+                data = json.dumps(message).encode()
+                writer.add_message(channel, log_time=t, data=data, publish_time=t)
+        writer.finish()
+    return path
+
+
+# sensor_msgs/msg/CompressedImage and its dependencies in IDL, as rosbag2 stores a ros2idl
+# schema: each after a line of 80 '=' and an ``IDL: pkg/msg/Type`` line
+_IDL = {
+    "sensor_msgs/msg/CompressedImage": """#include "std_msgs/msg/Header.idl"
+module sensor_msgs { module msg {
+  struct CompressedImage {
+    std_msgs::msg::Header header;
+    string format;
+    sequence<uint8> data;
+  };
+}; };
+""",
+    "std_msgs/msg/Header": """#include "builtin_interfaces/msg/Time.idl"
+module std_msgs { module msg {
+  struct Header {
+    builtin_interfaces::msg::Time stamp;
+    string frame_id;
+  };
+}; };
+""",
+    "builtin_interfaces/msg/Time": """module builtin_interfaces { module msg {
+  struct Time {
+    int32 sec;
+    uint32 nanosec;
+  };
+}; };
+""",
+}
+
+
+def write_ros2idl(path: Path, views: list[np.ndarray]) -> Path:
+    """MCAP whose CompressedImage schema is ros2idl (CDR messages encoded by rosbags from the
+    IDL), with a ros2msg CameraInfo beside it."""
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_types_from_idl, get_typestore
+
+    separator = "=" * 80 + "\n"
+    schema_text = "".join(f"{separator}IDL: {name}\n{idl}" for name, idl in _IDL.items())
+    store = get_typestore(Stores.EMPTY)
+    for idl in _IDL.values():  # rosbags' parser takes no #include lines
+        store.register(get_types_from_idl("\n".join(x for x in idl.splitlines() if x[:1] != "#")))
+    ros = _ros2_store()
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="event camera style")
+        sid = writer.register_schema(
+            "sensor_msgs/msg/CompressedImage", "ros2idl", schema_text.encode()
+        )
+        image_channel = writer.register_channel("/event_camera/image", "cdr", sid)
+        info_def = ros.generate_msgdef("sensor_msgs/msg/CameraInfo", ros_version=2)[0]
+        info_sid = writer.register_schema(
+            "sensor_msgs/msg/CameraInfo", "ros2msg", info_def.encode()
+        )
+        info_channel = writer.register_channel("/event_camera/camera_info", "cdr", info_sid)
+        types = store.types
+        for i, view in enumerate(views):
+            t = T0_NS + i * PERIOD_NS
+            stamp = types["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+            header = types["std_msgs/msg/Header"](stamp=stamp, frame_id="camera")
+            image = types["sensor_msgs/msg/CompressedImage"](
+                header=header, format="png", data=np.frombuffer(_png(view), dtype=np.uint8)
+            )
+            data = store.serialize_cdr(image, "sensor_msgs/msg/CompressedImage")
+            writer.add_message(image_channel, log_time=t, data=bytes(data), publish_time=t)
+            ros_header = ros.types["std_msgs/msg/Header"](
+                stamp=ros.types["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9),
+                frame_id="camera",
+            )
+            info = _camera_info(ros, ros_header, view.shape[1], view.shape[0])
+            info_data = ros.serialize_cdr(info, "sensor_msgs/msg/CameraInfo")
+            writer.add_message(info_channel, log_time=t, data=bytes(info_data), publish_time=t)
+        writer.finish()
+    return path
+
+
+def _ros2_store():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
