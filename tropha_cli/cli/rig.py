@@ -591,10 +591,10 @@ def sim(rig_path: Path | None, duration: float | None, boot_alarm: bool) -> None
             f"use: tropha rig status --rig {rig_path or 'sim'} --stage-port {s.stage_port} --can-interface slcan "
             f"--can-channel {s.can_channel} --set charger.options.sleep_after_open=0"
         )
-        click.echo("Ctrl-C to stop.")
-        sys.stdout.flush()
         start = time.monotonic()
-        try:
+        try:  # from before the prompt: a Ctrl-C right after it is this stop, not a crash
+            click.echo("Ctrl-C to stop.")
+            sys.stdout.flush()
             while duration is None or time.monotonic() - start < duration:
                 time.sleep(0.1)
         except KeyboardInterrupt:
