@@ -253,17 +253,23 @@ def world_camera():
     return world.CAMERA
 
 
-@pytest.mark.parametrize("option", ["--plot", "--out"])
-def test_plot_and_out_on_a_foreign_bag_are_refused(
-    option: str, foreign_bag: Path, sim_world: Path, tmp_path: Path, capsys
+def test_out_on_a_foreign_bag_is_refused_and_plot_draws_its_frames(
+    foreign_bag: Path, sim_world: Path, tmp_path: Path, capsys
 ) -> None:
     bank = str(sim_world / "receivers.bank")
-    target = str(tmp_path / "x.png")
+    target = tmp_path / "x.mcap"
     code, out = _main(
-        ["dock", "--replay", str(foreign_bag), "--bank", bank, option, target], capsys
+        ["dock", "--replay", str(foreign_bag), "--bank", bank, "--out", str(target)], capsys
     )
-    assert code == 2 and f"{option} is for docking logs" in out
-    assert not Path(target).exists()
+    assert code == 2 and "--out is for docking logs" in out
+    assert not target.exists()
+    picture = tmp_path / "frames.png"
+    code, out = _main(
+        ["dock", "--replay", str(foreign_bag), "--bank", bank, "--plot", str(picture)], capsys
+    )
+    assert code == 0, out
+    assert f"picture      {picture}" in out and cv2.imread(str(picture)) is not None
+    assert "fused:" in out or "not fused" in out
 
 
 @pytest.mark.realdata

@@ -90,8 +90,49 @@ def _camera_info(store, header, w: int, h: int):
     )  # fmt: skip
 
 
-def write_rosbag2(path: Path, views: list[np.ndarray], *, storage: str, kind: str) -> Path:
-    """A rosbag2 bag folder (rosbags' writer): ``storage`` mcap or sqlite3."""
+def _motion(store, headings_rad: list[float], how: str):
+    """The robot's pose at each view as nav_msgs/Odometry on /odom, or TF odom -> base_link."""
+    import math
+
+    types = store.types
+    out = []
+    for i, theta in enumerate(headings_rad):
+        t = T0_NS + i * PERIOD_NS - 1000  # just before the image
+        stamp = types["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+        header = types["std_msgs/msg/Header"](stamp=stamp, frame_id="odom")
+        q = types["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2)
+        )
+        position = types["geometry_msgs/msg/Point"](x=0.1 * i, y=0.0, z=0.0)
+        if how == "odom":
+            pose = types["geometry_msgs/msg/Pose"](position=position, orientation=q)
+            twist = types["geometry_msgs/msg/Twist"](
+                linear=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                angular=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            )
+            out.append((t, types["nav_msgs/msg/Odometry"](
+                header=header, child_frame_id="base_link",
+                pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)),
+            )))  # fmt: skip
+        else:
+            translation = types["geometry_msgs/msg/Vector3"](x=0.1 * i, y=0.0, z=0.0)
+            transform = types["geometry_msgs/msg/TransformStamped"](
+                header=header, child_frame_id="base_link",
+                transform=types["geometry_msgs/msg/Transform"](translation=translation, rotation=q),
+            )  # fmt: skip
+            out.append((t, types["tf2_msgs/msg/TFMessage"](transforms=[transform])))
+    if how == "odom":
+        return ("/odom", "nav_msgs/msg/Odometry", out)
+    return ("/tf", "tf2_msgs/msg/TFMessage", out)
+
+
+def write_rosbag2(
+    path: Path, views: list[np.ndarray], *, storage: str, kind: str,
+    headings_rad: list[float] | None = None, motion: str = "odom",
+) -> Path:  # fmt: skip
+    """A rosbag2 bag folder (rosbags' writer): ``storage`` mcap or sqlite3; with
+    ``headings_rad``, the robot's heading at each view as Odometry (``motion`` odom) or TF."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -99,6 +140,8 @@ def write_rosbag2(path: Path, views: list[np.ndarray], *, storage: str, kind: st
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     with Writer(path, version=8, storage_plugin=plugin) as writer:
         streams = _ros_messages(store, views, kind)
+        if headings_rad is not None:
+            streams.append(_motion(store, headings_rad, motion))
         connections = {
             t: writer.add_connection(t, kind_, typestore=store) for t, kind_, _ in streams
         }

@@ -116,3 +116,43 @@ def test_a_file_that_is_no_bag_is_one_clear_error(tmp_path: Path, coil_bank: Pat
         (tmp_path / name).write_bytes(b"not a bag at all")
         code, out = _replay(capsys, str(tmp_path / name), "--bank", str(coil_bank))
         assert code == 3 and "cannot be read as a bag" in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("motion", ["odom", "tf"])
+def test_a_bag_with_odometry_is_fused_as_the_procedure_fuses_its_views(
+    motion: str, views: list[np.ndarray], coil_bank: Path, tmp_path: Path, capsys
+) -> None:
+    """The robot goes round the object 45 degrees a view, keeping it in sight (its heading
+    turns with it): Odometry, or only TF odom -> base_link. The grid filter fuses the frames:
+    the object is accepted, its continuous viewpoint within 15 deg of the truth, and each fused
+    frame says what the filter held then."""
+    import math
+
+    headings = [math.radians(a) for a in UNSEEN_DEG]
+    bag = write_rosbag2(
+        tmp_path / "orbit", views, storage="mcap", kind="compressed", headings_rad=headings,
+        motion=motion,
+    )  # fmt: skip
+    code, out, err = run_main(
+        ["dock", "--replay", str(bag), "--bank", str(coil_bank), "--json"], capsys
+    )
+    assert code == 0, out + err
+    report = json.loads(out)
+    assert report["odom_topic"] == ("/odom" if motion == "odom" else "/tf")
+    fused = report["fused"]
+    assert fused["accepted"] and fused["robot"] == OBJECT, fused
+    at = next(e for e in report["estimates"] if e["t_s"] == fused["accepted_at_s"])
+    truth = UNSEEN_DEG[report["estimates"].index(at)]
+    error = abs((fused["view_est_deg"] - truth + 180) % 360 - 180)
+    assert error <= 15.0, (fused, truth)
+    assert all("fused" in e for e in report["estimates"] if e["recognised"])
+
+
+def test_a_bag_without_odometry_has_no_fused_estimate(
+    views: list[np.ndarray], coil_bank: Path, tmp_path: Path, capsys
+) -> None:
+    bag = write_rosbag2(tmp_path / "still", views, storage="mcap", kind="compressed")
+    code, out, err = run_main(
+        ["dock", "--replay", str(bag), "--bank", str(coil_bank), "--json"], capsys
+    )
+    assert code == 0 and json.loads(out)["fused"] is None

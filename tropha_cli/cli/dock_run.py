@@ -462,18 +462,21 @@ def _replay_bag(path, bank, refs, foreign, *, check, plot_png, out, as_json) -> 
             "not write: it holds none",
             hint="drop --check to run the procedure's perception on its images",
         )
-    for option, given in (("--plot", plot_png), ("--out", out)):
-        if given is not None:
-            raise InputError(
-                f"{option} is for docking logs, and {path} is a bag tropha did not write: "
-                "it holds no run to draw or to replay beside",
-                hint=f"drop {option}; --json gives the per-frame estimates",
-            )
+    if out is not None:
+        raise InputError(
+            f"--out is for docking logs, and {path} is a bag tropha did not write: it holds no "
+            "decisions to replay beside",
+            hint="drop --out; --json gives the per-frame estimates, --plot draws them",
+        )
     report = perceive_bag(
         path, bank_path=bank, camera_file=foreign.get("camera_file"), refs=refs,
         topics=BagTopics(**foreign.get("topics", {})),
         on_row=None if as_json else _echo_bag_row(ProcedureConfig().min_inliers),
     )  # fmt: skip
+    if plot_png is not None:
+        from tropha_cli.dock.run.plots import write_bag_png
+
+        write_bag_png(report, plot_png)
     if as_json:
         echo_json(report)
     else:
@@ -481,7 +484,31 @@ def _replay_bag(path, bank, refs, foreign, *, check, plot_png, out, as_json) -> 
             f"{report['images']} images of {report['image_topic']}, a receiver recognised in "
             f"{report['recognised']}; {report['clock']}"
         )
+        click.echo(_fused_text(report["fused"]))
+        if plot_png is not None:
+            click.echo(f"picture      {plot_png}")
     _check_recognised(report)
+
+
+def _fused_text(fused: dict | None) -> str:
+    """The fused estimate of a bag's frames, for people."""
+    if fused is None:
+        return "not fused: the bag has no odometry (nav_msgs/Odometry or TF odom -> base_link)"
+    if fused["robot"] is None:
+        return "fused: no frame showed a receiver"
+    dob = "inf" if fused["degree_of_belief"] is None else f"{fused['degree_of_belief']:.2f}"
+    what = (
+        f"{fused['robot']} at {fused['view_est_deg']:.0f} deg, degree of belief {dob}, over "
+        f"{fused['frames']} frames"
+    )
+    coil = (
+        f"; its coil side is seen from {fused['coil_view_deg']:g} deg"
+        if fused["coil_view_deg"] is not None
+        else ""
+    )
+    if fused["accepted"]:
+        return f"fused: accepted {what} at {fused['accepted_at_s']:.2f} s{coil}"
+    return f"fused: not accepted, the last estimate {what}"
 
 
 def _replay_many(logs: tuple[Path, ...], options: dict[str, Any]) -> list[dict]:

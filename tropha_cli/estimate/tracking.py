@@ -64,7 +64,7 @@ def step_in_views(step_deg: float, spacing_deg: float) -> int:
 
 def track(
     likelihoods: Iterable[np.ndarray | None],
-    step_views: int,
+    step_views: int | Sequence[int],
     *,
     threshold: float = DOB_THRESHOLD,
     min_views: int = MIN_VIEWS,
@@ -77,6 +77,9 @@ def track(
     side_mean: bool = True,
 ) -> list[TrackStep]:
     """Fuse the likelihoods of images taken ``step_views`` viewpoints apart; one TrackStep each.
+
+    ``step_views`` is one step for every move, or a step per image: the move before it (the
+    first image's is not used), as odometry gives them.
 
     ``None`` stands for a step without a usable image: the filter predicts the move and carries
     its belief on, with no update (a lost frame must not end the search).
@@ -99,9 +102,13 @@ def track(
     fuser: ViewpointFuser | None = None
     likelihoods = list(likelihoods)
     was_confident = False
+
+    def moved(step: int) -> int:
+        return step_views if isinstance(step_views, int) else int(step_views[step - 1])
+
     for step, lik in enumerate(likelihoods, start=1):
         if lik is None:
-            pending_views += step_views
+            pending_views += moved(step)
             continue
         lik = np.asarray(lik, dtype=np.float64)
         if grid is None or fuser is None:
@@ -115,8 +122,8 @@ def track(
             angles = angles_deg or [i * 360.0 / lik.shape[1] for i in range(lik.shape[1])]
             fuser = ViewpointFuser(angles)
         else:
-            grid.predict(pending_views + step_views)
-            fuser.move(pending_views + step_views)
+            grid.predict(pending_views + moved(step))
+            fuser.move(pending_views + moved(step))
         pending_views = 0
         est = grid.update(lik)
         assert grid.posterior is not None

@@ -7,6 +7,7 @@ report lists, per frame, the best (type, viewpoint) and whether a receiver was r
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -90,14 +91,16 @@ def perceive_bag(
                 odometry[item.log_time_ns] = item.odometry
                 yield Frame(item.image, item.log_time_ns)
 
-        rows = []
+        rows, evidence = [], []
         for sight in perceive(frames(), perception, kinds, transmitter):
             t_ns = sight.frame.t_ns
             t_s = (t_ns - first[0].log_time_ns) / 1e9
-            row = _row(sight, t_s, odometry.pop(t_ns, None), bank, config)
+            lik, offsets, row = _row(sight, t_s, odometry.pop(t_ns, None), perception, config)
             rows.append(row)
+            evidence.append((lik, offsets))
             if on_row is not None:
                 on_row(row)
+    fused = fuse_frames(rows, evidence, bank, config)
     return {
         "log": str(path),
         "foreign": True,
@@ -109,29 +112,104 @@ def perceive_bag(
         "min_inliers": config.min_inliers,
         "clock": foreign.clock_note(first[0]) if first else "no images",
         "estimates": rows,
+        "fused": fused,
         "replay_s": time.perf_counter() - started,
         "agrees": None,  # nothing to compare: a foreign bag holds no decisions
     }
 
 
 def _row(
-    sight: Any, t_s: float, odometry: Pose2D | None, bank: Any, config: ProcedureConfig
-) -> dict[str, Any]:
-    """One frame's row of the report: the best (type, viewpoint), and what else was seen."""
-    inliers = sight.scores.inliers
-    r, v = divmod(int(inliers.argmax()), inliers.shape[1])
+    sight: Any, t_s: float, odometry: Pose2D | None, perception: Perception, config: ProcedureConfig
+) -> tuple[Any, Any, dict[str, Any]]:
+    """One frame's likelihood and viewpoint offsets, and its row of the report: the best state
+    and the continuous viewpoint, as ``tropha bank eval`` reports a single view."""
+    from tropha_cli.bank.scoring import best_state, likelihood_from_similarity
+    from tropha_cli.estimate.grid_filter import degree_of_belief
+    from tropha_cli.estimate.viewpoint import image_view_deg
+
+    matcher, scores = perception.matcher, sight.scores
+    bank = matcher.bank
+    lik = likelihood_from_similarity(scores.similarity)
+    offsets = matcher.view_offsets(scores, lik, cues=perception.view_cues)
+    r, v = best_state(scores.similarity)
+    inliers = int(scores.inliers[r, v])
     row: dict[str, Any] = {
         "t_s": t_s,
         "robot": bank.robots[r].name,
-        "view_deg": bank.angles_deg[v],
-        "inliers": int(inliers[r, v]),
-        "features": sight.scores.n_features,
+        "view_deg": bank.angles_deg[v],  # the nearest bank view
+        "view_est_deg": image_view_deg(offsets, bank.angles_deg, r, v),  # continuous
+        "degree_of_belief": _finite(degree_of_belief(lik)),
+        "inliers": inliers,
+        "features": scores.n_features,
         # what the procedure needs to place a receiver
-        "recognised": int(inliers[r, v]) >= config.min_inliers,
+        "recognised": inliers >= config.min_inliers,
     }
     if odometry is not None:
         row["odometry"] = [odometry.x_m, odometry.y_m, odometry.theta_rad]
     if sight.sighting is not None:
         row["centre_xy_m"] = sight.sighting.centre_xy_m
         row["marker_found"] = sight.marker.found
-    return row
+    return (lik if row["recognised"] else None), offsets, row
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None  # JSON has no infinity
+
+
+def fuse_frames(
+    rows: list[dict[str, Any]], evidence: list[tuple[Any, Any]], bank: Any, config: ProcedureConfig
+) -> dict[str, Any] | None:
+    """The frames fused by the grid filter as the procedure fuses its views (None without
+    odometry: nothing says how far apart the frames were taken).
+
+    Between two frames the viewpoint moves by the change of the robot's heading: a robot that
+    keeps the receiver in view while it goes round it turns as far as it goes round (the
+    procedure's orbit). A frame counts as a view only when its best state has ``min_inliers``;
+    one in which no receiver was recognised is a move without an image, as in the procedure.
+    Acceptance is the procedure's: degree of belief, views, side odds, a settled viewpoint. Each
+    fused row gets its ``fused`` estimate.
+    """
+    from tropha_cli.estimate.grid_filter import motion_kernel
+    from tropha_cli.estimate.tracking import track
+
+    if len(rows) < 1 or any("odometry" not in r for r in rows):
+        return None
+    spacing = bank.view_spacing_deg
+    steps, previous = [], rows[0]["odometry"][2]
+    for r in rows:
+        turned = math.degrees(math.remainder(r["odometry"][2] - previous, 2 * math.pi))
+        steps.append(round(turned / spacing))
+        previous = r["odometry"][2]
+    trace = track(
+        [lik for lik, _ in evidence], steps, threshold=config.threshold,
+        min_views=config.min_views, min_side_odds=config.min_side_odds,
+        kernel=motion_kernel(config.motion_error_deg, spacing), stop_when_accepted=False,
+        offsets=[offsets if lik is not None else None for lik, offsets in evidence],
+        angles_deg=bank.angles_deg, settle_views=True,
+    )  # fmt: skip
+    used = [i for i, (lik, _) in enumerate(evidence) if lik is not None]
+    accepted = None
+    for step, i in zip(trace, used, strict=True):
+        rows[i]["fused"] = {
+            "robot": bank.robots[step.robot].name,
+            "view_est_deg": step.view_deg,
+            "degree_of_belief": _finite(step.degree_of_belief),
+            "accepted": step.accepted,
+        }
+        if accepted is None and step.accepted:
+            accepted = (step, i)
+    last = trace[-1] if trace else None
+    final, at = accepted or (last, None)
+    if final is None:
+        return {"accepted": False, "frames": 0, "robot": None}
+    robot = bank.robots[final.robot]
+    return {
+        "accepted": accepted is not None,
+        "robot": robot.name,
+        "view_est_deg": final.view_deg,
+        "degree_of_belief": _finite(final.degree_of_belief),
+        "accepted_at_s": rows[at]["t_s"] if at is not None else None,
+        "coil_view_deg": robot.coil_view_deg,  # where its coil side is seen from (bank)
+        "frames": len(used),
+        "motion": "the change of heading between frames, in bank views",
+    }

@@ -177,3 +177,47 @@ def write_log_png(log_path: Path, path: Path) -> Path:
         f"{Path(log_path).name}: {end.get('code', 'incomplete')}: {end.get('reason', '')[:70]}"
     )
     return _save_floor(fig, ax, path)
+
+
+def write_bag_png(report: dict[str, Any], path: Path) -> Path:
+    """A bag tropha did not write, frame by frame (``tropha dock --replay BAG --plot``): each
+    frame's type and its degree of belief (fused, where the bag has odometry), and the
+    continuous viewpoint, per frame and fused."""
+    rows = report["estimates"]
+    fig = _figure(8.0, 6.0)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    robots = sorted({r["robot"] for r in rows})
+    colours = {name: f"C{i % 10}" for i, name in enumerate(robots)}
+    for name in robots:
+        mine = [r for r in rows if r["robot"] == name]
+        top.plot([r["t_s"] for r in mine], [r["degree_of_belief"] or 0.0 for r in mine], "o",
+                 color=colours[name], mfc="none", label=f"{name} (one frame)")  # fmt: skip
+        fused = [r for r in mine if "fused" in r and r["fused"]["robot"] == name]
+        if fused:
+            top.plot([r["t_s"] for r in fused], [r["fused"]["degree_of_belief"] or 0.0 for r in fused],
+                     "s-", color=colours[name], label=f"{name} (fused)")  # fmt: skip
+    top.axhline(1.8, ls="--", color="0.5", lw=1, label="threshold 1.8")
+    top.set_ylabel("degree of belief")
+    top.legend(loc="best", fontsize=7)
+    top.grid(True, alpha=0.3)
+    bottom.plot([r["t_s"] for r in rows], [r["view_est_deg"] for r in rows], "o", color="tab:blue",
+                mfc="none", label="one frame")  # fmt: skip
+    fused_rows = [r for r in rows if "fused" in r]
+    if fused_rows:
+        bottom.plot([r["t_s"] for r in fused_rows], [r["fused"]["view_est_deg"] for r in fused_rows],
+                    "s-", color="tab:orange", label="fused")  # fmt: skip
+    bottom.set_ylabel("viewpoint (deg)")
+    bottom.set_xlabel("log time (s)")
+    bottom.set_ylim(0, 360)
+    bottom.legend(loc="best", fontsize=7)
+    bottom.grid(True, alpha=0.3)
+    result = report.get("fused")
+    verdict = (
+        "no odometry: frames not fused"
+        if result is None
+        else f"accepted {result['robot']} at {result['accepted_at_s']:.1f} s"
+        if result["accepted"]
+        else "not accepted"
+    )
+    top.set_title(f"{Path(report['log']).name}: {report['image_topic']}; {verdict}")
+    return _save(fig, path)
