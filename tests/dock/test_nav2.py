@@ -57,3 +57,29 @@ def test_sim_and_replay_json_carry_them(sim_world: Path, capsys) -> None:
     assert (
         replayed["success"] is True and replayed["error_code"] == 0 and replayed["num_retries"] == 0
     )
+
+
+def test_feedback_states_follow_the_phases_and_a_retry_is_one(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    """A run whose receiver is pushed after the alignment (push-20mm) charges nothing, backs off
+    and retries: its log's commands carry Nav2's feedback states in that order, RETRY once for
+    the back-off; the trace prints each change."""
+    from tropha_cli.logs.mcap_log import LogReader
+
+    log = tmp_path / "push.mcap"
+    args = ["dock", "--sim", str(sim_world), "--seed", "3", "--fault", "push-20mm", "--log", str(log)]
+    code, out, _ = run_main(args, capsys)
+    assert code == 0, out
+    with LogReader(log) as reader:
+        events = [m.message for m in reader.messages(["/tropha/dock/event"])]
+    states = [e.nav2_state for e in events if e.kind == "command"]
+    assert set(states) <= set(nav2.FEEDBACK_NAMES.values())
+    changes = [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]]
+    assert changes[:5] == [
+        "INITIAL_PERCEPTION", "NAV_TO_STAGING_POSE", "INITIAL_PERCEPTION", "CONTROLLING",
+        "WAIT_FOR_CHARGE",
+    ]  # fmt: skip
+    assert states.count("RETRY") == 1 and "CONTROLLING" in changes[changes.index("RETRY") :]
+    assert [e.nav2_state for e in events if e.kind == "result"] == [""]
+    assert "Nav2 feedback RETRY" in out and "Nav2 feedback WAIT_FOR_CHARGE" in out

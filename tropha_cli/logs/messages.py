@@ -332,6 +332,7 @@ def dock_event(
     reason: str = "",
     offset_mm_deg: tuple[float, float, float] | None = None,
     failure_code: str = "",
+    nav2_state: str = "",
     detail: Mapping[str, Any] | None = None,
     frame_id: str = "base_link",
 ) -> dict[str, Any]:
@@ -363,6 +364,7 @@ def dock_event(
         "offset_y_mm": _nan(offset[1]),
         "offset_theta_deg": _nan(offset[2]),
         "failure_code": failure_code,
+        "nav2_state": nav2_state,  # Nav2 DockRobot's feedback state of a command ('' otherwise)
         "detail": json.dumps(dict(detail or {}), sort_keys=True, allow_nan=True),
     }
 

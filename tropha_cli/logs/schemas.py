@@ -151,6 +151,7 @@ _MAIN: dict[str, tuple[str, tuple[str, ...]]] = {
         "float64 offset_y_mm\n"
         "float64 offset_theta_deg\n"
         "string failure_code\n"
+        "string nav2_state\n"
         "string detail\n",
         ("std_msgs/Header", "builtin_interfaces/Time"),
     ),

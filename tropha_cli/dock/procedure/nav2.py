@@ -4,7 +4,8 @@ A behaviour tree that already calls Nav2's docking reads ``success``, ``error_co
 ``num_retries`` and ``error_msg``; tropha's results carry them beside its own code. The codes
 are nav2_msgs/action/DockRobot's (Jazzy): NONE 0, DOCK_NOT_IN_DB 901, DOCK_NOT_VALID 902,
 FAILED_TO_STAGE 903, FAILED_TO_DETECT_DOCK 904, FAILED_TO_CONTROL 905, FAILED_TO_CHARGE 906,
-UNKNOWN 999. Pure.
+UNKNOWN 999. Its feedback ``state`` says what the server is doing, and tropha's trace and logs
+mark it at each command (``feedback_state``). Pure.
 """
 
 from __future__ import annotations
@@ -69,3 +70,44 @@ def dock_robot_result(code: str, phase: str, retries: int, message: str) -> dict
         "num_retries": int(retries),
         "error_msg": "" if code == proc.DOCKED else message,
     }
+
+
+# nav2_msgs/action/DockRobot feedback states, and the phase of tropha's that does each: finding
+# the receiver and its marker is perceiving the dock, going round to the coil side is going to
+# the staging pose, aligning is control, and a back-off-and-retry is a retry.
+FEEDBACK_NONE, NAV_TO_STAGING_POSE, INITIAL_PERCEPTION, CONTROLLING = 0, 1, 2, 3
+WAIT_FOR_CHARGE, RETRY = 4, 5
+FEEDBACK_NAMES = {
+    FEEDBACK_NONE: "NONE", NAV_TO_STAGING_POSE: "NAV_TO_STAGING_POSE",
+    INITIAL_PERCEPTION: "INITIAL_PERCEPTION", CONTROLLING: "CONTROLLING",
+    WAIT_FOR_CHARGE: "WAIT_FOR_CHARGE", RETRY: "RETRY",
+}  # fmt: skip
+FEEDBACK_BY_PHASE = {
+    proc.IDENTIFY: INITIAL_PERCEPTION,
+    proc.COIL_SIDE: NAV_TO_STAGING_POSE,
+    proc.MARKER: INITIAL_PERCEPTION,
+    proc.ALIGN: CONTROLLING,
+    proc.CHARGE: WAIT_FOR_CHARGE,
+}
+
+
+def feedback_state(command: proc.Command, retrying: bool) -> str:
+    """The DockRobot feedback state a command is part of ('' for the result: the action has
+    ended). retrying: the command starts a back-off-and-retry round."""
+    if isinstance(command, proc.Finish):
+        return ""
+    number = RETRY if retrying else FEEDBACK_BY_PHASE.get(command.phase, FEEDBACK_NONE)
+    return FEEDBACK_NAMES[number]
+
+
+class FeedbackTracker:
+    """Which feedback state each command of a run is in (a retry: the procedure's retry count
+    went up with it)."""
+
+    def __init__(self) -> None:
+        self._retries = 0
+
+    def state(self, command: proc.Command, state: proc.State) -> str:
+        retrying = state.retries > self._retries
+        self._retries = state.retries
+        return feedback_state(command, retrying)

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure.nav2 import FeedbackTracker
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
@@ -76,6 +77,7 @@ class DockLogRecorder:
         # streams=False: the procedure's events only (a replay beside a log's own streams).
         self.streams = streams
         self._step = 0
+        self._feedback = FeedbackTracker()  # Nav2 DockRobot feedback state of each command
         self.result_code: str | None = None  # the code of the run's Finish, once recorded
         self._static_written = not streams
         self._mount = mount
@@ -140,6 +142,7 @@ class DockLogRecorder:
         if state.last_offset is not None:
             o = state.last_offset
             fields["offset_mm_deg"] = (o.x_m * 1000, o.y_m * 1000, math.degrees(o.theta_rad))
+        fields["nav2_state"] = self._feedback.state(cmd, state)
         kind = "result" if isinstance(cmd, proc.Finish) else "command"
         if isinstance(cmd, proc.Finish):
             self.result_code = cmd.code

@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 
 from tropha_cli.dock.procedure import machine as proc
+from tropha_cli.dock.procedure.nav2 import FeedbackTracker
 from tropha_cli.vision.frames import Frame
 
 
@@ -22,6 +23,8 @@ class TraceRecorder:
         self._t0: int | None = None
         self._estimate: proc.Estimate | None = None
         self.estimates: list[proc.Estimate] = []  # one per identify view, in order
+        self._feedback = FeedbackTracker()
+        self._nav2_state = ""  # Nav2 DockRobot's feedback state, printed when it changes
 
     def _t(self, t_ns: int) -> str:
         if self._t0 is None:
@@ -43,6 +46,10 @@ class TraceRecorder:
                 f"(bank view {est.view_index}{spread}), degree of belief {est.degree_of_belief:.2f}, "
                 f"{est.inliers} inliers: {word}"
             )
+        feedback = self._feedback.state(cmd, state)
+        if feedback and feedback != self._nav2_state:
+            self._nav2_state = feedback
+            self.emit(f"{t}  {cmd.phase:<9}  Nav2 feedback {feedback}")
         if isinstance(cmd, proc.Finish):
             word = "DOCKED" if cmd.docked else f"FAILED {cmd.code}"
             self.emit(f"{t}  {cmd.phase:<9}  {word}: {cmd.message}")
