@@ -36,6 +36,10 @@ TWIST = "geometry_msgs/msg/Twist"
 BATTERY_STATE = "sensor_msgs/msg/BatteryState"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 DOCK_EVENT = "tropha_msgs/msg/DockEvent"
+LOG = "rcl_interfaces/msg/Log"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+# rcl_interfaces/msg/Log levels
+LOG_INFO, LOG_WARN, LOG_ERROR = 20, 30, 40
 CHARGER_SAMPLE = "tropha_msgs/msg/ChargerSample"
 
 # sensor_msgs/image_encodings names of the raw layouts tropha uses: (dtype, channels).
@@ -263,6 +267,46 @@ def pose2d_from_pose(msg: Any) -> Pose2D:
         1.0 - 2.0 * (float(q.y) ** 2 + float(q.z) ** 2),
     )
     return Pose2D(float(pose.position.x), float(pose.position.y), yaw)
+
+
+def log_line(t_ns: int, level: int, name: str, text: str) -> dict[str, Any]:
+    """An ``rcl_interfaces/Log`` line, as a ROS 2 node publishes it on /rosout."""
+    sec, nanosec = divmod(int(t_ns), NS_PER_S)
+    return {
+        "stamp": {"sec": sec, "nanosec": nanosec}, "level": int(level), "name": name,
+        "msg": text, "file": "", "function": "", "line": 0,
+    }  # fmt: skip
+
+
+def planar_transform_stamped(pose: Pose2D, t_ns: int, parent: str, child: str) -> dict[str, Any]:
+    """A ``TransformStamped`` of a floor pose of ``child`` in ``parent``."""
+    return transform_stamped(pose.to_transform(), t_ns, parent, child)
+
+
+def move_markers(
+    rotate1_rad: float, straight_m: float, rotate2_rad: float, t_ns: int, frame_id: str
+) -> dict[str, Any]:
+    """A ``visualization_msgs/MarkerArray`` of a planned rotate / straight / rotate move, from
+    the robot where it stands (``frame_id``): the path as a line, the end pose as an arrow."""
+    end = Pose2D(0.0, 0.0, rotate1_rad).compose(Pose2D(straight_m, 0.0, rotate2_rad))
+    colour = {"r": 1.0, "g": 0.5, "b": 0.0, "a": 1.0}
+
+    def marker(ident: int, kind: int, pose: Pose2D, scale: tuple[float, float, float], points):
+        return {
+            "header": header(t_ns, frame_id), "ns": "tropha/plan", "id": ident, "type": kind,
+            "action": 0, "pose": _pose(pose),
+            "scale": dict(zip("xyz", scale, strict=True)), "color": colour,
+            "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
+            "points": [{"x": x, "y": y, "z": 0.0} for x, y in points], "colors": [],
+            "texture_resource": "",
+            "texture": {"header": header(0, ""), "format": "", "data": b""},
+            "uv_coordinates": [], "text": "", "mesh_resource": "",
+            "mesh_file": {"filename": "", "data": b""}, "mesh_use_embedded_materials": False,
+        }  # fmt: skip
+
+    path = marker(0, 4, Pose2D(), (0.01, 0.0, 0.0), [(0.0, 0.0), (end.x_m, end.y_m)])  # LINE_STRIP
+    arrow = marker(1, 0, end, (0.15, 0.02, 0.02), [])  # ARROW, along its pose's x
+    return {"markers": [path, arrow]}
 
 
 def pose_stamped(pose: Pose2D, t_ns: int, frame_id: str = "map") -> dict[str, Any]:

@@ -8,10 +8,12 @@ Written by ``DockLogRecorder`` (a ``Recorder`` of ``tropha_cli.dock.run.runner``
 | /camera/image/compressed | sensor_msgs/msg/CompressedImage | every image the procedure used, grey PNG (lossless: exactly what perception saw) |
 | /camera/camera_info | sensor_msgs/msg/CameraInfo | the camera file's model, with each image |
 | /odom | nav_msgs/msg/Odometry | the base's odometry at each observation |
-| /tf | tf2_msgs/msg/TFMessage | odom -> base_link at each observation |
+| /tf | tf2_msgs/msg/TFMessage | odom -> base_link at each observation; base_link -> dock, world -> *_true at decisions |
 | /tf_static | tf2_msgs/msg/TFMessage | base_link -> camera_link -> camera_optical_frame (latched) |
 | /charger/state | sensor_msgs/msg/BatteryState | each charger reading of the charge phase |
 | /tropha/dock/event | tropha_msgs/msg/DockEvent | every command (with its reason), observation and estimate |
+| /rosout | rcl_interfaces/msg/Log | every decision as a log line (for Foxglove's Log panel) |
+| /tropha/plan | visualization_msgs/msg/MarkerArray | each planned move: path and end pose |
 | /sim/truth/transmitter, /sim/truth/receiver | geometry_msgs/msg/PoseStamped | simulated runs: true poses |
 
 Attachments hold the run's inputs (bank, dock references, camera file, mount file), and the
@@ -54,6 +56,9 @@ EVENT_TOPIC = "/tropha/dock/event"
 TRUTH_TX_TOPIC = "/sim/truth/transmitter"
 TRUTH_RX_TOPIC = "/sim/truth/receiver"
 REPLAY_EVENT_TOPIC = "/tropha/replay/event"
+ROSOUT_TOPIC = "/rosout"
+PLAN_TOPIC = "/tropha/plan"
+LOGGER_NAME = "tropha.dock"
 CAMERA_FRAME = "camera_optical_frame"
 
 
@@ -92,6 +97,8 @@ class DockLogRecorder:
             (TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage"),
             (CHARGER_TOPIC, "sensor_msgs/msg/BatteryState"),
             (EVENT_TOPIC, "tropha_msgs/msg/DockEvent"),
+            (ROSOUT_TOPIC, messages.LOG),
+            (PLAN_TOPIC, messages.MARKER_ARRAY),
         ):
             writer.declare(topic, schema)
 
@@ -147,6 +154,8 @@ class DockLogRecorder:
         if isinstance(cmd, proc.Finish):
             self.result_code = cmd.code
         self._event(t_ns, cmd.phase, kind, payload, **fields)
+        if self.streams:
+            self._for_viewers(t_ns, cmd, state)
         if self.truth is not None and self.streams:
             tx, rx = self.truth()
             self.writer.write(
@@ -161,6 +170,36 @@ class DockLogRecorder:
                 messages.pose_stamped(rx, t_ns),
                 t_ns,
             )
+
+    def _for_viewers(self, t_ns: int, cmd: proc.Command, state: proc.State) -> None:
+        """What Foxglove and Lichtblick show (docs/foxglove-layout.json): the decision as a log
+        line on /rosout, a planned move as markers, the measured dock and (simulated runs) the
+        true poses in TF."""
+        failed = isinstance(cmd, proc.Finish) and not cmd.docked
+        level = messages.LOG_WARN if failed else messages.LOG_INFO
+        line = f"{cmd.phase}: {_decision_text(cmd)}"
+        self.writer.write(
+            ROSOUT_TOPIC, messages.LOG, messages.log_line(t_ns, level, LOGGER_NAME, line), t_ns
+        )
+        if isinstance(cmd, proc.Move):
+            p = cmd.plan
+            markers = messages.move_markers(
+                p.rotate1_rad, p.straight_m, p.rotate2_rad, t_ns, "base_link"
+            )
+            self.writer.write(PLAN_TOPIC, messages.MARKER_ARRAY, markers, t_ns)
+        transforms = []
+        if state.last_offset is not None:  # the docking pose the marker gives, from the robot
+            transforms.append(
+                messages.planar_transform_stamped(state.last_offset, t_ns, "base_link", "dock")
+            )
+        if self.truth is not None:
+            tx, rx = self.truth()
+            transforms += [
+                messages.planar_transform_stamped(tx, t_ns, "world", "transmitter_true"),
+                messages.planar_transform_stamped(rx, t_ns, "world", "receiver_true"),
+            ]
+        if transforms:
+            self.writer.write(TF_TOPIC, TF_MESSAGE, messages.tf_message(transforms), t_ns)
 
     def frame(self, frame: Frame, target: str) -> None:
         from tropha_cli.bank.features import to_gray8
@@ -325,6 +364,26 @@ class DockLog:
         """Whether Ctrl-C ended the run (its last decision is the runner's, not the procedure's)."""
         last = self.steps[-1].command if self.steps else {}
         return last.get("command") == "finish" and last.get("code") == proc.INTERRUPTED
+
+
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+
+
+def _decision_text(cmd: proc.Command) -> str:
+    """A command for people, in a line: what it does and why."""
+    if isinstance(cmd, proc.Finish):
+        return f"{'DOCKED' if cmd.docked else 'FAILED ' + cmd.code}: {cmd.message}"
+    if isinstance(cmd, proc.Move):
+        p = cmd.plan
+        return (
+            f"move: turn {math.degrees(p.rotate1_rad):+.1f} deg, drive {p.straight_m * 1000:+.1f}"
+            f" mm, turn {math.degrees(p.rotate2_rad):+.1f} deg ({cmd.reason})"
+        )
+    if isinstance(cmd, proc.Charge):
+        return f"charger {'on' if cmd.enable else 'off'} ({cmd.reason})"
+    if isinstance(cmd, proc.Look):
+        return f"look for the {cmd.target} ({cmd.reason})"
+    return cmd.reason
 
 
 def is_dock_log(path: Path) -> bool:
