@@ -46,8 +46,13 @@ def test_a_camera_file_that_is_not_yaml_quotes_the_parser_whole() -> None:
     assert "no 'key: value' fields" in err.value.message
 
 
-def test_one_process_is_singular(sim_world: Path, capsys) -> None:
+def test_one_process_is_singular_and_json_or_a_pipe_gets_no_progress_bar(
+    sim_world: Path, capsys
+) -> None:
+    from tropha_cli.cli.dock_run import _where
+
+    assert _where(1, None) == "1 process" and _where(2, None) == "2 processes"
+    assert _where(4, "tcp://h:8786") == "the cluster tcp://h:8786"
     args = ["dock", "--sim", str(sim_world), "--trials", "2", "--jobs", "1", "--json"]
     code, _, err = run_main(args, capsys)
-    assert code == 0
-    assert "docking 2 trials on 1 process" in err and "1 processes" not in err
+    assert code == 0 and "docking 2 trials" not in err  # stderr is not a terminal here

@@ -68,7 +68,17 @@ def test_feedback_states_follow_the_phases_and_a_retry_is_one(
     from tropha_cli.logs.mcap_log import LogReader
 
     log = tmp_path / "push.mcap"
-    args = ["dock", "--sim", str(sim_world), "--seed", "3", "--fault", "push-20mm", "--log", str(log)]
+    args = [
+        "dock",
+        "--sim",
+        str(sim_world),
+        "--seed",
+        "3",
+        "--fault",
+        "push-20mm",
+        "--log",
+        str(log),
+    ]
     code, out, _ = run_main(args, capsys)
     assert code == 0, out
     with LogReader(log) as reader:

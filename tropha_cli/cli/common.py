@@ -166,9 +166,14 @@ def parse_angles(text: str, option: str) -> list[float]:
     return wrapped
 
 
-def progress_bar(length: int, label: str) -> Any:
-    """A click progress bar on stderr (stdout stays clean for --json); use as a context manager."""
-    return click.progressbar(length=length, label=label, file=sys.stderr)
+def progress_bar(length: int, label: str, *, quiet: bool = False) -> Any:
+    """A click progress bar with an ETA on stderr (stdout stays clean for --json); use as a
+    context manager. Hidden when ``quiet`` (--json) or when stderr is not a terminal (piped,
+    a log file): there it would only be noise."""
+    hidden = quiet or not sys.stderr.isatty()
+    return click.progressbar(
+        length=length, label=label, file=sys.stderr, show_eta=True, hidden=hidden
+    )
 
 
 def check_output_path(path: Path, option: str = "-o", what: str = "file") -> None:

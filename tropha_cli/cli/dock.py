@@ -89,7 +89,6 @@ class DockGroup(click.Group):
     help="Errors drawn per trial, uniformly within +-VALUE around --error's (repeatable): "
     "mount_yaw_deg, mount_x_mm, mount_y_mm, wheel (each wheel's scale, 0.01 = 1 %), focal_scale.",
 )  # fmt: skip
-@optgroup.option("--jobs", type=click.IntRange(min=1), help="Processes (default: all cores).")
 @optgroup.option("--log-dir", type=FOLDER, help="Write each trial's MCAP log into this folder.")
 @optgroup.group("Replayed logs (--replay)")
 @optgroup.option(
@@ -123,6 +122,16 @@ class DockGroup(click.Group):
 )  # fmt: skip
 @optgroup.option("--set", "settings", multiple=True,
                  help="FIELD=VALUE override of the profile (repeatable).")  # fmt: skip
+@optgroup.group("Many runs (--sim --trials N, --replay LOGS...)")
+@optgroup.option(
+    "--jobs", type=click.IntRange(min=1),
+    help="Processes on this machine (default: all cores; 1: in this process).",
+)  # fmt: skip
+@optgroup.option(
+    "--scheduler", metavar="ADDRESS",
+    help="Run them on a Dask cluster instead: tcp://HOST:PORT of its scheduler, or local:N for "
+    "a cluster of N worker processes here (needs the extra tropha[dask]).",
+)  # fmt: skip
 @optgroup.group("The procedure's settings (every mode)")
 @optgroup.option(
     "--tolerance-from", type=FOLDER,
@@ -182,7 +191,8 @@ def dock(ctx: click.Context, **options: Any) -> None:
         run_sim(
             o.sim_world, robot=o.robot, trials=o.trials, seed=o.seed,
             start_distance=o.start_distance, faults=o.faults,
-            errors=(o.error_items, o.spread_items), jobs=o.jobs, overrides=overrides,
+            errors=(o.error_items, o.spread_items), jobs=o.jobs, scheduler=o.scheduler,
+            overrides=overrides,
             log=o.log_file, log_dir=o.log_dir, start_view=o.start_view, **output,
         )  # fmt: skip
     elif o.replay_logs:
@@ -190,7 +200,7 @@ def dock(ctx: click.Context, **options: Any) -> None:
         run_replay(
             o.replay_logs, check=o.check, exact=o.exact, bank=o.bank_file, refs=o.ref_items,
             overrides=overrides, foreign={"camera_file": o.camera_file, "topics": topics},
-            out=o.out_file, **output,
+            out=o.out_file, jobs=o.jobs, scheduler=o.scheduler, **output,
         )  # fmt: skip
     elif o.live:
         if o.profile_file is None:
@@ -219,7 +229,6 @@ _OPTION_MODES: dict[str, tuple[str, ...]] = {
             "faults",
             "error_items",
             "spread_items",
-            "jobs",
             "log_dir",
         ),
         ("sim",),
@@ -239,6 +248,7 @@ _OPTION_MODES: dict[str, tuple[str, ...]] = {
         ("replay",),
     ),  # fmt: skip
     **dict.fromkeys(("profile_file", "settings"), ("live",)),
+    **dict.fromkeys(("jobs", "scheduler"), ("sim", "replay")),
     "log_file": ("sim", "live"),
 }
 

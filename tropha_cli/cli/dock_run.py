@@ -122,6 +122,7 @@ def run_sim(
     faults: tuple[str, ...],
     jobs: int | None,
     overrides: Overrides,
+    scheduler: str | None = None,
     plot_png: Path | None,
     as_json: bool,
     log: Path | None = None,
@@ -156,7 +157,7 @@ def run_sim(
             log = log_dir / "trial-0000.mcap"
         results = [_one_trial(folder, specs[0], config, quiet=as_json, plot_png=plot_png, log=log)]
     else:
-        results = _many_trials(folder, specs, config, jobs, log_dir, as_json)
+        results = _many_trials(folder, specs, config, (jobs, scheduler), log_dir, as_json)
         if plot_png is not None:
             from tropha_cli.dock.run.plots import write_trials_png
 
@@ -199,23 +200,32 @@ def _faults(faults: tuple[str, ...]) -> Any:
     )
 
 
-def _many_trials(folder, specs, config, jobs, log_dir, as_json) -> list:
-    """Trials on ``jobs`` processes with a progress bar; Ctrl-C reports those that finished."""
+def _many_trials(folder, specs, config, where, log_dir, as_json) -> list:
+    """Trials on ``where`` = (jobs, scheduler) with a progress bar; Ctrl-C reports those that
+    finished."""
     from tropha_cli.dock.run import trials as sim_trials
 
+    jobs, scheduler = where
     trials = len(specs)
     workers = jobs or os.cpu_count() or 1
     started = time.perf_counter()
-    what = f"docking {trials} trials on {workers} process{'' if workers == 1 else 'es'}"
+    on = _where(workers, scheduler)
     try:
-        with progress_bar(trials, what) as bar:
+        with progress_bar(trials, f"docking {trials} trials on {on}", quiet=as_json) as bar:
             return sim_trials.run_trials(
                 folder, specs, config, workers, on_result=lambda _r: bar.update(1),
-                log_dir=log_dir,
+                log_dir=log_dir, scheduler=scheduler,
             )  # fmt: skip
     except sim_trials.TrialsInterrupted as stop:
         _report_interrupted(stop.finished, trials, time.perf_counter() - started, as_json)
         raise  # _report_interrupted raises; this line is for the type checker
+
+
+def _where(workers: int, scheduler: str | None) -> str:
+    """Where many runs go, for the progress bar's label ("1 process", "the cluster ...")."""
+    if scheduler:
+        return f"the cluster {scheduler}"
+    return f"{workers} process" + ("es" if workers > 1 else "")
 
 
 def _raise_for_failures(results: list, as_json: bool) -> None:
@@ -376,6 +386,8 @@ def run_replay(
     foreign: dict[str, Any] | None = None,
     plot_png: Path | None = None,
     out: Path | None = None,
+    jobs: int | None = None,
+    scheduler: str | None = None,
 ) -> None:
     """Replay logs through the procedure; print the trace (one log) or a summary (several).
 
@@ -404,7 +416,7 @@ def run_replay(
     if len(logs) == 1:
         reports = [replay_one(logs[0], emit=None if as_json else click.echo, out=out, **options)]
     else:
-        reports = _replay_many(logs, options)
+        reports = _replay_many(logs, options, jobs, scheduler, quiet=as_json)
     if plot_png is not None:
         from tropha_cli.dock.run.plots import write_log_png
 
@@ -412,12 +424,15 @@ def run_replay(
     agreed = sum(1 for r in reports if r["agrees"])
     if as_json:
         wall_s = time.perf_counter() - started
-        echo_json({"logs": len(reports), "agree": agreed, "wall_s": wall_s, "results": reports})
+        echo_json(
+            {"logs": len(reports), "agree": agreed, "wall_s": wall_s,
+             "summary": fleet_summary(reports), "results": reports}
+        )  # fmt: skip
     else:
         for r in reports:
             _print_replay(r)
         if len(reports) > 1:
-            click.echo(f"{agreed} of {len(reports)} logs agree")
+            _print_fleet_summary(reports)
     _raise_for_replays(reports, check, as_json)
 
 
@@ -511,23 +526,45 @@ def _fused_text(fused: dict | None) -> str:
     return f"fused: not accepted, the last estimate {what}"
 
 
-def _replay_many(logs: tuple[Path, ...], options: dict[str, Any]) -> list[dict]:
-    """Several logs on a process each (up to the cores), with a progress bar."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+def _replay_many(
+    logs: tuple[Path, ...], options: dict[str, Any], jobs: int | None, scheduler: str | None,
+    *, quiet: bool,
+) -> list[dict]:  # fmt: skip
+    """Several logs on ``jobs`` processes or a Dask cluster (``fleet.run_all``), with a
+    progress bar; each log's report, in the order given."""
+    from tropha_cli.dock.run.fleet import FleetInterrupted, run_all
 
-    workers = min(len(logs), os.cpu_count() or 1)
-    ctx = multiprocessing.get_context("spawn")
-    reports = []
-    with (
-        progress_bar(len(logs), f"replaying {len(logs)} logs") as bar,
-        ProcessPoolExecutor(workers, mp_context=ctx) as pool,
-    ):
-        futures = [pool.submit(_replay_quiet, p, options) for p in logs]
-        for f in futures:
-            reports.append(f.result())
-            bar.update(1)
-    return reports
+    with progress_bar(len(logs), f"replaying {len(logs)} logs", quiet=quiet) as bar:
+        try:
+            return run_all(
+                _replay_quiet, logs, args=(options,), jobs=jobs, scheduler=scheduler,
+                on_result=lambda _r: bar.update(1),
+            )  # fmt: skip
+        except FleetInterrupted as stop:
+            raise Interrupted(
+                f"interrupted: {len(stop.done)} of {len(logs)} logs replayed"
+            ) from None
+
+
+def fleet_summary(reports: list[dict]) -> dict[str, list[str]]:
+    """Which logs agree, differ, ended early (incomplete) or could not be replayed (error)."""
+    out: dict[str, list[str]] = {"agree": [], "differ": [], "incomplete": [], "error": []}
+    for r in reports:
+        kind = (
+            "error" if "error" in r else "agree" if r["agrees"]
+            else "differ" if r["divergence"] else "incomplete"
+        )  # fmt: skip
+        out[kind].append(r["log"])
+    return out
+
+
+def _print_fleet_summary(reports: list[dict]) -> None:
+    summary = fleet_summary(reports)
+    counts = ", ".join(f"{len(logs)} {kind}" for kind, logs in summary.items() if logs)
+    click.echo(f"{len(summary['agree'])} of {len(reports)} logs agree ({counts})")
+    for kind in ("differ", "incomplete", "error"):
+        if summary[kind]:
+            click.echo(f"  {kind}: " + ", ".join(summary[kind]))
 
 
 def _print_replay(r: dict) -> None:

@@ -252,6 +252,18 @@ def _run_in_worker(spec: TrialSpec) -> DockOutcome | None:
 WORKER_GRACE_S = 0.6
 
 
+def trial_task(
+    spec: TrialSpec, folder: Path, config: proc.ProcedureConfig, log_dir: Path | None
+) -> DockOutcome | None:
+    """One trial on a worker of a Dask cluster (``fleet.run_all``): the world's inputs loaded
+    once per worker process, as the process pool's initializer does."""
+    key = (str(folder), config, None if log_dir is None else str(log_dir))
+    if _WORKER.get("key") != key:
+        _init_worker(folder, config, log_dir)
+        _WORKER["key"] = key
+    return _run_in_worker(spec)
+
+
 def run_trials(
     folder: Path,
     specs: list[TrialSpec],
@@ -259,13 +271,26 @@ def run_trials(
     jobs: int,
     on_result: Any = None,
     log_dir: Path | None = None,
+    scheduler: str | None = None,
 ) -> list[DockOutcome]:
-    """Run ``specs`` on ``jobs`` processes (1: in this one); results in trial order.
+    """Run ``specs`` on ``jobs`` processes (1: in this one), or on the Dask cluster at
+    ``scheduler`` (``fleet.run_all``); results in trial order.
 
     Ctrl-C stops at once, on any number of processes: TrialsInterrupted holds the trials that
     finished, no worker process is left, and an interrupted trial's log is closed (readable,
     ending in its ``interrupted`` result).
     """
+    if scheduler is not None:
+        from tropha_cli.dock.run.fleet import FleetInterrupted, run_all
+
+        try:
+            outcomes = run_all(
+                trial_task, specs, args=(folder, config, log_dir), scheduler=scheduler,
+                on_result=on_result,
+            )  # fmt: skip
+        except FleetInterrupted as stop:
+            raise TrialsInterrupted([r for r in stop.done.values() if r is not None]) from None
+        return [r for r in outcomes if r is not None]
     results: list[DockOutcome | None] = [None] * len(specs)
 
     def finished() -> list[DockOutcome]:
