@@ -306,3 +306,56 @@ def _ros2_store():
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
+
+
+_FOXGLOVE_ROS2 = {
+    "foxglove_msgs/msg/RawImage": (
+        "builtin_interfaces/Time timestamp\nstring frame_id\nuint32 width\nuint32 height\n"
+        "string encoding\nuint32 step\nuint8[] data\n"
+    ),
+    "foxglove_msgs/msg/CameraCalibration": (
+        "builtin_interfaces/Time timestamp\nstring frame_id\nuint32 width\nuint32 height\n"
+        "string distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\n"
+    ),
+}
+
+
+def write_foxglove_ros2(path: Path, views: list[np.ndarray]) -> Path:
+    """MCAP with foxglove_msgs RawImage (bgr8) and CameraCalibration as ROS 2 CDR (ros2msg),
+    as foxglove_bridge records them."""
+    from mcap.writer import Writer
+
+    from tropha_cli.logs.cdr import CdrEncoder
+
+    time_def = "=" * 80 + "\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+    cdr = CdrEncoder()
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="foxglove bridge style")
+        channels = {}
+        for name, text in _FOXGLOVE_ROS2.items():
+            cdr.register(name, text + time_def)
+            sid = writer.register_schema(name, "ros2msg", (text + time_def).encode())
+            topic = "/cam/raw" if name.endswith("RawImage") else "/cam/calibration"
+            channels[name] = writer.register_channel(topic, "cdr", sid)
+        for i, view in enumerate(views):
+            t = T0_NS + i * PERIOD_NS
+            h, w = view.shape[:2]
+            stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+            calibration = {
+                "timestamp": stamp, "frame_id": "camera", "width": w, "height": h,
+                "distortion_model": "plumb_bob", "d": [0.0] * 5, "k": camera_k(w, h),
+                "r": [1.0, 0, 0, 0, 1, 0, 0, 0, 1], "p": [0.0] * 12,
+            }  # fmt: skip
+            image = {
+                "timestamp": stamp, "frame_id": "camera", "width": w, "height": h,
+                "encoding": "bgr8", "step": w * 3, "data": view.tobytes(),
+            }  # fmt: skip
+            for name, message in (
+                ("foxglove_msgs/msg/CameraCalibration", calibration),
+                ("foxglove_msgs/msg/RawImage", image),
+            ):
+                data = cdr.encode(name, message)
+                writer.add_message(channels[name], log_time=t, data=data, publish_time=t)
+        writer.finish()
+    return path

@@ -17,6 +17,7 @@ import pytest
 from bag_writers import (
     write_foxglove_json,
     write_foxglove_protobuf,
+    write_foxglove_ros2,
     write_ros2idl,
     write_rosbag1,
     write_rosbag2,
@@ -46,6 +47,7 @@ FORMATS = {
     "mcap-foxglove-protobuf-png": lambda p, v: write_foxglove_protobuf(p / "fox.mcap", v),
     "mcap-foxglove-json-rgb8": lambda p, v: write_foxglove_json(p / "fox.mcap", v),
     "mcap-ros2idl": lambda p, v: write_ros2idl(p / "idl.mcap", v),
+    "mcap-foxglove-ros2msg-bgr8": lambda p, v: write_foxglove_ros2(p / "fox.mcap", v),
 }  # fmt: skip
 
 
