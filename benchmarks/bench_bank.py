@@ -109,6 +109,7 @@ def paired_speed(
     """
     fast, base = BankMatcher(fast_bank), BankMatcher(base_bank)
     fast.build_index()
+    base.build_image_indices()  # the fair baseline: each image's index built once, untimed
     fast_ms: list[float] = []
     base_ms: list[float] = []
     for start in range(0, len(queries), block):

@@ -142,7 +142,7 @@ class BankMatcher:
             else np.zeros((0, 2), np.float32)
         )
         self._index: cv2.flann_Index | None = None
-        self._pair_matcher: cv2.DescriptorMatcher | None = None
+        self._image_matchers: list[cv2.DescriptorMatcher | None] | None = None
         self._extractor = FeatureExtractor(bank.detector)
         self._extents: np.ndarray | None = None  # Bank.view_extents, computed on first use
 
@@ -243,19 +243,40 @@ class BankMatcher:
         return self._scores(inliers, verified, state_votes, n, homographies)
 
     # -- the baseline: the paper's per-image method -------------------------------------------
+    def build_image_indices(self) -> None:
+        """Build the per-image FLANN indices of ``score_exhaustive`` now (else on first use):
+        one trained matcher per bank image, as anyone running the paper's method on a fixed
+        bank would keep them (matching against train descriptors given with each query would
+        build a KD-tree per image per query)."""
+        if self._image_matchers is not None:
+            return
+        matchers: list[cv2.DescriptorMatcher | None] = []
+        for entry in self.bank.entries:
+            if len(entry.features) < 2:
+                matchers.append(None)
+                continue
+            m = cv2.FlannBasedMatcher(_flann_params(self._binary), {"checks": 32})
+            m.add([entry.features.descriptors])
+            m.train()
+            matchers.append(m)
+        self._image_matchers = matchers
+
     def score_exhaustive(self, query: Features) -> Scores:
-        """Score ``query`` against every bank image with its own FLANN match, ratio test and RANSAC."""
+        """Score ``query`` against every bank image with its own FLANN match, ratio test and
+        RANSAC: the paper's method, each image's index built once (``build_image_indices``)."""
         inliers = np.zeros(self.bank.n_robots * self.bank.n_views, dtype=np.int64)
         verified = np.zeros_like(inliers, dtype=bool)
         homographies = np.full((inliers.size, 3, 3), np.nan)
-        if self._pair_matcher is None:
-            self._pair_matcher = cv2.FlannBasedMatcher(_flann_params(self._binary), {"checks": 32})
-        for entry, state in zip(self.bank.entries, self._states, strict=True):
+        self.build_image_indices()
+        assert self._image_matchers is not None
+        for entry, state, image_matcher in zip(
+            self.bank.entries, self._states, self._image_matchers, strict=True
+        ):
             verified[state] = True
             train = entry.features
-            if len(query) < 2 or len(train) < 2:
+            if len(query) < 2 or image_matcher is None:
                 continue
-            matches = self._pair_matcher.knnMatch(query.descriptors, train.descriptors, k=2)
+            matches = image_matcher.knnMatch(query.descriptors, k=2)
             good = [
                 m[0]
                 for m in matches

@@ -145,7 +145,7 @@ def run_sim(
             f"--start-view {start_view:g} is not a viewpoint angle",
             hint="degrees 0..360, counter-clockwise from the receiver's right side (90 = its front)",
         )
-    fixed, spread = _robot_errors(*errors)
+    fixed, spread = _trial_errors(folder, errors)
     specs = sim_trials.draw_trials(
         trials, seed, names, distance, _faults(faults), start_view, fixed, spread
     )
@@ -245,6 +245,15 @@ def _raise_for_failures(results: list, as_json: bool) -> None:
         f"{len(failed)} of {len(results)} trials did not dock ({codes})",
         hint="each trial's result is in the summary" + (" (JSON)" if as_json else " above"),
     )
+
+
+def _trial_errors(folder: Path, given: tuple[tuple[str, ...], tuple[str, ...]]) -> tuple:
+    """The robot's errors in a world's trials: the world's own (sim prepare --error/--spread),
+    then the command line's on top."""
+    from tropha_cli.dock.run.world_file import world_errors
+
+    world_fixed, world_spread = world_errors(folder)
+    return _robot_errors(world_fixed + given[0], world_spread + given[1])
 
 
 def _robot_errors(error_items: tuple[str, ...], spread_items: tuple[str, ...]) -> tuple:

@@ -105,3 +105,24 @@ def test_dock_sim_takes_the_errors_and_refuses_a_wrong_one(sim_world: Path, caps
     assert code == 2 and "FIELD one of" in err
     code, _, err = run_main(["dock", "--replay", "x.mcap", "--error", "mount_x_mm=1"], capsys)
     assert code == 2 and "--error is for --sim" in err
+
+
+def test_a_world_keeps_its_robots_errors_and_trials_run_with_them(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    """world.toml's errors (as 'sim prepare --error/--spread' writes them) are every trial's,
+    the command line's on top; a bad one is refused by 'sim prepare' before any rendering."""
+    import shutil
+
+    world_dir = tmp_path / "world"
+    shutil.copytree(sim_world, world_dir)
+    toml = world_dir / "world.toml"
+    text = toml.read_text()
+    assert "errors = []" in text and "spread = []" in text  # what sim prepare writes by default
+    toml.write_text(text.replace("errors = []", 'errors = ["mount_yaw_deg=0.5", "gain=0.9"]'))
+    args = ["dock", "--sim", str(world_dir), "--seed", "4", "--json", "--error", "gain=0.8"]
+    code, out, _ = run_main(args, capsys)
+    errors = json.loads(out)["results"]["errors"]
+    assert errors["mount_yaw_deg"] == 0.5 and errors["gain"] == 0.8  # the command line's on top
+    code, _, err = run_main(["sim", "prepare", str(tmp_path / "new"), "--error", "tilt=1"], capsys)
+    assert code == 2 and "--error 'tilt=1'" in err and not (tmp_path / "new").exists()

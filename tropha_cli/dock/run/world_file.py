@@ -39,6 +39,8 @@ def load_world(folder: Path) -> DockInputs:
             again,
         )
     top.get("tropha_version", str, "")
+    for key in ("errors", "spread"):  # the robot's errors (world_errors reads them)
+        top.get(key, list, [])
     files: dict[str, tuple[Path, str]] = {}
 
     def named(t: Table, key: str, role: str) -> Path:
@@ -63,3 +65,16 @@ def load_world(folder: Path) -> DockInputs:
     return DockInputs(
         bank, str(bank_path), references, Transmitter(camera, mount, coil_x_m, gap_m), files
     )
+
+
+def world_errors(folder: Path) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The FIELD=VALUE items of how the world's robot differs from its files (fixed, and drawn
+    per trial), as ``tropha sim prepare --error/--spread`` wrote them; none in older worlds."""
+    top = read_document(Path(folder) / "world.toml", "world file").root()
+    found = []
+    for key in ("errors", "spread"):
+        items = top.get(key, list, [])
+        if not all(isinstance(item, str) for item in items):
+            raise top.error(key, f"{key} must be a list of FIELD=VALUE strings", "prepare it again")
+        found.append(tuple(items))
+    return found[0], found[1]

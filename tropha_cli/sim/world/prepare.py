@@ -52,8 +52,18 @@ def is_world_folder(folder: Path) -> bool:
     return (folder / WORLD_MARK).is_file() or (folder / "world.toml").is_file()
 
 
-def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], None]) -> Path:
+def prepare(
+    out: Path,
+    run: Callable[[list[str]], None],
+    say: Callable[[str], None],
+    errors: tuple[str, ...] = (),
+    spread: tuple[str, ...] = (),
+) -> Path:
     """Write the world folder ``out``; ``run`` runs one tropha command line, ``say`` narrates.
+
+    errors, spread: FIELD=VALUE items of how the simulated robot differs from its files
+    (``sim.world.errors``), fixed and drawn per trial; world.toml keeps them, and every
+    ``tropha dock --sim`` in the world runs with them (its own --error/--spread on top).
 
     DataError, before anything is written, when ``out`` holds files and is no world made here.
     """
@@ -112,6 +122,11 @@ def prepare(out: Path, run: Callable[[list[str]], None], say: Callable[[str], No
         f'bank = "{bank.name}"',
         f'camera_file = "{camera_file.name}"',
         f'mount = "{mount_file.name}"',
+        "",
+        "# How the robot differs from these files in every trial (FIELD=VALUE, as --error and",
+        "# --spread take them): tropha dock --sim runs with them.",
+        f"errors = {list(errors)!r}".replace("'", '"'),
+        f"spread = {list(spread)!r}".replace("'", '"'),
         "",
         "[transmitter]",
         f"coil_x_mm = {world.TX_COIL_X_M * 1000:g}",
