@@ -289,8 +289,8 @@ def test_marker_search_is_bounded_and_ends_in_marker_not_found() -> None:
     assert sum(m.rotate1_rad for m in proc.SEARCH_MOVES) == pytest.approx(0.0)
 
 
-def _charge_state() -> proc.State:
-    ctx = _context()
+def _charge_state(**config: object) -> proc.State:
+    ctx = _context(**config)
     state = proc.State(ctx, phase=proc.CHARGE, receiver=ctx.receivers[0], last_offset=Pose2D())
     return state
 
@@ -447,9 +447,14 @@ def test_a_stop_by_the_runner_keeps_the_phase_it_came_in() -> None:
 
 def test_the_charge_phase_waits_for_the_current_then_switches_off() -> None:
     """Below the minimum the charger stays on and the phase waits, up to charge_timeout_s; then
-    it is switched off to re-align. The minimum itself is enough."""
+    it is switched off to re-align. The minimum itself is enough. (What follows a current-
+    seeking search, or none: here without one; with one, a low current first starts it.)"""
+    from tropha_cli.dock.procedure.current_seek import SeekConfig
+
+    _, cmd = proc.step(_charge_state(), proc.ChargerRead(0, 0.1))
+    assert isinstance(cmd, proc.Move) and cmd.phase == proc.CHARGE and "probe" in cmd.reason
     cfg = proc.ProcedureConfig()
-    state = _charge_state()
+    state = _charge_state(seek=SeekConfig(moves=0))
     state, cmd = proc.step(state, proc.ChargerRead(0, 0.1))
     assert cmd == proc.Charge(
         proc.CHARGE, "current 0.100 A < 0.45 A: wait", True, cfg.charge_settle_s

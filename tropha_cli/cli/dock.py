@@ -153,6 +153,11 @@ class DockGroup(click.Group):
 @optgroup.option(
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
+@optgroup.option(
+    "--seek-moves", type=click.IntRange(min=0),
+    help="Current-seeking: after the alignment, at most this many small moves towards the "
+    "charging current's maximum when it is below the target (default 14; 0: off).",
+)  # fmt: skip
 @optgroup.group("Output")
 @optgroup.option("--log", "log_file", type=FILE,
                  help="--sim, --live: write the run as a ROS 2 MCAP log.")  # fmt: skip
@@ -185,7 +190,9 @@ def dock(ctx: click.Context, **options: Any) -> None:
         m for m, on in (("sim", o.sim_world), ("replay", o.replay_logs), ("live", o.live)) if on
     ]
     _check_mode_options(ctx, modes)
-    overrides = Overrides(o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds)
+    overrides = Overrides(
+        o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds, o.seek_moves
+    )
     output = {"plot_png": o.plot_png, "as_json": o.as_json}
     if o.sim_world is not None:
         run_sim(

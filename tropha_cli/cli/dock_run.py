@@ -31,6 +31,7 @@ class Overrides:
     retries: int | None = None
     tolerance_from: Path | None = None
     min_side_odds: float | None = None
+    seek_moves: int | None = None
 
     def or_profile(self, dock: Any) -> Overrides:
         """These, with a profile's ``[dock]`` settings (DockFiles) where none was given."""
@@ -44,6 +45,7 @@ class Overrides:
             retries=pick(self.retries, dock.retries),
             tolerance_from=self.tolerance_from,
             min_side_odds=pick(self.min_side_odds, dock.min_side_odds),
+            seek_moves=self.seek_moves,
         )
 
     def describe(self) -> list[str]:
@@ -59,6 +61,8 @@ class Overrides:
             given.append(f"retries {self.retries}")
         if self.tolerance_from is not None:
             given.append(f"tolerance from {self.tolerance_from}")
+        if self.seek_moves is not None:
+            given.append(f"current-seeking moves {self.seek_moves}")
         return given
 
 
@@ -86,6 +90,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
         config = replace(config, retries=overrides.retries)
     if overrides.tolerance_from is not None:
         config = tolerance_from_run(overrides.tolerance_from).apply(config)
+    if overrides.seek_moves is not None:
+        config = replace(config, seek=replace(config.seek, moves=overrides.seek_moves))
     return config
 
 

@@ -25,16 +25,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from tropha_cli.bank.scoring import RANSAC_METHODS
+from tropha_cli.dock.procedure import current_seek
 from tropha_cli.dock.procedure.alignment_step import DockConfig, DockState
 from tropha_cli.dock.procedure.alignment_step import Done as AlignDone
 from tropha_cli.dock.procedure.alignment_step import Fail as AlignFail
 from tropha_cli.dock.procedure.alignment_step import step as align_step
+from tropha_cli.dock.procedure.current_seek import Seek, SeekConfig
 from tropha_cli.dock.procedure.perception import ReceiverSighting
 from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import (
@@ -148,6 +150,9 @@ class ProcedureConfig:
     min_current_a: float = 0.45
     charge_settle_s: float = 0.5
     charge_timeout_s: float = 3.0
+    # After the alignment, a current below min_current_a starts a search for the current's
+    # maximum with small moves (current_seek.py); moves 0: off, as in older logs.
+    seek: SeekConfig = SeekConfig()
     timeouts: PhaseTimeouts = PhaseTimeouts()
 
     def to_json(self) -> dict[str, Any]:
@@ -165,6 +170,7 @@ class ProcedureConfig:
             "position_tol_mm": a.position_tol_m * 1000,
             "heading_tol_deg": math.degrees(a.heading_tol_rad),
             "max_moves": a.max_moves,
+            "seek": asdict(self.seek),
             "timeouts_s": {p: self.timeouts.of(p) for p in PHASES},
         }
 
@@ -178,7 +184,8 @@ class ProcedureConfig:
         ``view_side_mean``: before it the fused viewpoint was the estimate's own state's;
         ``settle_views``: before it the degree of belief alone accepted; ``view_cues``:
         before them the homography cue had a fixed weight; ``min_side_odds``: before it no
-        side test (0); and ``ransac``: before it the classic RANSAC verified the bank matches.
+        side test (0); ``ransac``: before it the classic RANSAC verified the bank matches; and
+        ``seek``: before it no current-seeking search (0 moves).
         """
         d = cls()
         a = d.alignment
@@ -210,6 +217,7 @@ class ProcedureConfig:
             ransac=_choice(data.get("ransac", "ransac"), "ransac", RANSAC_METHODS),
             refine_tol_m=get("refine_tol_mm", d.refine_tol_m * 1000) / 1000,
             alignment=alignment,
+            seek=_seek_config(data.get("seek")),
             timeouts=PhaseTimeouts(**timeouts),
         )
 
@@ -235,6 +243,16 @@ _PLAIN_NUMBERS = (
     "charge_settle_s",
     "charge_timeout_s",
 )
+
+
+def _seek_config(data: Any) -> SeekConfig:
+    """A log's current-seeking settings; none (older logs): no search."""
+    if data is None:
+        return SeekConfig(moves=0)
+    if not isinstance(data, Mapping):
+        raise ValueError(f"seek must be a table of settings, not {data!r}")
+    known = {f: data[f] for f in SeekConfig.__dataclass_fields__ if f in data}
+    return SeekConfig(**{k: type(getattr(SeekConfig(), k))(v) for k, v in known.items()})
 
 
 def _choice(value: Any, key: str, choices: Mapping[str, Any]) -> str:
@@ -422,6 +440,8 @@ class State:
     last_offset: Pose2D | None = None  # the docking pose in the robot frame, last measured
     charge_start_ns: int | None = None
     alignment_moves: int = 0
+    seek: Seek | None = None  # the current-seeking search, once started
+    pending: tuple[MovePlan, ...] = ()  # the rest of a search's moves (a sideways probe is two)
 
 
 def start(context: Context) -> tuple[State, Command]:
@@ -747,26 +767,41 @@ def _align(state: State, obs: MarkerSeen) -> tuple[State, Command]:
     align, cmd = align_step(state.align, obs.marker)
     state = replace(state, align=align)
     if isinstance(cmd, AlignDone):
-        state = replace(
-            state,
-            phase=CHARGE,
-            phase_start_ns=None,
-            last_offset=cmd.offset,
-            charge_start_ns=None,
-            backing_off=False,
-        )
-        return state, Charge(
-            CHARGE,
-            f"aligned: {_offset_text(cmd.offset)}; switch the charger on",
-            True,
-            state.context.config.charge_settle_s,
-        )
+        return _to_charge(state, cmd.offset, f"aligned: {_offset_text(cmd.offset)}")
+    if isinstance(cmd, AlignFail) and _within_seek(state.context.config, cmd.offset):
+        # The marker cannot say better (a camera mount that is off moves it as the robot does
+        # not expect), but the current can: charge, and let the search find the maximum.
+        return _to_charge(state, cmd.offset, f"{cmd.reason}, within the current-seeking's reach")
     if isinstance(cmd, AlignFail):
         return _retry(
             replace(state, last_offset=cmd.offset), obs.odometry, cmd.reason, "alignment_failed"
         )
     state = replace(state, last_offset=cmd.offset, alignment_moves=state.alignment_moves + 1)
     return state, Move(ALIGN, f"offset {_offset_text(cmd.offset)}", cmd.plan)
+
+
+def _to_charge(state: State, offset: Pose2D | None, why: str) -> tuple[State, Command]:
+    state = replace(
+        state,
+        phase=CHARGE,
+        phase_start_ns=None,
+        last_offset=offset,
+        charge_start_ns=None,
+        backing_off=False,
+    )
+    return state, Charge(
+        CHARGE, f"{why}; switch the charger on", True, state.context.config.charge_settle_s
+    )
+
+
+def _within_seek(cfg: ProcedureConfig, offset: Pose2D | None) -> bool:
+    """Whether a failed alignment ended where the current-seeking search can take over."""
+    return (
+        cfg.seek.moves > 0
+        and offset is not None
+        and offset.distance_m * 1000 <= cfg.seek.range_mm
+        and abs(math.degrees(offset.theta_rad)) <= cfg.seek.range_deg
+    )
 
 
 def _align_moved(state: State, obs: Moved) -> tuple[State, Command]:
@@ -792,6 +827,8 @@ def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[Stat
         retries=state.retries + 1,
         align=DockState.from_reference(receiver.dock, cfg.alignment),
         backing_off=False,
+        seek=None,  # a new alignment, a new search
+        pending=(),
     )
     return state, Move(
         ALIGN, f"{reason}: back off to staging, retry {state.retries}/{cfg.retries}", plan
@@ -811,9 +848,16 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
     started = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
     state = replace(state, charge_start_ns=started)
     if obs.current_a >= cfg.min_current_a:
+        sought = "" if state.seek is None else f" after {state.seek.moves} current-seeking moves"
         return state, Finish(
-            CHARGE, DOCKED, f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A)"
+            CHARGE,
+            DOCKED,
+            f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}",
         )
+    if cfg.seek.moves > 0 and obs.current_a > 0.0:
+        seeking = _seek(state, obs)
+        if seeking is not None:
+            return seeking
     if (obs.t_ns - started) / 1e9 < cfg.charge_timeout_s:
         return state, Charge(
             CHARGE,
@@ -830,6 +874,33 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
     )
 
 
+def _seek(state: State, obs: ChargerRead) -> tuple[State, Command] | None:
+    """The current-seeking search's next move, or None once it has ended (then the charge is
+    judged as without it: wait, then switch off and re-align)."""
+    cfg = state.context.config
+    if state.seek is not None and state.seek.ended:
+        return None
+    seek = state.seek or current_seek.start(obs.current_a, obs.t_ns, cfg.min_current_a, cfg.seek)
+    decided = current_seek.step(seek, obs.current_a, obs.t_ns, cfg.min_current_a, cfg.seek)
+    state = replace(state, seek=decided.seek)
+    if not decided.plans:
+        return None
+    first, *rest = decided.plans
+    # The charge's wait starts again from the reading after the last move.
+    state = replace(state, pending=tuple(rest), charge_start_ns=None)
+    return state, Move(CHARGE, decided.reason, first)
+
+
+def _charge_moved(state: State, obs: Moved) -> tuple[State, Command]:
+    """A current-seeking move done: the next of its moves, or read the current again."""
+    if state.pending:
+        first, *rest = state.pending
+        return replace(state, pending=tuple(rest)), Move(CHARGE, "current-seeking move", first)
+    cfg = state.context.config
+    return state, Charge(CHARGE, "read the current after a current-seeking move", True,
+                         cfg.charge_settle_s)  # fmt: skip
+
+
 _HANDLERS: dict[tuple[str, type], Any] = {
     (IDENTIFY, Sighting): _identify,
     (IDENTIFY, Moved): _identify_moved,
@@ -840,6 +911,7 @@ _HANDLERS: dict[tuple[str, type], Any] = {
     (ALIGN, MarkerSeen): _align,
     (ALIGN, Moved): _align_moved,
     (CHARGE, ChargerRead): _charge,
+    (CHARGE, Moved): _charge_moved,
 }
 
 

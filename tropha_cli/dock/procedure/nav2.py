@@ -96,6 +96,8 @@ def feedback_state(command: proc.Command, retrying: bool) -> str:
     ended). retrying: the command starts a back-off-and-retry round."""
     if isinstance(command, proc.Finish):
         return ""
+    if isinstance(command, proc.Move) and command.phase == proc.CHARGE:
+        return FEEDBACK_NAMES[CONTROLLING]  # a current-seeking move: control, on the current
     number = RETRY if retrying else FEEDBACK_BY_PHASE.get(command.phase, FEEDBACK_NONE)
     return FEEDBACK_NAMES[number]
 

@@ -75,7 +75,8 @@ def draw_trials(
 def believed(context: proc.Context, errors: RobotErrors) -> proc.Context:
     """The context a robot with these errors docks with: the camera file's intrinsics off by
     them, and dock references trained as a user trains them, with the real camera at the docking
-    pose, its marker measured with the camera file and stored with the mount file."""
+    pose, its marker measured with the camera file and stored with the mount file (or, with
+    ``refs_before_error``, the world's references, trained before the mount moved)."""
     from tropha_cli.dock.procedure.alignment import train_reference
 
     if (
@@ -86,6 +87,8 @@ def believed(context: proc.Context, errors: RobotErrors) -> proc.Context:
         return context
     tx = context.transmitter
     camera = errors.believed_camera(tx.camera)
+    if errors.refs_before_error:  # trained at set-up, before the mount moved: the world's own
+        return replace(context, transmitter=replace(tx, camera=camera))
     receivers = []
     for kind in context.receivers:
         receiver = world.build_receiver(kind.name)

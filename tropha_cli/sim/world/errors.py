@@ -47,6 +47,10 @@ class RobotErrors:
     gain: float = 1.0
     offset: float = 0.0
     marker_hidden: float = 0.0
+    # 1: the dock references were trained before the mount moved (with the camera where
+    # mount.toml says), so the mount error does not cancel in Eq. 5: a robot bumped after its
+    # set-up. 0: trained with the robot as it is now.
+    refs_before_error: float = 0.0
 
     @property
     def any(self) -> bool:
@@ -169,6 +173,10 @@ def _check(errors: RobotErrors | ErrorSpread, option: str) -> None:
     for name in ("wheel_left", "wheel_right", "focal_scale", "gain"):
         if getattr(errors, name) <= 0:
             raise ValueError(f"{option} {name}={getattr(errors, name):g}: a scale, > 0 (1: none)")
+    if errors.refs_before_error not in (0.0, 1.0):
+        raise ValueError(
+            f"{option} refs_before_error={errors.refs_before_error:g}: 0 or 1 (a yes or no)"
+        )
     if not 0.0 <= errors.marker_hidden < 1.0:
         raise ValueError(f"{option} marker_hidden={errors.marker_hidden:g}: a share, 0 <= it < 1")
     if errors.noise_sigma < 0:
