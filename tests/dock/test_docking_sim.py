@@ -105,11 +105,23 @@ def test_a_charger_that_never_delivers_is_charge_not_started_after_the_retries(
 
 
 def test_a_receiver_pushed_after_alignment_is_caught_by_the_charge_check(loaded) -> None:
-    result, sim = _run(loaded, _spec(faults=world.Faults(push_after_align_m=0.020)))
+    """Pushed 20 mm sideways as the charger starts: the current drops; the current-seeking
+    search finds it again (on the current's plateau, at >= 95 % of the peak); without the
+    search, the charge check backs off and re-aligns on the marker."""
+    from dataclasses import replace
+
+    from tropha_cli.dock.procedure.current_seek import SeekConfig
+
+    spec = _spec(faults=world.Faults(push_after_align_m=0.020))
+    result, sim = _run(loaded, spec)
+    assert result.docked and "current-seeking" in result.message, result.message
+    assert sim._pushed and result.current_a >= 0.95 * world.CHARGER.current_limit_a
+    assert abs(result.misalignment.lateral_m) <= 0.010  # not left 20 mm off
+    context, inputs = loaded
+    no_seek = replace(context, config=replace(context.config, seek=SeekConfig(moves=0)))
+    result = sim_trials.run_trial(spec, no_seek, inputs.matcher())
     assert result.docked, result.message
-    assert sim._pushed
-    m = result.misalignment
-    assert abs(m.lateral_m) <= 0.003  # re-aligned after the push, not left 20 mm off
+    assert abs(result.misalignment.lateral_m) <= 0.003  # re-aligned after the push
 
 
 def test_a_camera_that_gives_nothing_is_a_hardware_fault(loaded, tmp_path: Path) -> None:

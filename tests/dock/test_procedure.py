@@ -409,8 +409,11 @@ def _executed(plan) -> Pose2D:
 @pytest.mark.parametrize("offset", [Pose2D(0.02, -0.01, 0.05), None])
 def test_a_retry_backs_off_to_the_staging_pose_and_starts_the_alignment_again(offset) -> None:
     """No current: the charger off, then back to the staging pose behind the last measured
-    docking pose (driving backwards), or straight back when no offset was measured."""
-    ctx = _context()
+    docking pose (driving backwards), or straight back when no offset was measured (as after a
+    current-seeking search that found nothing: here without one)."""
+    from tropha_cli.dock.procedure.current_seek import SeekConfig
+
+    ctx = _context(seek=SeekConfig(moves=0))
     state = proc.State(ctx, phase=proc.CHARGE, receiver=ctx.receivers[0], last_offset=offset,
                        phase_start_ns=0)  # fmt: skip
     cmd: proc.Command = proc.Charge(proc.CHARGE, "", True, 0.5)

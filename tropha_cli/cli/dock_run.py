@@ -618,6 +618,8 @@ def _print_replay(r: dict) -> None:
         )
     if r["incomplete"]:
         click.echo(f"  incomplete: {r['incomplete']}")
+    if r.get("device_stop"):
+        click.echo(f"  ended as a device failed (no replay can repeat it): {r['device_stop']}")
     if r["changed_inputs"]:
         click.echo(f"  changed: {', '.join(r['changed_inputs'])}")
 

@@ -43,6 +43,9 @@ class SeekConfig:
     """The search's bounds and its model of the coils (see the module docstring)."""
 
     moves: int = 14  # micro-moves at most (a sideways probe is two); 0: no search
+    # The search goes on until the current is this share of the coupling map's peak (the
+    # charge counts from 90 %: a success then charges at least here, or where it was flat)
+    target_share: float = 0.95
     time_s: float = 40.0
     gain_a: float = 0.004  # a gain below this is the reading's noise (the charger's 2 mA)
     falloff_mm: float = 8.0  # the offsets at which the current falls to 90 % of its peak
@@ -50,9 +53,11 @@ class SeekConfig:
     falloff_gap_mm: float = 4.0
     min_step_mm: float = 1.0
     min_step_deg: float = 0.5
-    range_mm: float = 15.0  # the region around the aligned pose the search stays in
+    # The region around the aligned pose the search stays in: where the rig measured any
+    # current at all (about 2.5 falloffs sideways)
+    range_mm: float = 25.0
     range_deg: float = 10.0
-    range_gap_mm: float = 15.0
+    range_gap_mm: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +79,7 @@ class Seek:
     first: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the first step of each axis (m, rad)
     ended: str = ""  # why the search ended ('' while it goes on)
     gained: tuple[int, int] = (-1, 0)  # the axis and direction of the last gain
+    flipped: bool = False  # this axis's other direction was tried
 
 
 @dataclass(frozen=True)
@@ -88,15 +94,21 @@ class SeekStep:
 
 
 def start(current_a: float, t_ns: int, target_a: float, cfg: SeekConfig) -> Seek:
-    """A search from the aligned pose, its first steps sized by the coupling map."""
-    peak = target_a / 0.9
+    """A search from the aligned pose to ``target_a`` (``target_share`` of the coupling map's
+    peak), its first steps sized by the map."""
+    peak = target_a / cfg.target_share
     share = min(max(current_a / peak, 1e-3), 0.99)
     reach = math.sqrt(math.log(share) / math.log(0.9)) / 2  # half the falloffs from the peak
     closer = min(max(cfg.falloff_gap_mm * reach, cfg.min_step_mm), cfg.range_gap_mm) / 1000
     lateral = min(max(cfg.falloff_mm * reach, cfg.min_step_mm), cfg.range_mm) / 1000
     yaw = math.radians(min(max(cfg.falloff_deg * reach, cfg.min_step_deg), cfg.range_deg))
     origin = (0.0, 0.0, 0.0)
-    return Seek(t_ns, peak, current_a, origin, origin, first=(closer, lateral, yaw))
+    # No current at all: the coils may be pushed together as well as far apart; the safe way
+    # is back first.
+    direction = -1 if current_a <= cfg.gain_a else 1
+    return Seek(
+        t_ns, peak, current_a, origin, origin, direction=direction, first=(closer, lateral, yaw)
+    )
 
 
 def step(seek: Seek, current_a: float, t_ns: int, target_a: float, cfg: SeekConfig) -> SeekStep:
@@ -140,9 +152,12 @@ def step(seek: Seek, current_a: float, t_ns: int, target_a: float, cfg: SeekConf
 def _next_probe(seek: Seek) -> Seek:
     """After a probe that gained nothing: the other direction (unless the best was reached
     coming that way: the other side is where the search came from), then the next axis."""
-    if seek.direction > 0 and seek.gained != (seek.axis, 1):
-        return replace(seek, direction=-1, tried=seek.tried + 1)
-    return replace(seek, axis=(seek.axis + 1) % len(AXIS_NAMES), direction=1, tried=seek.tried + 1)
+    if not seek.flipped and seek.gained != (seek.axis, seek.direction):
+        return replace(seek, direction=-seek.direction, flipped=True, tried=seek.tried + 1)
+    return replace(
+        seek, axis=(seek.axis + 1) % len(AXIS_NAMES), direction=1, flipped=False,
+        tried=seek.tried + 1,
+    )  # fmt: skip
 
 
 def _stop(seek: Seek, why: str, cfg: SeekConfig) -> SeekStep:

@@ -847,17 +847,20 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
         )
     started = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
     state = replace(state, charge_start_ns=started)
-    if obs.current_a >= cfg.min_current_a:
+    seeking = cfg.seek.moves > 0 and not (state.seek is not None and state.seek.ended)
+    if obs.current_a >= cfg.min_current_a and (not seeking or obs.current_a >= _seek_target_a(cfg)):
         sought = "" if state.seek is None else f" after {state.seek.moves} current-seeking moves"
         return state, Finish(
             CHARGE,
             DOCKED,
             f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}",
         )
-    if cfg.seek.moves > 0 and obs.current_a > 0.0:
-        seeking = _seek(state, obs)
-        if seeking is not None:
-            return seeking
+    if seeking:  # also from no current at all: the coils may be pushed together
+        state, searched = _seek(state, obs)
+        if searched is not None:
+            return state, searched
+        if obs.current_a >= cfg.min_current_a:  # the search ended where it stands: charging
+            return _charge(state, obs)
     if (obs.t_ns - started) / 1e9 < cfg.charge_timeout_s:
         return state, Charge(
             CHARGE,
@@ -874,21 +877,26 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
     )
 
 
-def _seek(state: State, obs: ChargerRead) -> tuple[State, Command] | None:
-    """The current-seeking search's next move, or None once it has ended (then the charge is
-    judged as without it: wait, then switch off and re-align)."""
+def _seek(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
+    """The current-seeking search's next move; None once it has ended (then the charge is
+    judged as without it: charging, or wait, then switch off and re-align)."""
     cfg = state.context.config
-    if state.seek is not None and state.seek.ended:
-        return None
-    seek = state.seek or current_seek.start(obs.current_a, obs.t_ns, cfg.min_current_a, cfg.seek)
-    decided = current_seek.step(seek, obs.current_a, obs.t_ns, cfg.min_current_a, cfg.seek)
+    target = _seek_target_a(cfg)
+    seek = state.seek or current_seek.start(obs.current_a, obs.t_ns, target, cfg.seek)
+    decided = current_seek.step(seek, obs.current_a, obs.t_ns, target, cfg.seek)
     state = replace(state, seek=decided.seek)
     if not decided.plans:
-        return None
+        return state, None
     first, *rest = decided.plans
     # The charge's wait starts again from the reading after the last move.
     state = replace(state, pending=tuple(rest), charge_start_ns=None)
     return state, Move(CHARGE, decided.reason, first)
+
+
+def _seek_target_a(cfg: ProcedureConfig) -> float:
+    """The current the search goes on to: its share of the peak (the charge counts from
+    ``min_current_a``, 90 % of it)."""
+    return cfg.min_current_a / 0.9 * cfg.seek.target_share
 
 
 def _charge_moved(state: State, obs: Moved) -> tuple[State, Command]:

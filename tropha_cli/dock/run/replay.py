@@ -56,6 +56,7 @@ class ReplayReport:
     retries: int = 0  # the replayed procedure's back-off-and-retry rounds at its result
     incomplete: str | None = None  # the log ended early (truncated, killed run)
     reworded: int = 0  # decisions that agree but whose reason reads differently
+    device_stop: str = ""  # the run ended as a device failed (the runner's stop), and how
     first_rewording: Divergence | None = None
     tolerance: Tolerance = REPLAY_TOLERANCE
     # The largest |logged - replayed| of each numeric field over the agreeing decisions
@@ -64,6 +65,11 @@ class ReplayReport:
     @property
     def agrees(self) -> bool:
         return self.divergence is None and self.decisions == self.agreed
+
+
+# The runner's own results when a device fails (runner.run): a log that ends in one is complete,
+# though no decision of the procedure's gave it.
+DEVICE_STOPS = ("hardware_fault",)
 
 
 class EndOfLog(Exception):
@@ -128,6 +134,14 @@ class LoggedRun:
             report.retries = state.retries
             return
         if logged.observation is None:
+            following = log.steps[index + 1] if index + 1 < len(log.steps) else None
+            if following is not None and following.command.get("code") in DEVICE_STOPS:
+                # A device failed while carrying this command out: the runner's stop ends the
+                # log, a result no decision gives (and no replay can make the device fail).
+                report.logged_result = following.command
+                report.retries = state.retries
+                report.device_stop = following.command.get("reason", "")
+                raise EndOfLog
             report.incomplete = (
                 _interrupted(index + 1, state)
                 if log.interrupted

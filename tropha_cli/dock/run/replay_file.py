@@ -104,6 +104,8 @@ def report_json(
         "reworded": report.reworded,
         "first_rewording": None if reworded is None else _difference_json(reworded, start_ns),
         "incomplete": report.incomplete or log.damage,
+        # the run ended as a device failed (the runner's stop, which no replay can repeat)
+        "device_stop": report.device_stop or None,
         "tolerance": tolerance.to_json(),
         "largest_difference": report.largest_difference,
         "versions": {"log": log.versions, "replay": versions()},

@@ -108,13 +108,17 @@ def run_trial(
     recorder: Recorder | None = None,
     on_command: Any = None,
     on_world: Callable[[world.DockingWorld], None] | None = None,
+    *,
+    believing: bool = True,
 ) -> DockOutcome:
     """Run one trial to its end; its outcome holds the world as it was left.
 
     on_world: called with the world before the run (for a trace that shows the truth).
+    believing: make the context the robot's errors make it believe (``believed``); False when
+    the caller has (``logged_trial``, which logs what was believed).
     """
     e = spec.errors
-    if e.any:
+    if e.any and believing:
         context = believed(context, e)
     sim = world.DockingWorld(
         world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults,
@@ -198,8 +202,40 @@ def logged_trial(
 
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
                 "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
-    with run_log(log_path, context, inputs.files, run_info, truth) as log:
-        return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        # The log holds what the robot believed (its camera file, its references), which a
+        # robot with errors trains and calibrates for itself: a replay must see those.
+        context = believed(context, spec.errors) if spec.errors.any else context
+        files = _believed_files(inputs, context, Path(tmp))
+        with run_log(log_path, context, files, run_info, truth) as log:
+            recorders = Recorders(log, recorder)
+            return run_trial(spec, context, matcher, recorders, on_world=keep, believing=False)
+
+
+def _believed_files(
+    inputs: DockInputs, context: proc.Context, folder: Path
+) -> dict[str, tuple[Path, str]]:
+    """The input files of a run, with the camera file and dock references its context
+    believes written into ``folder`` where they differ from the world's."""
+    from tropha_cli.dock.run.files import save_reference
+    from tropha_cli.dock.run.inputs import sha256_of
+    from tropha_cli.vision.camera_file import save_camera_file
+
+    files = dict(inputs.files)
+    if context.transmitter.camera is not inputs.transmitter.camera:
+        path = folder / inputs.files["camera_file"][0].name
+        save_camera_file(path, context.transmitter.camera, "opencv")
+        files["camera_file"] = (path, sha256_of(path))
+    for kind in context.receivers:
+        original = inputs.references.get(kind.name)
+        role = f"ref:{kind.name}"
+        if original is not None and kind.dock is not original and role in files:
+            path = folder / files[role][0].name
+            save_reference(path, kind.dock)
+            files[role] = (path, sha256_of(path))
+    return files
 
 
 class TrialsInterrupted(KeyboardInterrupt):
