@@ -10,12 +10,6 @@ from pathlib import Path
 from tropha_cli.dock.run.soak import FAULT_KINDS, run_soak, soak_specs
 
 
-def _replay(path: Path) -> dict:
-    from tropha_cli.cli.dock_run import replay_one
-
-    return replay_one(path, bank=None, refs={})
-
-
 def test_the_soaks_faults_come_in_their_share() -> None:
     specs = soak_specs(1000, 2026)
     from tropha_cli.dock.run.soak import fault_name
@@ -27,7 +21,7 @@ def test_the_soaks_faults_come_in_their_share() -> None:
 
 
 def test_fifty_trials_lose_nothing(sim_world: Path, tmp_path: Path) -> None:
-    report = run_soak(sim_world, 50, 2026, tmp_path, jobs=2, replay=_replay)
+    report = run_soak(sim_world, 50, 2026, tmp_path, jobs=2)
     assert report["finished"] == report["logs"] == 50
     assert report["logs_replay_and_agree"] == 50, report["disagree"]
     assert report["failures_without_a_nav2_code"] == []

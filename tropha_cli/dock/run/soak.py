@@ -66,16 +66,23 @@ def fault_name(spec: sim_trials.TrialSpec) -> str:
     return "none"
 
 
-def run_soak(
-    folder: Path, count: int, seed: int, log_dir: Path, jobs: int, replay: Any
-) -> dict[str, Any]:
-    """Run the soak's trials with logs into ``log_dir``, replay every log with ``replay(path)``
-    (a report as ``tropha dock --replay --json`` gives it); what was lost, if anything."""
+def replay_log(path: Path) -> dict[str, Any]:
+    """One soak log replayed as ``tropha dock --replay --json`` reports it (for the workers)."""
+    from tropha_cli.dock.run.replay_file import replay_file
+
+    return replay_file(path)
+
+
+def run_soak(folder: Path, count: int, seed: int, log_dir: Path, jobs: int) -> dict[str, Any]:
+    """Run the soak's trials with logs into ``log_dir`` and replay every log, on ``jobs``
+    processes; what was lost, if anything."""
+    from tropha_cli.dock.run.fleet import run_all
+
     specs = soak_specs(count, seed)
     outcomes = sim_trials.run_trials(folder, specs, ProcedureConfig(), jobs, log_dir=log_dir)
     by_index = {o.trial.index: o for o in outcomes if o.trial is not None}
     logs = sorted(log_dir.glob("trial-*.mcap"))
-    reports = [replay(path) for path in logs]
+    reports = run_all(replay_log, logs, jobs=jobs)
     disagree = [r["log"] for r in reports if not r.get("agrees")]
     unnamed = [  # a failure must carry a Nav2 code that says it failed
         o.trial.index
