@@ -22,3 +22,14 @@ def write_results(area: str, results: dict) -> Path:
     path = OUT / f"{area}.json"
     path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     return path
+
+
+def prepare_world(folder: Path) -> Path:
+    """A simulated world in ``folder`` by ``tropha sim prepare`` (as a user makes one)."""
+    from tropha_cli.cli import main as tropha
+
+    try:
+        tropha(["sim", "prepare", str(folder)])
+    except SystemExit as done:
+        assert not done.code, f"tropha sim prepare {folder} failed"
+    return folder

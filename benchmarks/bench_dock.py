@@ -20,9 +20,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from _common import write_results
+from _common import prepare_world, write_results
 
-from tropha_cli.cli import main as tropha
 from tropha_cli.dock.procedure.machine import ProcedureConfig
 from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.sim.world import docking_world as world
@@ -38,11 +37,7 @@ def main() -> None:
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 200
     jobs = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp) / "world"
-        try:
-            tropha(["sim", "prepare", str(folder)])
-        except SystemExit as done:
-            assert not done.code
+        folder = prepare_world(Path(tmp) / "world")
         names = tuple(s.name for s in world.RECEIVERS if s.in_bank)
         specs = sim_trials.draw_trials(count, 2026, names)
         logs = Path(tmp) / "logs"

@@ -13,9 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import write_results
+from _common import prepare_world, write_results
 
-from tropha_cli.cli import main as tropha
 from tropha_cli.cli.dock_run import Overrides, _replay_quiet
 from tropha_cli.dock.procedure.machine import ProcedureConfig
 from tropha_cli.dock.run import trials as sim_trials
@@ -34,11 +33,7 @@ def main() -> None:
     jobs = os.cpu_count() or 1
     options = {"bank": None, "refs": {}, "overrides": Overrides(), "exact": False}
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp) / "world"
-        try:
-            tropha(["sim", "prepare", str(folder)])
-        except SystemExit as done:
-            assert not done.code
+        folder = prepare_world(Path(tmp) / "world")
         names = tuple(s.name for s in world.RECEIVERS if s.in_bank)
         logs = Path(tmp) / "logs"
         logs.mkdir()

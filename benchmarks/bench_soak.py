@@ -14,9 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import write_results
+from _common import prepare_world, write_results
 
-from tropha_cli.cli import main as tropha
 from tropha_cli.dock.run.soak import run_soak
 
 
@@ -24,11 +23,7 @@ def main() -> None:
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
     jobs = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp) / "world"
-        try:
-            tropha(["sim", "prepare", str(folder)])
-        except SystemExit as done:
-            assert not done.code
+        folder = prepare_world(Path(tmp) / "world")
         logs = Path(tmp) / "logs"
         logs.mkdir()
         started = time.perf_counter()
