@@ -129,7 +129,7 @@ def _motion(store, headings_rad: list[float], how: str):
 
 def write_rosbag2(
     path: Path, views: list[np.ndarray], *, storage: str, kind: str,
-    headings_rad: list[float] | None = None, motion: str = "odom",
+    headings_rad: list[float] | None = None, motion: str = "odom", compression: str = "none",
 ) -> Path:  # fmt: skip
     """A rosbag2 bag folder (rosbags' writer): ``storage`` mcap or sqlite3; with
     ``headings_rad``, the robot's heading at each view as Odometry (``motion`` odom) or TF."""
@@ -138,7 +138,13 @@ def write_rosbag2(
 
     store = get_typestore(Stores.ROS2_HUMBLE)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    with Writer(path, version=8, storage_plugin=plugin) as writer:
+    writer = Writer(path, version=8, storage_plugin=plugin)
+    if compression != "none":  # rosbag2's zstd, of each file or of each message
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+        mode = CompressionMode.FILE if compression == "file" else CompressionMode.MESSAGE
+        writer.set_compression(mode, CompressionFormat.ZSTD)
+    with writer:
         streams = _ros_messages(store, views, kind)
         if headings_rad is not None:
             streams.append(_motion(store, headings_rad, motion))

@@ -44,6 +44,10 @@ FORMATS = {
     "ros1-bag-compressed": lambda p, v: write_rosbag1(p / "run.bag", v),
     "rosbag2-sqlite3-raw-rgb8": lambda p, v: write_rosbag2(p / "bag", v, storage="sqlite3", kind="raw"),
     "db3-file-raw-rgb8": lambda p, v: _rosbag2_db3_alone(p / "x", v),
+    "rosbag2-sqlite3-zstd-per-file": lambda p, v: write_rosbag2(
+        p / "bag", v, storage="sqlite3", kind="compressed", compression="file"),
+    "rosbag2-mcap-zstd-per-message": lambda p, v: write_rosbag2(
+        p / "bag", v, storage="mcap", kind="raw", compression="message"),
     "mcap-foxglove-protobuf-png": lambda p, v: write_foxglove_protobuf(p / "fox.mcap", v),
     "mcap-foxglove-json-rgb8": lambda p, v: write_foxglove_json(p / "fox.mcap", v),
     "mcap-ros2idl": lambda p, v: write_ros2idl(p / "idl.mcap", v),
