@@ -7,8 +7,9 @@ settings were tuned on objects 2..25; the figures are reported for 26..50 and fo
 Measured side by side in one process, on one core (OpenCV threads = 1):
 - tropha: RootSIFT, one FLANN index over the bank, votes, USAC (RANSAC with local optimisation) on
   the shortlist, the continuous viewpoint (tropha_cli/estimate/viewpoint.py);
-- baseline: SIFT as OpenCV ships it, each query matched against every bank image with FLANN,
-  Lowe's ratio 0.7 and RANSAC 5 px (the paper's method with SIFT for SURF), likelihood = inliers + 1;
+- baseline: SIFT as OpenCV ships it, each query matched against every bank image with FLANN
+  (each image's index built once, outside the timing: the paper's method as one would run it
+  on a fixed bank), Lowe's ratio 0.7 and RANSAC 5 px (SIFT for SURF), likelihood = inliers + 1;
   with tropha's features verifying every image too; both on a sample of the queries (every
   ``--speed-sample``-th), against tropha on the same sample; the speed ratio from the two timed
   in turns on the same blocks of sample queries (``paired_speed``);
