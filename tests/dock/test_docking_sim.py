@@ -134,11 +134,17 @@ def test_a_camera_that_gives_nothing_is_a_hardware_fault(loaded, tmp_path: Path)
 
 @pytest.mark.parametrize("phase", list(proc.PHASES))
 def test_ctrl_c_in_every_phase_is_interrupted_with_everything_safe(loaded, phase: str) -> None:
+    from dataclasses import replace
+
     def interrupt(cmd: proc.Command) -> None:
         if cmd.phase == phase:
             raise KeyboardInterrupt
 
-    result, sim = _run(loaded, _spec(), on_command=interrupt)
+    context, inputs = loaded
+    if phase in (proc.HOLD, proc.UNDOCK):  # only reached when charging to a target
+        until = proc.ChargeUntil(time_s=10.0)
+        context = replace(context, config=replace(context.config, charge_until=until, undock=True))
+    result, sim = _run((context, inputs), _spec(), on_command=interrupt)
     assert result.code == "interrupted", (phase, result.code, result.message)
     assert phase in result.message
     _assert_safe(sim)

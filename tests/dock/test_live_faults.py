@@ -129,7 +129,8 @@ def test_the_chargers_status_stopping_is_a_hardware_fault(profile, tmp_path) -> 
     _assert_safe(outcome, log, "hardware_fault")
 
 
-@pytest.mark.parametrize("phase", list(proc.PHASES))
+# hold and undock come only with --charge-until / --undock (tests/dock/test_docking_sim.py)
+@pytest.mark.parametrize("phase", [p for p in proc.PHASES if p not in (proc.HOLD, proc.UNDOCK)])
 def test_ctrl_c_in_every_phase_leaves_everything_safe(profile, tmp_path, phase: str) -> None:
     def interrupt(cmd: proc.Command, hil) -> None:
         if cmd.phase == phase:

@@ -78,6 +78,8 @@ def test_feedback_states_follow_the_phases_and_a_retry_is_one(
         "push-20mm",
         "--log",
         str(log),
+        "--seek-moves",  # the marker's re-alignment: the current-seeking search would find it
+        "0",
     ]
     code, out, _ = run_main(args, capsys)
     assert code == 0, out

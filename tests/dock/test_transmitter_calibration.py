@@ -29,6 +29,7 @@ from tropha_cli.errors import DataError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, invert
 from tropha_cli.sim.world import docking_world as world
+from tropha_cli.vision.budgets import IMAGE_FILE_TIMEOUT_MS
 from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
 TRUE = world.MOUNT
@@ -107,7 +108,12 @@ def _observe(files: DockInputs, sim: world.DockingWorld, motions):
     spec = parse_marker_spec(files.references["R1"].marker)
 
     def look():
-        found = estimate_marker_pose(to_gray8(sim.read().image), spec, files.transmitter.camera)
+        # The frame budget (80 ms) is the live loop's; here a loaded CI machine must not make
+        # a frame time out (the calibration, not the budget, is under test)
+        found = estimate_marker_pose(
+            to_gray8(sim.read().image), spec, files.transmitter.camera,
+            timeout_ms=IMAGE_FILE_TIMEOUT_MS,
+        )  # fmt: skip
         return found.camera_T_marker if found.found else None
 
     return observe_motions(look, sim.turn, sim.drive, sim.odometry, motions)

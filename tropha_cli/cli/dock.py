@@ -154,6 +154,17 @@ class DockGroup(click.Group):
     "--retries", type=click.IntRange(min=0), help="Back-off-and-retry rounds (default 3)."
 )
 @optgroup.option(
+    "--charge-until", metavar="TARGET",
+    help="Once docked, charge until TARGET, then undock: a time (600s, 10min, 2h) or a charge "
+    "in amp-hours (0.5Ah, the current integrated); the current is watched all along, and a "
+    "drop is searched on the current, then re-aligned on the marker.",
+)  # fmt: skip
+@optgroup.option(
+    "--undock", is_flag=True,
+    help="Undock alone, a robot left docked: the charger off (checked: no current within 2 s), "
+    "then back off to the staging distance; Nav2 UndockRobot's codes in --json.",
+)  # fmt: skip
+@optgroup.option(
     "--seek-moves", type=click.IntRange(min=0),
     help="Current-seeking: after the alignment, at most this many small moves towards the "
     "charging current's maximum when it is below the target (default 14; 0: off).",
@@ -191,8 +202,9 @@ def dock(ctx: click.Context, **options: Any) -> None:
     ]
     _check_mode_options(ctx, modes)
     overrides = Overrides(
-        o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds, o.seek_moves
-    )
+        o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds, o.seek_moves,
+        o.charge_until, o.undock or None,
+    )  # fmt: skip
     output = {"plot_png": o.plot_png, "as_json": o.as_json}
     if o.sim_world is not None:
         run_sim(

@@ -32,6 +32,8 @@ class Overrides:
     tolerance_from: Path | None = None
     min_side_odds: float | None = None
     seek_moves: int | None = None
+    charge_until: str | None = None  # "600s", "0.5Ah" ...: charge, then undock
+    undock: bool | None = None  # undock alone
 
     def or_profile(self, dock: Any) -> Overrides:
         """These, with a profile's ``[dock]`` settings (DockFiles) where none was given."""
@@ -46,6 +48,8 @@ class Overrides:
             tolerance_from=self.tolerance_from,
             min_side_odds=pick(self.min_side_odds, dock.min_side_odds),
             seek_moves=self.seek_moves,
+            charge_until=self.charge_until,
+            undock=self.undock,
         )
 
     def describe(self) -> list[str]:
@@ -63,6 +67,10 @@ class Overrides:
             given.append(f"tolerance from {self.tolerance_from}")
         if self.seek_moves is not None:
             given.append(f"current-seeking moves {self.seek_moves}")
+        if self.charge_until is not None:
+            given.append(f"charge until {self.charge_until}, then undock")
+        if self.undock:
+            given.append("undock alone")
         return given
 
 
@@ -92,7 +100,35 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
         config = tolerance_from_run(overrides.tolerance_from).apply(config)
     if overrides.seek_moves is not None:
         config = replace(config, seek=replace(config.seek, moves=overrides.seek_moves))
+    if overrides.charge_until is not None:
+        config = replace(config, charge_until=_charge_until(overrides.charge_until), undock=True)
+    if overrides.undock:
+        config = replace(config, undock_only=True)
     return config
+
+
+def _charge_until(text: str) -> Any:
+    """``--charge-until``: 600s, 10min, 2h, or 0.5Ah; InputError naming the option."""
+    import re
+
+    from tropha_cli.dock.procedure.machine import ChargeUntil
+
+    found = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*(s|min|h|Ah|mAh|%)\s*", text)
+    if found is None or float(found[1]) <= 0:
+        raise InputError(
+            f"--charge-until {text!r} is not a time or a charge",
+            hint="e.g. --charge-until 600s, 10min, 2h, or 0.5Ah (amp-hours)",
+        )
+    value, unit = float(found[1]), found[2]
+    if unit == "%":
+        raise InputError(
+            f"--charge-until {text}: a battery share needs the battery's state "
+            "(sensor_msgs/BatteryState), which tropha does not read yet",
+            hint="give a time (600s) or a charge (0.5Ah) instead",
+        )
+    if unit in ("Ah", "mAh"):
+        return ChargeUntil(charge_ah=value / (1000 if unit == "mAh" else 1))
+    return ChargeUntil(time_s=value * {"s": 1, "min": 60, "h": 3600}[unit])
 
 
 def _start_distance(text: str) -> tuple[float, float]:

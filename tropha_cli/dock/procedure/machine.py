@@ -61,8 +61,12 @@ from tropha_cli.geometry.transforms import Pose2D, wrap_angle
 from tropha_cli.vision.marker import MarkerPose
 
 IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE = "identify", "coil_side", "marker", "align", "charge"
-PHASES = (IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE)
+# After docking: charge until a target (--charge-until), then undock (--undock)
+HOLD, UNDOCK = "hold", "undock"
+PHASES = (IDENTIFY, COIL_SIDE, MARKER, ALIGN, CHARGE, HOLD, UNDOCK)
 DOCKED = "docked"
+UNDOCKED = "undocked"  # a success too: charged (if asked) and backed off to the staging distance
+OFF_CURRENT_A = 0.01  # below this the charger is off
 INTERRUPTED = "interrupted"  # the runner's stop on Ctrl-C, not a decision of the procedure's
 FAILURE_CODES = (
     "recognition_failed",
@@ -72,6 +76,7 @@ FAILURE_CODES = (
     "timeout",
     INTERRUPTED,
     "hardware_fault",
+    "charger_not_off",  # undocking: the current did not stop within charger_off_s
 )
 # The bounded marker search: small turns either way, back to the start heading and a step
 # closer (the marker is small: beyond about 0.6 m its squares are too few pixels to find), then
@@ -97,9 +102,30 @@ class PhaseTimeouts:
     marker: float = 60.0
     align: float = 180.0
     charge: float = 60.0
+    hold: float = 7 * 24 * 3600.0  # charge-until's own target ends it
+    undock: float = 30.0  # Nav2 UndockRobot's max_undocking_time
 
     def of(self, phase: str) -> float:
         return float(getattr(self, phase))
+
+
+@dataclass(frozen=True)
+class ChargeUntil:
+    """When a docked run has charged enough: after ``time_s`` seconds of charging or
+    ``charge_ah`` amp-hours (the current integrated), whichever comes first (0: not that)."""
+
+    time_s: float = 0.0
+    charge_ah: float = 0.0
+
+    @property
+    def any(self) -> bool:
+        return self.time_s > 0 or self.charge_ah > 0
+
+    def text(self) -> str:
+        parts = [f"{self.time_s:g} s"] * (self.time_s > 0) + [f"{self.charge_ah:g} Ah"] * (
+            self.charge_ah > 0
+        )
+        return " or ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -153,6 +179,13 @@ class ProcedureConfig:
     # After the alignment, a current below min_current_a starts a search for the current's
     # maximum with small moves (current_seek.py); moves 0: off, as in older logs.
     seek: SeekConfig = SeekConfig()
+    # Charge until this (none: report docked at the first good current), watching the current
+    # every hold_check_s; then undock (off, checked within charger_off_s, back off to staging)
+    charge_until: ChargeUntil = field(default_factory=lambda: ChargeUntil())
+    hold_check_s: float = 5.0
+    undock: bool = False
+    undock_only: bool = False  # the run is an undocking alone, of a robot left docked
+    charger_off_s: float = 2.0
     timeouts: PhaseTimeouts = PhaseTimeouts()
 
     def to_json(self) -> dict[str, Any]:
@@ -171,6 +204,11 @@ class ProcedureConfig:
             "heading_tol_deg": math.degrees(a.heading_tol_rad),
             "max_moves": a.max_moves,
             "seek": asdict(self.seek),
+            "charge_until": asdict(self.charge_until),
+            "hold_check_s": self.hold_check_s,
+            "undock": self.undock,
+            "undock_only": self.undock_only,
+            "charger_off_s": self.charger_off_s,
             "timeouts_s": {p: self.timeouts.of(p) for p in PHASES},
         }
 
@@ -218,6 +256,17 @@ class ProcedureConfig:
             refine_tol_m=get("refine_tol_mm", d.refine_tol_m * 1000) / 1000,
             alignment=alignment,
             seek=_seek_config(data.get("seek")),
+            charge_until=ChargeUntil(
+                **{
+                    k: float(v)
+                    for k, v in data.get("charge_until", {}).items()
+                    if k in ("time_s", "charge_ah")
+                }
+            ),
+            hold_check_s=get("hold_check_s", d.hold_check_s),
+            undock=_flag(data.get("undock", False), "undock"),
+            undock_only=_flag(data.get("undock_only", False), "undock_only"),
+            charger_off_s=get("charger_off_s", d.charger_off_s),
             timeouts=PhaseTimeouts(**timeouts),
         )
 
@@ -385,7 +434,8 @@ class Finish:
 
     @property
     def docked(self) -> bool:
-        return self.code == DOCKED
+        """A success: docked (and charging), or docked, charged and undocked."""
+        return self.code in (DOCKED, UNDOCKED)
 
     def to_json(self) -> dict[str, Any]:
         return {"command": "finish", "phase": self.phase, "code": self.code, "reason": self.message}
@@ -440,12 +490,18 @@ class State:
     last_offset: Pose2D | None = None  # the docking pose in the robot frame, last measured
     charge_start_ns: int | None = None
     alignment_moves: int = 0
+    hold_start_ns: int | None = None  # when charging began (charge-until)
+    last_read_ns: int | None = None  # the last charger reading while holding
+    charged_ah: float = 0.0  # the current integrated while holding
     seek: Seek | None = None  # the current-seeking search, once started
     pending: tuple[MovePlan, ...] = ()  # the rest of a search's moves (a sideways probe is two)
 
 
 def start(context: Context) -> tuple[State, Command]:
-    """The first state and command: look at the receiver."""
+    """The first state and command: look at the receiver (or, undocking alone, switch the
+    charger off)."""
+    if context.config.undock_only:
+        return start_undock(context)
     return State(context), Look(IDENTIFY, "first view of the receiver", "receiver")
 
 
@@ -850,10 +906,8 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
     seeking = cfg.seek.moves > 0 and not (state.seek is not None and state.seek.ended)
     if obs.current_a >= cfg.min_current_a and (not seeking or obs.current_a >= _seek_target_a(cfg)):
         sought = "" if state.seek is None else f" after {state.seek.moves} current-seeking moves"
-        return state, Finish(
-            CHARGE,
-            DOCKED,
-            f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}",
+        return _docked(
+            state, obs, f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}"
         )
     if seeking:  # also from no current at all: the coils may be pushed together
         state, searched = _seek(state, obs)
@@ -893,6 +947,81 @@ def _seek(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
     return state, Move(CHARGE, decided.reason, first)
 
 
+def _docked(state: State, obs: ChargerRead, message: str) -> tuple[State, Command]:
+    """Docked and charging: done, or hold until charged (--charge-until), or undock."""
+    cfg = state.context.config
+    if cfg.charge_until.any:
+        state = replace(
+            state, phase=HOLD, phase_start_ns=None, last_read_ns=obs.t_ns,
+            hold_start_ns=obs.t_ns if state.hold_start_ns is None else state.hold_start_ns,
+        )  # fmt: skip
+        why = f"{message}; charge until {cfg.charge_until.text()}"
+        return state, Charge(HOLD, why, True, cfg.hold_check_s)
+    if cfg.undock:
+        return _start_undock(state, message)
+    return state, Finish(CHARGE, DOCKED, message)
+
+
+def _hold(state: State, obs: ChargerRead) -> tuple[State, Command]:
+    """Charging until the target, watching the current: a drop (the receiver pushed) first
+    searches on the current, then re-aligns on the marker (the charge phase's own way, with its
+    bounded retries); what was charged before counts on."""
+    cfg = state.context.config
+    assert state.last_read_ns is not None and state.hold_start_ns is not None
+    charged = state.charged_ah + obs.current_a * (obs.t_ns - state.last_read_ns) / 1e9 / 3600
+    elapsed_s = (obs.t_ns - state.hold_start_ns) / 1e9
+    state = replace(state, charged_ah=charged, last_read_ns=obs.t_ns)
+    until = cfg.charge_until
+    done = f"charged {charged:.4f} Ah in {elapsed_s:.0f} s"
+    if (until.time_s > 0 and elapsed_s >= until.time_s) or (
+        until.charge_ah > 0 and charged >= until.charge_ah
+    ):
+        if cfg.undock:
+            return _start_undock(state, done)
+        return state, Finish(HOLD, DOCKED, f"{done} (until {until.text()})")
+    if obs.current_a < cfg.min_current_a:
+        state = replace(
+            state, phase=CHARGE, phase_start_ns=None, seek=None, pending=(), charge_start_ns=None
+        )
+        return _charge(state, obs)
+    why = f"charging at {obs.current_a:.3f} A: {done}, until {until.text()}"
+    return state, Charge(HOLD, why, True, cfg.hold_check_s)
+
+
+def _start_undock(state: State, why: str) -> tuple[State, Command]:
+    state = replace(state, phase=UNDOCK, phase_start_ns=None, charge_start_ns=None)
+    return state, Charge(UNDOCK, f"{why}; undock: switch the charger off", False, 0.5)
+
+
+def _undock(state: State, obs: ChargerRead) -> tuple[State, Command]:
+    """The charger must be off (no current) before the robot moves: checked for
+    charger_off_s, then back off to the staging distance."""
+    cfg = state.context.config
+    since = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
+    state = replace(state, charge_start_ns=since)
+    if obs.current_a <= OFF_CURRENT_A:
+        plan = plan_move(Pose2D(-cfg.staging_m, 0.0, 0.0), allow_reverse=True)
+        why = f"charger off ({obs.current_a:.3f} A): back off to the staging distance"
+        return state, Move(UNDOCK, why, plan)
+    if (obs.t_ns - since) / 1e9 < cfg.charger_off_s:
+        return state, Charge(UNDOCK, f"{obs.current_a:.3f} A still flowing: wait", False, 0.5)
+    return state, Finish(
+        UNDOCK, "charger_not_off",
+        f"the current is still {obs.current_a:.3f} A {cfg.charger_off_s:g} s after the charger "
+        "was switched off: the robot stays where it is",
+    )  # fmt: skip
+
+
+def _undocked(state: State, obs: Moved) -> tuple[State, Command]:
+    staging = state.context.config.staging_m
+    return state, Finish(UNDOCK, UNDOCKED, f"undocked: the charger off, {staging:g} m back")
+
+
+def start_undock(context: Context) -> tuple[State, Command]:
+    """The first state and command of an undocking alone (a robot left docked)."""
+    return _start_undock(State(context, phase=UNDOCK), "left docked")
+
+
 def _seek_target_a(cfg: ProcedureConfig) -> float:
     """The current the search goes on to: its share of the peak (the charge counts from
     ``min_current_a``, 90 % of it)."""
@@ -920,6 +1049,9 @@ _HANDLERS: dict[tuple[str, type], Any] = {
     (ALIGN, Moved): _align_moved,
     (CHARGE, ChargerRead): _charge,
     (CHARGE, Moved): _charge_moved,
+    (HOLD, ChargerRead): _hold,
+    (UNDOCK, ChargerRead): _undock,
+    (UNDOCK, Moved): _undocked,
 }
 
 

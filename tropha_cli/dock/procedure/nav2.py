@@ -26,6 +26,7 @@ UNKNOWN = 999
 # a phase's timeout is the failure of what that phase does (below).
 BY_CODE = {
     proc.DOCKED: NONE,
+    proc.UNDOCKED: NONE,
     "recognition_failed": DOCK_NOT_IN_DB,
     "marker_not_found": FAILED_TO_DETECT_DOCK,
     "alignment_failed": FAILED_TO_CONTROL,
@@ -41,6 +42,7 @@ TIMEOUT_BY_PHASE = {
     proc.MARKER: FAILED_TO_DETECT_DOCK,
     proc.ALIGN: FAILED_TO_CONTROL,
     proc.CHARGE: FAILED_TO_CHARGE,
+    proc.HOLD: FAILED_TO_CHARGE,
 }
 NAMES = {
     NONE: "NONE",
@@ -63,12 +65,30 @@ def error_code(code: str, phase: str) -> int:
 def dock_robot_result(code: str, phase: str, retries: int, message: str) -> dict[str, Any]:
     """DockRobot's result fields for a tropha result (``error_msg`` empty on success)."""
     number = error_code(code, phase)
+    success = code in (proc.DOCKED, proc.UNDOCKED)
     return {
-        "success": code == proc.DOCKED,
+        "success": success,
         "error_code": number,
         "error_name": NAMES[number],
         "num_retries": int(retries),
-        "error_msg": "" if code == proc.DOCKED else message,
+        "error_msg": "" if success else message,
+    }
+
+
+# nav2_msgs/action/UndockRobot's result codes (Jazzy)
+UNDOCK_NAMES = {0: "NONE", 902: "DOCK_NOT_VALID", 905: "FAILED_TO_CONTROL", 907: "TIMEOUT",
+                999: "UNKNOWN"}  # fmt: skip
+
+
+def undock_robot_result(code: str, message: str) -> dict[str, Any]:
+    """UndockRobot's result fields for a run that undocked or failed undocking: the charger
+    that would not switch off is a failure to control the dock; a device fault unknown."""
+    number = {proc.UNDOCKED: 0, "charger_not_off": 905, "timeout": 907}.get(code, 999)
+    return {
+        "success": code == proc.UNDOCKED,
+        "error_code": number,
+        "error_name": UNDOCK_NAMES[number],
+        "error_msg": "" if code == proc.UNDOCKED else message,
     }
 
 
@@ -83,6 +103,7 @@ FEEDBACK_NAMES = {
     WAIT_FOR_CHARGE: "WAIT_FOR_CHARGE", RETRY: "RETRY",
 }  # fmt: skip
 FEEDBACK_BY_PHASE = {
+    proc.HOLD: WAIT_FOR_CHARGE,
     proc.IDENTIFY: INITIAL_PERCEPTION,
     proc.COIL_SIDE: NAV_TO_STAGING_POSE,
     proc.MARKER: INITIAL_PERCEPTION,
@@ -94,8 +115,8 @@ FEEDBACK_BY_PHASE = {
 def feedback_state(command: proc.Command, retrying: bool) -> str:
     """The DockRobot feedback state a command is part of ('' for the result: the action has
     ended). retrying: the command starts a back-off-and-retry round."""
-    if isinstance(command, proc.Finish):
-        return ""
+    if isinstance(command, proc.Finish) or command.phase == proc.UNDOCK:
+        return ""  # the action has ended; UndockRobot has no feedback states
     if isinstance(command, proc.Move) and command.phase == proc.CHARGE:
         return FEEDBACK_NAMES[CONTROLLING]  # a current-seeking move: control, on the current
     number = RETRY if retrying else FEEDBACK_BY_PHASE.get(command.phase, FEEDBACK_NONE)

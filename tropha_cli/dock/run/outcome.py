@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from tropha_cli.dock.procedure import machine as proc
-from tropha_cli.dock.procedure.nav2 import dock_robot_result
+from tropha_cli.dock.procedure.nav2 import dock_robot_result, undock_robot_result
 
 if TYPE_CHECKING:
     from tropha_cli.dock.run.runner import RunResult
@@ -71,7 +71,8 @@ class DockOutcome:
 
     @property
     def docked(self) -> bool:
-        return self.code == proc.DOCKED
+        """A success: docked (and charging), or charged and undocked."""
+        return self.code in (proc.DOCKED, proc.UNDOCKED)
 
     @property
     def receiver(self) -> str | None:
@@ -112,4 +113,8 @@ class DockOutcome:
             "errors": None if trial is None else trial.errors.to_json(),
             # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
             **dock_robot_result(self.code, self.phase, self.retries, self.message),
+            # and UndockRobot's, when the run undocked (or tried to)
+            "undock": (
+                undock_robot_result(self.code, self.message) if self.phase == proc.UNDOCK else None
+            ),
         }

@@ -51,7 +51,7 @@ class TraceRecorder:
             self._nav2_state = feedback
             self.emit(f"{t}  {cmd.phase:<9}  Nav2 feedback {feedback}")
         if isinstance(cmd, proc.Finish):
-            word = "DOCKED" if cmd.docked else f"FAILED {cmd.code}"
+            word = cmd.code.upper() if cmd.docked else f"FAILED {cmd.code}"
             self.emit(f"{t}  {cmd.phase:<9}  {word}: {cmd.message}")
         elif isinstance(cmd, proc.Move):
             p = cmd.plan

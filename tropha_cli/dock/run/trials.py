@@ -120,12 +120,17 @@ def run_trial(
     e = spec.errors
     if e.any and believing:
         context = believed(context, e)
+    receiver = world.build_receiver(spec.receiver)
+    start = spec.start
+    if context.config.undock_only:  # a robot left docked (and charging) at this receiver
+        start = spec.receiver_pose.compose(world.dock_pose(receiver))
     sim = world.DockingWorld(
-        world.build_receiver(spec.receiver), spec.receiver_pose, spec.start, spec.seed, spec.faults,
+        receiver, spec.receiver_pose, start, spec.seed, spec.faults,
         mount=e.true_mount(context.transmitter.mount), turn_scale=e.turn_scale,
         distance_scale=e.distance_scale, bend_rad_per_m=e.bend_rad_per_m,
         noise_sigma=e.noise_sigma, gain=e.gain, offset=e.offset, marker_hidden=e.marker_hidden,
     )  # fmt: skip
+    sim.charging = context.config.undock_only
     if on_world is not None:
         on_world(sim)
     devices = Robot(base=sim, camera=sim, charger=sim, clock=sim)
@@ -202,12 +207,15 @@ def logged_trial(
 
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
                 "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
+    if not spec.errors.any:
+        with run_log(log_path, context, inputs.files, run_info, truth) as log:
+            return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
         # The log holds what the robot believed (its camera file, its references), which a
         # robot with errors trains and calibrates for itself: a replay must see those.
-        context = believed(context, spec.errors) if spec.errors.any else context
+        context = believed(context, spec.errors)
         files = _believed_files(inputs, context, Path(tmp))
         with run_log(log_path, context, files, run_info, truth) as log:
             recorders = Recorders(log, recorder)
