@@ -189,7 +189,7 @@ def run_sim(
         )
     fixed, spread = _trial_errors(folder, errors)
     specs = sim_trials.draw_trials(
-        trials, seed, names, distance, _faults(faults), start_view, fixed, spread
+        trials, seed, names, distance, sim_trials.faults_named(faults), start_view, fixed, spread
     )
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -228,18 +228,6 @@ def _receivers(robot: str | None, bank_names: tuple[str, ...]) -> tuple[str, ...
             hint=f"choose from {', '.join(known)} (X1 is in no bank: recognition must fail)",
         )
     return (robot,)
-
-
-def _faults(faults: tuple[str, ...]) -> Any:
-    """``--fault`` names as the world's Faults."""
-    from tropha_cli.sim.world import docking_world as world
-
-    return world.Faults(
-        marker_covered="marker-covered" in faults,
-        dead_charger="dead-charger" in faults,
-        push_after_align_m=0.020 if "push-20mm" in faults else 0.0,
-        camera_dead="camera-dead" in faults,
-    )
 
 
 def _many_trials(folder, specs, config, where, log_dir, as_json) -> list:

@@ -167,7 +167,9 @@ def camera_of(schema_name: str, msg: Any, name: str = "") -> CameraModel:
 
 def odometry_of(msg: Any) -> Pose2D:
     """The planar pose of a ``nav_msgs/Odometry``."""
-    return _planar(msg.pose.pose.position, msg.pose.pose.orientation)
+    from tropha_cli.logs.messages import pose2d_from_pose
+
+    return pose2d_from_pose(msg)
 
 
 def base_in_odom(
@@ -178,13 +180,7 @@ def base_in_odom(
         parent = str(transform.header.frame_id).lstrip("/")
         child = str(transform.child_frame_id).lstrip("/")
         if parent == odom_frame and child == base_frame:
-            t = transform.transform
-            return _planar(t.translation, t.rotation)
+            from tropha_cli.logs.messages import matrix_from_transform
+
+            return Pose2D.from_transform(matrix_from_transform(transform))
     return None
-
-
-def _planar(position: Any, q: Any) -> Pose2D:
-    import math
-
-    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-    return Pose2D(float(position.x), float(position.y), yaw)

@@ -90,7 +90,11 @@ class SeekStep:
     seek: Seek
     plans: tuple[MovePlan, ...] = ()
     reason: str = ""
-    stopped: str = ""  # why the search ended ('' while it goes on)
+
+    @property
+    def stopped(self) -> str:
+        """Why the search ended ('' while it goes on)."""
+        return self.seek.ended
 
 
 def start(current_a: float, t_ns: int, target_a: float, cfg: SeekConfig) -> Seek:
@@ -165,7 +169,7 @@ def _stop(seek: Seek, why: str, cfg: SeekConfig) -> SeekStep:
     plans = _moves(seek.at, seek.best)
     back = replace(seek, at=seek.best, moves=seek.moves + len(plans), ended=why)
     reason = f"current-seeking ends: {why}; back to the best ({seek.best_a:.3f} A)" if plans else ""
-    return SeekStep(back, plans, reason, stopped=why)
+    return SeekStep(back, plans, reason)
 
 
 def _moves(at: tuple[float, float, float], to: tuple[float, float, float]) -> tuple[MovePlan, ...]:

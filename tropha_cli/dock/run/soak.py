@@ -18,10 +18,10 @@ import numpy as np
 from tropha_cli.dock.procedure.machine import ProcedureConfig
 from tropha_cli.dock.procedure.nav2 import NAMES, NONE
 from tropha_cli.dock.run import trials as sim_trials
+from tropha_cli.dock.run.trials import FAULT_KINDS
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.errors import ErrorSpread, RobotErrors
 
-FAULT_KINDS = ("marker-covered", "dead-charger", "push-20mm", "camera-dead")
 FAULT_SHARE = 0.10  # of the trials, for each kind
 # The errors a real robot has, drawn per trial (docs/simulation.md): a mount off by up to
 # 2 deg / 10 mm, wheels 1 % unequal, focal length 1 % off, and the image's noise and light.
@@ -29,15 +29,6 @@ SOAK_SPREAD = ErrorSpread(mount_yaw_deg=2.0, mount_x_mm=10.0, mount_y_mm=10.0, w
                           focal_scale=0.01)  # fmt: skip
 SOAK_ERRORS = RobotErrors(noise_sigma=3.0, gain=0.9, offset=5.0)
 FAILED_CODES = set(NAMES) - {NONE}
-
-
-def _faults(kind: str | None) -> world.Faults:
-    return world.Faults(
-        marker_covered=kind == "marker-covered",
-        dead_charger=kind == "dead-charger",
-        push_after_align_m=0.020 if kind == "push-20mm" else 0.0,
-        camera_dead=kind == "camera-dead",
-    )
 
 
 def soak_specs(count: int, seed: int) -> list[sim_trials.TrialSpec]:
@@ -50,7 +41,7 @@ def soak_specs(count: int, seed: int) -> list[sim_trials.TrialSpec]:
         draw = float(np.random.default_rng([seed, spec.index, 11]).random())
         slot = int(draw / FAULT_SHARE)
         kind = FAULT_KINDS[slot] if slot < len(FAULT_KINDS) else None
-        out.append(replace(spec, faults=_faults(kind)))
+        out.append(replace(spec, faults=sim_trials.faults_named([kind] if kind else [])))
     return out
 
 

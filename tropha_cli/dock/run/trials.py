@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,18 @@ from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.errors import NO_ERRORS, NO_SPREAD, ErrorSpread, RobotErrors
 
 NO_FAULTS = world.Faults()
+FAULT_KINDS = ("marker-covered", "dead-charger", "push-20mm", "camera-dead")
+
+
+def faults_named(kinds: Iterable[str]) -> world.Faults:
+    """The world's Faults of these ``--fault`` names (FAULT_KINDS)."""
+    kinds = set(kinds)
+    return world.Faults(
+        marker_covered="marker-covered" in kinds,
+        dead_charger="dead-charger" in kinds,
+        push_after_align_m=0.020 if "push-20mm" in kinds else 0.0,
+        camera_dead="camera-dead" in kinds,
+    )
 
 
 @dataclass(frozen=True)
@@ -207,16 +219,15 @@ def logged_trial(
 
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
                 "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
-    if not spec.errors.any:
-        with run_log(log_path, context, inputs.files, run_info, truth) as log:
-            return run_trial(spec, context, matcher, Recorders(log, recorder), on_world=keep)
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
         # The log holds what the robot believed (its camera file, its references), which a
         # robot with errors trains and calibrates for itself: a replay must see those.
-        context = believed(context, spec.errors)
-        files = _believed_files(inputs, context, Path(tmp))
+        files = inputs.files
+        if spec.errors.any:
+            context = believed(context, spec.errors)
+            files = _believed_files(inputs, context, Path(tmp))
         with run_log(log_path, context, files, run_info, truth) as log:
             recorders = Recorders(log, recorder)
             return run_trial(spec, context, matcher, recorders, on_world=keep, believing=False)
