@@ -92,6 +92,36 @@ def test_paper_points_round_trip_through_a_world_scene(
 
 
 @pytest.mark.parametrize("point", [POINT_A, POINT_B], ids=["A", "B"])
+def test_a_mount_calibrated_after_the_training_takes_both_mounts(
+    point: tuple[float, float, float],
+) -> None:
+    # The reference was trained with the camera at TILTED_MOUNT; since then the camera sits
+    # 2 deg and 10 mm elsewhere (a bump, measured again): the world poses give the truth.
+    x_mm, y_mm, theta_deg = point
+    moved = CameraMount(0.13, -0.04, 0.30, math.radians(2), math.radians(12), math.radians(-5))
+    world_T_ra = planar_transform(1.0, 2.0, 0.3)
+    ra_T_rb = planar_transform(x_mm / 1000, y_mm / 1000, math.radians(theta_deg))
+    world_T_m = world_T_ra @ TILTED_MOUNT.robot_T_camera() @ CA_T_M
+    ca_T_m = invert(world_T_ra @ TILTED_MOUNT.robot_T_camera()) @ world_T_m
+    cb_T_m = invert(world_T_ra @ ra_T_rb @ moved.robot_T_camera()) @ world_T_m
+
+    now, trained = moved.robot_T_camera(), TILTED_MOUNT.robot_T_camera()
+    rb_T_ra = docking_transform(cb_T_m, ca_T_m, now, trained)
+    np.testing.assert_allclose(rb_T_ra, invert(ra_T_rb), atol=1e-12)
+    np.testing.assert_allclose(
+        expected_marker_pose(rb_T_ra, ca_T_m, now, trained), cb_T_m, atol=1e-12
+    )
+    # The paper's one mount, either of them, is off: by about the camera's turn in heading, or
+    # by millimetres in position.
+    right = Pose2D.from_transform(rb_T_ra)
+    for single in (now, trained):
+        wrong = Pose2D.from_transform(docking_transform(cb_T_m, ca_T_m, single))
+        position_mm = 1000 * math.hypot(wrong.x_m - right.x_m, wrong.y_m - right.y_m)
+        heading_deg = abs(math.degrees(wrong.theta_rad - right.theta_rad))
+        assert position_mm > 1.0 or heading_deg > 1.0
+
+
+@pytest.mark.parametrize("point", [POINT_A, POINT_B], ids=["A", "B"])
 def test_expected_marker_pose_inverts_the_chain(point: tuple[float, float, float]) -> None:
     x_mm, y_mm, theta_deg = point
     rb_T_ra = planar_transform(x_mm / 1000, y_mm / 1000, math.radians(theta_deg))

@@ -89,6 +89,12 @@ class DockGroup(click.Group):
     help="Errors drawn per trial, uniformly within +-VALUE around --error's (repeatable): "
     "mount_yaw_deg, mount_x_mm, mount_y_mm, wheel (each wheel's scale, 0.01 = 1 %), focal_scale.",
 )  # fmt: skip
+@optgroup.option(
+    "--calibrate-mount", is_flag=True,
+    help="Each trial's robot first calibrates its camera mount for itself (the motions of "
+    "'dock calibrate-mount', 0.4 m in front of its receiver's marker) and docks with what it "
+    "measured: the way back from a mount error (--error/--spread mount_*).",
+)  # fmt: skip
 @optgroup.option("--log-dir", type=FOLDER, help="Write each trial's MCAP log into this folder.")
 @optgroup.group("Replayed logs (--replay)")
 @optgroup.option(
@@ -210,8 +216,8 @@ def dock(ctx: click.Context, **options: Any) -> None:
         run_sim(
             o.sim_world, robot=o.robot, trials=o.trials, seed=o.seed,
             start_distance=o.start_distance, faults=o.faults,
-            errors=(o.error_items, o.spread_items), jobs=o.jobs, scheduler=o.scheduler,
-            overrides=overrides,
+            errors=(o.error_items, o.spread_items), calibrate_mount=o.calibrate_mount,
+            jobs=o.jobs, scheduler=o.scheduler, overrides=overrides,
             log=o.log_file, log_dir=o.log_dir, start_view=o.start_view, **output,
         )  # fmt: skip
     elif o.replay_logs:
@@ -248,6 +254,7 @@ _OPTION_MODES: dict[str, tuple[str, ...]] = {
             "faults",
             "error_items",
             "spread_items",
+            "calibrate_mount",
             "log_dir",
         ),
         ("sim",),
@@ -468,15 +475,16 @@ def calibrate_mount_command(
     profile's mount file.
     """
     from tropha_cli.atomic import atomic_write
-    from tropha_cli.dock.calibration.transmitter import mount_file_text, run_mount_calibration
+    from tropha_cli.dock.calibration.transmitter import run_mount_calibration
     from tropha_cli.dock.run.profile import load_transmitter_profile
+    from tropha_cli.geometry.mount_file import mount_file_text
 
     if out_file is not None:
         check_output_path(out_file)
     result = run_mount_calibration(load_transmitter_profile(profile_path, settings), robot)
     if out_file is not None:
         with atomic_write(out_file, "w", what="mount file") as handle:
-            handle.write(mount_file_text(result))
+            handle.write(mount_file_text(result.mount))
     if as_json:
         echo_json(result.to_json())
         return

@@ -171,6 +171,7 @@ def run_sim(
     log_dir: Path | None = None,
     start_view: float | None = None,
     errors: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
+    calibrate_mount: bool = False,
 ) -> None:
     """Run docking trials in a simulated world and print the trace or the summary."""
     from tropha_cli.dock.run import trials as sim_trials
@@ -189,8 +190,9 @@ def run_sim(
         )
     fixed, spread = _trial_errors(folder, errors)
     specs = sim_trials.draw_trials(
-        trials, seed, names, distance, sim_trials.faults_named(faults), start_view, fixed, spread
-    )
+        trials, seed, names, distance, sim_trials.faults_named(faults), start_view, fixed, spread,
+        calibrate_mount,
+    )  # fmt: skip
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

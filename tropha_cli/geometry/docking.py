@@ -7,6 +7,11 @@ RA the robot at the docking position, RB the robot now, M the marker.
     RB_T_RA = RB_T_CB CB_T_CA CA_T_RA,   CA_T_RA = inv(RB_T_CB)   (the same mount)
 
 RB_T_CB is the camera mount: the OpenCV optical frame of the camera in the robot frame.
+
+The paper's camera sits where it sat when the reference was trained. A mount calibrated again
+after the training (it was bumped, or first measured then) is not: CA_T_RA is then the inverse
+of the mount the reference was trained with (RA_T_CA), and RB_T_CB the mount now. With the
+two equal this is Eq. 5, computed by the same operations.
 """
 
 from __future__ import annotations
@@ -56,25 +61,45 @@ def camera_motion(cb_T_m: np.ndarray, ca_T_m: np.ndarray) -> np.ndarray:
     return compose(cb_T_m, invert(ca_T_m))
 
 
-def robot_motion(cb_T_ca: np.ndarray, robot_T_camera: np.ndarray) -> np.ndarray:
-    """RB_T_RA = RB_T_CB CB_T_CA inv(RB_T_CB): the camera motion moved onto the robot (Eq. 5)."""
-    return compose(robot_T_camera, cb_T_ca, invert(robot_T_camera))
+def robot_motion(
+    cb_T_ca: np.ndarray, robot_T_camera: np.ndarray, trained_T_camera: np.ndarray | None = None
+) -> np.ndarray:
+    """RB_T_RA = RB_T_CB CB_T_CA inv(RA_T_CA): the camera motion moved onto the robot (Eq. 5);
+    RA_T_CA (``trained_T_camera``) is the mount the reference was trained with, by default
+    the mount now."""
+    trained = robot_T_camera if trained_T_camera is None else trained_T_camera
+    return compose(robot_T_camera, cb_T_ca, invert(trained))
 
 
 def docking_transform(
-    cb_T_m: np.ndarray, ca_T_m: np.ndarray, robot_T_camera: np.ndarray
+    cb_T_m: np.ndarray,
+    ca_T_m: np.ndarray,
+    robot_T_camera: np.ndarray,
+    trained_T_camera: np.ndarray | None = None,
 ) -> np.ndarray:
-    """RB_T_RA from the marker seen now (CB_T_M), at training (CA_T_M) and the mount (RB_T_CB)."""
-    return robot_motion(camera_motion(cb_T_m, ca_T_m), robot_T_camera)
+    """RB_T_RA from the marker seen now (CB_T_M), at training (CA_T_M) and the mount (RB_T_CB;
+    RA_T_CA when the reference was trained with another)."""
+    return robot_motion(camera_motion(cb_T_m, ca_T_m), robot_T_camera, trained_T_camera)
 
 
-def docking_offset(cb_T_m: np.ndarray, ca_T_m: np.ndarray, robot_T_camera: np.ndarray) -> Pose2D:
+def docking_offset(
+    cb_T_m: np.ndarray,
+    ca_T_m: np.ndarray,
+    robot_T_camera: np.ndarray,
+    trained_T_camera: np.ndarray | None = None,
+) -> Pose2D:
     """The planar offset of the docking pose in the current robot frame (read off RB_T_RA)."""
-    return Pose2D.from_transform(docking_transform(cb_T_m, ca_T_m, robot_T_camera))
+    return Pose2D.from_transform(
+        docking_transform(cb_T_m, ca_T_m, robot_T_camera, trained_T_camera)
+    )
 
 
 def expected_marker_pose(
-    rb_T_ra: np.ndarray, ca_T_m: np.ndarray, robot_T_camera: np.ndarray
+    rb_T_ra: np.ndarray,
+    ca_T_m: np.ndarray,
+    robot_T_camera: np.ndarray,
+    trained_T_camera: np.ndarray | None = None,
 ) -> np.ndarray:
     """CB_T_M that a robot displaced by RB_T_RA would see: Eq. 5 solved for the measurement."""
-    return compose(invert(robot_T_camera), rb_T_ra, robot_T_camera, ca_T_m)
+    trained = robot_T_camera if trained_T_camera is None else trained_T_camera
+    return compose(invert(robot_T_camera), rb_T_ra, trained, ca_T_m)

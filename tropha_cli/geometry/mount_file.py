@@ -98,6 +98,17 @@ def mount_to_table(mount: CameraMount) -> dict[str, float]:
     }
 
 
+def mount_file_text(mount: CameraMount) -> str:
+    """The ``mount.toml`` text of a calibrated mount (z kept from the mount file: unobservable)."""
+    lines = [
+        "# The camera mount, calibrated from base motions seen on the marker.",
+        "# z_mm is the mount file's: planar motion does not observe the camera's height.",
+        "[mount]",
+    ]
+    lines += [f"{k} = {v!r}" for k, v in mount_to_table(mount).items()]
+    return "\n".join(lines) + "\n"
+
+
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """Read a TOML file, turning a missing or malformed file into a DataError naming it.
 

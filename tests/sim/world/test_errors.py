@@ -88,7 +88,7 @@ def test_a_mount_error_is_in_the_world_the_result_and_the_log(
 
     assert json.loads(read_dock_log(log).run["errors"])["mount_x_mm"] == 10.0
     # the references were trained as a user trains them: the real camera, the mount file
-    believed = sim_trials.believed(context, errors)
+    believed = sim_trials.believed(context, spec)
     assert believed.receivers[0].dock.mount == context.transmitter.mount
     assert not np.allclose(believed.receivers[0].dock.ca_T_m, context.receivers[0].dock.ca_T_m)
 
@@ -126,3 +126,30 @@ def test_a_world_keeps_its_robots_errors_and_trials_run_with_them(
     assert errors["mount_yaw_deg"] == 0.5 and errors["gain"] == 0.8  # the command line's on top
     code, _, err = run_main(["sim", "prepare", str(tmp_path / "new"), "--error", "tilt=1"], capsys)
     assert code == 2 and "--error 'tilt=1'" in err and not (tmp_path / "new").exists()
+
+
+def test_a_robot_that_calibrates_its_mount_docks_on_what_it_measured_and_replays(
+    sim_world: Path, tmp_path: Path
+) -> None:
+    # A mount bumped after the references were trained (2 deg, 10 mm), no current-seeking:
+    # the robot measures its mount in front of the marker, and the log holds what it measured.
+    from tropha_cli.dock.run.dock_log import read_dock_log
+    from tropha_cli.dock.run.replay_file import replay_file
+
+    inputs = DockInputs.from_world(sim_world)
+    context = inputs.context(proc.ProcedureConfig(seek=proc.SeekConfig(moves=0)))
+    errors = RobotErrors(mount_yaw_deg=2.0, mount_x_mm=10.0, mount_y_mm=-10.0, refs_before_error=1)
+    spec = sim_trials.draw_trials(1, 3, ("R4",), (0.9, 1.1), errors=errors, calibrate_mount=True)[0]
+    file_mount = context.transmitter.mount
+    measured = sim_trials.believed(context, spec).transmitter.mount
+    true = errors.true_mount(file_mount)
+    assert math.degrees(abs(measured.yaw_rad - true.yaw_rad)) < 0.3  # the file is 2 deg off
+    assert 1000 * math.hypot(measured.x_m - true.x_m, measured.y_m - true.y_m) < 3.0  # 14 mm
+    log = tmp_path / "run.mcap"
+    result = sim_trials.logged_trial(spec, inputs, context, log)
+    assert result.docked and result.to_json()["calibrate_mount"] is True
+    assert read_dock_log(log).run["calibrate_mount"] == "true"
+    assert DockInputs.from_log(read_dock_log(log)).transmitter.mount.yaw_rad == pytest.approx(
+        measured.yaw_rad, abs=1e-9
+    )
+    assert replay_file(log)["agrees"]

@@ -133,16 +133,3 @@ def run_base_calibration(
     base_mm, diameter_mm = b.wheel_base_mm, b.wheel_diameter_mm
     new_base, new_diameter = odo.corrected(base_mm, diameter_mm)
     return BaseCalibration(odo, (base_mm, new_base), (diameter_mm, new_diameter))
-
-
-def mount_file_text(result: MountCalibration) -> str:
-    """The ``mount.toml`` text of a calibrated mount (z kept from the mount file: unobservable)."""
-    from tropha_cli.geometry.mount_file import mount_to_table
-
-    lines = [
-        "# The camera mount, calibrated from base motions seen on the marker.",
-        "# z_mm is the mount file's: planar motion does not observe the camera's height.",
-        "[mount]",
-    ]
-    lines += [f"{k} = {v!r}" for k, v in mount_to_table(result.mount).items()]
-    return "\n".join(lines) + "\n"

@@ -10,12 +10,12 @@ offset is within tolerance, or ``Fail``. It is the ``align`` phase of the dockin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import astuple, dataclass, field, replace
 
 import numpy as np
 
 from tropha_cli.dock.procedure.reference import DockReference
-from tropha_cli.geometry.docking import docking_offset
+from tropha_cli.geometry.docking import CameraMount, docking_offset
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.vision.marker import MarkerPose
@@ -57,6 +57,8 @@ class DockState:
     """The alignment loop's context (trained marker pose, mount) and progress.
 
     ca_T_m: (4, 4) the marker seen from the docking position. robot_T_camera: (4, 4) RB_T_CB.
+    trained_T_camera: (4, 4) RA_T_CA, the mount the reference was trained with, when the mount
+    was calibrated again since (geometry/docking.py); None: the same mount.
     """
 
     ca_T_m: np.ndarray
@@ -64,11 +66,28 @@ class DockState:
     config: DockConfig = DockConfig()
     moves: int = 0
     offsets: tuple[Pose2D, ...] = field(default=())
+    trained_T_camera: np.ndarray | None = None
 
     @classmethod
-    def from_reference(cls, ref: DockReference, config: DockConfig | None = None) -> DockState:
-        """The start state of a docking run with a trained dock reference."""
-        return cls(ref.ca_T_m, ref.mount.robot_T_camera(), config or DockConfig())
+    def from_reference(
+        cls, ref: DockReference, config: DockConfig | None = None, mount: CameraMount | None = None
+    ) -> DockState:
+        """The start state of a docking run with a trained dock reference; ``mount``: the
+        camera mount now, when it differs from the one the reference was trained with."""
+        if mount is None or _same_mount(mount, ref.mount):
+            return cls(ref.ca_T_m, ref.mount.robot_T_camera(), config or DockConfig())
+        return cls(
+            ref.ca_T_m, mount.robot_T_camera(), config or DockConfig(),
+            trained_T_camera=ref.mount.robot_T_camera(),
+        )  # fmt: skip
+
+
+def _same_mount(a: CameraMount, b: CameraMount) -> bool:
+    """Equal to 1 nm / 1 nrad: a mount written to a file and read back is the same mount."""
+    return all(
+        math.isclose(x, y, rel_tol=0.0, abs_tol=1e-9)
+        for x, y in zip(astuple(a), astuple(b), strict=True)
+    )
 
 
 @dataclass(frozen=True)
@@ -127,7 +146,9 @@ def step(state: DockState, observation: MarkerPose) -> tuple[DockState, Command]
     """Take the marker pose seen now, return the next state and what the base should do."""
     if not observation.found or observation.camera_T_marker is None:
         return state, Fail("the marker is not in view")
-    offset = docking_offset(observation.camera_T_marker, state.ca_T_m, state.robot_T_camera)
+    offset = docking_offset(
+        observation.camera_T_marker, state.ca_T_m, state.robot_T_camera, state.trained_T_camera
+    )
     state = replace(state, offsets=(*state.offsets, offset))
     moves_left = state.moves < state.config.max_moves
     fraction = state.config.aim_fraction if moves_left else 1.0

@@ -794,7 +794,7 @@ def _marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
     receiver = state.receiver
     assert receiver is not None
     if obs.marker.found:
-        align = DockState.from_reference(receiver.dock, state.context.config.alignment)
+        align = _alignment(state.context, receiver)
         state = replace(state, phase=ALIGN, phase_start_ns=obs.t_ns, align=align)
         return _align(state, obs)
     timed_out = obs.marker.timed_out
@@ -810,6 +810,13 @@ def _marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
     state = replace(state, search_step=state.search_step + 1)
     return state, Move(
         MARKER, f"marker not in view: search move {state.search_step}/{len(SEARCH_MOVES)}", plan
+    )
+
+
+def _alignment(context: Context, receiver: ReceiverType) -> DockState:
+    """A new alignment on ``receiver``'s reference, with the transmitter's mount now."""
+    return DockState.from_reference(
+        receiver.dock, context.config.alignment, context.transmitter.mount
     )
 
 
@@ -881,7 +888,7 @@ def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[Stat
         phase=ALIGN,
         phase_start_ns=None,
         retries=state.retries + 1,
-        align=DockState.from_reference(receiver.dock, cfg.alignment),
+        align=_alignment(state.context, receiver),
         backing_off=False,
         seek=None,  # a new alignment, a new search
         pending=(),

@@ -111,6 +111,7 @@ class DockOutcome:
             "sim_time_s": self.duration_s,
             "phase": self.phase,
             "errors": None if trial is None else trial.errors.to_json(),
+            "calibrate_mount": None if trial is None else trial.calibrate_mount,
             # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
             **dock_robot_result(self.code, self.phase, self.retries, self.message),
             # and UndockRobot's, when the run undocked (or tried to)

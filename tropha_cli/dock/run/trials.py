@@ -22,9 +22,11 @@ from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.dock.run.outcome import DockOutcome
 from tropha_cli.dock.run.runner import Perception, Recorder, Robot, run
+from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.errors import NO_ERRORS, NO_SPREAD, ErrorSpread, RobotErrors
+from tropha_cli.vision.camera import CameraModel
 
 NO_FAULTS = world.Faults()
 FAULT_KINDS = ("marker-covered", "dead-charger", "push-20mm", "camera-dead")
@@ -52,6 +54,9 @@ class TrialSpec:
     start: Pose2D
     faults: world.Faults = NO_FAULTS
     errors: RobotErrors = NO_ERRORS  # how the robot differs from its files (sim.world.errors)
+    # The robot calibrates its camera mount (the motions of `dock calibrate-mount`, in front
+    # of its receiver's marker) before the trial, and docks with what it measured.
+    calibrate_mount: bool = False
 
     @property
     def start_distance_m(self) -> float:
@@ -69,6 +74,7 @@ def draw_trials(
     start_view_deg: float | None = None,
     errors: RobotErrors = NO_ERRORS,
     spread: ErrorSpread = NO_SPREAD,
+    calibrate_mount: bool = False,
 ) -> list[TrialSpec]:
     """``count`` trials drawn from one seed (trial i is the same whatever ``count`` is); each
     trial's errors are ``errors``, or drawn around them within ``spread`` (its own stream, so
@@ -80,25 +86,34 @@ def draw_trials(
             rng, names, start_distance_m, start_view_deg
         )
         drawn = spread.draw(errors, np.random.default_rng([seed, i, 7])) if spread.any else errors
-        out.append(TrialSpec(i, seed * 100_003 + i, name, receiver_pose, start, faults, drawn))
+        out.append(
+            TrialSpec(
+                i, seed * 100_003 + i, name, receiver_pose, start, faults, drawn, calibrate_mount
+            )
+        )
     return out
 
 
-def believed(context: proc.Context, errors: RobotErrors) -> proc.Context:
-    """The context a robot with these errors docks with: the camera file's intrinsics off by
-    them, and dock references trained as a user trains them, with the real camera at the docking
-    pose, its marker measured with the camera file and stored with the mount file (or, with
-    ``refs_before_error``, the world's references, trained before the mount moved)."""
+def believed(context: proc.Context, spec: TrialSpec) -> proc.Context:
+    """The context a robot with the trial's errors docks with: the camera file's intrinsics off
+    by them, and dock references trained as a user trains them, with the real camera at the
+    docking pose, its marker measured with the camera file and stored with the mount file (or,
+    with ``refs_before_error``, the world's references, trained before the mount moved); with
+    ``calibrate_mount``, the mount it measured for itself (``self_calibrated_mount``)."""
     from tropha_cli.dock.procedure.alignment import train_reference
 
+    errors = spec.errors
     if (
         errors.focal_scale == 1.0
         and errors.centre_shift_px == (0.0, 0.0)
         and not (errors.mount_yaw_deg or errors.mount_x_mm or errors.mount_y_mm)
+        and not spec.calibrate_mount
     ):
         return context
     tx = context.transmitter
     camera = errors.believed_camera(tx.camera)
+    if spec.calibrate_mount:
+        tx = replace(tx, mount=self_calibrated_mount(spec, tx.mount, camera))
     if errors.refs_before_error:  # trained at set-up, before the mount moved: the world's own
         return replace(context, transmitter=replace(tx, camera=camera))
     receivers = []
@@ -121,34 +136,73 @@ def run_trial(
     on_command: Any = None,
     on_world: Callable[[world.DockingWorld], None] | None = None,
     *,
-    believing: bool = True,
+    robot_context: proc.Context | None = None,
 ) -> DockOutcome:
-    """Run one trial to its end; its outcome holds the world as it was left.
+    """Run one trial to its end in the world of ``context``; its outcome holds the world as
+    it was left.
 
     on_world: called with the world before the run (for a trace that shows the truth).
-    believing: make the context the robot's errors make it believe (``believed``); False when
-    the caller has (``logged_trial``, which logs what was believed).
+    robot_context: what the robot believes (``believed``: its errors make it), when the caller
+    has it already (``logged_trial``, which logs it).
     """
-    e = spec.errors
-    if e.any and believing:
-        context = believed(context, e)
+    if robot_context is None:
+        robot_context = believed(context, spec)
     receiver = world.build_receiver(spec.receiver)
     start = spec.start
     if context.config.undock_only:  # a robot left docked (and charging) at this receiver
         start = spec.receiver_pose.compose(world.dock_pose(receiver))
-    sim = world.DockingWorld(
-        receiver, spec.receiver_pose, start, spec.seed, spec.faults,
-        mount=e.true_mount(context.transmitter.mount), turn_scale=e.turn_scale,
-        distance_scale=e.distance_scale, bend_rad_per_m=e.bend_rad_per_m,
-        noise_sigma=e.noise_sigma, gain=e.gain, offset=e.offset, marker_hidden=e.marker_hidden,
-    )  # fmt: skip
+    sim = _world(spec, receiver, spec.receiver_pose, start, context.transmitter.mount)
     sim.charging = context.config.undock_only
     if on_world is not None:
         on_world(sim)
     devices = Robot(base=sim, camera=sim, charger=sim, clock=sim)
     perception = Perception.of(matcher, context.config)
-    run_result = run(context, devices, perception, recorder, on_command=on_command)
+    run_result = run(robot_context, devices, perception, recorder, on_command=on_command)
     return DockOutcome.of(run_result, trial=spec, misalignment=sim.coil_misalignment(), world=sim)
+
+
+def _world(
+    spec: TrialSpec, receiver: world.Receiver, receiver_pose: Pose2D, start: Pose2D,
+    file_mount: CameraMount,
+) -> world.DockingWorld:  # fmt: skip
+    """The trial's world, as the robot with its errors really is (``file_mount``: the mount
+    its mount file states)."""
+    e = spec.errors
+    return world.DockingWorld(
+        receiver, receiver_pose, start, spec.seed, spec.faults,
+        mount=e.true_mount(file_mount), turn_scale=e.turn_scale,
+        distance_scale=e.distance_scale, bend_rad_per_m=e.bend_rad_per_m,
+        noise_sigma=e.noise_sigma, gain=e.gain, offset=e.offset, marker_hidden=e.marker_hidden,
+    )  # fmt: skip
+
+
+def self_calibrated_mount(
+    spec: TrialSpec, file_mount: CameraMount, camera: CameraModel
+) -> CameraMount:
+    """The mount the trial's robot measures for itself: the motions of ``dock calibrate-mount``
+    from 0.4 m in front of its receiver's marker, seen with the camera it believes; its
+    height kept from the mount file. A calibration that fails (the marker lost in a motion)
+    leaves the mount file's mount, as a user would (the log's errors say it was asked)."""
+    from tropha_cli.bank.features import to_gray8
+    from tropha_cli.dock.calibration.mount import DEFAULT_MOTIONS, calibrate_mount, observe_motions
+    from tropha_cli.errors import DataError
+    from tropha_cli.sim.world.hil import STAGING_STANDOFF_M
+    from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
+
+    receiver = world.build_receiver(spec.receiver)
+    staging = world.dock_pose(receiver, STAGING_STANDOFF_M)
+    sim = _world(replace(spec, faults=NO_FAULTS), receiver, Pose2D(), staging, file_mount)
+    marker = parse_marker_spec(world.MARKER_SPEC)
+
+    def look() -> np.ndarray | None:
+        found = estimate_marker_pose(to_gray8(sim.read().image), marker, camera)
+        return found.camera_T_marker if found.found else None
+
+    try:
+        observations = observe_motions(look, sim.turn, sim.drive, sim.odometry, DEFAULT_MOTIONS)
+        return calibrate_mount(observations, file_mount.z_m).mount
+    except DataError:
+        return file_mount
 
 
 def summarise(results: list[DockOutcome], wall_s: float) -> dict[str, Any]:
@@ -218,28 +272,30 @@ def logged_trial(
         return w.transmitter_pose, w.receiver_pose
 
     run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
-                "errors": json.dumps(spec.errors.to_json(), sort_keys=True)}  # fmt: skip
+                "errors": json.dumps(spec.errors.to_json(), sort_keys=True),
+                "calibrate_mount": str(spec.calibrate_mount).lower()}  # fmt: skip
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
         # The log holds what the robot believed (its camera file, its references), which a
         # robot with errors trains and calibrates for itself: a replay must see those.
-        files = inputs.files
-        if spec.errors.any:
-            context = believed(context, spec.errors)
-            files = _believed_files(inputs, context, Path(tmp))
-        with run_log(log_path, context, files, run_info, truth) as log:
+        robot_context = believed(context, spec)
+        files = _believed_files(inputs, robot_context, Path(tmp))
+        with run_log(log_path, robot_context, files, run_info, truth) as log:
             recorders = Recorders(log, recorder)
-            return run_trial(spec, context, matcher, recorders, on_world=keep, believing=False)
+            return run_trial(
+                spec, context, matcher, recorders, on_world=keep, robot_context=robot_context
+            )
 
 
 def _believed_files(
     inputs: DockInputs, context: proc.Context, folder: Path
 ) -> dict[str, tuple[Path, str]]:
-    """The input files of a run, with the camera file and dock references its context
-    believes written into ``folder`` where they differ from the world's."""
+    """The input files of a run, with the camera file, mount file and dock references its
+    context believes written into ``folder`` where they differ from the world's."""
     from tropha_cli.dock.run.files import save_reference
     from tropha_cli.dock.run.inputs import sha256_of
+    from tropha_cli.geometry.mount_file import mount_file_text
     from tropha_cli.vision.camera_file import save_camera_file
 
     files = dict(inputs.files)
@@ -247,6 +303,10 @@ def _believed_files(
         path = folder / inputs.files["camera_file"][0].name
         save_camera_file(path, context.transmitter.camera, "opencv")
         files["camera_file"] = (path, sha256_of(path))
+    if context.transmitter.mount is not inputs.transmitter.mount:
+        path = folder / inputs.files["mount"][0].name
+        path.write_text(mount_file_text(context.transmitter.mount), encoding="utf-8")
+        files["mount"] = (path, sha256_of(path))
     for kind in context.receivers:
         original = inputs.references.get(kind.name)
         role = f"ref:{kind.name}"
