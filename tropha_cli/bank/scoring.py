@@ -219,24 +219,27 @@ class BankMatcher:
         votes = np.bincount(owner[first], weights=weight[first], minlength=n_entries)
         state_votes[self._states] = votes
         shortlist = np.argsort(-votes, kind="stable")[: cfg.shortlist]
+        shortlist = shortlist[votes[shortlist] > 0]
         rows = np.arange(n)
         farthest = dist.max(axis=1)  # the k-th distance, or the farthest neighbour found
-        for entry in shortlist:
-            if votes[entry] <= 0:
-                continue
-            is_entry = owner == entry
-            has1 = is_entry.any(axis=1)
-            k1 = np.argmax(is_entry, axis=1)
-            is_entry[rows, k1] = False
-            has2 = is_entry.any(axis=1)
-            k2 = np.argmax(is_entry, axis=1)
-            d1 = dist[rows, k1]
-            # The second-nearest descriptor of this image; when it is beyond the k retrieved, the
-            # k-th distance bounds it from below, which only loosens the test a little.
-            d2 = np.where(has2, dist[rows, k2], farthest)
-            good = has1 & (d1 < cfg.ratio * d2)
-            src = query.points_px[good]
-            dst = self._points[idx[rows, k1][good]]
+        # Every shortlisted image at once, (images, n, k): its nearest and second-nearest
+        # descriptor among each query descriptor's neighbours.
+        is_entry = owner[None, :, :] == shortlist[:, None, None]
+        has1 = is_entry.any(axis=2)
+        k1 = np.argmax(is_entry, axis=2)
+        sel = np.arange(len(shortlist))[:, None]
+        is_entry[sel, rows[None, :], k1] = False
+        has2 = is_entry.any(axis=2)
+        k2 = np.argmax(is_entry, axis=2)
+        d1 = dist[rows[None, :], k1]
+        # The second-nearest descriptor of this image; when it is beyond the k retrieved, the
+        # k-th distance bounds it from below, which only loosens the test a little.
+        d2 = np.where(has2, dist[rows[None, :], k2], farthest[None, :])
+        good = has1 & (d1 < cfg.ratio * d2)
+        nearest = idx[rows[None, :], k1]
+        for i, entry in enumerate(shortlist):
+            src = query.points_px[good[i]]
+            dst = self._points[nearest[i][good[i]]]
             state = self._states[entry]
             inliers[state], homographies[state] = self._ransac(src, dst, cfg.ransac)
             verified[state] = True
