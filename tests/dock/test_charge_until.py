@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -50,9 +51,46 @@ def test_undock_alone_from_the_dock(sim_world: Path, capsys) -> None:
 
 
 def test_a_bad_target_is_refused(sim_world: Path, capsys) -> None:
-    for target, says in (("soon", "not a time or a charge"), ("80%", "BatteryState")):
+    for target, says in (("soon", "not a time, a charge or a battery share"), ("120%", "at most")):
         code, _, err = run_main(["dock", "--sim", str(sim_world), "--charge-until", target], capsys)
         assert code == 2 and says in err, err
+
+
+def test_charge_until_a_battery_share_reads_the_chargers_state_of_charge(
+    sim_world: Path, tmp_path: Path, capsys
+) -> None:
+    # The world's receiver battery: 2 Ah at 30 %; 31 % is 20 mAh, about 2.4 minutes at 0.5 A.
+    from tropha_cli.dock.run.dock_log import read_dock_log
+
+    log = tmp_path / "share.mcap"
+    code, result = _sim(sim_world, capsys, "--charge-until", "31%", "--log", str(log))
+    assert code == 0 and result["code"] == "undocked", result
+    steps = read_dock_log(log).steps
+    shares = [s.observation.get("battery_share") for s in steps if s.observation]
+    shares = [v for v in shares if v is not None]
+    assert shares and shares[0] < 0.305 and 0.31 <= shares[-1] < 0.312  # read every 5 s
+    assert "battery at 31" in json.dumps([s.command for s in steps])
+    code, out, _ = run_main(["dock", "--replay", str(log), "--check"], capsys)
+    assert code == 0 and "agrees" in out
+
+
+def test_a_share_without_a_battery_reading_is_a_named_failure_and_live_refuses_it(
+    tmp_path: Path, capsys
+) -> None:
+    config = proc.ProcedureConfig(charge_until=ChargeUntil(battery_share=0.8), undock=True)
+    state = replace(_holding(config), phase=proc.CHARGE)
+    _, cmd = proc._docked(state, proc.ChargerRead(0, 0.5, None), "charging at 0.500 A")
+    assert isinstance(cmd, proc.Finish) and cmd.code == "no_battery_reading"
+    assert "[charger] battery" in cmd.message
+    # a profile whose charger maps no battery signal is refused before any device opens
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "rigs" / "transmitter-sim.toml").read_text()
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("battery ="))
+    (tmp_path / "p.toml").write_text(text.replace('"../', f'"{root}/').replace(
+        'dbc = "tropha_charger.dbc"', f'dbc = "{root}/rigs/tropha_charger.dbc"'))  # fmt: skip
+    args = ["dock", "--live", "--profile", str(tmp_path / "p.toml"), "--charge-until", "80%"]
+    code, _, err = run_main(args, capsys)
+    assert code == 2 and "maps no battery signal" in err, err
 
 
 def _holding(config: proc.ProcedureConfig) -> proc.State:

@@ -290,3 +290,21 @@ def test_a_dbc_without_command_cycle_time_needs_a_period(tmp_path: Path) -> None
     assert "command_period_ms" in (err.value.hint or "")
     with sim_charger(dbc=dbc, command_period_ms=50.0) as (_, charger):
         assert charger.command_period_s == 0.05
+
+
+def test_the_receiver_batterys_state_of_charge_is_read_as_a_share() -> None:
+    # The DBC's CHG_Soc is in % (0.1 % steps): the driver reads it as 0..1. A 1 mAh battery at
+    # half charge fills at 0.5 A by 0.014 of a share per 0.1 s, so the reading visibly follows.
+    from tropha_cli.sim.rig.battery import ReceiverBattery
+
+    with sim_charger(battery=SignalRef("CHG_Status", "CHG_Soc")) as (sim, charger):
+        sim.node.battery = ReceiverBattery(capacity_ah=0.001, share=0.5)
+        assert wait_for(lambda: charger.read().battery_share == pytest.approx(0.5, abs=1e-3))
+        charger.enable()
+        assert wait_for(lambda: charger.read().battery_share > 0.55)
+        charger.disable()
+        time.sleep(0.1)
+        held = sim.node.battery.share
+        assert charger.read().battery_share == pytest.approx(held, abs=0.002)  # 0.1 % steps
+    with sim_charger() as (sim, charger):
+        assert charger.read().battery_share is None  # no battery signal in the profile

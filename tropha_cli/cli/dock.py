@@ -161,9 +161,10 @@ class DockGroup(click.Group):
 )
 @optgroup.option(
     "--charge-until", metavar="TARGET",
-    help="Once docked, charge until TARGET, then undock: a time (600s, 10min, 2h) or a charge "
-    "in amp-hours (0.5Ah, the current integrated); the current is watched all along, and a "
-    "drop is searched on the current, then re-aligned on the marker.",
+    help="Once docked, charge until TARGET, then undock: a time (600s, 10min, 2h), a charge "
+    "in amp-hours (0.5Ah, the current integrated) or the receiver battery's state of charge "
+    "(80%, as the charger reports it: the profile's [charger] battery signal); the current is "
+    "watched all along, and a drop is searched on the current, then re-aligned on the marker.",
 )  # fmt: skip
 @optgroup.option(
     "--undock", is_flag=True,

@@ -108,7 +108,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
 
 
 def _charge_until(text: str) -> Any:
-    """``--charge-until``: 600s, 10min, 2h, or 0.5Ah; InputError naming the option."""
+    """``--charge-until``: 600s, 10min, 2h, 0.5Ah, or 80% (the receiver battery's state of
+    charge, as the charger reports it); InputError naming the option."""
     import re
 
     from tropha_cli.dock.procedure.machine import ChargeUntil
@@ -116,16 +117,16 @@ def _charge_until(text: str) -> Any:
     found = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*(s|min|h|Ah|mAh|%)\s*", text)
     if found is None or float(found[1]) <= 0:
         raise InputError(
-            f"--charge-until {text!r} is not a time or a charge",
-            hint="e.g. --charge-until 600s, 10min, 2h, or 0.5Ah (amp-hours)",
+            f"--charge-until {text!r} is not a time, a charge or a battery share",
+            hint="e.g. --charge-until 600s, 10min, 2h, 0.5Ah (amp-hours) or 80%",
         )
     value, unit = float(found[1]), found[2]
     if unit == "%":
-        raise InputError(
-            f"--charge-until {text}: a battery share needs the battery's state "
-            "(sensor_msgs/BatteryState), which tropha does not read yet",
-            hint="give a time (600s) or a charge (0.5Ah) instead",
-        )
+        if value > 100:
+            raise InputError(
+                f"--charge-until {text}: a battery share is at most 100%", hint="e.g. 80%"
+            )
+        return ChargeUntil(battery_share=value / 100)
     if unit in ("Ah", "mAh"):
         return ChargeUntil(charge_ah=value / (1000 if unit == "mAh" else 1))
     return ChargeUntil(time_s=value * {"s": 1, "min": 60, "h": 3600}[unit])
@@ -748,6 +749,13 @@ def run_live(
 
     profile = load_transmitter_profile(profile_path, settings)
     config = procedure_config(overrides.or_profile(profile.dock))
+    if config.charge_until.battery_share > 0 and profile.charger.battery is None:
+        raise InputError(
+            f"--charge-until {overrides.charge_until}: {profile_path} maps no battery signal, "
+            "so the charger's reports say nothing of the receiver battery",
+            hint='add to [charger]: battery = { message = "...", signal = "..." } (the '
+            "DBC's state-of-charge signal, in % or 0..1), or give a time or a charge in Ah",
+        )
     started = time.perf_counter()
     if not as_json:
         parts = ", ".join(profile.simulated_parts) or "none"

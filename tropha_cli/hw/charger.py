@@ -47,6 +47,7 @@ class ChargerReading:
     status: int | None
     counter: int | None
     bus_time_s: float  # wall-clock time of the frame as the interface stamped it (for freshness)
+    battery_share: float | None = None  # the receiver battery's state of charge, 0..1
 
 
 class Charger(Protocol):
@@ -105,14 +106,16 @@ class _Listener(can.Listener):
         self.status_t_ns: int | None = None  # ... and when it came
         self.status_frames = 0
         self.voltage: float | None = None
+        self.battery_share: float | None = None
         self._last_counter: int | None = None
         self._watched = {(self.message.frame_id, self.message.is_extended_frame): self.message}
         if frames.status is not None:
             key = (frames.status.frame_id, frames.status.is_extended_frame)
             self._watched[key] = frames.status
-        if config.voltage is not None:
-            vm = frames.db.get_message_by_name(config.voltage.message)
-            self._watched[(vm.frame_id, vm.is_extended_frame)] = vm
+        for ref in (config.voltage, config.battery):
+            if ref is not None:
+                vm = frames.db.get_message_by_name(ref.message)
+                self._watched[(vm.frame_id, vm.is_extended_frame)] = vm
         self._counter_mod = 0
         if config.counter is not None:
             self._counter_mod = 1 << self.message.get_signal_by_name(config.counter.signal).length
@@ -134,6 +137,8 @@ class _Listener(can.Listener):
         c = self.config
         if c.voltage is not None and c.voltage.message == message.name:
             self.voltage = float(values[c.voltage.signal])
+        if c.battery is not None and c.battery.message == message.name:
+            self.battery_share = self.frames.battery_share(float(values[c.battery.signal]))
         if c.status is not None and c.status.message == message.name:
             with self.cond:
                 self.status = float(values[c.status.signal])
@@ -150,6 +155,7 @@ class _Listener(can.Listener):
             t_ns=t_ns,
             current_a=float(values[c.current.signal]),
             voltage_v=self.voltage,
+            battery_share=self.battery_share,
             status=None if self.status is None else int(self.status),
             counter=counter,
             # Interfaces stamp frames in wall-clock seconds when they receive them, which is

@@ -328,9 +328,11 @@ def battery_state(
     voltage_v: float | None = None,
     *,
     charging: bool | None = None,
+    share: float | None = None,
     frame_id: str = "charger",
 ) -> dict[str, Any]:
-    """A ``sensor_msgs/BatteryState`` of one charger reading (receiver current, voltage).
+    """A ``sensor_msgs/BatteryState`` of one charger reading (receiver current, voltage, the
+    battery's state of charge 0..1 as ``percentage``, which the message keeps on 0..1).
 
     Unmeasured values are NaN, as the message definition asks; the status says whether the
     charger is charging when that is known.
@@ -345,7 +347,7 @@ def battery_state(
         "charge": nan,
         "capacity": nan,
         "design_capacity": nan,
-        "percentage": nan,
+        "percentage": nan if share is None else float(share),
         "power_supply_status": status,
         "power_supply_health": 0,
         "power_supply_technology": 0,

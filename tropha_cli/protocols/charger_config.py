@@ -34,7 +34,7 @@ from typing import Any
 from tropha_cli.config import Table
 
 BYTE_ORDERS = ("little_endian", "big_endian")
-SIGNAL_FIELDS = ("voltage", "status", "counter")  # optional signals besides enable and current
+SIGNAL_FIELDS = ("voltage", "status", "counter", "battery")  # optional, besides enable and current
 
 Value = float | str  # a physical value, or the name of one in the DBC's value table
 
@@ -86,6 +86,9 @@ class ChargerConfig:
     voltage: SignalRef | None = None
     status: SignalRef | None = None
     counter: SignalRef | None = None  # a rolling counter in the status frame: counts lost frames
+    # The receiver battery's state of charge, in % when its DBC unit is "%", else a 0..1 share
+    # (--charge-until 80% reads it)
+    battery: SignalRef | None = None
     enable_on: Value = 1  # the enable signal's value that starts charging
     enable_off: Value = 0  # ... and that stops it (chargers exist whose start value is 0)
     command: dict[str, Value] = field(default_factory=dict)  # other command signals' values
@@ -126,6 +129,7 @@ def parse_charger(t: Table, base: Path) -> ChargerConfig:
     current = _required(t, "current")
     voltage = _optional(t, "voltage")
     counter = _optional(t, "counter")
+    battery = _optional(t, "battery")
     status: SignalRef | None = None
     fault: tuple[Value, ...] = ()
     fault_mask: int | None = None
@@ -155,6 +159,7 @@ def parse_charger(t: Table, base: Path) -> ChargerConfig:
         voltage=voltage,
         status=status,
         counter=counter,
+        battery=battery,
         enable_on=on,
         enable_off=off,
         command=command,

@@ -111,6 +111,14 @@ class ChargerFrames:
     fault_values: frozenset[float]
     fault_mask: int | None
     status_signal: str | None
+    # The battery signal's value at a full battery: 100 when its DBC unit is "%", else 1 (a
+    # 0..1 share); None: the profile maps no battery signal
+    battery_full: float | None = None
+
+    def battery_share(self, value: float) -> float:
+        """The battery signal's value as a 0..1 share."""
+        assert self.battery_full is not None
+        return value / self.battery_full
 
     def command_frame(self, on: bool) -> can.Message:
         """The command frame that enables (``on``) or disables charging."""
@@ -189,9 +197,16 @@ def prepare_dbc(config: ChargerConfig) -> ChargerFrames:
     if status is not None and config.status is not None:
         sig = status.get_signal_by_name(config.status.signal)
         faults = {_physical(sig, v, "charger.status.fault", config.dbc) for v in config.fault}
+    battery_full = None
+    if config.battery is not None:
+        sig = db.get_message_by_name(config.battery.message).get_signal_by_name(
+            config.battery.signal
+        )
+        battery_full = 100.0 if (sig.unit or "").strip() == "%" else 1.0
     return ChargerFrames(
         db, command, current, status, enable.name, on, off, values, frozenset(faults),
         config.fault_mask, config.status.signal if config.status is not None else None,
+        battery_full,
     )  # fmt: skip
 
 

@@ -77,6 +77,7 @@ FAILURE_CODES = (
     INTERRUPTED,
     "hardware_fault",
     "charger_not_off",  # undocking: the current did not stop within charger_off_s
+    "no_battery_reading",  # asked to charge to a battery share the charger does not report
 )
 # The bounded marker search: small turns either way, back to the start heading and a step
 # closer (the marker is small: beyond about 0.6 m its squares are too few pixels to find), then
@@ -111,21 +112,36 @@ class PhaseTimeouts:
 
 @dataclass(frozen=True)
 class ChargeUntil:
-    """When a docked run has charged enough: after ``time_s`` seconds of charging or
-    ``charge_ah`` amp-hours (the current integrated), whichever comes first (0: not that)."""
+    """When a docked run has charged enough: after ``time_s`` seconds of charging,
+    ``charge_ah`` amp-hours (the current integrated), or the receiver's battery at
+    ``battery_share`` (0..1, as the charger reports it), whichever comes first (0: not that)."""
 
     time_s: float = 0.0
     charge_ah: float = 0.0
+    battery_share: float = 0.0
 
     @property
     def any(self) -> bool:
-        return self.time_s > 0 or self.charge_ah > 0
+        return self.time_s > 0 or self.charge_ah > 0 or self.battery_share > 0
 
     def text(self) -> str:
-        parts = [f"{self.time_s:g} s"] * (self.time_s > 0) + [f"{self.charge_ah:g} Ah"] * (
-            self.charge_ah > 0
+        parts = (
+            [f"{self.time_s:g} s"] * (self.time_s > 0)
+            + [f"{self.charge_ah:g} Ah"] * (self.charge_ah > 0)
+            + [f"{self.battery_share * 100:g} % battery"] * (self.battery_share > 0)
         )
         return " or ".join(parts)
+
+    def reached(self, elapsed_s: float, charged_ah: float, battery_share: float | None) -> bool:
+        return (
+            (self.time_s > 0 and elapsed_s >= self.time_s)
+            or (self.charge_ah > 0 and charged_ah >= self.charge_ah)
+            or (
+                self.battery_share > 0
+                and battery_share is not None
+                and battery_share >= self.battery_share
+            )
+        )
 
 
 @dataclass(frozen=True)
@@ -260,7 +276,7 @@ class ProcedureConfig:
                 **{
                     k: float(v)
                     for k, v in data.get("charge_until", {}).items()
-                    if k in ("time_s", "charge_ah")
+                    if k in ("time_s", "charge_ah", "battery_share")
                 }
             ),
             hold_check_s=get("hold_check_s", d.hold_check_s),
@@ -359,10 +375,12 @@ class Moved:
 
 @dataclass(frozen=True)
 class ChargerRead:
-    """The charger's receiver current after switching and waiting (answer to ``Charge``)."""
+    """The charger's receiver current after switching and waiting (answer to ``Charge``), and
+    the receiver battery's state of charge (0..1) when the charger reports one."""
 
     t_ns: int
     current_a: float
+    battery_share: float | None = None
 
 
 Observation = Sighting | MarkerSeen | Moved | ChargerRead
@@ -957,12 +975,20 @@ def _seek(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
 def _docked(state: State, obs: ChargerRead, message: str) -> tuple[State, Command]:
     """Docked and charging: done, or hold until charged (--charge-until), or undock."""
     cfg = state.context.config
-    if cfg.charge_until.any:
+    until = cfg.charge_until
+    if until.battery_share > 0 and obs.battery_share is None:
+        return state, Finish(
+            CHARGE, "no_battery_reading",
+            f"{message}, but the charger reports no battery charge: cannot charge until "
+            f"{until.text()} (map [charger] battery to the charger's state-of-charge signal, "
+            "or give a time or a charge in Ah)",
+        )  # fmt: skip
+    if until.any:
         state = replace(
             state, phase=HOLD, phase_start_ns=None, last_read_ns=obs.t_ns,
             hold_start_ns=obs.t_ns if state.hold_start_ns is None else state.hold_start_ns,
         )  # fmt: skip
-        why = f"{message}; charge until {cfg.charge_until.text()}"
+        why = f"{message}; charge until {until.text()}"
         return state, Charge(HOLD, why, True, cfg.hold_check_s)
     if cfg.undock:
         return _start_undock(state, message)
@@ -980,9 +1006,9 @@ def _hold(state: State, obs: ChargerRead) -> tuple[State, Command]:
     state = replace(state, charged_ah=charged, last_read_ns=obs.t_ns)
     until = cfg.charge_until
     done = f"charged {charged:.4f} Ah in {elapsed_s:.0f} s"
-    if (until.time_s > 0 and elapsed_s >= until.time_s) or (
-        until.charge_ah > 0 and charged >= until.charge_ah
-    ):
+    if obs.battery_share is not None:
+        done += f", battery at {obs.battery_share:.1%}"
+    if until.reached(elapsed_s, charged, obs.battery_share):
         if cfg.undock:
             return _start_undock(state, done)
         return state, Finish(HOLD, DOCKED, f"{done} (until {until.text()})")

@@ -31,6 +31,7 @@ BY_CODE = {
     "marker_not_found": FAILED_TO_DETECT_DOCK,
     "alignment_failed": FAILED_TO_CONTROL,
     "charge_not_started": FAILED_TO_CHARGE,
+    "no_battery_reading": FAILED_TO_CHARGE,
     proc.INTERRUPTED: UNKNOWN,  # Nav2 reports a cancelled goal by its status, not a code
     "hardware_fault": UNKNOWN,
 }

@@ -220,7 +220,9 @@ class DockLogRecorder:
             self._event(t, state.phase, "observation", detail)
             return
         if isinstance(obs, proc.ChargerRead):
-            msg = messages.battery_state(t, obs.current_a, charging=obs.current_a > 0)
+            msg = messages.battery_state(
+                t, obs.current_a, charging=obs.current_a > 0, share=obs.battery_share
+            )
             self.writer.write(CHARGER_TOPIC, "sensor_msgs/msg/BatteryState", msg, t)
         else:
             odom = obs.odometry
@@ -235,6 +237,8 @@ def observation_to_json(obs: proc.Observation) -> dict[str, Any]:
     out: dict[str, Any] = {"observation": type(obs).__name__, "t_ns": obs.t_ns}
     if isinstance(obs, proc.ChargerRead):
         out["current_a"] = obs.current_a
+        if obs.battery_share is not None:
+            out["battery_share"] = obs.battery_share
     else:
         p = obs.odometry
         out["odometry"] = [p.x_m, p.y_m, p.theta_rad]

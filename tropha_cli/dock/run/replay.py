@@ -179,9 +179,10 @@ class LoggedRun:
         detail = self._observed("Moved")
         return self._t_ns, odometry_of(detail)
 
-    def charge(self, enable: bool, wait_s: float) -> tuple[int, float]:
+    def charge(self, enable: bool, wait_s: float) -> tuple[int, float, float | None]:
         detail = self._observed("ChargerRead")
-        return self._t_ns, float(detail["current_a"])
+        share = detail.get("battery_share")  # logs before it have none
+        return self._t_ns, float(detail["current_a"]), None if share is None else float(share)
 
     def stop(self) -> None:
         """Nothing to stop: the logged robot was stopped when the run ended."""

@@ -51,13 +51,16 @@ class Clock(Protocol):
 
 
 class ChargerSwitch(Protocol):
-    """The charger as the procedure needs it: on, off, the receiver current now."""
+    """The charger as the procedure needs it: on, off, the receiver current now, and the
+    receiver battery's state of charge (0..1; None when the charger does not report it)."""
 
     def enable(self) -> None: ...
 
     def disable(self) -> None: ...
 
     def current_a(self) -> float: ...
+
+    def battery_share(self) -> float | None: ...
 
 
 class Devices(Protocol):
@@ -74,8 +77,9 @@ class Devices(Protocol):
     def move(self, plan: MovePlan) -> tuple[int, Pose2D]:
         """Carry out a move; when it ended, and the odometry then."""
 
-    def charge(self, enable: bool, wait_s: float) -> tuple[int, float]:
-        """Switch the charger, wait; when it was read, and the receiver current (A)."""
+    def charge(self, enable: bool, wait_s: float) -> tuple[int, float, float | None]:
+        """Switch the charger, wait; when it was read, the receiver current (A) and the
+        receiver battery's share (None: not reported)."""
 
     def stop(self) -> None:
         """Leave the devices safe: the base stopped, the charger off."""
@@ -109,14 +113,14 @@ class Robot:
                 getattr(self.base, kind)(amount)
         return self.clock.now_ns(), self.base.odometry()
 
-    def charge(self, enable: bool, wait_s: float) -> tuple[int, float]:
+    def charge(self, enable: bool, wait_s: float) -> tuple[int, float, float | None]:
         if enable:
             self.charger.enable()
         else:
             self.charger.disable()
         if wait_s > 0:
             self.clock.sleep(wait_s)
-        return self.clock.now_ns(), self.charger.current_a()
+        return self.clock.now_ns(), self.charger.current_a(), self.charger.battery_share()
 
     def stop(self) -> None:
         """Stop the wheels and switch the charger off; a failure of one must not skip the other."""

@@ -42,6 +42,9 @@ class CanChargerSwitch:
     def current_a(self) -> float:
         return float(self.charger.read().current_a)  # ChargerError when stale: a hardware fault
 
+    def battery_share(self) -> float | None:
+        return self.charger.read().battery_share  # None: the profile maps no battery signal
+
 
 @contextmanager
 def open_transmitter(profile: TransmitterProfile) -> Iterator[tuple[Robot, Any]]:

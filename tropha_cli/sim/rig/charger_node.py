@@ -18,6 +18,7 @@ from typing import Any
 
 from tropha_cli.protocols.charger_config import ChargerConfig
 from tropha_cli.protocols.charger_frames import ChargerFrames
+from tropha_cli.sim.rig.battery import ReceiverBattery
 from tropha_cli.sim.rig.coils import ChargerModel
 
 log = logging.getLogger(__name__)
@@ -56,8 +57,10 @@ class ChargerNode:
         period_s: float,
         seed: int = 0,
         command_timeout_s: float | None = None,
+        battery: ReceiverBattery | None = None,
     ) -> None:
         self.frames = frames
+        self.battery = battery  # the receiver's, charged by the current sent; its share is sent
         self.config = config
         self.model = model
         self.coupling = coupling
@@ -79,6 +82,10 @@ class ChargerNode:
         self._messages = [frames.current]
         if frames.status is not None and frames.status is not frames.current:
             self._messages.append(frames.status)
+        if config.battery is not None:
+            battery_message = frames.db.get_message_by_name(config.battery.message)
+            if battery_message not in self._messages:
+                self._messages.append(battery_message)
         self._next_s: float | None = None
         self._now_s = 0.0
         self._last_command_s: float | None = None
@@ -141,6 +148,8 @@ class ChargerNode:
 
     def _frames(self, k: float) -> list[Frame]:
         current, voltage, state = self.model.current_a(k, self.enabled, self._rng.gauss(0.0, 1.0))
+        if self.battery is not None:
+            self.battery.charge(current, self.period_s)
         c = self.config
         out = []
         for message in self._messages:
@@ -153,6 +162,9 @@ class ChargerNode:
                     values[c.counter.signal] = self.sent & self._counter_max
             if c.voltage is not None and c.voltage.message == message.name:
                 values[c.voltage.signal] = voltage
+            if c.battery is not None and c.battery.message == message.name:
+                share = self.battery.share if self.battery is not None else 0.0
+                values[c.battery.signal] = share * (self.frames.battery_full or 1.0)
             if c.status is not None and c.status.message == message.name:
                 values[c.status.signal] = self._status_value(message, state)
             data = message.encode(values, scaling=True, strict=False)

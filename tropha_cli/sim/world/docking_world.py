@@ -31,6 +31,7 @@ import numpy as np
 from tropha_cli.errors import CameraError
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D, compose, wrap_angle
+from tropha_cli.sim.rig.battery import ReceiverBattery
 from tropha_cli.sim.rig.coils import ChargerModel, CoilGeometry, CoilPair
 from tropha_cli.sim.world.base import SimBase
 from tropha_cli.sim.world.demo import twin_robot
@@ -67,6 +68,10 @@ CHARGER = ChargerModel(
     threshold_k=0.05, full_k=0.35, current_limit_a=0.5, voltage_v=4.2, noise_a=0.002
 )
 SIDES = {0: "right", 90: "front", 180: "left", 270: "back"}
+# Each receiver's battery, as its charger reports the state of charge: a small robot's 2 Ah,
+# at 30 % when the transmitter arrives (--charge-until 35% is 0.1 Ah: 12 minutes at 0.5 A).
+RECEIVER_BATTERY_AH = 2.0
+RECEIVER_BATTERY_START = 0.30
 
 
 # The coupling is evaluated on a 0.05 mm / 0.05 deg grid and cached (a charger node asks for
@@ -216,6 +221,9 @@ class DockingWorld:
     t_ns: int = 0
     charging: bool = False
     stops: int = 0
+    battery: ReceiverBattery = field(
+        default_factory=lambda: ReceiverBattery(RECEIVER_BATTERY_AH, RECEIVER_BATTERY_START)
+    )
     _base: SimBase = field(init=False, repr=False)
     _frames: int = field(default=0, init=False)
     _rng: np.random.Generator = field(init=False, repr=False)
@@ -341,12 +349,20 @@ class DockingWorld:
     def current_a(self) -> float:
         return self.charging_current_a()
 
+    def battery_share(self) -> float | None:
+        return self.battery.share
+
     # -- the clock -----------------------------------------------------------------------------
     def now_ns(self) -> int:
         return self.t_ns
 
     def sleep(self, seconds: float) -> None:
         self.t_ns += int(seconds * 1e9)
+        if self.charging and not self.faults.dead_charger:
+            # The battery takes the current without its noise: the noise is the reading's, and
+            # drawing it here would shift every later reading of the seeded stream.
+            current, _, _ = CHARGER.current_a(self.coupling(), True, 0.0)
+            self.battery.charge(current, seconds)
 
 
 def _cover(image: np.ndarray, marker: Any, share: float) -> np.ndarray:

@@ -77,6 +77,7 @@ class HilWorld:
                 period_s,
                 seed=sim.seed,
                 command_timeout_s=None if not command_ms else 5 * command_ms / 1000,
+                battery=self.world.battery,
             )
             self.slcan = SlcanAdapter(self.node)
         self._servers: list[PtyServer] = []
