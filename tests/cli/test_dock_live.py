@@ -100,3 +100,38 @@ def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
     args = ["dock", "--live", "--profile", str(live_profile), "--set", "dock.min_views=0"]
     code, _, err = _main(args, capsys)
     assert code == 2 and "min_views" in err, err
+
+
+def test_undock_alone_in_the_loop_starts_docked_and_replays(
+    live_profile: Path, tmp_path: Path, capsys
+) -> None:
+    log = tmp_path / "undock.mcap"
+    args = [
+        "dock",
+        "--live",
+        "--profile",
+        str(live_profile),
+        "--undock",
+        "--json",
+        "--log",
+        str(log),
+    ]
+    code, out, err = _main(args, capsys)
+    assert code == 0, err
+    result = json.loads(out)["results"]
+    assert result["code"] == "undocked" and result["undock"]["error_code"] == 0
+    assert result["moves"] == 1 and result["misalignment"]["gap_mm"] > 200  # backed off
+    code, out, _ = _main(["dock", "--replay", str(log), "--check"], capsys)
+    assert code == 0 and "agrees" in out
+
+
+def test_a_battery_share_needs_the_profiles_battery_signal(
+    live_profile: Path, tmp_path: Path, capsys
+) -> None:
+    text = live_profile.read_text()
+    lines = [line for line in text.splitlines() if not line.startswith("battery =")]
+    profile = live_profile.parent / "no-battery.toml"
+    profile.write_text("\n".join(lines) + "\n")
+    args = ["dock", "--live", "--profile", str(profile), "--charge-until", "80%"]
+    code, _, err = _main(args, capsys)
+    assert code == 2 and "maps no battery signal" in err and "[charger]" in err, err

@@ -74,23 +74,12 @@ def test_charge_until_a_battery_share_reads_the_chargers_state_of_charge(
     assert code == 0 and "agrees" in out
 
 
-def test_a_share_without_a_battery_reading_is_a_named_failure_and_live_refuses_it(
-    tmp_path: Path, capsys
-) -> None:
+def test_a_share_without_a_battery_reading_is_a_named_failure() -> None:
     config = proc.ProcedureConfig(charge_until=ChargeUntil(battery_share=0.8), undock=True)
     state = replace(_holding(config), phase=proc.CHARGE)
     _, cmd = proc._docked(state, proc.ChargerRead(0, 0.5, None), "charging at 0.500 A")
     assert isinstance(cmd, proc.Finish) and cmd.code == "no_battery_reading"
     assert "[charger] battery" in cmd.message
-    # a profile whose charger maps no battery signal is refused before any device opens
-    root = Path(__file__).resolve().parents[2]
-    text = (root / "rigs" / "transmitter-sim.toml").read_text()
-    text = "\n".join(line for line in text.splitlines() if not line.startswith("battery ="))
-    (tmp_path / "p.toml").write_text(text.replace('"../', f'"{root}/').replace(
-        'dbc = "tropha_charger.dbc"', f'dbc = "{root}/rigs/tropha_charger.dbc"'))  # fmt: skip
-    args = ["dock", "--live", "--profile", str(tmp_path / "p.toml"), "--charge-until", "80%"]
-    code, _, err = run_main(args, capsys)
-    assert code == 2 and "maps no battery signal" in err, err
 
 
 def _holding(config: proc.ProcedureConfig) -> proc.State:

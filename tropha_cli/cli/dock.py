@@ -92,7 +92,7 @@ class DockGroup(click.Group):
 @optgroup.option(
     "--calibrate-mount", is_flag=True,
     help="Each trial's robot first calibrates its camera mount for itself (the motions of "
-    "'dock calibrate-mount', 0.4 m in front of its receiver's marker) and docks with what it "
+    "'dock calibrate-mount', 0.3 m in front of its receiver's marker) and docks with what it "
     "measured: the way back from a mount error (--error/--spread mount_*).",
 )  # fmt: skip
 @optgroup.option("--log-dir", type=FOLDER, help="Write each trial's MCAP log into this folder.")

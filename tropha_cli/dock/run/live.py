@@ -8,6 +8,7 @@ devices there is none, and the outcome says so (None, not NaN).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,9 @@ def dock_live(
 
     inputs = DockInputs.from_profile(profile)
     context, perception = inputs.context(config), inputs.perception(config)
+    if config.undock_only and profile.simulated_parts and profile.sim.start == "random":
+        # A robot left docked: the simulated world starts with the coils face to face.
+        profile = replace(profile, sim=replace(profile.sim, start="docked"))
     with open_transmitter(profile) as (devices, hil):
         truth_text = hil.world.truth_text if hil is not None else None
         trace = TraceRecorder(emit or (lambda _l: None), truth_text)

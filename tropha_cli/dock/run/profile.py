@@ -65,7 +65,8 @@ class WorldSetup:
     start_distance_m: float
     start_view_deg: float | None
     # "random": 0.5-1.5 m at a bearing (docking trials); "staging": 0.4 m in front of the
-    # receiver's marker, facing it (where the calibration commands start).
+    # receiver's marker, facing it (where the calibration commands start); "docked": the coils
+    # face to face (where `dock --live --undock` starts when the world is simulated).
     start: str = "random"
 
 
@@ -178,7 +179,7 @@ def _sim(t: Table) -> WorldSetup:
         start_view_deg=view,
         start=t.get("start", str, "random"),
     )
-    if out.start not in ("random", "staging"):
-        raise t.error("start", f"must be 'random' or 'staging', not {out.start!r}")
+    if out.start not in ("random", "staging", "docked"):
+        raise t.error("start", f"must be 'random', 'staging' or 'docked', not {out.start!r}")
     t.done()
     return out

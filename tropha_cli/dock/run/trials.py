@@ -176,21 +176,28 @@ def _world(
     )  # fmt: skip
 
 
+# Where the robot calibrates its mount: as close to the marker as `dock calibrate-mount` allows
+# (0.3-0.6 m), since the marker's depth noise grows with the square of the distance and is what
+# limits the mount's x (along the robot). Measured on 14 trials with a random 2 deg / 10 mm
+# mount error: from 0.3 m the x comes back within 2.4 mm (sd 1.0), from 0.4 m within 6.4 mm.
+SELF_CALIBRATION_STANDOFF_M = 0.3
+
+
 def self_calibrated_mount(
     spec: TrialSpec, file_mount: CameraMount, camera: CameraModel
 ) -> CameraMount:
     """The mount the trial's robot measures for itself: the motions of ``dock calibrate-mount``
-    from 0.4 m in front of its receiver's marker, seen with the camera it believes; its
-    height kept from the mount file. A calibration that fails (the marker lost in a motion)
-    leaves the mount file's mount, as a user would (the log's errors say it was asked)."""
+    from SELF_CALIBRATION_STANDOFF_M in front of its receiver's marker, seen with the camera
+    it believes; its height kept from the mount file. A calibration that fails (the marker
+    lost in a motion) leaves the mount file's mount, as a user would (the log's errors say it
+    was asked)."""
     from tropha_cli.bank.features import to_gray8
     from tropha_cli.dock.calibration.mount import DEFAULT_MOTIONS, calibrate_mount, observe_motions
     from tropha_cli.errors import DataError
-    from tropha_cli.sim.world.hil import STAGING_STANDOFF_M
     from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
 
     receiver = world.build_receiver(spec.receiver)
-    staging = world.dock_pose(receiver, STAGING_STANDOFF_M)
+    staging = world.dock_pose(receiver, SELF_CALIBRATION_STANDOFF_M)
     sim = _world(replace(spec, faults=NO_FAULTS), receiver, Pose2D(), staging, file_mount)
     marker = parse_marker_spec(world.MARKER_SPEC)
 

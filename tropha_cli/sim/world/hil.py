@@ -51,6 +51,8 @@ class HilWorld:
         )
         if sim.start == "staging":
             start = receiver_pose.compose(world.dock_pose(receiver, STAGING_STANDOFF_M))
+        elif sim.start == "docked":
+            start = receiver_pose.compose(world.dock_pose(receiver))
         self.create2: Create2Sim | None = None
         if "base" in profile.simulated_parts:
             b = profile.base
