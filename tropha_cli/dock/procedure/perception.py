@@ -11,6 +11,7 @@ bearing.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -167,9 +168,16 @@ def _scale(h: np.ndarray, at: np.ndarray) -> float:
     return math.sqrt(abs(float(np.linalg.det(jac))))
 
 
-def sight_marker(gray: np.ndarray, receiver: ReceiverType, timeout_ms: float) -> MarkerPose:
-    """The receiver's marker in ``gray``, with the camera of its dock reference."""
+def sight_marker(
+    gray: np.ndarray,
+    receiver: ReceiverType,
+    timeout_ms: float,
+    clock: Callable[[], float] | None = None,
+) -> MarkerPose:
+    """The receiver's marker in ``gray``, with the camera of its dock reference; ``clock``: what
+    the detection's time budget is measured on (None: the host's)."""
     ref = receiver.dock
-    return estimate_marker_pose(
-        gray, parse_marker_spec(ref.marker), ref.camera, timeout_ms=timeout_ms
-    )
+    spec = parse_marker_spec(ref.marker)
+    if clock is None:
+        return estimate_marker_pose(gray, spec, ref.camera, timeout_ms=timeout_ms)
+    return estimate_marker_pose(gray, spec, ref.camera, timeout_ms=timeout_ms, clock=clock)

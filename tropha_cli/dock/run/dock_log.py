@@ -244,6 +244,8 @@ def observation_to_json(obs: proc.Observation) -> dict[str, Any]:
         out["odometry"] = [p.x_m, p.y_m, p.theta_rad]
     if isinstance(obs, proc.Sighting | proc.MarkerSeen):
         out["image_t_ns"] = obs.t_ns
+    if isinstance(obs, proc.MarkerSeen) and obs.marker.timed_out:
+        out["marker_cut_short"] = True  # by the detection's time budget: a replay honours it
     return out
 
 

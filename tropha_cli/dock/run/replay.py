@@ -12,13 +12,13 @@ devices (``LoggedRun``): a read log and a context in, a report out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run.agreement import REPLAY_TOLERANCE, TEXT_KEYS, Tolerance, compare
 from tropha_cli.dock.run.dock_log import DockLog, LoggedStep, odometry_of
-from tropha_cli.dock.run.runner import Perception, Recorder, run
+from tropha_cli.dock.run.runner import NO_TIME, Perception, Recorder, run
 from tropha_cli.errors import DataError
 from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D
@@ -165,6 +165,11 @@ class LoggedRun:
         self._t_ns = int(detail["t_ns"])
         return detail
 
+    def marker_cut_short(self) -> bool:
+        """Whether the logged search for the marker in the image just looked at was cut short."""
+        detail = self._logged.observation if self._logged is not None else None
+        return bool(detail and detail.get("marker_cut_short"))
+
     def look(self) -> tuple[Frame, Pose2D]:
         detail = self._observed("Sighting", "MarkerSeen")
         assert self._logged is not None
@@ -198,6 +203,9 @@ def replay(
     """Feed the log's observations to the procedure, comparing each decision with the logged one
     (the runner's loop, on the log as its devices)."""
     logged = LoggedRun(log, tolerance)
+    # Perception again takes no time; where the logged run's marker search was cut short by its
+    # budget (a live run on a busy host), it is again, as logged.
+    perception = replace(perception, clock=NO_TIME, cut_short_in_log=logged.marker_cut_short)
     try:
         ran = run(context, logged, perception, recorder, max_commands=len(log.steps) + 1)
     except EndOfLog:

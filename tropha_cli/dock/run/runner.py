@@ -63,6 +63,11 @@ class ChargerSwitch(Protocol):
     def battery_share(self) -> float | None: ...
 
 
+def NO_TIME() -> float:  # noqa: N802 - a clock constant, read like time.perf_counter
+    """The clock of a world where perception takes no time (the simulated one, a replay)."""
+    return 0.0
+
+
 class Devices(Protocol):
     """What the runner carries the procedure's commands out on (see the module docstring)."""
 
@@ -152,12 +157,24 @@ class Perception:
     matcher: BankMatcher
     marker_timeout_ms: float
     view_cues: ViewCues = DEFAULT_VIEW_CUES
+    # What the marker detection's time budget is measured on: None, the host's clock (live);
+    # NO_TIME in the simulated world and in replay, where perception takes no time, so the
+    # budget picks the detector's stages by their cost alone: the same under any load.
+    clock: Callable[[], float] | None = None
+    # In replay: whether the logged run's search for the marker in this image was cut short
+    # by its budget (a live run on a busy host); then it is again, as logged.
+    cut_short_in_log: Callable[[], bool] | None = None
 
     @classmethod
-    def of(cls, matcher: BankMatcher, config: proc.ProcedureConfig) -> Perception:
+    def of(
+        cls,
+        matcher: BankMatcher,
+        config: proc.ProcedureConfig,
+        clock: Callable[[], float] | None = None,
+    ) -> Perception:
         """The perception a run with these settings uses (the matcher verifying as they say)."""
         verifying = matcher.configured(replace(matcher.config, ransac=config.ransac))
-        return cls(verifying, config.marker_timeout_ms, config.view_cues)
+        return cls(verifying, config.marker_timeout_ms, config.view_cues, clock)
 
     def observe(
         self, context: proc.Context, state: proc.State, target: str, frame: Frame, odometry: Pose2D
@@ -173,7 +190,10 @@ class Perception:
             )
             return proc.Sighting(frame.t_ns, odometry, sighting)
         assert state.receiver is not None
-        marker = sight_marker(to_gray8(frame.image), state.receiver, self.marker_timeout_ms)
+        if self.cut_short_in_log is not None and self.cut_short_in_log():
+            return proc.MarkerSeen(frame.t_ns, odometry, MarkerPose(found=False, timed_out=True))
+        gray = to_gray8(frame.image)
+        marker = sight_marker(gray, state.receiver, self.marker_timeout_ms, self.clock)
         return proc.MarkerSeen(frame.t_ns, odometry, marker)
 
     def sight(
@@ -188,7 +208,8 @@ class Perception:
             scores, self.matcher, list(receivers), transmitter, factor, cues=self.view_cues
         )
         best = int(np.argmax(scores.inliers)) // scores.inliers.shape[1]
-        marker = sight_marker(to_gray8(frame.image), receivers[best], self.marker_timeout_ms)
+        gray = to_gray8(frame.image)
+        marker = sight_marker(gray, receivers[best], self.marker_timeout_ms, self.clock)
         return FrameSight(frame, scores, sighting, marker)
 
 

@@ -74,7 +74,13 @@ def run_soak(folder: Path, count: int, seed: int, log_dir: Path, jobs: int) -> d
     by_index = {o.trial.index: o for o in outcomes if o.trial is not None}
     logs = sorted(log_dir.glob("trial-*.mcap"))
     reports = run_all(replay_log, logs, jobs=jobs)
-    disagree = [r["log"] for r in reports if not r.get("agrees")]
+    # A log that does not replay is evidence: its first differing decision goes in the report
+    # (and the log stays where it was written, for the caller to keep).
+    disagree = [
+        {"log": r["log"], "divergence": r.get("divergence"), "incomplete": r.get("incomplete")}
+        for r in reports
+        if not r.get("agrees")
+    ]
     unnamed = [  # a failure must carry a Nav2 code that says it failed
         o.trial.index
         for o in outcomes

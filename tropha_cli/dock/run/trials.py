@@ -21,7 +21,7 @@ from tropha_cli.bank.scoring import BankMatcher
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run.inputs import DockInputs
 from tropha_cli.dock.run.outcome import DockOutcome
-from tropha_cli.dock.run.runner import Perception, Recorder, Robot, run
+from tropha_cli.dock.run.runner import NO_TIME, Perception, Recorder, Robot, run
 from tropha_cli.geometry.docking import CameraMount
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
@@ -156,7 +156,9 @@ def run_trial(
     if on_world is not None:
         on_world(sim)
     devices = Robot(base=sim, camera=sim, charger=sim, clock=sim)
-    perception = Perception.of(matcher, context.config)
+    perception = Perception.of(
+        matcher, context.config, NO_TIME
+    )  # the world's perception is instant
     run_result = run(robot_context, devices, perception, recorder, on_command=on_command)
     return DockOutcome.of(run_result, trial=spec, misalignment=sim.coil_misalignment(), world=sim)
 
