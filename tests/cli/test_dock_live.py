@@ -24,6 +24,9 @@ def live_profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> P
     shutil.copy(ROOT / "rigs" / "tropha_charger.dbc", folder)
     text = (ROOT / "rigs" / "transmitter-sim.toml").read_text()
     text = text.replace("../out/demo/world", str(sim_world))
+    # The base simulator at 10x real time (the profile's is 4x, which bench_live's figures use):
+    # the same docking in half the time.
+    text = text.replace("time_scale = 4.0", "time_scale = 10.0")
     path = folder / "transmitter-sim.toml"
     path.write_text(text)
     return path

@@ -33,6 +33,9 @@ def profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory):
         (ROOT / "rigs" / "transmitter-sim.toml")
         .read_text()
         .replace("../out/demo/world", str(sim_world))
+        # The base simulator at 10x real time (the profile's is 4x, which bench_live's figures
+        # use): each fault and its handling are the same, in half the time.
+        .replace("time_scale = 4.0", "time_scale = 10.0")
     )
     (folder / "p.toml").write_text(text)
     return load_transmitter_profile(folder / "p.toml")
