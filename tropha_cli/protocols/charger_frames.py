@@ -120,6 +120,11 @@ class ChargerFrames:
         assert self.battery_full is not None
         return value / self.battery_full
 
+    def battery_value(self, share: float) -> float:
+        """The battery signal's value of a 0..1 share (what a charger sends)."""
+        assert self.battery_full is not None
+        return share * self.battery_full
+
     def command_frame(self, on: bool) -> can.Message:
         """The command frame that enables (``on``) or disables charging."""
         values = dict(self.command_values)

@@ -319,6 +319,26 @@ def observe_motions(
     return out
 
 
+def observe_marker_motions(
+    camera: Any,
+    base: Any,
+    spec: Any,
+    camera_model: Any,
+    motions: Sequence[tuple[str, float]] = DEFAULT_MOTIONS,
+) -> list[MotionObservation]:
+    """:func:`observe_motions` with the marker ``spec`` found in ``camera``'s frames (anything
+    whose ``read()`` gives a Frame), measured with ``camera_model``, and ``base``'s turn, drive
+    and odometry (a robot's devices, or the simulated world)."""
+    from tropha_cli.bank.features import to_gray8
+    from tropha_cli.vision.marker import estimate_marker_pose
+
+    def look() -> np.ndarray | None:
+        found = estimate_marker_pose(to_gray8(camera.read().image), spec, camera_model)
+        return found.camera_T_marker if found.found else None
+
+    return observe_motions(look, base.turn, base.drive, base.odometry, motions)
+
+
 def marker_bearing(camera_T_marker: np.ndarray) -> float:
     """The turn (rad, positive left) that would bring the marker onto the optical axis."""
     x, _, z = (float(v) for v in camera_T_marker[:3, 3])

@@ -12,15 +12,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from tropha_cli.bank.features import to_gray8
 from tropha_cli.dock.calibration.mount import (
     DEFAULT_MOTIONS,
     MotionObservation,
     MountCalibration,
     calibrate_mount,
-    observe_motions,
+    observe_marker_motions,
 )
 from tropha_cli.dock.calibration.odometry import (
     ODOMETRY_MOTIONS,
@@ -41,7 +38,7 @@ def _motions(
     from tropha_cli.dock.run.files import load_reference
     from tropha_cli.dock.run.transmitter import open_transmitter
     from tropha_cli.vision.camera_file import load_camera_file
-    from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
+    from tropha_cli.vision.marker import parse_marker_spec
 
     name = robot or profile.sim.receiver
     if name not in profile.dock.refs:
@@ -55,12 +52,8 @@ def _motions(
         camera = devices.camera
         base: Any = devices.base
 
-        def look() -> np.ndarray | None:
-            found = estimate_marker_pose(to_gray8(camera.read().image), spec, camera_model)
-            return found.camera_T_marker if found.found else None
-
         def run(motions: Sequence[tuple[str, float]]) -> list[MotionObservation]:
-            return observe_motions(look, base.turn, base.drive, base.odometry, motions)
+            return observe_marker_motions(camera, base, spec, camera_model, motions)
 
         try:
             yield run

@@ -193,22 +193,16 @@ def self_calibrated_mount(
     it believes; its height kept from the mount file. A calibration that fails (the marker
     lost in a motion) leaves the mount file's mount, as a user would (the log's errors say it
     was asked)."""
-    from tropha_cli.bank.features import to_gray8
-    from tropha_cli.dock.calibration.mount import DEFAULT_MOTIONS, calibrate_mount, observe_motions
+    from tropha_cli.dock.calibration.mount import calibrate_mount, observe_marker_motions
     from tropha_cli.errors import DataError
-    from tropha_cli.vision.marker import estimate_marker_pose, parse_marker_spec
+    from tropha_cli.vision.marker import parse_marker_spec
 
     receiver = world.build_receiver(spec.receiver)
     staging = world.dock_pose(receiver, SELF_CALIBRATION_STANDOFF_M)
     sim = _world(replace(spec, faults=NO_FAULTS), receiver, Pose2D(), staging, file_mount)
     marker = parse_marker_spec(world.MARKER_SPEC)
-
-    def look() -> np.ndarray | None:
-        found = estimate_marker_pose(to_gray8(sim.read().image), marker, camera)
-        return found.camera_T_marker if found.found else None
-
     try:
-        observations = observe_motions(look, sim.turn, sim.drive, sim.odometry, DEFAULT_MOTIONS)
+        observations = observe_marker_motions(sim, sim, marker, camera)
         return calibrate_mount(observations, file_mount.z_m).mount
     except DataError:
         return file_mount

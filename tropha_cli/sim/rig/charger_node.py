@@ -164,7 +164,7 @@ class ChargerNode:
                 values[c.voltage.signal] = voltage
             if c.battery is not None and c.battery.message == message.name:
                 share = self.battery.share if self.battery is not None else 0.0
-                values[c.battery.signal] = share * (self.frames.battery_full or 1.0)
+                values[c.battery.signal] = self.frames.battery_value(share)
             if c.status is not None and c.status.message == message.name:
                 values[c.status.signal] = self._status_value(message, state)
             data = message.encode(values, scaling=True, strict=False)
