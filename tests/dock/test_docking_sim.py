@@ -151,11 +151,11 @@ def test_ctrl_c_in_every_phase_is_interrupted_with_everything_safe(loaded, phase
 
 
 def test_ctrl_c_while_charging_switches_the_charger_off(loaded, monkeypatch) -> None:
-    def interrupted_read(self: world.DockingWorld) -> float:
+    def interrupted_read(self: world.DockingWorld) -> tuple[float, float | None]:
         assert self.charging  # the charger is on when Ctrl-C comes
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(world.DockingWorld, "current_a", interrupted_read)
+    monkeypatch.setattr(world.DockingWorld, "charger_reading", interrupted_read)
     result, sim = _run(loaded, _spec())
     assert result.code == "interrupted" and proc.CHARGE in result.message
     _assert_safe(sim)

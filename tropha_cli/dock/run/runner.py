@@ -51,16 +51,15 @@ class Clock(Protocol):
 
 
 class ChargerSwitch(Protocol):
-    """The charger as the procedure needs it: on, off, the receiver current now, and the
-    receiver battery's state of charge (0..1; None when the charger does not report it)."""
+    """The charger as the procedure needs it: on, off, and one reading now: the receiver
+    current (A) and the receiver battery's state of charge (0..1; None when the charger does
+    not report it)."""
 
     def enable(self) -> None: ...
 
     def disable(self) -> None: ...
 
-    def current_a(self) -> float: ...
-
-    def battery_share(self) -> float | None: ...
+    def charger_reading(self) -> tuple[float, float | None]: ...
 
 
 def NO_TIME() -> float:  # noqa: N802 - a clock constant, read like time.perf_counter
@@ -125,7 +124,7 @@ class Robot:
             self.charger.disable()
         if wait_s > 0:
             self.clock.sleep(wait_s)
-        return self.clock.now_ns(), self.charger.current_a(), self.charger.battery_share()
+        return self.clock.now_ns(), *self.charger.charger_reading()
 
     def stop(self) -> None:
         """Stop the wheels and switch the charger off; a failure of one must not skip the other."""

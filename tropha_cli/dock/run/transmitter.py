@@ -28,7 +28,7 @@ class WallClock:
 
 
 class CanChargerSwitch:
-    """The CAN charger as the procedure needs it: on, off, the latest fresh current."""
+    """The CAN charger as the procedure needs it: on, off, the latest fresh reading."""
 
     def __init__(self, charger: Any) -> None:
         self.charger = charger
@@ -39,11 +39,10 @@ class CanChargerSwitch:
     def disable(self) -> None:
         self.charger.disable()
 
-    def current_a(self) -> float:
-        return float(self.charger.read().current_a)  # ChargerError when stale: a hardware fault
-
-    def battery_share(self) -> float | None:
-        return self.charger.read().battery_share  # None: the profile maps no battery signal
+    def charger_reading(self) -> tuple[float, float | None]:
+        reading = self.charger.read()  # ChargerError when stale: a hardware fault
+        # battery_share None: the profile maps no battery signal
+        return float(reading.current_a), reading.battery_share
 
 
 @contextmanager

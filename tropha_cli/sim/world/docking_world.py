@@ -346,11 +346,8 @@ class DockingWorld:
     def disable(self) -> None:
         self.charging = False
 
-    def current_a(self) -> float:
-        return self.charging_current_a()
-
-    def battery_share(self) -> float | None:
-        return self.battery.share
+    def charger_reading(self) -> tuple[float, float | None]:
+        return self.charging_current_a(), self.battery.share
 
     # -- the clock -----------------------------------------------------------------------------
     def now_ns(self) -> int:
