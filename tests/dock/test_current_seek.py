@@ -75,7 +75,7 @@ def test_on_a_flat_current_it_stops_and_goes_back_to_its_best() -> None:
 def test_a_sideways_move_is_two_zigzags_that_keep_heading_and_distance() -> None:
     from tropha_cli.geometry.transforms import Pose2D
 
-    plans = cs._moves((0.0, 0.0, 0.0), (0.0, 0.006, 0.0))
+    plans = cs.moves_between((0.0, 0.0, 0.0), (0.0, 0.006, 0.0))
     assert len(plans) == 2
     pose = Pose2D()
     for p in plans:

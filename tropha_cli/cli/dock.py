@@ -176,6 +176,12 @@ class DockGroup(click.Group):
     help="Current-seeking: after the alignment, at most this many small moves towards the "
     "charging current's maximum when it is below the target (default 14; 0: off).",
 )  # fmt: skip
+@optgroup.option(
+    "--centre-on-plateau", is_flag=True,
+    help="Then, charging at the charger's limit (where the current says nothing of the offset), "
+    "find the current's edges sideways and end halfway between them: centred on the coils "
+    "even with a camera mount that is off (at most 30 more small moves, 40 s).",
+)  # fmt: skip
 @optgroup.group("Output")
 @optgroup.option("--log", "log_file", type=FILE,
                  help="--sim, --live: write the run as a ROS 2 MCAP log.")  # fmt: skip
@@ -210,7 +216,7 @@ def dock(ctx: click.Context, **options: Any) -> None:
     _check_mode_options(ctx, modes)
     overrides = Overrides(
         o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds, o.seek_moves,
-        o.charge_until, o.undock or None,
+        o.centre_on_plateau or None, o.charge_until, o.undock or None,
     )  # fmt: skip
     output = {"plot_png": o.plot_png, "as_json": o.as_json}
     if o.sim_world is not None:

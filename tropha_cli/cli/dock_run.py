@@ -32,6 +32,7 @@ class Overrides:
     tolerance_from: Path | None = None
     min_side_odds: float | None = None
     seek_moves: int | None = None
+    centre_on_plateau: bool | None = None
     charge_until: str | None = None  # "600s", "0.5Ah" ...: charge, then undock
     undock: bool | None = None  # undock alone
 
@@ -48,6 +49,7 @@ class Overrides:
             tolerance_from=self.tolerance_from,
             min_side_odds=pick(self.min_side_odds, dock.min_side_odds),
             seek_moves=self.seek_moves,
+            centre_on_plateau=self.centre_on_plateau,
             charge_until=self.charge_until,
             undock=self.undock,
         )
@@ -67,6 +69,8 @@ class Overrides:
             given.append(f"tolerance from {self.tolerance_from}")
         if self.seek_moves is not None:
             given.append(f"current-seeking moves {self.seek_moves}")
+        if self.centre_on_plateau:
+            given.append("centre on the current's plateau")
         if self.charge_until is not None:
             given.append(f"charge until {self.charge_until}, then undock")
         if self.undock:
@@ -100,6 +104,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
         config = tolerance_from_run(overrides.tolerance_from).apply(config)
     if overrides.seek_moves is not None:
         config = replace(config, seek=replace(config.seek, moves=overrides.seek_moves))
+    if overrides.centre_on_plateau:
+        config = replace(config, plateau=replace(config.plateau, on=True))
     if overrides.charge_until is not None:
         config = replace(config, charge_until=_charge_until(overrides.charge_until), undock=True)
     if overrides.undock:

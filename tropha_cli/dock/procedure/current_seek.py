@@ -138,8 +138,8 @@ def step(seek: Seek, current_a: float, t_ns: int, target_a: float, cfg: SeekConf
         target[seek.axis] += seek.direction * size
         if size >= floors[seek.axis] and abs(target[seek.axis]) <= bounds[seek.axis] + 1e-12:
             to = (target[0], target[1], target[2])
-            plans = _moves(seek.at, to)
-            if seek.moves + len(plans) + len(_moves(to, seek.best)) > cfg.moves:
+            plans = moves_between(seek.at, to)
+            if seek.moves + len(plans) + len(moves_between(to, seek.best)) > cfg.moves:
                 return _stop(seek, f"no moves left ({cfg.moves})", cfg)
             unit = math.degrees(size) if seek.axis == YAW else size * 1000
             sign = "+" if seek.direction > 0 else "-"
@@ -166,15 +166,21 @@ def _next_probe(seek: Seek) -> Seek:
 
 def _stop(seek: Seek, why: str, cfg: SeekConfig) -> SeekStep:
     """End the search at its best reading (moving back there if the robot is elsewhere)."""
-    plans = _moves(seek.at, seek.best)
+    plans = moves_between(seek.at, seek.best)
     back = replace(seek, at=seek.best, moves=seek.moves + len(plans), ended=why)
     reason = f"current-seeking ends: {why}; back to the best ({seek.best_a:.3f} A)" if plans else ""
     return SeekStep(back, plans, reason)
 
 
-def _moves(at: tuple[float, float, float], to: tuple[float, float, float]) -> tuple[MovePlan, ...]:
+def moves_between(
+    at: tuple[float, float, float],
+    to: tuple[float, float, float],
+    zigzag_rad: float = ZIGZAG_RAD,
+) -> tuple[MovePlan, ...]:
     """The moves from ``at`` to ``to`` (closer m, sideways m, turned rad, from the aligned
-    pose): turn first, then closer or back, then sideways (two zig-zag moves)."""
+    pose): turn first, then closer or back, then sideways (two zig-zag moves, turning by
+    ``zigzag_rad``: a smaller angle turns less, so the turns' errors swing the coil less, and
+    drives farther back and forth)."""
     plans: list[MovePlan] = []
     turn = to[2] - at[2]
     if abs(turn) > 1e-9:
@@ -184,10 +190,10 @@ def _moves(at: tuple[float, float, float], to: tuple[float, float, float]) -> tu
         plans.append(MovePlan(0.0, closer, 0.0))
     side = to[1] - at[1]
     if abs(side) > 1e-9:
-        # The zig-zag runs in the robot's frame, turned by to[1] from the aligned pose; so far
+        # The zig-zag runs in the robot's frame, turned by to[2] from the aligned pose; so far
         # within the range (10 deg) its sideways share is cos(10 deg) = 0.98 of the aligned
         # frame's, and the search reads the current after it anyway.
-        angle = -math.copysign(ZIGZAG_RAD, side)
-        length = abs(side) / (2 * math.sin(ZIGZAG_RAD))
+        angle = -math.copysign(zigzag_rad, side)
+        length = abs(side) / (2 * math.sin(zigzag_rad))
         plans += [MovePlan(angle, -length, -angle), MovePlan(-angle, length, angle)]
     return tuple(plans)

@@ -26,18 +26,20 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from tropha_cli.bank.scoring import RANSAC_METHODS
 from tropha_cli.dock.procedure import current_seek
+from tropha_cli.dock.procedure import plateau as plateau_search
 from tropha_cli.dock.procedure.alignment_step import DockConfig, DockState
 from tropha_cli.dock.procedure.alignment_step import Done as AlignDone
 from tropha_cli.dock.procedure.alignment_step import Fail as AlignFail
 from tropha_cli.dock.procedure.alignment_step import step as align_step
 from tropha_cli.dock.procedure.current_seek import Seek, SeekConfig
 from tropha_cli.dock.procedure.perception import ReceiverSighting
+from tropha_cli.dock.procedure.plateau import Plateau, PlateauConfig
 from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import (
     DOB_THRESHOLD,
@@ -195,6 +197,9 @@ class ProcedureConfig:
     # After the alignment, a current below min_current_a starts a search for the current's
     # maximum with small moves (current_seek.py); moves 0: off, as in older logs.
     seek: SeekConfig = SeekConfig()
+    # Charging on the current's plateau, find its sideways edges and end at their middle
+    # (plateau.py); off unless asked (--centre-on-plateau), as in older logs.
+    plateau: PlateauConfig = PlateauConfig()
     # Charge until this (none: report docked at the first good current), watching the current
     # every hold_check_s; then undock (off, checked within charger_off_s, back off to staging)
     charge_until: ChargeUntil = field(default_factory=lambda: ChargeUntil())
@@ -220,6 +225,7 @@ class ProcedureConfig:
             "heading_tol_deg": math.degrees(a.heading_tol_rad),
             "max_moves": a.max_moves,
             "seek": asdict(self.seek),
+            "plateau": asdict(self.plateau),
             "charge_until": asdict(self.charge_until),
             "hold_check_s": self.hold_check_s,
             "undock": self.undock,
@@ -238,8 +244,9 @@ class ProcedureConfig:
         ``view_side_mean``: before it the fused viewpoint was the estimate's own state's;
         ``settle_views``: before it the degree of belief alone accepted; ``view_cues``:
         before them the homography cue had a fixed weight; ``min_side_odds``: before it no
-        side test (0); ``ransac``: before it the classic RANSAC verified the bank matches; and
-        ``seek``: before it no current-seeking search (0 moves).
+        side test (0); ``ransac``: before it the classic RANSAC verified the bank matches;
+        ``seek``: before it no current-seeking search (0 moves); and ``plateau``: before it no
+        centring on the plateau.
         """
         d = cls()
         a = d.alignment
@@ -271,7 +278,8 @@ class ProcedureConfig:
             ransac=_choice(data.get("ransac", "ransac"), "ransac", RANSAC_METHODS),
             refine_tol_m=get("refine_tol_mm", d.refine_tol_m * 1000) / 1000,
             alignment=alignment,
-            seek=_seek_config(data.get("seek")),
+            seek=_settings_table(SeekConfig, data.get("seek"), "seek", SeekConfig(moves=0)),
+            plateau=_settings_table(PlateauConfig, data.get("plateau"), "plateau", PlateauConfig()),
             charge_until=ChargeUntil(
                 **{
                     k: float(v)
@@ -310,14 +318,26 @@ _PLAIN_NUMBERS = (
 )
 
 
-def _seek_config(data: Any) -> SeekConfig:
-    """A log's current-seeking settings; none (older logs): no search."""
+_Table = TypeVar("_Table", SeekConfig, PlateauConfig)
+
+
+def _settings_table(kind: type[_Table], data: Any, key: str, missing: _Table) -> _Table:
+    """A log's table of settings ``key`` as ``kind``; ``missing`` where an older log has none,
+    today's default for a field it lacks."""
     if data is None:
-        return SeekConfig(moves=0)
+        return missing
     if not isinstance(data, Mapping):
-        raise ValueError(f"seek must be a table of settings, not {data!r}")
-    known = {f: data[f] for f in SeekConfig.__dataclass_fields__ if f in data}
-    return SeekConfig(**{k: type(getattr(SeekConfig(), k))(v) for k, v in known.items()})
+        raise ValueError(f"{key} must be a table of settings, not {data!r}")
+    default = kind()
+    known = {f: data[f] for f in kind.__dataclass_fields__ if f in data}
+    return kind(
+        **{
+            k: _flag(v, f"{key}.{k}")
+            if isinstance(getattr(default, k), bool)
+            else type(getattr(default, k))(v)
+            for k, v in known.items()
+        }
+    )
 
 
 def _choice(value: Any, key: str, choices: Mapping[str, Any]) -> str:
@@ -512,6 +532,7 @@ class State:
     last_read_ns: int | None = None  # the last charger reading while holding
     charged_ah: float = 0.0  # the current integrated while holding
     seek: Seek | None = None  # the current-seeking search, once started
+    plateau: Plateau | None = None  # the centring on the current's plateau, once started
     pending: tuple[MovePlan, ...] = ()  # the rest of a search's moves (a sideways probe is two)
 
 
@@ -909,6 +930,7 @@ def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[Stat
         align=_alignment(state.context, receiver),
         backing_off=False,
         seek=None,  # a new alignment, a new search
+        plateau=None,
         pending=(),
     )
     return state, Move(
@@ -928,9 +950,19 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
         )
     started = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
     state = replace(state, charge_start_ns=started)
+    if state.plateau is not None and not state.plateau.ended:
+        state, centring = _centre(state, obs)
+        if centring is not None:
+            return state, centring
     seeking = cfg.seek.moves > 0 and not (state.seek is not None and state.seek.ended)
     if obs.current_a >= cfg.min_current_a and (not seeking or obs.current_a >= _seek_target_a(cfg)):
+        if cfg.plateau.on and state.plateau is None and obs.current_a >= _seek_target_a(cfg):
+            state, centring = _centre(state, obs)
+            if centring is not None:
+                return state, centring
         sought = "" if state.seek is None else f" after {state.seek.moves} current-seeking moves"
+        if state.plateau is not None:
+            sought += f"; {state.plateau.ended}"
         return _docked(
             state, obs, f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}"
         )
@@ -963,13 +995,32 @@ def _seek(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
     target = _seek_target_a(cfg)
     seek = state.seek or current_seek.start(obs.current_a, obs.t_ns, target, cfg.seek)
     decided = current_seek.step(seek, obs.current_a, obs.t_ns, target, cfg.seek)
-    state = replace(state, seek=decided.seek)
-    if not decided.plans:
+    return _search_moves(replace(state, seek=decided.seek), decided.plans, decided.reason)
+
+
+def _centre(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
+    """The centring on the plateau's next move; None once it has ended where it stands (then
+    the charge is judged as without it). It may take what is left of the charge phase's time,
+    less a reading's settling and a margin."""
+    cfg = state.context.config
+    assert state.phase_start_ns is not None
+    plateau = state.plateau or plateau_search.start(obs.current_a, obs.t_ns)
+    phase_left_s = (state.phase_start_ns - plateau.started_ns) / 1e9 + cfg.timeouts.charge - 5.0
+    time_s = min(cfg.plateau.time_s, phase_left_s)
+    decided = plateau_search.step(plateau, obs.current_a, obs.t_ns, cfg.plateau, time_s)
+    return _search_moves(replace(state, plateau=decided.plateau), decided.plans, decided.reason)
+
+
+def _search_moves(
+    state: State, plans: tuple[MovePlan, ...], reason: str
+) -> tuple[State, Command | None]:
+    """A search's moves: the first now, the rest pending; None when it has none."""
+    if not plans:
         return state, None
-    first, *rest = decided.plans
+    first, *rest = plans
     # The charge's wait starts again from the reading after the last move.
     state = replace(state, pending=tuple(rest), charge_start_ns=None)
-    return state, Move(CHARGE, decided.reason, first)
+    return state, Move(CHARGE, reason, first)
 
 
 def _docked(state: State, obs: ChargerRead, message: str) -> tuple[State, Command]:
@@ -1014,8 +1065,9 @@ def _hold(state: State, obs: ChargerRead) -> tuple[State, Command]:
         return state, Finish(HOLD, DOCKED, f"{done} (until {until.text()})")
     if obs.current_a < cfg.min_current_a:
         state = replace(
-            state, phase=CHARGE, phase_start_ns=None, seek=None, pending=(), charge_start_ns=None
-        )
+            state, phase=CHARGE, phase_start_ns=None, seek=None, plateau=None, pending=(),
+            charge_start_ns=None,
+        )  # fmt: skip
         return _charge(state, obs)
     why = f"charging at {obs.current_a:.3f} A: {done}, until {until.text()}"
     return state, Charge(HOLD, why, True, cfg.hold_check_s)
