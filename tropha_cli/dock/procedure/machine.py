@@ -39,7 +39,7 @@ from tropha_cli.dock.procedure.alignment_step import Fail as AlignFail
 from tropha_cli.dock.procedure.alignment_step import step as align_step
 from tropha_cli.dock.procedure.current_seek import Seek, SeekConfig
 from tropha_cli.dock.procedure.perception import ReceiverSighting
-from tropha_cli.dock.procedure.plateau import Plateau, PlateauConfig
+from tropha_cli.dock.procedure.plateau import Centring, PlateauConfig
 from tropha_cli.dock.procedure.receivers import ReceiverType, Transmitter
 from tropha_cli.estimate.grid_filter import (
     DOB_THRESHOLD,
@@ -57,6 +57,7 @@ from tropha_cli.estimate.viewpoint import (
     ViewpointFuser,
     is_settled,
 )
+from tropha_cli.geometry.docking import docking_offset
 from tropha_cli.geometry.motion import MovePlan, plan_move
 from tropha_cli.geometry.orbit import around_angle, orbit_plan, receiver_from_view
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
@@ -532,7 +533,7 @@ class State:
     last_read_ns: int | None = None  # the last charger reading while holding
     charged_ah: float = 0.0  # the current integrated while holding
     seek: Seek | None = None  # the current-seeking search, once started
-    plateau: Plateau | None = None  # the centring on the current's plateau, once started
+    centring: Centring | None = None  # the centring on the current's plateau, once started
     pending: tuple[MovePlan, ...] = ()  # the rest of a search's moves (a sideways probe is two)
 
 
@@ -930,7 +931,7 @@ def _retry(state: State, odometry: Pose2D, reason: str, code: str) -> tuple[Stat
         align=_alignment(state.context, receiver),
         backing_off=False,
         seek=None,  # a new alignment, a new search
-        plateau=None,
+        centring=None,
         pending=(),
     )
     return state, Move(
@@ -950,19 +951,21 @@ def _charge(state: State, obs: ChargerRead) -> tuple[State, Command]:
         )
     started = obs.t_ns if state.charge_start_ns is None else state.charge_start_ns
     state = replace(state, charge_start_ns=started)
-    if state.plateau is not None and not state.plateau.ended:
-        state, centring = _centre(state, obs)
-        if centring is not None:
-            return state, centring
+    centring = state.centring
+    if centring is not None and not centring.done:
+        state, centred = _centre(state, obs)
+        if centred is not None:
+            return state, centred
     seeking = cfg.seek.moves > 0 and not (state.seek is not None and state.seek.ended)
     if obs.current_a >= cfg.min_current_a and (not seeking or obs.current_a >= _seek_target_a(cfg)):
-        if cfg.plateau.on and state.plateau is None and obs.current_a >= _seek_target_a(cfg):
-            state, centring = _centre(state, obs)
-            if centring is not None:
-                return state, centring
+        if cfg.plateau.on and state.centring is None and obs.current_a >= _seek_target_a(cfg):
+            state = replace(state, centring=Centring())
+            return state, Look(
+                CHARGE, "centring on the current's plateau: where the coil is", "marker"
+            )
         sought = "" if state.seek is None else f" after {state.seek.moves} current-seeking moves"
-        if state.plateau is not None:
-            sought += f"; {state.plateau.ended}"
+        if state.centring is not None:
+            sought += f"; {state.centring.done}"
         return _docked(
             state, obs, f"charging at {obs.current_a:.3f} A (>= {cfg.min_current_a:g} A){sought}"
         )
@@ -999,16 +1002,48 @@ def _seek(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
 
 
 def _centre(state: State, obs: ChargerRead) -> tuple[State, Command | None]:
-    """The centring on the plateau's next move; None once it has ended where it stands (then
-    the charge is judged as without it). It may take what is left of the charge phase's time,
-    less a reading's settling and a margin."""
-    cfg = state.context.config
+    """The centring on the plateau's next move, the coil where the marker put it just before
+    this reading; None once it has ended where it stands (then the charge is judged as without
+    it). It may take what is left of the charge phase's time, less a reading's and a margin."""
+    cfg, coil_x_m = state.context.config, state.context.transmitter.coil_x_m
+    centring = state.centring
+    assert centring is not None and centring.stance is not None and centring.hold is not None
     assert state.phase_start_ns is not None
-    plateau = state.plateau or plateau_search.start(obs.current_a, obs.t_ns)
-    phase_left_s = (state.phase_start_ns - plateau.started_ns) / 1e9 + cfg.timeouts.charge - 5.0
+    at_m = plateau_search.coil_sideways_m(centring.stance, coil_x_m)
+    search = centring.search or plateau_search.start(obs.current_a, obs.t_ns, at_m)
+    phase_left_s = (state.phase_start_ns - search.started_ns) / 1e9 + cfg.timeouts.charge - 5.0
     time_s = min(cfg.plateau.time_s, phase_left_s)
-    decided = plateau_search.step(plateau, obs.current_a, obs.t_ns, cfg.plateau, time_s)
-    return _search_moves(replace(state, plateau=decided.plateau), decided.plans, decided.reason)
+    decided = plateau_search.step(search, obs.current_a, at_m, obs.t_ns, cfg.plateau, time_s)
+    if decided.to_m is None:
+        return replace(state, centring=replace(centring, search=decided.plateau)), None
+    plans = plateau_search.moves_to(
+        centring.stance, centring.hold, decided.to_m, coil_x_m, cfg.plateau
+    )
+    state = replace(state, centring=replace(centring, search=decided.plateau, stance=None))
+    if not plans:  # there already: look again
+        return state, Look(CHARGE, f"{decided.reason} (there already)", "marker")
+    return _search_moves(state, plans, decided.reason)
+
+
+def _charge_marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
+    """The centring's look at the marker: where the base stands in the dock frame, then read
+    the current there; the marker out of view ends the centring where the robot stands."""
+    centring, align = state.centring, state.align
+    assert centring is not None and align is not None
+    marker = obs.marker
+    if not marker.found or marker.camera_T_marker is None:
+        why = "the marker went out of view: the centring ends where the robot stands"
+        centring = replace(centring, ended=why)
+    else:
+        offset = docking_offset(
+            marker.camera_T_marker, align.ca_T_m, align.robot_T_camera, align.trained_T_camera
+        )
+        stance = offset.inverse()  # the base in the dock frame
+        centring = replace(centring, stance=stance, hold=centring.hold or stance)
+    return replace(state, centring=centring), Charge(
+        CHARGE, "read the current where the marker puts the coil", True,
+        state.context.config.charge_settle_s,
+    )  # fmt: skip
 
 
 def _search_moves(
@@ -1065,7 +1100,7 @@ def _hold(state: State, obs: ChargerRead) -> tuple[State, Command]:
         return state, Finish(HOLD, DOCKED, f"{done} (until {until.text()})")
     if obs.current_a < cfg.min_current_a:
         state = replace(
-            state, phase=CHARGE, phase_start_ns=None, seek=None, plateau=None, pending=(),
+            state, phase=CHARGE, phase_start_ns=None, seek=None, centring=None, pending=(),
             charge_start_ns=None,
         )  # fmt: skip
         return _charge(state, obs)
@@ -1118,6 +1153,8 @@ def _charge_moved(state: State, obs: Moved) -> tuple[State, Command]:
     if state.pending:
         first, *rest = state.pending
         return replace(state, pending=tuple(rest)), Move(CHARGE, "current-seeking move", first)
+    if state.centring is not None and not state.centring.done:
+        return state, Look(CHARGE, "centring: where the coil is now", "marker")
     cfg = state.context.config
     return state, Charge(CHARGE, "read the current after a current-seeking move", True,
                          cfg.charge_settle_s)  # fmt: skip
@@ -1133,6 +1170,7 @@ _HANDLERS: dict[tuple[str, type], Any] = {
     (ALIGN, MarkerSeen): _align,
     (ALIGN, Moved): _align_moved,
     (CHARGE, ChargerRead): _charge,
+    (CHARGE, MarkerSeen): _charge_marker,
     (CHARGE, Moved): _charge_moved,
     (HOLD, ChargerRead): _hold,
     (UNDOCK, ChargerRead): _undock,

@@ -118,8 +118,9 @@ def feedback_state(command: proc.Command, retrying: bool) -> str:
     ended). retrying: the command starts a back-off-and-retry round."""
     if isinstance(command, proc.Finish) or command.phase == proc.UNDOCK:
         return ""  # the action has ended; UndockRobot has no feedback states
-    if isinstance(command, proc.Move) and command.phase == proc.CHARGE:
-        return FEEDBACK_NAMES[CONTROLLING]  # a current-seeking move: control, on the current
+    if isinstance(command, (proc.Move, proc.Look)) and command.phase == proc.CHARGE:
+        # a current-seeking move, or the centring's look at the marker: control, on the current
+        return FEEDBACK_NAMES[CONTROLLING]
     number = RETRY if retrying else FEEDBACK_BY_PHASE.get(command.phase, FEEDBACK_NONE)
     return FEEDBACK_NAMES[number]
 
