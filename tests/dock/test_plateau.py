@@ -26,9 +26,13 @@ def _current(sideways_m: float, centre_m: float, half_width_m: float) -> float:
     return LIMIT_A if past_mm <= 0 else max(0.0, LIMIT_A - 0.07 * past_mm)
 
 
-def _centre(centre_m: float, half_width_m: float, cfg: pl.PlateauConfig = ON, origin_m=0.004):
-    """Run the centring, the coil going where it is told, from ``origin_m`` sideways (where the
-    marker puts it); where it ended, every position it read at, and its last step."""
+def _centre(
+    centre_m: float, half_width_m: float, cfg: pl.PlateauConfig = ON, origin_m=0.004,
+    min_move_m=0.0,
+):  # fmt: skip
+    """Run the centring, the coil going where it is told (not at all for a move shorter than
+    ``min_move_m``), from ``origin_m`` sideways (where the marker puts it); where it ended,
+    every position it read at, and its last step."""
     t = 0
     at = origin_m
     p = pl.start(_current(at, centre_m, half_width_m), t, at)
@@ -40,7 +44,7 @@ def _centre(centre_m: float, half_width_m: float, cfg: pl.PlateauConfig = ON, or
         if p.ended:
             return p, read_at, decided
         assert decided.to_m is not None
-        at = decided.to_m
+        at = decided.to_m if abs(decided.to_m - at) >= min_move_m else at
         read_at.append(at)
     raise AssertionError("the centring did not end")
 
@@ -57,6 +61,15 @@ def test_it_ends_halfway_between_the_edges(centre_mm: float, half_width_mm: floa
     assert read_at[-1] == p.goal_m  # its last reading was there
     assert p.probes <= ON.probes + 1
     assert all(abs(a - read_at[0]) * 1000 <= ON.range_mm + 1e-9 for a in read_at)
+
+
+def test_a_base_that_cannot_make_the_smallest_moves_takes_the_bracket_as_it_is() -> None:
+    """A base that does not move at all for less than 1.1 mm (a real base's slowest speed):
+    the brackets cannot be halved to 1 mm, and are taken at twice that, so the centring still
+    ends halfway between the edges, within a bracket's width."""
+    p, _, _ = _centre(0.0031, 0.011, min_move_m=0.0011)
+    assert "centred at" in p.ended and p.goal_m is not None
+    assert abs(p.goal_m - 0.0031) * 1000 <= ON.edge_mm + 1e-9
 
 
 def test_where_the_coil_did_not_get_to_its_end_it_moves_there_again() -> None:

@@ -73,6 +73,8 @@ class Plateau:
     off_m: float | None = None  # the nearest reading past the edge on ``side``
     edges_m: tuple[float, ...] = ()
     probes: int = 0
+    last_m: float = 0.0  # where the last reading was
+    asked_m: float | None = None  # where the coil was then asked to go
     goal_m: float | None = None  # where it ends: the edges' middle, or where it started
     goal_tries: int = 0
     why: str = ""  # why it goes to its goal
@@ -100,7 +102,11 @@ def step(
     """The centring's next position after reading ``current_a`` with the coil at ``at_m``;
     ``time_s`` is the time it may take (the charge phase's own limit may be nearer than
     ``cfg.time_s``)."""
-    p = replace(p, probes=p.probes + 1)
+    # A base that cannot make a move this small (it drives whole encoder ticks, or not at
+    # all below its slowest speed) moved the coil less than half of what was asked: the bracket
+    # cannot be halved further, and is taken as it is when within twice its width.
+    stalled = p.asked_m is not None and abs(at_m - p.last_m) < 0.5 * abs(p.asked_m - p.last_m)
+    p = replace(p, probes=p.probes + 1, last_m=at_m)
     if p.goal_m is not None:
         return _towards_goal(p, at_m, cfg)
     if current_a >= p.level_a - cfg.edge_drop_a:
@@ -109,7 +115,7 @@ def step(
     elif p.off_m is None or p.side * (at_m - p.off_m) < 0:
         p = replace(p, off_m=at_m)
     step_m, edge_m, range_m = cfg.step_mm / 1000, cfg.edge_mm / 1000, cfg.range_mm / 1000
-    while p.off_m is not None and p.side * (p.off_m - p.on_m) <= edge_m + 1e-12:
+    while p.off_m is not None and p.side * (p.off_m - p.on_m) <= edge_m * (1 + stalled) + 1e-12:
         p = replace(p, edges_m=(*p.edges_m, (p.on_m + p.off_m) / 2), off_m=None)
         if len(p.edges_m) == 2:
             lo, hi = sorted(e - p.origin_m for e in p.edges_m)
@@ -135,7 +141,7 @@ def step(
         to = (p.on_m + p.off_m) / 2
         what = f"halve the edge's bracket: {(to - p.origin_m) * 1000:+.1f} mm"
     reason = f"centring on the current's plateau ({p.level_a:.3f} A): {what}"
-    return PlateauStep(p, to, reason)
+    return PlateauStep(replace(p, asked_m=to), to, reason)
 
 
 def _to_goal(p: Plateau, goal_m: float, why: str, at_m: float) -> PlateauStep:
@@ -195,8 +201,8 @@ def moves_to(
     stance: Pose2D, hold: Pose2D, to_m: float, coil_x_m: float, cfg: PlateauConfig
 ) -> tuple[MovePlan, ...]:
     """The moves from ``stance`` that put the coil ``to_m`` sideways in the dock frame, the base
-    at ``hold``'s distance and heading: a turn, a drive, then a sideways zig-zag (in the frame
-    after the turn); a part too small to be worth a move is left out (a turn left out keeps the
+    at ``hold``'s distance and heading: a turn and a drive (one move), then a sideways zig-zag
+    (in the frame after the turn); a part too small to be worth a move is left out (a turn left out keeps the
     heading it has, and the base's sideways target is the coil's at that heading)."""
     heading = hold.theta_rad
     if abs(wrap_angle(heading - stance.theta_rad)) < MIN_TURN_RAD:
@@ -207,4 +213,5 @@ def moves_to(
     after = Pose2D(0.0, 0.0, turn).inverse().compose(rel)
     closer = after.x_m if abs(after.x_m) >= MIN_DRIVE_M else 0.0
     side = after.y_m if abs(after.y_m) >= MIN_DRIVE_M else 0.0
-    return moves_between((0.0, 0.0, 0.0), (closer, side, turn), math.radians(cfg.zigzag_deg))
+    first = (MovePlan(turn, closer, 0.0),) if turn or closer else ()  # one move for both
+    return first + moves_between((0.0, 0.0, 0.0), (0.0, side, 0.0), math.radians(cfg.zigzag_deg))
