@@ -380,6 +380,11 @@ def _print_summary(summary: dict, results: list) -> None:
         f"moves        {summary['moves_median']:g} alignment moves, {summary['sim_time_s_median']:.0f} s "
         f"simulated (medians); {summary['wall_s']:.1f} s wall"
     )
+    if summary["mount_calibrations_failed"]:
+        click.echo(
+            f"mount        {summary['mount_calibrations_failed']} of {n} trials' own calibration "
+            "failed (they docked with the mount file's mount)"
+        )
     if summary["failures"]:
         fails = ", ".join(f"{k} {v}" for k, v in sorted(summary["failures"].items()))
         click.echo(f"failures     {fails}")

@@ -13,6 +13,7 @@ from cli_runner import run_main
 from tropha_cli.dock.procedure import machine as proc
 from tropha_cli.dock.run import trials as sim_trials
 from tropha_cli.dock.run.inputs import DockInputs
+from tropha_cli.dock.run.outcome import DockOutcome
 from tropha_cli.geometry.transforms import Pose2D
 from tropha_cli.sim.world import docking_world as world
 from tropha_cli.sim.world.base import SimBase
@@ -88,7 +89,8 @@ def test_a_mount_error_is_in_the_world_the_result_and_the_log(
 
     assert json.loads(read_dock_log(log).run["errors"])["mount_x_mm"] == 10.0
     # the references were trained as a user trains them: the real camera, the mount file
-    believed = sim_trials.believed(context, spec)
+    believed, calibration = sim_trials.believed(context, spec)
+    assert calibration == ""  # none asked
     assert believed.receivers[0].dock.mount == context.transmitter.mount
     assert not np.allclose(believed.receivers[0].dock.ca_T_m, context.receivers[0].dock.ca_T_m)
 
@@ -141,15 +143,36 @@ def test_a_robot_that_calibrates_its_mount_docks_on_what_it_measured_and_replays
     errors = RobotErrors(mount_yaw_deg=2.0, mount_x_mm=10.0, mount_y_mm=-10.0, refs_before_error=1)
     spec = sim_trials.draw_trials(1, 3, ("R4",), (0.9, 1.1), errors=errors, calibrate_mount=True)[0]
     file_mount = context.transmitter.mount
-    measured = sim_trials.believed(context, spec).transmitter.mount
+    robot, calibration = sim_trials.believed(context, spec)
+    measured = robot.transmitter.mount
+    assert calibration == "measured"
     true = errors.true_mount(file_mount)
     assert math.degrees(abs(measured.yaw_rad - true.yaw_rad)) < 0.3  # the file is 2 deg off
     assert 1000 * math.hypot(measured.x_m - true.x_m, measured.y_m - true.y_m) < 3.0  # 14 mm
     log = tmp_path / "run.mcap"
     result = sim_trials.logged_trial(spec, inputs, context, log)
     assert result.docked and result.to_json()["calibrate_mount"] is True
+    assert result.to_json()["mount_calibration"] == "measured"
     assert read_dock_log(log).run["calibrate_mount"] == "true"
+    assert read_dock_log(log).run["mount_calibration"] == "measured"
     assert DockInputs.from_log(read_dock_log(log)).transmitter.mount.yaw_rad == pytest.approx(
         measured.yaw_rad, abs=1e-9
     )
     assert replay_file(log)["agrees"]
+
+
+def test_a_mount_calibration_that_loses_the_marker_says_so(sim_world: Path) -> None:
+    """A marker with a column of its corners covered is never found: the robot's calibration
+    fails, it docks with the mount file's mount, and the result and summary say so."""
+    inputs = DockInputs.from_world(sim_world)
+    context = inputs.context(proc.ProcedureConfig())
+    errors = RobotErrors(mount_yaw_deg=2.0, marker_hidden=0.2)
+    spec = sim_trials.draw_trials(1, 3, ("R4",), (0.9, 1.1), errors=errors, calibrate_mount=True)[0]
+    robot, calibration = sim_trials.believed(context, spec)
+    assert robot.transmitter.mount == context.transmitter.mount
+    assert calibration.startswith("failed, docked with the mount file's mount: ")
+    assert "marker" in calibration  # the calibration's own reason
+    outcome = DockOutcome("docked", "", "charge", "R4", 0.5, 0, 0, 0, 1.0,
+                                     trial=spec, mount_calibration=calibration)  # fmt: skip
+    assert outcome.to_json()["mount_calibration"] == calibration
+    assert sim_trials.summarise([outcome], 1.0)["mount_calibrations_failed"] == 1

@@ -40,6 +40,9 @@ class DockOutcome:
     world: Any = None  # the simulated world as the run left it (for pictures; not pickled)
     hil: Any = None  # the simulators in the loop of a live run with sim:// parts
     estimates: list[proc.Estimate] = field(default_factory=list)  # one per receiver look
+    # A simulated trial's own mount calibration (--calibrate-mount): 'measured', or why it
+    # failed (then it docked with the mount file's mount); None: none asked
+    mount_calibration: str | None = None
 
     @classmethod
     def of(
@@ -49,6 +52,7 @@ class DockOutcome:
         trial: TrialSpec | None = None,
         misalignment: CoilMisalignment | None = None,
         world: Any = None,
+        mount_calibration: str | None = None,
     ) -> DockOutcome:
         """The outcome of a runner's run (its charging current kept only when it docked)."""
         state = run.state
@@ -67,6 +71,7 @@ class DockOutcome:
             misalignment,
             world,
             estimates=list(run.estimates),
+            mount_calibration=mount_calibration,
         )
 
     @property
@@ -112,6 +117,7 @@ class DockOutcome:
             "phase": self.phase,
             "errors": None if trial is None else trial.errors.to_json(),
             "calibrate_mount": None if trial is None else trial.calibrate_mount,
+            "mount_calibration": self.mount_calibration,
             # Nav2 DockRobot's result fields, for a behaviour tree that calls Nav2 docking
             **dock_robot_result(self.code, self.phase, self.retries, self.message),
             # and UndockRobot's, when the run undocked (or tried to)

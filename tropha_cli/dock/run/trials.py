@@ -94,12 +94,13 @@ def draw_trials(
     return out
 
 
-def believed(context: proc.Context, spec: TrialSpec) -> proc.Context:
+def believed(context: proc.Context, spec: TrialSpec) -> tuple[proc.Context, str]:
     """The context a robot with the trial's errors docks with: the camera file's intrinsics off
     by them, and dock references trained as a user trains them, with the real camera at the
     docking pose, its marker measured with the camera file and stored with the mount file (or,
     with ``refs_before_error``, the world's references, trained before the mount moved); with
-    ``calibrate_mount``, the mount it measured for itself (``self_calibrated_mount``)."""
+    ``calibrate_mount``, the mount it measured for itself (``self_calibrated_mount``), and
+    what that calibration gave ('' when none was asked)."""
     from tropha_cli.dock.procedure.alignment import train_reference
 
     errors = spec.errors
@@ -109,13 +110,15 @@ def believed(context: proc.Context, spec: TrialSpec) -> proc.Context:
         and not (errors.mount_yaw_deg or errors.mount_x_mm or errors.mount_y_mm)
         and not spec.calibrate_mount
     ):
-        return context
+        return context, ""
     tx = context.transmitter
     camera = errors.believed_camera(tx.camera)
+    calibration = ""
     if spec.calibrate_mount:
-        tx = replace(tx, mount=self_calibrated_mount(spec, tx.mount, camera))
+        mount, calibration = self_calibrated_mount(spec, tx.mount, camera)
+        tx = replace(tx, mount=mount)
     if errors.refs_before_error:  # trained at set-up, before the mount moved: the world's own
-        return replace(context, transmitter=replace(tx, camera=camera))
+        return replace(context, transmitter=replace(tx, camera=camera)), calibration
     receivers = []
     for kind in context.receivers:
         receiver = world.build_receiver(kind.name)
@@ -125,7 +128,8 @@ def believed(context: proc.Context, spec: TrialSpec) -> proc.Context:
         gray = cv2.cvtColor(at_dock.image, cv2.COLOR_BGR2GRAY)
         ref, _ = train_reference(gray, world.MARKER_SPEC, camera, tx.mount, f"{kind.name} dock")
         receivers.append(replace(kind, dock=ref))
-    return replace(context, receivers=tuple(receivers), transmitter=replace(tx, camera=camera))
+    context = replace(context, receivers=tuple(receivers), transmitter=replace(tx, camera=camera))
+    return context, calibration
 
 
 def run_trial(
@@ -137,16 +141,18 @@ def run_trial(
     on_world: Callable[[world.DockingWorld], None] | None = None,
     *,
     robot_context: proc.Context | None = None,
+    calibration: str = "",
 ) -> DockOutcome:
     """Run one trial to its end in the world of ``context``; its outcome holds the world as
     it was left.
 
     on_world: called with the world before the run (for a trace that shows the truth).
-    robot_context: what the robot believes (``believed``: its errors make it), when the caller
-    has it already (``logged_trial``, which logs it).
+    robot_context, calibration: what the robot believes and what its mount calibration gave
+    (``believed``: its errors make them), when the caller has them already (``logged_trial``,
+    which logs them).
     """
     if robot_context is None:
-        robot_context = believed(context, spec)
+        robot_context, calibration = believed(context, spec)
     receiver = world.build_receiver(spec.receiver)
     start = spec.start
     if context.config.undock_only:  # a robot left docked (and charging) at this receiver
@@ -160,7 +166,10 @@ def run_trial(
         matcher, context.config, NO_TIME
     )  # the world's perception is instant
     run_result = run(robot_context, devices, perception, recorder, on_command=on_command)
-    return DockOutcome.of(run_result, trial=spec, misalignment=sim.coil_misalignment(), world=sim)
+    return DockOutcome.of(
+        run_result, trial=spec, misalignment=sim.coil_misalignment(), world=sim,
+        mount_calibration=calibration or None,
+    )  # fmt: skip
 
 
 def _world(
@@ -183,16 +192,17 @@ def _world(
 # limits the mount's x (along the robot). Measured on 14 trials with a random 2 deg / 10 mm
 # mount error: from 0.3 m the x comes back within 2.4 mm (sd 1.0), from 0.4 m within 6.4 mm.
 SELF_CALIBRATION_STANDOFF_M = 0.3
+MOUNT_MEASURED = "measured"
 
 
 def self_calibrated_mount(
     spec: TrialSpec, file_mount: CameraMount, camera: CameraModel
-) -> CameraMount:
+) -> tuple[CameraMount, str]:
     """The mount the trial's robot measures for itself: the motions of ``dock calibrate-mount``
     from SELF_CALIBRATION_STANDOFF_M in front of its receiver's marker, seen with the camera
     it believes; its height kept from the mount file. A calibration that fails (the marker
-    lost in a motion) leaves the mount file's mount, as a user would (the log's errors say it
-    was asked)."""
+    lost in a motion) leaves the mount file's mount, as a user would; the text with it says
+    which (``MOUNT_MEASURED`` or why it failed), for the trial's result and log."""
     from tropha_cli.dock.calibration.mount import calibrate_mount, observe_marker_motions
     from tropha_cli.errors import DataError
     from tropha_cli.vision.marker import parse_marker_spec
@@ -203,9 +213,9 @@ def self_calibrated_mount(
     marker = parse_marker_spec(world.MARKER_SPEC)
     try:
         observations = observe_marker_motions(sim, sim, marker, camera)
-        return calibrate_mount(observations, file_mount.z_m).mount
-    except DataError:
-        return file_mount
+        return calibrate_mount(observations, file_mount.z_m).mount, MOUNT_MEASURED
+    except DataError as e:
+        return file_mount, f"failed, docked with the mount file's mount: {e.message}"
 
 
 def summarise(results: list[DockOutcome], wall_s: float) -> dict[str, Any]:
@@ -240,6 +250,10 @@ def summarise(results: list[DockOutcome], wall_s: float) -> dict[str, Any]:
         "moves_median": pct([float(r.alignment_moves) for r in results], 50),
         "sim_time_s_median": pct([r.duration_s for r in results], 50),
         "failures": failures,
+        # Trials whose own mount calibration failed (they docked with the mount file's)
+        "mount_calibrations_failed": sum(
+            1 for r in results if r.mount_calibration not in (None, MOUNT_MEASURED)
+        ),
         "wall_s": wall_s,
     }
 
@@ -274,21 +288,24 @@ def logged_trial(
         w = holder["world"]
         return w.transmitter_pose, w.receiver_pose
 
-    run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index, "receiver": spec.receiver,
-                "errors": json.dumps(spec.errors.to_json(), sort_keys=True),
-                "calibrate_mount": str(spec.calibrate_mount).lower()}  # fmt: skip
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
         # The log holds what the robot believed (its camera file, its references), which a
         # robot with errors trains and calibrates for itself: a replay must see those.
-        robot_context = believed(context, spec)
+        robot_context, calibration = believed(context, spec)
+        run_info = {"mode": "sim", "seed": spec.seed, "trial": spec.index,
+                    "receiver": spec.receiver,
+                    "errors": json.dumps(spec.errors.to_json(), sort_keys=True),
+                    "calibrate_mount": str(spec.calibrate_mount).lower(),
+                    "mount_calibration": calibration}  # fmt: skip
         files = _believed_files(inputs, robot_context, Path(tmp))
         with run_log(log_path, robot_context, files, run_info, truth) as log:
             recorders = Recorders(log, recorder)
             return run_trial(
-                spec, context, matcher, recorders, on_world=keep, robot_context=robot_context
-            )
+                spec, context, matcher, recorders, on_world=keep, robot_context=robot_context,
+                calibration=calibration,
+            )  # fmt: skip
 
 
 def _believed_files(
