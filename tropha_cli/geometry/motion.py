@@ -31,6 +31,16 @@ class MovePlan:
         """The sum of both turn magnitudes (what the plan costs in turning)."""
         return abs(self.rotate1_rad) + abs(self.rotate2_rad)
 
+    def text(self, columns: bool = False) -> str:
+        """For people: 'turn +5.0 deg, drive -45.9 mm, turn -5.0 deg' (``columns``: padded to
+        line up, as a trace prints it)."""
+        turn, drive = (6, 7) if columns else (0, 0)
+        return (
+            f"turn {math.degrees(self.rotate1_rad):+{turn}.1f} deg, "
+            f"drive {self.straight_m * 1000:+{drive}.1f} mm, "
+            f"turn {math.degrees(self.rotate2_rad):+{turn}.1f} deg"
+        )
+
 
 def plan_move(target: Pose2D, allow_reverse: bool = False) -> MovePlan:
     """The plan that takes a base from its origin to ``target`` (given in the base's own frame).

@@ -380,11 +380,7 @@ def _decision_text(cmd: proc.Command) -> str:
     if isinstance(cmd, proc.Finish):
         return f"{'DOCKED' if cmd.docked else 'FAILED ' + cmd.code}: {cmd.message}"
     if isinstance(cmd, proc.Move):
-        p = cmd.plan
-        return (
-            f"move: turn {math.degrees(p.rotate1_rad):+.1f} deg, drive {p.straight_m * 1000:+.1f}"
-            f" mm, turn {math.degrees(p.rotate2_rad):+.1f} deg ({cmd.reason})"
-        )
+        return f"move: {cmd.plan.text()} ({cmd.reason})"
     if isinstance(cmd, proc.Charge):
         return f"charger {'on' if cmd.enable else 'off'} ({cmd.reason})"
     if isinstance(cmd, proc.Look):

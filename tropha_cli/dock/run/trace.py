@@ -54,12 +54,7 @@ class TraceRecorder:
             word = cmd.code.upper() if cmd.docked else f"FAILED {cmd.code}"
             self.emit(f"{t}  {cmd.phase:<9}  {word}: {cmd.message}")
         elif isinstance(cmd, proc.Move):
-            p = cmd.plan
-            self.emit(
-                f"{t}  {cmd.phase:<9}  move  turn {math.degrees(p.rotate1_rad):+6.1f} deg, "
-                f"drive {p.straight_m * 1000:+7.1f} mm, turn {math.degrees(p.rotate2_rad):+6.1f} deg"
-                f"  ({cmd.reason})"
-            )
+            self.emit(f"{t}  {cmd.phase:<9}  move  {cmd.plan.text(columns=True)}  ({cmd.reason})")
         elif isinstance(cmd, proc.Charge):
             word = "charger on" if cmd.enable else "charger off"
             self.emit(f"{t}  {cmd.phase:<9}  {word}  ({cmd.reason})")
