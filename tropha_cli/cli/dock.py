@@ -179,8 +179,9 @@ class DockGroup(click.Group):
 @optgroup.option(
     "--centre-on-plateau", is_flag=True,
     help="Then, charging at the charger's limit (where the current says nothing of the offset), "
-    "find the current's edges sideways and end halfway between them: centred on the coils "
-    "even with a camera mount that is off (at most 30 more small moves, 40 s).",
+    "find the current's edges sideways, each reading's position measured by the marker, and "
+    "end halfway between them: the coils centred even with a camera mount that is off (at "
+    "most 22 readings and 40 s; about 25 s more per docking).",
 )  # fmt: skip
 @optgroup.group("Output")
 @optgroup.option("--log", "log_file", type=FILE,
