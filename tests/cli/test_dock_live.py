@@ -93,9 +93,13 @@ def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
     from tropha_cli.cli.dock_run import Overrides, procedure_config
     from tropha_cli.dock.run.profile import load_transmitter_profile
 
-    sets = ("dock.min_views=3", "dock.retries=1", "dock.side_odds=5")
+    sets = ("dock.min_views=3", "dock.retries=1", "dock.side_odds=5", "dock.centre_on_plateau=true")
     dock = load_transmitter_profile(live_profile, sets).dock
     assert (dock.min_views, dock.retries, dock.min_side_odds) == (3, 1, 5.0)
+    assert procedure_config(Overrides().or_profile(dock)).plateau.on
+    assert not procedure_config(
+        Overrides().or_profile(load_transmitter_profile(live_profile).dock)
+    ).plateau.on
     config = procedure_config(Overrides(retries=2).or_profile(dock))
     assert (config.min_views, config.retries) == (3, 2)  # the option wins over the profile
     assert config.min_side_odds == 5.0

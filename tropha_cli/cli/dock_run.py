@@ -49,7 +49,7 @@ class Overrides:
             tolerance_from=self.tolerance_from,
             min_side_odds=pick(self.min_side_odds, dock.min_side_odds),
             seek_moves=self.seek_moves,
-            centre_on_plateau=self.centre_on_plateau,
+            centre_on_plateau=pick(self.centre_on_plateau, dock.centre_on_plateau),
             charge_until=self.charge_until,
             undock=self.undock,
         )

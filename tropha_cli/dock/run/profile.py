@@ -54,6 +54,7 @@ class DockFiles:
     min_views: int | None
     retries: int | None
     min_side_odds: float | None = None
+    centre_on_plateau: bool | None = None  # --centre-on-plateau for this robot
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,7 @@ def _dock(t: Table, folder: Path) -> DockFiles:
         min_views=t.integer("min_views", None, minimum=1),
         retries=t.integer("retries", None, minimum=0),
         min_side_odds=t.positive("side_odds", None, allow_zero=True),
+        centre_on_plateau=t.get("centre_on_plateau", bool, None),
     )
     t.done()
     return out
