@@ -97,6 +97,7 @@ def test_the_profiles_dock_settings_apply_unless_an_option_overrides_them(
     dock = load_transmitter_profile(live_profile, sets).dock
     assert (dock.min_views, dock.retries, dock.min_side_odds) == (3, 1, 5.0)
     assert procedure_config(Overrides().or_profile(dock)).plateau.on
+    assert not procedure_config(Overrides(centre_on_plateau=False).or_profile(dock)).plateau.on
     assert not procedure_config(
         Overrides().or_profile(load_transmitter_profile(live_profile).dock)
     ).plateau.on

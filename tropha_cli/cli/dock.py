@@ -177,11 +177,12 @@ class DockGroup(click.Group):
     "charging current's maximum when it is below the target (default 14; 0: off).",
 )  # fmt: skip
 @optgroup.option(
-    "--centre-on-plateau", is_flag=True,
+    "--centre-on-plateau/--no-centre-on-plateau", default=None,
     help="Then, charging at the charger's limit (where the current says nothing of the offset), "
     "find the current's edges sideways, each reading's position measured by the marker, and "
     "end halfway between them: the coils centred even with a camera mount that is off (at "
-    "most 22 readings and 40 s; about 25 s more per docking).",
+    "most 22 readings and 40 s; about 25 s more per docking). Default: off, or the profile's "
+    "[dock] centre_on_plateau.",
 )  # fmt: skip
 @optgroup.group("Output")
 @optgroup.option("--log", "log_file", type=FILE,
@@ -217,7 +218,7 @@ def dock(ctx: click.Context, **options: Any) -> None:
     _check_mode_options(ctx, modes)
     overrides = Overrides(
         o.threshold, o.min_views, o.retries, o.tolerance_from, o.min_side_odds, o.seek_moves,
-        o.centre_on_plateau or None, o.charge_until, o.undock or None,
+        o.centre_on_plateau, o.charge_until, o.undock or None,
     )  # fmt: skip
     output = {"plot_png": o.plot_png, "as_json": o.as_json}
     if o.sim_world is not None:

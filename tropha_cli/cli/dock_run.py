@@ -69,8 +69,10 @@ class Overrides:
             given.append(f"tolerance from {self.tolerance_from}")
         if self.seek_moves is not None:
             given.append(f"current-seeking moves {self.seek_moves}")
-        if self.centre_on_plateau:
-            given.append("centre on the current's plateau")
+        if self.centre_on_plateau is not None:
+            given.append(
+                f"{'' if self.centre_on_plateau else 'no '}centring on the current's plateau"
+            )
         if self.charge_until is not None:
             given.append(f"charge until {self.charge_until}, then undock")
         if self.undock:
@@ -104,8 +106,8 @@ def procedure_config(overrides: Overrides, base: Any = None) -> Any:
         config = tolerance_from_run(overrides.tolerance_from).apply(config)
     if overrides.seek_moves is not None:
         config = replace(config, seek=replace(config.seek, moves=overrides.seek_moves))
-    if overrides.centre_on_plateau:
-        config = replace(config, plateau=replace(config.plateau, on=True))
+    if overrides.centre_on_plateau is not None:
+        config = replace(config, plateau=replace(config.plateau, on=overrides.centre_on_plateau))
     if overrides.charge_until is not None:
         config = replace(config, charge_until=_charge_until(overrides.charge_until), undock=True)
     if overrides.undock:
