@@ -13,10 +13,11 @@ halfway between them.
 
 The search steps sideways (``step_mm``) until a reading falls ``edge_drop_a`` below the
 plateau's (the first reading), halves the bracket between the farthest reading on the plateau
-and the nearest past it until it is ``edge_mm`` wide, takes its middle as the edge, does the
-same on the other side, and goes to the two edges' middle. Where it cannot find both edges (none
-within ``range_mm``, or its probes or seconds spent) it goes back to where it started: the
-marker's (or the current-seeking's) pose, charging as before. Yaw has no such edge inside the
+and the nearest past it until it is ``edge_mm`` wide (twice that when the base did not make
+the last, smaller, move: some bases do not move at all for a millimetre), takes its middle as
+the edge, does the same on the other side, and goes to the two edges' middle. Where it cannot
+find both edges (none within ``range_mm``, or its probes or seconds spent) it goes back to
+where it started: the marker's (or the current-seeking's) pose, charging as before. Yaw has no such edge inside the
 region the coils tolerate (the simulated coupling even rises slightly with yaw at that gap), so
 the heading stays as the marker left it.
 
@@ -124,7 +125,7 @@ def step(
                 f"the current's plateau spans {lo * 1000:+.1f} to {hi * 1000:+.1f} mm "
                 f"sideways: centred at {(centre - p.origin_m) * 1000:+.1f} mm"
             )
-            return _to_goal(p, centre, why, at_m)
+            return _to_goal(p, centre, why, at_m, "there")
         p = replace(p, side=-p.side, on_m=p.origin_m)  # the other side, from where it started
     if (t_ns - p.started_ns) / 1e9 >= time_s:
         return _to_goal(p, p.origin_m, f"no time left ({time_s:.0f} s) before both edges", at_m)
@@ -144,12 +145,13 @@ def step(
     return PlateauStep(replace(p, asked_m=to), to, reason)
 
 
-def _to_goal(p: Plateau, goal_m: float, why: str, at_m: float) -> PlateauStep:
+def _to_goal(
+    p: Plateau, goal_m: float, why: str, at_m: float, where: str = "back to where it started"
+) -> PlateauStep:
     """Both edges known, or given up: go to ``goal_m`` (the middle, or where it started)."""
     p = replace(p, goal_m=goal_m, why=why)
     if abs(at_m - goal_m) * 1000 <= 1e-6:
         return PlateauStep(replace(p, ended=why))
-    where = "there" if "centred" in why else "back to where it started"
     return PlateauStep(p, goal_m, f"centring: {why}; {where}")
 
 
