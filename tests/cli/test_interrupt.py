@@ -131,10 +131,9 @@ def test_ctrl_c_stops_a_run_of_trials_at_once(jobs: int, sim_world: Path, tmp_pa
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=30)
         took_s = time.monotonic() - sent
-    # 130; or killed by the SIGINT itself (-2), which a shell reports as the same exit 130:
-    # since the logs are encoded through rosbags, about half the runs with one process end so,
-    # after printing their summary and closing every log (why is not understood yet)
-    assert process.returncode in (130, -signal.SIGINT), err
+    # 130, not killed by the SIGINT itself (-2): that happened to about half the runs with one
+    # process while every log compiled rosbags' serialisers anew (logs/cdr.py says why)
+    assert process.returncode == 130, err
     assert took_s <= 1.0, f"Ctrl-C took {took_s:.2f} s to end the run"
     finished = int(re.search(r"interrupted: (\d+) of 400 trials finished", err).group(1))  # type: ignore[union-attr]
     assert finished >= 1 and f"docked       {finished} of {finished}" in out

@@ -397,3 +397,23 @@ def test_a_scanned_file_comes_in_log_time_order_across_overlapping_chunks(tmp_pa
             assert reader.indexed == (name == path)
             assert reader.time_range_ns() == (0, 199_000)
         assert got == [(t, t / 1e6) for t in sorted(times)]
+
+
+def test_encoders_share_a_type_store_unless_a_definition_differs() -> None:
+    """Every log's encoder shares one rosbags type store (its generated serialisers compiled
+    once per process); an encoder given another definition of a type it has gets its own, and
+    encodes by its own definition, the shared one unchanged."""
+    from tropha_cli.logs.cdr import CdrEncoder
+
+    note = "tropha_test/msg/Note"  # a type no other test defines
+    first, second = CdrEncoder(), CdrEncoder()
+    first.register(note, "string data\n")
+    second.register(note, "string data\n")
+    assert first._store is second._store
+    text = b"\x00\x01\x00\x00" + (3).to_bytes(4, "little") + b"hi\x00"
+    assert first.encode(note, {"data": "hi"}) == text
+    other = CdrEncoder()
+    other.register(note, "int32 data\n")  # the same name, another definition
+    assert other._store is not first._store
+    assert other.encode(note, {"data": 7}) == b"\x00\x01\x00\x00" + (7).to_bytes(4, "little")
+    assert first.encode(note, {"data": "hi"}) == text

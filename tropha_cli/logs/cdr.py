@@ -9,6 +9,7 @@ standard CDR (little endian, with its encapsulation header): any ROS 2 reader de
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from typing import Any, cast
 
@@ -24,25 +25,45 @@ _DTYPES = {
 
 
 class CdrEncoder:
-    """Encodes message dicts of registered ``ros2msg`` definitions as CDR."""
+    """Encodes message dicts of registered ``ros2msg`` definitions as CDR.
+
+    Every encoder of the process shares one rosbags type store while the definitions it is
+    given agree with the store's (every log tropha writes defines the same types): rosbags
+    generates and runs Python code for each type it registers and for each serialiser on its
+    first use, about 300 such compilations per log when each log had a store of its own. That
+    was a third of a simulated trial's time, and a Ctrl-C that landed in one ended the
+    process by the SIGINT itself (exit -2, not 130: the interpreter marks an interrupt that
+    leaves code run from a string as unhandled, even when it is caught further up). An
+    encoder given a definition the shared store has otherwise gets a store of its own.
+    """
 
     def __init__(self) -> None:
-        from rosbags.typesys import Stores, get_typestore
-
-        self._store = get_typestore(Stores.EMPTY)  # only the types the log defines
+        self._store = _shared_store()
+        self._registered: list[tuple[str, str]] = []
 
     def register(self, name: str, text: str) -> None:
         """Add a type from its ``.msg`` definition (with its dependencies' after ``MSG:`` lines,
         as MCAP stores it); ValueError when the text does not define it."""
-        from rosbags.typesys import get_types_from_msg
+        from rosbags.typesys import TypesysError
 
-        try:
-            types = get_types_from_msg(text, name)
-        except Exception as err:  # the rosbags parser's own errors
-            raise ValueError(f"the schema text of {name} does not parse: {err}") from err
-        if name not in types:
-            raise ValueError(f"the schema text of {name} does not define {name}")
-        self._store.register(types)
+        self._registered.append((name, text))
+        if self._store is _SHARED["store"]:
+            with _SHARED_LOCK:
+                if _SHARED["texts"].get(name) == text:
+                    return
+                if name not in _SHARED["texts"]:
+                    try:
+                        self._store.register(_parsed(name, text))
+                    except TypesysError:
+                        pass  # a dependency defined otherwise: a store of its own, below
+                    else:
+                        _SHARED["texts"][name] = text
+                        return
+        if self._store is _SHARED["store"]:  # defined otherwise in the shared store
+            self._store = _new_store()
+            for known, known_text in self._registered[:-1]:
+                self._store.register(_parsed(known, known_text))
+        self._store.register(_parsed(name, text))
 
     def encode(self, name: str, message: Mapping[str, Any]) -> bytes:
         """The CDR bytes of ``message`` (a dict of every field of ``name``); TypeError, KeyError
@@ -79,3 +100,33 @@ class CdrEncoder:
                 return np.frombuffer(given, dtype=dtype)
             return np.asarray(given, dtype=dtype)
         return list(given)  # strings
+
+
+def _parsed(name: str, text: str) -> Any:
+    """rosbags' types of a ``.msg`` definition; ValueError when it does not define ``name``."""
+    from rosbags.typesys import get_types_from_msg
+
+    try:
+        types = get_types_from_msg(text, name)
+    except Exception as err:  # the rosbags parser's own errors
+        raise ValueError(f"the schema text of {name} does not parse: {err}") from err
+    if name not in types:
+        raise ValueError(f"the schema text of {name} does not define {name}")
+    return types
+
+
+def _new_store() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.EMPTY)  # only the types the logs define
+
+
+_SHARED: dict[str, Any] = {"store": None, "texts": {}}  # the store, and each name's definition
+_SHARED_LOCK = threading.Lock()
+
+
+def _shared_store() -> Any:
+    with _SHARED_LOCK:
+        if _SHARED["store"] is None:
+            _SHARED["store"] = _new_store()
+        return _SHARED["store"]
