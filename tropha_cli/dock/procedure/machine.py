@@ -1039,7 +1039,10 @@ def _charge_marker(state: State, obs: MarkerSeen) -> tuple[State, Command]:
             marker.camera_T_marker, align.ca_T_m, align.robot_T_camera, align.trained_T_camera
         )
         stance = offset.inverse()  # the base in the dock frame
-        centring = replace(centring, stance=stance, hold=centring.hold or stance)
+        # It keeps the gap it started at (the current-seeking's, where it moved closer) and the
+        # heading the marker docks with (the seeking may have turned for a milliamp or two)
+        hold = centring.hold or Pose2D(stance.x_m, 0.0, 0.0)
+        centring = replace(centring, stance=stance, hold=hold)
     return replace(state, centring=centring), Charge(
         CHARGE, "read the current where the marker puts the coil", True,
         state.context.config.charge_settle_s,

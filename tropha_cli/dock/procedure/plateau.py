@@ -178,9 +178,10 @@ MIN_DRIVE_M = 0.0003
 
 @dataclass(frozen=True)
 class Centring:
-    """The centring as the procedure runs it: the search, the base's pose in the dock frame
-    where it started (its gap and heading are kept), and where the marker put the base since
-    the last move (None: look first); ``ended`` also when it ends without a search."""
+    """The centring as the procedure runs it: the search, the base's distance and heading it
+    keeps in the dock frame (``hold``: the gap it started at, the dock's heading), and where
+    the marker put the base since the last move (None: look first); ``ended`` also when it
+    ends without a search."""
 
     hold: Pose2D | None = None
     search: Plateau | None = None
