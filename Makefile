@@ -12,7 +12,7 @@ LATEST := .venv-latest
 # What must hold on the newest releases too: the shipped logs replay, the README's examples run,
 # the figures the README gives are reached.
 LATEST_TESTS := tests/dock/test_replay.py tests/docs tests/dock/test_docking_sim.py \
-	tests/bank/test_coil_figures.py tests/vision/test_calibration.py tests/logs
+	tests/bank/test_coil_figures.py tests/vision/test_calibration.py tests/logs tests/dock/test_plateau.py
 
 .PHONY: demo test test-latest lint typecheck bench lock mutation clean
 
