@@ -58,6 +58,26 @@ def test_a_receiver_from_its_other_side_and_another_seed(live_profile: Path, cap
     assert json.loads(out)["results"]["accepted_robot"] == "R4"
 
 
+@pytest.mark.slow  # 30 s: the charger's readings settle in real time, about 20 of them
+def test_the_centring_on_the_plateau_in_the_loop_replays(
+    live_profile: Path, tmp_path: Path, capsys
+) -> None:
+    """The centring on the current's plateau with the Create 2 driver against its simulator
+    (whose base does not make the smallest moves), and its log replays decision for decision.
+    By default the pure search and a simulated trial test it (tests/dock/test_plateau.py)."""
+    log = tmp_path / "centred.mcap"
+    args = ["dock", "--live", "--profile", str(live_profile), "--set", "sim.receiver=R4",
+            "--set", "sim.seed=5", "--set", "sim.start_view_deg=200", "--centre-on-plateau",
+            "--log", str(log), "--json"]  # fmt: skip
+    code, out, err = _main(args, capsys)
+    assert code == 0, err
+    result = json.loads(out)["results"]
+    assert result["accepted_robot"] == "R4" and "centred at" in result["message"]
+    assert abs(result["misalignment"]["lateral_mm"]) <= 3.0  # the TRUE offset
+    code, out, err = _main(["dock", "--replay", str(log), "--check"], capsys)
+    assert code == 0 and "agrees" in out
+
+
 def test_profile_mistakes_name_the_field_or_the_option(
     live_profile: Path, tmp_path: Path, capsys
 ) -> None:

@@ -13,13 +13,13 @@ halfway between them.
 
 The search steps sideways (``step_mm``) until a reading falls ``edge_drop_a`` below the
 plateau's (the first reading), halves the bracket between the farthest reading on the plateau
-and the nearest past it until it is ``edge_mm`` wide (twice that when the base did not make
-the last, smaller, move: some bases do not move at all for a millimetre), takes its middle as
-the edge, does the same on the other side, and goes to the two edges' middle. Where it cannot
-find both edges (none within ``range_mm``, or its probes or seconds spent) it goes back to
-where it started: the marker's (or the current-seeking's) pose, charging as before. Yaw has no such edge inside the
-region the coils tolerate (the simulated coupling even rises slightly with yaw at that gap), so
-the heading stays as the marker left it.
+and the nearest past it until it is ``edge_mm`` wide (up to four times that when the base did
+not make the last, smaller, move: some bases do not move at all for a millimetre), takes its
+middle as the edge, does the same on the other side, and goes to the two edges' middle. Where
+it cannot find both edges (none within ``range_mm``, or its probes or seconds spent) it goes
+back to where it started: the marker's (or the current-seeking's) pose, charging as before.
+Yaw has no such edge inside the region the coils tolerate (the simulated coupling even rises
+slightly with yaw at that gap), so the heading is the one the marker docks with.
 
 Where the coil is at each reading is measured, not counted: the procedure looks at the marker
 after every move and gives the coil's sideways position in the dock frame. A camera mount that
@@ -38,6 +38,8 @@ from dataclasses import dataclass, replace
 from tropha_cli.dock.procedure.current_seek import moves_between
 from tropha_cli.geometry.motion import MovePlan
 from tropha_cli.geometry.transforms import Pose2D, wrap_angle
+
+STALLED_BRACKETS = 4  # a bracket the base cannot halve is taken up to this many edge_mm wide
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,8 @@ def step(
     ``cfg.time_s``)."""
     # A base that cannot make a move this small (it drives whole encoder ticks, or not at
     # all below its slowest speed) moved the coil less than half of what was asked: the bracket
-    # cannot be halved further, and is taken as it is when within twice its width.
+    # cannot be halved further, and is taken as it is when within STALLED_BRACKETS of its width
+    # (the Create 2 in the loop does not move for 1.2 mm: a 2.3 mm bracket stayed one).
     stalled = p.asked_m is not None and abs(at_m - p.last_m) < 0.5 * abs(p.asked_m - p.last_m)
     p = replace(p, probes=p.probes + 1, last_m=at_m)
     if p.goal_m is not None:
@@ -116,7 +119,8 @@ def step(
     elif p.off_m is None or p.side * (at_m - p.off_m) < 0:
         p = replace(p, off_m=at_m)
     step_m, edge_m, range_m = cfg.step_mm / 1000, cfg.edge_mm / 1000, cfg.range_mm / 1000
-    while p.off_m is not None and p.side * (p.off_m - p.on_m) <= edge_m * (1 + stalled) + 1e-12:
+    widest_m = edge_m * (STALLED_BRACKETS if stalled else 1)
+    while p.off_m is not None and p.side * (p.off_m - p.on_m) <= widest_m + 1e-12:
         p = replace(p, edges_m=(*p.edges_m, (p.on_m + p.off_m) / 2), off_m=None)
         if len(p.edges_m) == 2:
             lo, hi = sorted(e - p.origin_m for e in p.edges_m)
