@@ -46,24 +46,23 @@ class CdrEncoder:
         as MCAP stores it); ValueError when the text does not define it."""
         from rosbags.typesys import TypesysError
 
-        self._registered.append((name, text))
         if self._store is _SHARED["store"]:
             with _SHARED_LOCK:
-                if _SHARED["texts"].get(name) == text:
-                    return
-                if name not in _SHARED["texts"]:
-                    try:
+                known = _SHARED["texts"].get(name)
+                try:
+                    if known is None:  # new to the store (one the store has is not parsed again)
                         self._store.register(_parsed(name, text))
-                    except TypesysError:
-                        pass  # a dependency defined otherwise: a store of its own, below
-                    else:
                         _SHARED["texts"][name] = text
-                        return
-        if self._store is _SHARED["store"]:  # defined otherwise in the shared store
-            self._store = _new_store()
-            for known, known_text in self._registered[:-1]:
-                self._store.register(_parsed(known, known_text))
-        self._store.register(_parsed(name, text))
+                    shared = known in (None, text)
+                except TypesysError:  # a dependency the shared store defines otherwise
+                    shared = False
+            if not shared:  # a store of its own, with what this encoder registered so far
+                self._store = _new_store()
+                for known_name, known_text in self._registered:
+                    self._store.register(_parsed(known_name, known_text))
+        if self._store is not _SHARED["store"]:
+            self._store.register(_parsed(name, text))
+        self._registered.append((name, text))
 
     def encode(self, name: str, message: Mapping[str, Any]) -> bytes:
         """The CDR bytes of ``message`` (a dict of every field of ``name``); TypeError, KeyError

@@ -169,15 +169,10 @@ def _scale(h: np.ndarray, at: np.ndarray) -> float:
 
 
 def sight_marker(
-    gray: np.ndarray,
-    receiver: ReceiverType,
-    timeout_ms: float,
-    clock: Callable[[], float] | None = None,
+    gray: np.ndarray, receiver: ReceiverType, timeout_ms: float, clock: Callable[[], float]
 ) -> MarkerPose:
     """The receiver's marker in ``gray``, with the camera of its dock reference; ``clock``: what
-    the detection's time budget is measured on (None: the host's)."""
+    the detection's time budget is measured on."""
     ref = receiver.dock
     spec = parse_marker_spec(ref.marker)
-    if clock is None:
-        return estimate_marker_pose(gray, spec, ref.camera, timeout_ms=timeout_ms)
     return estimate_marker_pose(gray, spec, ref.camera, timeout_ms=timeout_ms, clock=clock)

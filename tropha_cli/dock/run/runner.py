@@ -14,6 +14,7 @@ and raw input, which is how runs become MCAP logs (``dock.run.dock_log``) and tr
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Protocol
@@ -156,10 +157,10 @@ class Perception:
     matcher: BankMatcher
     marker_timeout_ms: float
     view_cues: ViewCues = DEFAULT_VIEW_CUES
-    # What the marker detection's time budget is measured on: None, the host's clock (live);
-    # NO_TIME in the simulated world and in replay, where perception takes no time, so the
-    # budget picks the detector's stages by their cost alone: the same under any load.
-    clock: Callable[[], float] | None = None
+    # What the marker detection's time budget is measured on: the host's clock (live); NO_TIME
+    # in the simulated world and in replay, where perception takes no time, so the budget
+    # picks the detector's stages by their cost alone: the same under any load.
+    clock: Callable[[], float] = time.perf_counter
     # In replay: whether the logged run's search for the marker in this image was cut short
     # by its budget (a live run on a busy host); then it is again, as logged.
     cut_short_in_log: Callable[[], bool] | None = None
@@ -169,7 +170,7 @@ class Perception:
         cls,
         matcher: BankMatcher,
         config: proc.ProcedureConfig,
-        clock: Callable[[], float] | None = None,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> Perception:
         """The perception a run with these settings uses (the matcher verifying as they say)."""
         verifying = matcher.configured(replace(matcher.config, ransac=config.ransac))
