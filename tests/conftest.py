@@ -97,3 +97,20 @@ def sim_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("sim") / "world"
     tropha.main(args=["sim", "prepare", str(out)], prog_name="tropha", standalone_mode=False)
     return out
+
+
+@pytest.fixture(scope="session")
+def live_profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """rigs/transmitter-sim.toml pointed at the session's prepared world, its DBC beside it,
+    the base simulator at 10x real time (the profile's 4x is what bench_live's figures use):
+    the same docking, each fault and its handling the same, in half the time."""
+    import shutil
+
+    folder = tmp_path_factory.mktemp("live")
+    shutil.copy(PROJECT_ROOT / "rigs" / "tropha_charger.dbc", folder)
+    text = (PROJECT_ROOT / "rigs" / "transmitter-sim.toml").read_text()
+    text = text.replace("../out/demo/world", str(sim_world))
+    text = text.replace("time_scale = 4.0", "time_scale = 10.0")
+    path = folder / "transmitter-sim.toml"
+    path.write_text(text)
+    return path

@@ -10,26 +10,9 @@ import pytest
 from cli_runner import run_main
 from rig_leak_guard import no_open_ports  # noqa: F401 - autouse fixture
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 def _main(args: list[str], capsys) -> tuple[int, str, str]:
     return run_main(args, capsys)
-
-
-@pytest.fixture(scope="module")
-def live_profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """rigs/transmitter-sim.toml pointed at the session's prepared world."""
-    folder = tmp_path_factory.mktemp("live")
-    shutil.copy(ROOT / "rigs" / "tropha_charger.dbc", folder)
-    text = (ROOT / "rigs" / "transmitter-sim.toml").read_text()
-    text = text.replace("../out/demo/world", str(sim_world))
-    # The base simulator at 10x real time (the profile's is 4x, which bench_live's figures use):
-    # the same docking in half the time.
-    text = text.replace("time_scale = 4.0", "time_scale = 10.0")
-    path = folder / "transmitter-sim.toml"
-    path.write_text(text)
-    return path
 
 
 def test_live_docking_in_the_loop_writes_a_log_that_replays(

@@ -8,7 +8,6 @@ the procedure runs (issue: live docking, section 7).
 
 from __future__ import annotations
 
-import shutil
 import threading
 from pathlib import Path
 
@@ -22,23 +21,10 @@ from tropha_cli.dock.run.profile import load_transmitter_profile
 from tropha_cli.protocols import create2_oi as oi
 from tropha_cli.sim.world import docking_world as world
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 @pytest.fixture(scope="module")
-def profile(sim_world: Path, tmp_path_factory: pytest.TempPathFactory):
-    folder = tmp_path_factory.mktemp("live-faults")
-    shutil.copy(ROOT / "rigs" / "tropha_charger.dbc", folder)
-    text = (
-        (ROOT / "rigs" / "transmitter-sim.toml")
-        .read_text()
-        .replace("../out/demo/world", str(sim_world))
-        # The base simulator at 10x real time (the profile's is 4x, which bench_live's figures
-        # use): each fault and its handling are the same, in half the time.
-        .replace("time_scale = 4.0", "time_scale = 10.0")
-    )
-    (folder / "p.toml").write_text(text)
-    return load_transmitter_profile(folder / "p.toml")
+def profile(live_profile: Path):
+    return load_transmitter_profile(live_profile)
 
 
 def _later(seconds: float, action) -> None:
